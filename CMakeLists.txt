@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.22)
+project(orbis VERSION 0.1.0 LANGUAGES CXX)
+
+option(ORBIS_BUILD_TESTS "Build unit and integration tests" ON)
+option(ORBIS_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(OrbisDependencies)
+include(OrbisHelpers)
+
+if(ORBIS_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+# Where tests find ../shared/datasets (absent on machines without it: tests skip loudly).
+set(ORBIS_DATASETS_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/datasets" CACHE PATH
+    "Folder of real dataset extracts used by tests and benchmarks")
+
+add_subdirectory(modules)
+add_subdirectory(apps)
+if(ORBIS_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(ORBIS_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
+endif()

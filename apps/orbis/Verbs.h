@@ -1,0 +1,30 @@
+/** \file Verbs.h
+ * Each verb of the `orbis` program registers its CLI11 subcommand and returns a runner.
+ */
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace orbis::app {
+
+/** Options every verb shares. */
+struct CommonOptions {
+  std::string config_path;
+  std::vector<std::string> overrides;
+  int verbosity = 0;
+};
+
+using Runner = std::function<int()>;
+
+void addCommonOptions(CLI::App* cmd, CommonOptions& common);
+
+Runner addConfigVerb(CLI::App& app, CommonOptions& common);
+Runner addImportVerb(CLI::App& app, CommonOptions& common);
+Runner addInspectVerb(CLI::App& app, CommonOptions& common);
+Runner addEvalVerb(CLI::App& app, CommonOptions& common);
+
+}  // namespace orbis::app

@@ -1,0 +1,96 @@
+/** \file Metrics.h
+ * Trajectory evaluation as evo computes it: time association with a tolerance, Umeyama
+ * alignment (SE(3), Sim(3) or none), APE and RPE statistics, and the KITTI odometry benchmark's
+ * relative errors over 100..800 m sub-sequences.
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+
+#include <string>
+#include <vector>
+
+#include "orbis/core/Params.h"
+#include "orbis/io/Trajectory.h"
+
+namespace orbis::eval {
+
+struct EvalParams : core::ParamsBase<EvalParams> {
+  double max_time_difference_s = 0.01;
+  std::string align = "se3";
+  int rpe_delta_frames = 1;
+  double rpe_delta_m = 10.0;
+  double kitti_step_frames = 10;
+  std::string section() const override { return "eval"; }
+  std::string description() const override { return "Trajectory evaluation (orbis eval)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+/** Matched (gt index, est index) pairs. */
+using Matches = std::vector<std::pair<size_t, size_t>>;
+
+/** For each estimated pose, the ground-truth pose nearest in time within `max_dt` (each ground
+ * truth pose used once; ties go to the earlier one). Both inputs must be sorted by time. */
+Matches associate(const io::Trajectory& gt, const io::Trajectory& est, double max_dt);
+
+struct Similarity {
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  double scale = 1.0;
+  Eigen::Vector3d apply(const Eigen::Vector3d& p) const { return scale * rotation * p + translation; }
+};
+
+/** Least-squares similarity dst ~ s R src + t (Umeyama 1991). Needs >= 3 non-collinear points
+ * for a unique rotation; throws core::Error with fewer than 2 points. */
+Similarity umeyama(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst, bool with_scale);
+
+struct ErrorStats {
+  size_t count = 0;
+  double rmse = 0, mean = 0, median = 0, std = 0, min = 0, max = 0, sse = 0;
+};
+/** Statistics as numpy computes them (population std, median of the middle two). */
+ErrorStats computeStats(std::vector<double> values);
+
+struct ApeResult {
+  ErrorStats translation_m;
+  ErrorStats rotation_deg;
+  Similarity alignment;
+  size_t matched = 0;
+  std::vector<double> times_s;          ///< matched estimate times
+  std::vector<double> errors_m;         ///< per matched pose
+  std::vector<Eigen::Vector3d> gt_xyz, est_xyz_aligned;
+};
+
+/** `align`: "se3", "sim3" or "none". */
+ApeResult computeApe(const io::Trajectory& gt, const io::Trajectory& est, const Matches& matches,
+                     const std::string& align);
+
+struct RpeResult {
+  ErrorStats translation_m;
+  ErrorStats rotation_deg;
+  size_t pairs = 0;
+  std::string delta;  ///< e.g. "1 frames" or "10 m"
+};
+
+/** RPE between matched poses i and j = i + delta_frames (in matched-pose index). */
+RpeResult computeRpeFrames(const io::Trajectory& gt, const io::Trajectory& est,
+                           const Matches& matches, int delta_frames);
+/** RPE between matched poses i and the first j whose ground-truth path length from i reaches
+ * delta_m. */
+RpeResult computeRpeDistance(const io::Trajectory& gt, const io::Trajectory& est,
+                             const Matches& matches, double delta_m);
+
+struct KittiResult {
+  size_t segments = 0;
+  double translation_percent = 0;    ///< mean t_err / length * 100
+  double rotation_deg_per_100m = 0;  ///< mean r_err / length, in deg per 100 m
+  std::vector<std::pair<double, double>> per_length;  ///< (length, translation_percent)
+};
+/** KITTI devkit evaluation over lengths 100..800 m, first frames every `step` matched poses. */
+KittiResult computeKitti(const io::Trajectory& gt, const io::Trajectory& est,
+                         const Matches& matches, int step);
+
+/** Ground-truth path length over matched poses. */
+double pathLength(const io::Trajectory& gt, const Matches& matches);
+
+}  // namespace orbis::eval

@@ -1,0 +1,63 @@
+/** \file Sensors.h
+ * Which sensor label plays which role (`[sensors]` in the INI), auto-detection when a role is
+ * left empty and the log has exactly one candidate, and sensor-pose overrides.
+ */
+#pragma once
+
+#include <mrpt/poses/CPose3D.h>
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "orbis/core/Params.h"
+
+namespace orbis::io {
+
+struct SensorParams : core::ParamsBase<SensorParams> {
+  std::string stereo;  ///< label of the stereo camera (CObservationStereoImages)
+  std::string camera;  ///< label of a monocular camera (CObservationImage)
+  std::string imu;
+  std::string gps;
+  std::string lidar;
+  std::string odometry;
+  std::string stereo_pose, camera_pose, imu_pose, gps_pose, lidar_pose;
+
+  std::string section() const override { return "sensors"; }
+  std::string description() const override {
+    return "Sensor roles by rawlog label (empty: auto-detect when unambiguous) and pose overrides";
+  }
+  void describe(core::ParamTable& t) override;
+  void checkConsistency(std::vector<std::string>& problems) const override;
+
+  /** Parsed pose override for a role, nullopt when empty (keep the observation's pose). */
+  std::optional<mrpt::poses::CPose3D> poseOverride(const std::string& role) const;
+};
+
+/** Parses "x_m y_m z_m yaw_deg pitch_deg roll_deg"; throws ConfigError naming `key`. */
+mrpt::poses::CPose3D parsePose6(const std::string& text, const std::string& key);
+
+/** What a log holds per label, as needed to pick roles. */
+struct LabelInfo {
+  std::string label;
+  std::string class_name;
+  size_t count = 0;
+};
+
+/** Roles resolved against a log: role -> label ("" when the log has none). */
+struct SensorRoles {
+  std::map<std::string, std::string> label_of_role;
+  std::vector<std::string> notes;  ///< how each role was chosen, for the user
+  std::string labelFor(const std::string& role) const;
+};
+
+/** The role a class of observation can fill ("stereo", "camera", "imu", "gps", "lidar",
+ * "odometry", or "" for none). */
+std::string roleOfClass(const std::string& class_name);
+
+/** Resolves roles: an INI label must exist in the log (InputError otherwise, with a suggestion);
+ * an empty role is auto-detected when exactly one label can fill it. */
+SensorRoles resolveRoles(const SensorParams& params, const std::vector<LabelInfo>& labels);
+
+}  // namespace orbis::io

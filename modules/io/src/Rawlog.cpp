@@ -1,0 +1,189 @@
+#include "orbis/io/Rawlog.h"
+
+#include <mrpt/img/CImage.h>
+#include <mrpt/io/CFileGZInputStream.h>
+#include <mrpt/io/CFileGZOutputStream.h>
+#include <mrpt/obs/CActionCollection.h>
+#include <mrpt/obs/CSensoryFrame.h>
+#include <mrpt/serialization/CArchive.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+
+namespace orbis::io {
+
+std::string toString(RawlogFormat f) {
+  switch (f) {
+    case RawlogFormat::Unknown:
+      return "unknown";
+    case RawlogFormat::ObservationsOnly:
+      return "observations-only";
+    case RawlogFormat::ActionSensoryFrame:
+      return "action/sensory-frame";
+    case RawlogFormat::Mixed:
+      return "mixed";
+  }
+  return "unknown";
+}
+
+std::string defaultImagesDir(const std::string& rawlog_path) {
+  const fs::path p(rawlog_path);
+  std::string stem = p.filename().string();
+  for (const char* ext : {".gz", ".rawlog"})
+    if (stem.size() > std::strlen(ext) && stem.substr(stem.size() - std::strlen(ext)) == ext)
+      stem = stem.substr(0, stem.size() - std::strlen(ext));
+  return (p.parent_path() / (stem + "_Images")).string();
+}
+
+RawlogReader::RawlogReader(const std::string& path, const std::string& images_dir) : path_(path) {
+  if (!fs::exists(path)) throw core::InputError(path + ": rawlog not found");
+  if (fs::is_directory(path)) throw core::InputError(path + ": is a folder, not a rawlog file");
+  {
+    std::ifstream probe(path, std::ios::binary);
+    unsigned char magic[2] = {0, 0};
+    probe.read(reinterpret_cast<char*>(magic), 2);
+    compressed_ = probe.gcount() == 2 && magic[0] == 0x1f && magic[1] == 0x8b;
+  }
+  file_ = std::make_unique<mrpt::io::CFileGZInputStream>();
+  if (!file_->open(path)) throw core::InputError(path + ": cannot open rawlog");
+  archive_ = std::make_unique<mrpt::serialization::CArchiveStreamBase<mrpt::io::CFileGZInputStream>>(
+      *file_);
+  if (!images_dir.empty()) {
+    images_dir_ = images_dir;
+  } else {
+    const std::string d = defaultImagesDir(path);
+    images_dir_ = fs::is_directory(d) ? d : fs::absolute(fs::path(path)).parent_path().string();
+  }
+  // MRPT resolves relative external image names against this process-wide folder.
+  mrpt::img::CImage::setImagesPathBase(images_dir_);
+}
+
+RawlogReader::~RawlogReader() = default;
+
+bool RawlogReader::readObject() {
+  const uint64_t offset = file_->getPosition();
+  mrpt::serialization::CSerializable::Ptr object;
+  try {
+    object = archive_->ReadObject();
+  } catch (const mrpt::serialization::CExceptionEOF&) {
+    finished_ = true;
+    if (file_->getPosition() == offset) return false;  // clean end of file
+    throw RawlogError(path_ + ": truncated rawlog: object #" + std::to_string(objects_read_) +
+                          " starting at byte offset " + std::to_string(offset) +
+                          " ends prematurely (" + std::to_string(objects_read_) +
+                          " complete objects were read)",
+                      objects_read_, offset);
+  } catch (const std::exception& e) {
+    finished_ = true;
+    std::string what = e.what();
+    if (what.size() > 300) what = what.substr(0, 300) + "...";
+    // Keep only the first line of MRPT's multi-line exception text.
+    const auto nl = what.find('\n');
+    if (nl != std::string::npos) what = what.substr(0, nl);
+    throw RawlogError(path_ + ": corrupt rawlog at object #" + std::to_string(objects_read_) +
+                          ", byte offset " + std::to_string(offset) + ": " + what,
+                      objects_read_, offset);
+  }
+  if (!object) {
+    finished_ = true;
+    throw RawlogError(path_ + ": null object #" + std::to_string(objects_read_) +
+                          " at byte offset " + std::to_string(offset),
+                      objects_read_, offset);
+  }
+  const size_t index = objects_read_++;
+  auto mark = [&](RawlogFormat f) {
+    if (format_ == RawlogFormat::Unknown)
+      format_ = f;
+    else if (format_ != f)
+      format_ = RawlogFormat::Mixed;
+  };
+  if (auto obs = std::dynamic_pointer_cast<mrpt::obs::CObservation>(object)) {
+    mark(RawlogFormat::ObservationsOnly);
+    RawlogItem item;
+    item.object_index = index;
+    item.byte_offset = offset;
+    item.frame_index = frames_++;
+    item.observation = obs;
+    pending_.push_back(std::move(item));
+  } else if (auto sf = std::dynamic_pointer_cast<mrpt::obs::CSensoryFrame>(object)) {
+    mark(RawlogFormat::ActionSensoryFrame);
+    const size_t frame = frames_++;
+    for (const auto& o : *sf) {
+      if (!o) continue;
+      RawlogItem item;
+      item.object_index = index;
+      item.byte_offset = offset;
+      item.frame_index = frame;
+      item.observation = o;
+      pending_.push_back(std::move(item));
+    }
+  } else if (auto ac = std::dynamic_pointer_cast<mrpt::obs::CActionCollection>(object)) {
+    mark(RawlogFormat::ActionSensoryFrame);
+    for (size_t i = 0; i < ac->size(); ++i) {
+      RawlogItem item;
+      item.object_index = index;
+      item.byte_offset = offset;
+      item.frame_index = frames_;
+      item.action = ac->get(i);
+      pending_.push_back(std::move(item));
+    }
+  } else {
+    // Other serializable objects (e.g. maps) are legal in a file but carry no sensor data.
+    mark(RawlogFormat::Mixed);
+  }
+  return true;
+}
+
+bool RawlogReader::next(RawlogItem& item) {
+  while (pending_.empty()) {
+    if (finished_) return false;
+    if (!readObject()) return false;
+  }
+  item = std::move(pending_.front());
+  pending_.pop_front();
+  return true;
+}
+
+RawlogWriter::RawlogWriter(const std::string& path, int compression_level) : path_(path) {
+  const fs::path p(path);
+  if (p.has_parent_path()) fs::create_directories(p.parent_path());
+  file_ = std::make_unique<mrpt::io::CFileGZOutputStream>();
+  if (!file_->open(path, compression_level))
+    throw core::InputError(path + ": cannot create rawlog for writing");
+  archive_ =
+      std::make_unique<mrpt::serialization::CArchiveStreamBase<mrpt::io::CFileGZOutputStream>>(
+          *file_);
+}
+
+RawlogWriter::~RawlogWriter() {
+  try {
+    close();
+  } catch (...) {
+  }
+}
+
+void RawlogWriter::write(const mrpt::serialization::CSerializable& object) {
+  if (!archive_) throw core::Error(path_ + ": write after close");
+  archive_->WriteObject(&object);
+  ++count_;
+}
+
+std::string RawlogWriter::imagesDir() {
+  const std::string d = defaultImagesDir(path_);
+  fs::create_directories(d);
+  return fs::absolute(d).string();
+}
+
+std::string RawlogWriter::imagesDirName() const {
+  return fs::path(defaultImagesDir(path_)).filename().string();
+}
+
+void RawlogWriter::close() {
+  archive_.reset();
+  if (file_) file_->close();
+  file_.reset();
+}
+
+}  // namespace orbis::io
