@@ -6,4 +6,5 @@ orbis_add_module(NAME io
   DEPENDS orbis::core mrpt::obs mrpt::maps mrpt::io mrpt::img mrpt::poses mrpt::serialization
           orbis::opencv Eigen3::Eigen
   PRIVATE_DEPENDS orbis::geographiclib orbis::exif
-)
+  TESTS tests/time_test.cpp tests/rawlog_test.cpp tests/gps_test.cpp tests/trajectory_test.cpp
+        tests/sensors_test.cpp tests/importers_test.cpp)

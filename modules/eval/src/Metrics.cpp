@@ -87,9 +87,12 @@ ErrorStats computeStats(std::vector<double> v) {
 }
 
 namespace {
+/** Rotation angle, accurate near 0 and pi (acos of the trace loses ~1e-8 rad near identity). */
 double rotationAngleDeg(const Eigen::Matrix3d& r) {
-  const double c = std::clamp((r.trace() - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c) * 180.0 / M_PI;
+  const Eigen::Vector3d axis(r(2, 1) - r(1, 2), r(0, 2) - r(2, 0), r(1, 0) - r(0, 1));
+  const double s = 0.5 * axis.norm();
+  const double c = 0.5 * (r.trace() - 1.0);
+  return std::atan2(s, c) * 180.0 / M_PI;
 }
 }  // namespace
 

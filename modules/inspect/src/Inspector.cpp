@@ -111,7 +111,11 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
     ++l.count;
     const bool has_time = stamp != INVALID_TIMESTAMP;
     const double t = has_time ? io::toUnixSeconds(stamp) : NAN;
-    if (has_time) {
+    // Comments carry the time they were written, not sensor time: kept out of the log's span.
+    const bool is_comment = cls == "mrpt::obs::CObservationComment";
+    if (has_time && is_comment) {
+      l.times_s.push_back(t);
+    } else if (has_time) {
       if (!l.times_s.empty() && t <= l.times_s.back()) ++l.time_order_violations;
       if (t < last_global) ++s.global_time_order_violations;
       last_global = std::max(last_global, t);
@@ -141,7 +145,7 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
       if (!fix) continue;
       l.fix_quality_histogram[fix->fix_quality]++;
       GpsState& gs = gps_state[label];
-      if (std::isfinite(fix->hdop)) {
+      if (std::isfinite(fix->hdop) && fix->fix_quality > 0) {  // HDOP of valid fixes only
         l.hdop_min = std::min(l.hdop_min.value_or(INFINITY), fix->hdop);
         l.hdop_max = std::max(l.hdop_max.value_or(-INFINITY), fix->hdop);
         gs.hdop_sum += fix->hdop;
@@ -183,6 +187,11 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
 
   for (auto& l : s.labels) {
     if (l.times_s.empty()) continue;
+    if (l.class_name == "mrpt::obs::CObservationComment") {
+      l.first_s = l.times_s.front();
+      l.last_s = l.times_s.back();
+      continue;
+    }
     l.first_s = l.times_s.front();
     l.last_s = l.times_s.back();
     std::vector<double> d;

@@ -33,9 +33,15 @@ enum : int {
   kOrimode
 };
 
-/** OxTS NCOM position modes to NMEA GGA quality. */
-int posmodeToFixQuality(int posmode) {
+/** OxTS NCOM position mode (and navigation status) to NMEA GGA quality. With navstat 4 (locked)
+ * and no GNSS solution (posmode 0) the unit still outputs its INS-propagated position: that is
+ * dead reckoning, not an invalid fix. */
+int posmodeToFixQuality(int posmode, int navstat) {
+  if (navstat != 4) return kFixInvalid;
   switch (posmode) {
+    case 0:
+    case -1:
+      return kFixDeadReckoning;
     case 3:  // SPS
       return kFixGps;
     case 4:  // differential
@@ -57,7 +63,8 @@ std::vector<OxtsRecord> readOxtsFolder(const fs::path& dir, std::vector<std::str
   detail::requireFile(stamps.string(), "OXTS timestamps.txt");
   detail::requireFolder((dir / "data").string(), "OXTS data");
   std::vector<OxtsRecord> out;
-  size_t index = 0;
+  size_t index = 0, non_increasing = 0;
+  std::string first_non_increasing;
   for (const auto& [line, text] : detail::readLines(stamps.string())) {
     OxtsRecord r;
     if (!parseDateTimeUtc(core::trim(text), r.unix_ns))
@@ -92,11 +99,15 @@ std::vector<OxtsRecord> readOxtsFolder(const fs::path& dir, std::vector<std::str
       continue;
     }
     if (!out.empty() && r.unix_ns <= out.back().unix_ns) {
-      notes.push_back(where(stamps.string(), line) + ": time stamp not after the previous one; record skipped");
+      if (non_increasing++ == 0) first_non_increasing = where(stamps.string(), line);
       continue;
     }
     out.push_back(r);
   }
+  if (non_increasing)
+    notes.push_back(std::to_string(non_increasing) +
+                    " records with a time stamp not after the previous one were skipped (first: " +
+                    first_non_increasing + ")");
   if (out.empty()) throw InputError(dir.string() + ": no OXTS records");
   return out;
 }
@@ -154,7 +165,7 @@ ImportResult importKittiOxts(const std::string& folder, const std::string& out_r
     fix.latitude_deg = r.v[kLat];
     fix.longitude_deg = r.v[kLon];
     fix.altitude_m = r.v[kAlt];
-    fix.fix_quality = posmodeToFixQuality(static_cast<int>(r.v[kPosmode]));
+    fix.fix_quality = posmodeToFixQuality(static_cast<int>(r.v[kPosmode]), static_cast<int>(r.v[kNavstat]));
     fix.satellites = static_cast<int>(r.v[kNumsats]);
     // pos_accuracy is the horizontal (north/east) accuracy in metres.
     fix.sigma_east_m = fix.sigma_north_m = r.v[kPosAccuracy];

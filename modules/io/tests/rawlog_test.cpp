@@ -1,0 +1,140 @@
+#include <gtest/gtest.h>
+
+#include <mrpt/obs/CActionCollection.h>
+#include <mrpt/obs/CActionRobotMovement2D.h>
+#include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CObservationOdometry.h>
+#include <mrpt/obs/CSensoryFrame.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "TestUtil.h"
+#include "orbis/io/Gps.h"
+#include "orbis/io/Rawlog.h"
+#include "orbis/io/Time.h"
+
+using namespace orbis;
+
+namespace {
+void writeImuLog(const std::string& path, int n, int compression = 1) {
+  io::RawlogWriter w(path, compression);
+  for (int i = 0; i < n; ++i) {
+    mrpt::obs::CObservationIMU imu;
+    imu.sensorLabel = "IMU";
+    imu.timestamp = io::fromUnixSeconds(100.0 + 0.01 * i);
+    imu.set(mrpt::obs::IMU_Z_ACC, 9.81);
+    w.write(imu);
+  }
+  w.close();
+}
+size_t countAll(const std::string& path) {
+  io::RawlogReader r(path);
+  io::RawlogItem item;
+  size_t n = 0;
+  while (r.next(item)) ++n;
+  return n;
+}
+}  // namespace
+
+TEST(Rawlog, WriteReadObservationsOnly) {
+  test::TempDir d("rawlog_rw");
+  writeImuLog(d / "a.rawlog", 50);
+  io::RawlogReader r(d / "a.rawlog");
+  io::RawlogItem item;
+  size_t n = 0;
+  while (r.next(item)) {
+    ASSERT_TRUE(item.observation);
+    EXPECT_EQ(item.object_index, n);
+    EXPECT_EQ(item.observation->sensorLabel, "IMU");
+    ++n;
+  }
+  EXPECT_EQ(n, 50u);
+  EXPECT_EQ(r.format(), io::RawlogFormat::ObservationsOnly);
+  EXPECT_TRUE(r.compressed());
+}
+
+TEST(Rawlog, PlainUncompressedFilesAreRead) {
+  test::TempDir d("rawlog_plain");
+  writeImuLog(d / "plain.rawlog", 20, 0);
+  EXPECT_EQ(countAll(d / "plain.rawlog"), 20u);
+}
+
+TEST(Rawlog, ActionSensoryFrameFormat) {
+  test::TempDir d("rawlog_sf");
+  {
+    io::RawlogWriter w(d / "sf.rawlog");
+    for (int i = 0; i < 3; ++i) {
+      mrpt::obs::CActionCollection acts;
+      mrpt::obs::CActionRobotMovement2D mov;
+      mov.timestamp = io::fromUnixSeconds(10.0 + i);
+      mrpt::obs::CActionRobotMovement2D::TMotionModelOptions opts;
+      mov.computeFromOdometry(mrpt::poses::CPose2D(0.1, 0, 0), opts);
+      acts.insert(mov);
+      w.write(acts);
+      mrpt::obs::CSensoryFrame sf;
+      auto odo = mrpt::obs::CObservationOdometry::Create();
+      odo->sensorLabel = "ODO";
+      odo->timestamp = io::fromUnixSeconds(10.0 + i);
+      auto imu = mrpt::obs::CObservationIMU::Create();
+      imu->sensorLabel = "IMU";
+      imu->timestamp = io::fromUnixSeconds(10.0 + i);
+      sf.insert(odo);
+      sf.insert(imu);
+      w.write(sf);
+    }
+  }
+  io::RawlogReader r(d / "sf.rawlog");
+  io::RawlogItem item;
+  size_t actions = 0, observations = 0;
+  while (r.next(item)) {
+    if (item.action) ++actions;
+    if (item.observation) ++observations;
+  }
+  EXPECT_EQ(actions, 3u);
+  EXPECT_EQ(observations, 6u);
+  EXPECT_EQ(r.format(), io::RawlogFormat::ActionSensoryFrame);
+}
+
+TEST(Rawlog, TruncatedLogKeepsEarlierObservationsAndNamesOffset) {
+  test::TempDir d("rawlog_trunc");
+  writeImuLog(d / "full.rawlog", 40, 0);
+  const auto size = std::filesystem::file_size(d / "full.rawlog");
+  std::filesystem::copy_file(d / "full.rawlog", d / "cut.rawlog");
+  std::filesystem::resize_file(d / "cut.rawlog", size * 3 / 4);
+  io::RawlogReader r(d / "cut.rawlog");
+  io::RawlogItem item;
+  size_t n = 0;
+  try {
+    while (r.next(item)) ++n;
+    FAIL() << "no error for a truncated log";
+  } catch (const io::RawlogError& e) {
+    EXPECT_GT(n, 20u);
+    EXPECT_LT(n, 40u);
+    EXPECT_EQ(e.objectIndex(), n);
+    EXPECT_GT(e.byteOffset(), 0u);
+    const std::string m = e.what();
+    EXPECT_NE(m.find("cut.rawlog"), std::string::npos) << m;
+    EXPECT_NE(m.find("byte offset"), std::string::npos) << m;
+  }
+  EXPECT_FALSE(r.next(item));  // finished after the error
+}
+
+TEST(Rawlog, GarbageIsAnErrorNotACrash) {
+  test::TempDir d("rawlog_garbage");
+  {
+    std::ofstream f(d / "junk.rawlog", std::ios::binary);
+    for (int i = 0; i < 4096; ++i) f.put(static_cast<char>((i * 7919) & 0xff));
+  }
+  io::RawlogReader r(d / "junk.rawlog");
+  io::RawlogItem item;
+  EXPECT_THROW(while (r.next(item)) {}, io::RawlogError);
+  EXPECT_THROW(io::RawlogReader(d / "missing.rawlog"), core::InputError);
+  EXPECT_THROW(io::RawlogReader(d.path.string()), core::InputError);  // a folder
+}
+
+TEST(Rawlog, EmptyFileHasNoObservations) {
+  test::TempDir d("rawlog_empty");
+  std::ofstream(d / "empty.rawlog").close();
+  EXPECT_EQ(countAll(d / "empty.rawlog"), 0u);
+}
