@@ -1,0 +1,78 @@
+// Helpers for integration tests: run the orbis program, find the datasets, skip loudly.
+#pragma once
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace orbis::test {
+
+struct RunResult {
+  int rc = -1;
+  std::string output;
+};
+
+/** Runs a shell command, capturing stdout and stderr together. */
+inline RunResult run(const std::string& command) {
+  RunResult r;
+  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.output.append(buf.data(), n);
+  const int status = ::pclose(p);
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+inline std::string orbis() { return ORBIS_BIN; }
+inline std::string quote(const std::string& s) { return "'" + s + "'"; }
+
+inline std::filesystem::path datasets() { return ORBIS_DATASETS_DIR; }
+
+/** Skips (loudly, on stderr as well) when ../shared/datasets or a sub-folder is missing. */
+#define ORBIS_REQUIRE_DATASET(sub)                                                          \
+  do {                                                                                      \
+    const auto _p = orbis::test::datasets() / (sub);                                        \
+    if (!std::filesystem::exists(_p)) {                                                     \
+      std::fprintf(stderr, "\n*** SKIPPING: dataset %s not found (../shared/datasets is "   \
+                           "absent) ***\n\n", _p.string().c_str());                         \
+      GTEST_SKIP() << "dataset not found: " << _p;                                          \
+    }                                                                                       \
+  } while (0)
+
+struct TempDir {
+  std::filesystem::path path;
+  explicit TempDir(const std::string& name) {
+    path = std::filesystem::temp_directory_path() / ("orbis_it_" + name + "_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(path);
+    std::filesystem::create_directories(path);
+  }
+  ~TempDir() { std::filesystem::remove_all(path); }
+  std::string operator/(const std::string& f) const { return (path / f).string(); }
+};
+
+/** Object count reported by MRPT's own `rawlog-edit --info` (run in the log's folder so that it
+ * finds the external images), or -1 if it failed. */
+inline long rawlogEditObjects(const std::string& rawlog, std::string* output = nullptr) {
+  const std::filesystem::path p(rawlog);
+  const auto r = run("cd " + quote(p.parent_path().string()) + " && rawlog-edit --info -i " +
+                     quote(p.filename().string()));
+  if (output) *output = r.output;
+  if (r.rc != 0) return -1;
+  const auto pos = r.output.find("Overall number of objects");
+  if (pos == std::string::npos) return -1;
+  const auto colon = r.output.find(':', pos);
+  return std::stol(r.output.substr(colon + 1));
+}
+
+inline bool haveRawlogEdit() { return run("command -v rawlog-edit").rc == 0; }
+
+}  // namespace orbis::test

@@ -1,0 +1,159 @@
+// The orbis program end to end on the bundled sample log and on files made here.
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+
+#include "Harness.h"
+#include "orbis/io/Trajectory.h"
+
+using namespace orbis;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kSample = std::string(ORBIS_SOURCE_DIR) + "/rawlogs/sample_gps_imu.rawlog";
+}
+
+TEST(Cli, EveryVerbHasHelp) {
+  for (const char* verb : {"config", "import", "inspect", "eval"}) {
+    const auto r = test::run(test::orbis() + " " + verb + " --help");
+    EXPECT_EQ(r.rc, 0) << verb << ": " << r.output;
+    EXPECT_NE(r.output.find("Usage"), std::string::npos) << r.output;
+  }
+  EXPECT_NE(test::run(test::orbis()).rc, 0);
+  EXPECT_NE(test::run(test::orbis() + " frobnicate").rc, 0);
+}
+
+TEST(Cli, ConfigDefaultsRoundTripThroughCheck) {
+  test::TempDir d("config");
+  const auto r = test::run(test::orbis() + " config --defaults > " + d / "defaults.ini");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto check = test::run(test::orbis() + " config --check " + d / "defaults.ini");
+  EXPECT_EQ(check.rc, 0) << check.output;
+  for (const char* s : {"[sensors]", "[import]", "[inspect]", "[eval]"})
+    EXPECT_NE(check.output.find(s), std::string::npos) << s;
+  const auto one = test::run(test::orbis() + " config --defaults --section eval");
+  EXPECT_EQ(one.rc, 0);
+  EXPECT_NE(one.output.find("[eval]"), std::string::npos);
+  EXPECT_EQ(one.output.find("[sensors]"), std::string::npos);
+}
+
+TEST(Cli, MisspeltKeysAndSectionsAreErrorsWithSuggestions) {
+  test::TempDir d("config_bad");
+  std::ofstream(d / "key.ini") << "[inspect]\n; comment\ngap_factr = 4\n";
+  auto r = test::run(test::orbis() + " config --check " + d / "key.ini");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.output.find("key.ini:3"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("did you mean 'gap_factor'"), std::string::npos) << r.output;
+  std::ofstream(d / "section.ini") << "[sensor]\nstereo = CAM\n";
+  r = test::run(test::orbis() + " inspect " + kSample + " -c " + d / "section.ini");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.output.find("did you mean 'sensors'"), std::string::npos) << r.output;
+  std::ofstream(d / "range.ini") << "[inspect]\ngap_factor = 0.5\n";
+  r = test::run(test::orbis() + " config --check " + d / "range.ini");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.output.find("[inspect] gap_factor = 0.5: must be > 1"), std::string::npos) << r.output;
+  r = test::run(test::orbis() + " inspect " + kSample + " --set eval.align=sim4");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.output.find("did you mean 'sim3'"), std::string::npos) << r.output;
+}
+
+TEST(Cli, IncludeAndEnvInConfigFiles) {
+  test::TempDir d("config_inc");
+  std::ofstream(d / "base.ini") << "[eval]\nalign = sim3\n";
+  std::ofstream(d / "main.ini") << "@include base.ini\n[inspect]\ngap_factor = $env{ORBIS_TEST_GAP}\n";
+  const auto r = test::run("ORBIS_TEST_GAP=5 " + test::orbis() + " config --check " + d / "main.ini");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("gap_factor = 5"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("align = sim3"), std::string::npos) << r.output;
+}
+
+TEST(Cli, InspectSampleWritesEverything) {
+  test::TempDir d("sample");
+  const auto r = test::run(test::orbis() + " inspect " + kSample + " -o " + d / "out");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("results in"), std::string::npos);
+  const auto j = nlohmann::json::parse(std::ifstream(d / "out/summary.json"));
+  ASSERT_EQ(j["labels"].size(), 2u);
+  for (const auto& l : j["labels"]) {
+    if (l["label"] == "GPS") {
+      EXPECT_EQ(l["count"], 344);
+      EXPECT_EQ(l["fix_quality"]["invalid"], 25);  // the 5 s outage at 5 Hz
+      EXPECT_NEAR(l["rate_hz"].get<double>(), 5.0, 1e-4);  // stamps are kept to 100 ns
+    } else {
+      EXPECT_EQ(l["label"], "IMU");
+      EXPECT_NEAR(l["mean_gravity_m_s2"].get<double>(), 9.87, 0.05);
+    }
+  }
+  for (const char* f : {"summary.txt", "config_effective.ini", "gps_GPS.kml", "gps_GPS.geojson",
+                        "gps_GPS.csv", "timeline.png", "gps_track.png"})
+    EXPECT_TRUE(fs::exists(d.path / "out" / f)) << f;
+  // The CSV has one row per fix with a position.
+  std::ifstream csv(d / "out/gps_GPS.csv");
+  size_t rows = 0;
+  for (std::string line; std::getline(csv, line);) ++rows;
+  EXPECT_EQ(rows, 1u + 319u);
+}
+
+TEST(Cli, TruncatedLogReportsOffsetAndKeepsSummary) {
+  test::TempDir d("trunc");
+  // Decompress the sample and cut it, so the cut lands inside an object.
+  ASSERT_EQ(test::run("gzip -dc < " + kSample + " > " + d / "plain.rawlog").rc, 0);
+  fs::resize_file(d / "plain.rawlog", fs::file_size(d / "plain.rawlog") / 2 + 7);
+  const auto r = test::run(test::orbis() + " inspect " + d / "plain.rawlog" + " -o " + d / "out");
+  EXPECT_EQ(r.rc, 3) << r.output;
+  EXPECT_NE(r.output.find("byte offset"), std::string::npos) << r.output;
+  const auto j = nlohmann::json::parse(std::ifstream(d / "out/summary.json"));
+  EXPECT_GT(j["objects"].get<int>(), 3000);
+  EXPECT_FALSE(j["error"].is_null());
+}
+
+TEST(Cli, MissingInputsGetOneClearLine) {
+  auto r = test::run(test::orbis() + " inspect /nonexistent/x.rawlog");
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.output.find("/nonexistent/x.rawlog: rawlog not found"), std::string::npos) << r.output;
+  r = test::run(test::orbis() + " import kitti /nonexistent -o /tmp/orbis_never.rawlog");
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.output.find("/nonexistent: KITTI sequence folder not found"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists("/tmp/orbis_never.rawlog"));
+}
+
+TEST(Cli, RawlogsWrittenByOrbisAreReadByRawlogEdit) {
+  if (!test::haveRawlogEdit()) FAIL() << "rawlog-edit (mrpt-apps) missing: run scripts/setup.sh";
+  test::TempDir d("csvlog");
+  std::ofstream(d / "gps.csv") << "time_s,latitude_deg,longitude_deg,altitude_m\n1,36.7,-4.4,10\n2,36.70001,-4.4,10\n";
+  ASSERT_EQ(test::run(test::orbis() + " import csv " + d / "gps.csv" + " -o " + d / "g.rawlog").rc, 0);
+  EXPECT_EQ(test::rawlogEditObjects(d / "g.rawlog"), 2);
+  EXPECT_EQ(test::rawlogEditObjects(kSample), 344 + 6891);
+}
+
+TEST(Cli, EvalMatchesIndependentValues) {
+  test::TempDir d("eval");
+  // est = gt + 0.3 m along x on even poses, -0.3 on odd: APE (no alignment) is 0.3 everywhere.
+  io::Trajectory gt, est;
+  for (int i = 0; i < 100; ++i) {
+    io::StampedPose p;
+    p.time_s = 1000.0 + 0.1 * i;
+    p.pose.translation() = Eigen::Vector3d(i, 3 * std::sin(0.2 * i), 0.1 * i);
+    gt.push_back(p);
+    p.time_s += 0.003;
+    p.pose.translation().x() += (i % 2 ? -0.3 : 0.3);
+    est.push_back(p);
+  }
+  io::writeTum(d / "gt.tum", gt);
+  io::writeKitti(d / "est_kitti.txt", est);  // KITTI has no times: evaluated by index below
+  io::writeTum(d / "est.tum", est);
+  auto r = test::run(test::orbis() + " eval --gt " + d / "gt.tum" + " --est " + d / "est.tum" +
+                     " --align none --json --plot " + d / "plot.png");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  auto j = nlohmann::json::parse(r.output.substr(r.output.find('{'), r.output.rfind('}') - r.output.find('{') + 1));
+  EXPECT_EQ(j["matched_poses"], 100);
+  EXPECT_NEAR(j["ape"]["translation_m"]["rmse"].get<double>(), 0.3, 1e-9);
+  EXPECT_NEAR(j["ape"]["translation_m"]["std"].get<double>(), 0.0, 1e-9);
+  // Consecutive errors flip sign: every 1-frame RPE is 0.6 m.
+  EXPECT_NEAR(j["rpe_frames"]["translation_m"]["mean"].get<double>(), 0.6, 1e-9);
+  EXPECT_TRUE(fs::exists(d / "plot.png"));
+  // Tolerance too tight: a clear error naming both time spans.
+  r = test::run(test::orbis() + " eval --gt " + d / "gt.tum" + " --est " + d / "est.tum" + " --max-dt 0.001");
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.output.find("no pose pairs within"), std::string::npos) << r.output;
+}
