@@ -157,3 +157,22 @@ TEST(Cli, EvalMatchesIndependentValues) {
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.output.find("no pose pairs within"), std::string::npos) << r.output;
 }
+
+TEST(Cli, ShippedConfigsAreValidAndDefaultsAreCurrent) {
+  const fs::path dir = fs::path(ORBIS_SOURCE_DIR) / "share/orbis/config";
+  size_t n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().extension() != ".ini") continue;
+    ++n;
+    const auto r = test::run(test::orbis() + " config --check " + test::quote(e.path().string()));
+    EXPECT_EQ(r.rc, 0) << e.path() << ": " << r.output;
+  }
+  EXPECT_GE(n, 3u);
+  // defaults.ini is `orbis config --defaults` verbatim: regenerate it when a parameter changes.
+  const auto r = test::run(test::orbis() + " config --defaults");
+  std::ifstream in(dir / "defaults.ini");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  EXPECT_EQ(r.output, ss.str()) << "share/orbis/config/defaults.ini is stale: run "
+                                   "'orbis config --defaults > share/orbis/config/defaults.ini'";
+}

@@ -4,6 +4,7 @@
 #include <mrpt/obs/CObservationIMU.h>
 #include <mrpt/obs/CObservationImage.h>
 #include <mrpt/obs/CObservationStereoImages.h>
+#include <mrpt/core/bits_math.h>
 
 #include <algorithm>
 #include <cmath>
@@ -128,6 +129,30 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
 
     if (!item.observation) continue;
     const auto& obs = item.observation;
+    if (l.count == 1 && !is_comment) {
+      // The role this label plays decides which [sensors] *_pose override applies.
+      const std::string role = io::roleOfClass(cls);
+      const std::string configured = role.empty() ? "" : [&] {
+        io::SensorParams copy = sensors;
+        std::map<std::string, std::string> by_role = {{"stereo", copy.stereo}, {"camera", copy.camera},
+                                                      {"imu", copy.imu},       {"gps", copy.gps},
+                                                      {"lidar", copy.lidar}};
+        return by_role.count(role) ? by_role[role] : std::string();
+      }();
+      mrpt::poses::CPose3D pose;
+      obs->getSensorPose(pose);
+      if (!role.empty() && configured == label) {
+        if (auto o = sensors.poseOverride(role)) {
+          pose = *o;
+          l.sensor_pose_overridden = true;
+        }
+      }
+      char buf[160];
+      std::snprintf(buf, sizeof(buf), "x %.3f y %.3f z %.3f m, yaw %.2f pitch %.2f roll %.2f deg",
+                    pose.x(), pose.y(), pose.z(), mrpt::RAD2DEG(pose.yaw()), mrpt::RAD2DEG(pose.pitch()),
+                    mrpt::RAD2DEG(pose.roll()));
+      l.sensor_pose = buf;
+    }
     if (auto st = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(obs)) {
       if (l.count == 1) {
         char extra[128];
@@ -243,6 +268,10 @@ nlohmann::json toJson(const LogSummary& s) {
     nlohmann::json gaps = nlohmann::json::array();
     for (const auto& g : l.gaps) gaps.push_back({{"start_time_s", g.start_s}, {"length_s", g.length_s}});
     o["gaps"] = gaps;
+    if (!l.sensor_pose.empty()) {
+      o["sensor_pose"] = l.sensor_pose;
+      o["sensor_pose_from_config"] = l.sensor_pose_overridden;
+    }
     if (l.image_width > 0) {
       o["image_width"] = l.image_width;
       o["image_height"] = l.image_height;
@@ -281,6 +310,9 @@ std::string toText(const LogSummary& s) {
     std::snprintf(buf, sizeof(buf), "  [%s] %s: %zu, %.3f Hz (median period %.4f s)\n", l.label.c_str(),
                   l.class_name.c_str(), l.count, l.rate_hz, l.median_period_s);
     out << buf;
+    if (!l.sensor_pose.empty())
+      out << "      pose on vehicle: " << l.sensor_pose << (l.sensor_pose_overridden ? " (from config)" : "")
+          << "\n";
     if (!l.gaps.empty()) {
       double longest = 0;
       for (const auto& g : l.gaps) longest = std::max(longest, g.length_s);

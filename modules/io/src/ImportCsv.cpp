@@ -58,8 +58,10 @@ void importOne(const std::string& path, const ImportParams& params,
       if (!col.count(c)) throw InputError(where(path, lines[0].first) + ": missing column '" + c + "'");
 
   double previous = -1e300;
+  size_t without_fix = 0, rows = 0;
   for (size_t li = 1; li < lines.size(); ++li) {
-    const auto& [line, text] = lines[li];
+    const int line = lines[li].first;
+    const std::string& text = lines[li].second;
     if (core::trim(text)[0] == '#') continue;
     auto fields = core::split(text, ",");
     if (fields.size() != header.size())
@@ -90,6 +92,7 @@ void importOne(const std::string& path, const ImportParams& params,
       throw InputError(where(path, line) + ": time " + core::formatDouble(t) +
                        " is not after the previous row (" + core::formatDouble(previous) + ")");
     previous = t;
+    ++rows;
     if (is_gps) {
       GpsFix fix;
       fix.time_s = t;
@@ -106,6 +109,7 @@ void importOne(const std::string& path, const ImportParams& params,
         // A receiver without a fix: recorded as such (GGA quality 0), as a real log would be.
         fix.fix_quality = kFixInvalid;
         fix.latitude_deg = fix.longitude_deg = 0;
+        ++without_fix;
       } else if (std::abs(fix.latitude_deg) > 90 || std::abs(fix.longitude_deg) > 180) {
         throw InputError(where(path, line) + ": latitude/longitude out of range");
       }
@@ -128,6 +132,8 @@ void importOne(const std::string& path, const ImportParams& params,
       ordered.add(imu, 0);
     }
   }
+  result.notes.push_back(path + ": " + std::to_string(rows) + (is_gps ? " GNSS" : " IMU") + " rows" +
+                         (without_fix ? ", " + std::to_string(without_fix) + " without a fix" : ""));
 }
 }  // namespace
 

@@ -3,6 +3,8 @@
 #include <mrpt/img/CImage.h>
 #include <mrpt/io/CFileGZInputStream.h>
 #include <mrpt/io/CFileGZOutputStream.h>
+#include <mrpt/maps/registerAllClasses.h>
+#include <mrpt/obs/registerAllClasses.h>
 #include <mrpt/obs/CActionCollection.h>
 #include <mrpt/obs/CSensoryFrame.h>
 #include <mrpt/serialization/CArchive.h>
@@ -37,7 +39,19 @@ std::string defaultImagesDir(const std::string& rawlog_path) {
   return (p.parent_path() / (stem + "_Images")).string();
 }
 
+void registerMrptClasses() {
+  // Explicit calls keep mrpt-obs and mrpt-maps linked under --as-needed, so that every
+  // observation class (CObservationPointCloud lives in mrpt-maps) can be deserialised.
+  static const bool done = [] {
+    mrpt::obs::registerAllClasses_mrpt_obs();
+    mrpt::maps::registerAllClasses_mrpt_maps();
+    return true;
+  }();
+  (void)done;
+}
+
 RawlogReader::RawlogReader(const std::string& path, const std::string& images_dir) : path_(path) {
+  registerMrptClasses();
   if (!fs::exists(path)) throw core::InputError(path + ": rawlog not found");
   if (fs::is_directory(path)) throw core::InputError(path + ": is a folder, not a rawlog file");
   {

@@ -138,3 +138,55 @@ TEST(Rawlog, EmptyFileHasNoObservations) {
   std::ofstream(d / "empty.rawlog").close();
   EXPECT_EQ(countAll(d / "empty.rawlog"), 0u);
 }
+
+#include <mrpt/maps/CSimplePointsMap.h>
+#include <mrpt/obs/CObservation2DRangeScan.h>
+#include <mrpt/obs/CObservation3DRangeScan.h>
+#include <mrpt/obs/CObservationImage.h>
+#include <mrpt/obs/CObservationPointCloud.h>
+#include <mrpt/obs/CObservationStereoImages.h>
+#include <mrpt/obs/CObservationVelodyneScan.h>
+
+#include "orbis/io/Sensors.h"
+
+TEST(Rawlog, EverySupportedClassRoundTripsWithItsRole) {
+  test::TempDir d("rawlog_classes");
+  std::vector<mrpt::obs::CObservation::Ptr> obs;
+  auto add = [&](mrpt::obs::CObservation::Ptr o, const char* label) {
+    o->sensorLabel = label;
+    o->timestamp = io::fromUnixSeconds(50.0 + obs.size());
+    obs.push_back(o);
+  };
+  add(mrpt::obs::CObservationStereoImages::Create(), "STEREO");
+  add(mrpt::obs::CObservationImage::Create(), "CAM");
+  add(mrpt::obs::CObservationIMU::Create(), "IMU");
+  io::GpsFix fix;
+  fix.latitude_deg = 36.7;
+  fix.longitude_deg = -4.4;
+  fix.fix_quality = io::kFixGps;
+  add(io::makeGpsObservation(fix, "GPS"), "GPS");
+  auto cloud = mrpt::obs::CObservationPointCloud::Create();
+  auto points = mrpt::maps::CSimplePointsMap::Create();
+  points->insertPoint(1, 2, 3);
+  cloud->pointcloud = points;
+  add(cloud, "LIDAR3D");
+  add(mrpt::obs::CObservationVelodyneScan::Create(), "VELODYNE");
+  add(mrpt::obs::CObservation3DRangeScan::Create(), "RGBD");
+  add(mrpt::obs::CObservation2DRangeScan::Create(), "LASER");
+  add(mrpt::obs::CObservationOdometry::Create(), "ODOM");
+  {
+    io::RawlogWriter w(d / "all.rawlog");
+    for (const auto& o : obs) w.write(*o);
+  }
+  io::RawlogReader r(d / "all.rawlog");
+  io::RawlogItem item;
+  std::vector<std::string> classes, roles;
+  while (r.next(item)) {
+    classes.push_back(item.observation->GetRuntimeClass()->className);
+    roles.push_back(io::roleOfClass(classes.back()));
+  }
+  ASSERT_EQ(classes.size(), obs.size());
+  EXPECT_EQ(classes[4], "mrpt::obs::CObservationPointCloud");
+  EXPECT_EQ(roles, (std::vector<std::string>{"stereo", "camera", "imu", "gps", "lidar", "lidar",
+                                             "lidar", "lidar", "odometry"}));
+}

@@ -44,6 +44,8 @@ struct LabelSummary {
   std::vector<Gap> gaps;         ///< periods longer than gap_factor x median
   size_t time_order_violations = 0;  ///< time stamps not after the previous of this label
   std::vector<double> times_s;   ///< every stamp (for the timeline); doubles only, no data
+  std::string sensor_pose;       ///< first observation's pose on the vehicle (after INI override)
+  bool sensor_pose_overridden = false;
   // Cameras
   int image_width = 0, image_height = 0;
   std::string calibration;       ///< one-line description of intrinsics / baseline

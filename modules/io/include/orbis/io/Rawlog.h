@@ -110,6 +110,9 @@ class RawlogWriter {
   size_t count_ = 0;
 };
 
+/** Registers every MRPT observation class (idempotent; the reader calls it). */
+void registerMrptClasses();
+
 /** `<dir>/<stem>_Images` for a rawlog path. */
 std::string defaultImagesDir(const std::string& rawlog_path);
 

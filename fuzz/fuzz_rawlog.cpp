@@ -1,0 +1,26 @@
+// Fuzzes the streaming rawlog reader: any byte string must read as observations or end with a
+// RawlogError, never crash. Inputs go through a file because MRPT streams read files.
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <string>
+
+#include "orbis/io/Rawlog.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  static const std::string path = "/tmp/orbis_fuzz_" + std::to_string(::getpid()) + ".rawlog";
+  FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) return 0;
+  std::fwrite(data, 1, size, f);
+  std::fclose(f);
+  try {
+    orbis::io::RawlogReader reader(path);
+    orbis::io::RawlogItem item;
+    size_t n = 0;
+    while (reader.next(item) && ++n < 100000) {
+    }
+  } catch (const orbis::core::InputError&) {
+  }
+  return 0;
+}
