@@ -2,5 +2,6 @@
 add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(plot)
+add_subdirectory(sim)
 add_subdirectory(eval)
 add_subdirectory(inspect)

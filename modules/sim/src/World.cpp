@@ -1,0 +1,153 @@
+#include "orbis/sim/World.h"
+
+#include <algorithm>
+
+#include "orbis/sim/Random.h"
+
+namespace orbis::sim {
+
+int World::addTexture(Texture t) {
+  textures.push_back(std::move(t));
+  return static_cast<int>(textures.size()) - 1;
+}
+
+void World::addBox(const Eigen::Vector3d& mn, const Eigen::Vector3d& mx, int side, int roof,
+                   uint64_t variation, bool obstacle) {
+  Random rng(variation);
+  const double dx = mx.x() - mn.x(), dy = mx.y() - mn.y(), dz = mx.z() - mn.z();
+  const Eigen::Vector3d up(0, 0, dz);
+  auto wall = [&](const Eigen::Vector3d& o, const Eigen::Vector3d& along) {
+    Quad q;
+    q.origin = o;
+    q.u = along;
+    q.v = up;
+    q.texture = side;
+    q.tex_offset_m = {rng.uniform(0, 200), rng.uniform(0, 200)};
+    q.albedo = static_cast<float>(rng.uniform(0.75, 1.15));
+    quads.push_back(q);
+  };
+  wall(mn, {dx, 0, 0});
+  wall({mx.x(), mn.y(), mn.z()}, {0, dy, 0});
+  wall({mx.x(), mx.y(), mn.z()}, {-dx, 0, 0});
+  wall({mn.x(), mx.y(), mn.z()}, {0, -dy, 0});
+  Quad top;
+  top.origin = {mn.x(), mn.y(), mx.z()};
+  top.u = {dx, 0, 0};
+  top.v = {0, dy, 0};
+  top.texture = roof;
+  top.tex_offset_m = {rng.uniform(0, 200), rng.uniform(0, 200)};
+  top.albedo = static_cast<float>(rng.uniform(0.8, 1.1));
+  quads.push_back(top);
+  if (obstacle) footprints.push_back({mn.x(), mn.y(), mx.x(), mx.y()});
+}
+
+void World::addGround(double x0, double y0, double x1, double y1, double z, int texture, float albedo) {
+  Quad g;
+  g.origin = {x0, y0, z};
+  g.u = {x1 - x0, 0, 0};
+  g.v = {0, y1 - y0, 0};
+  g.texture = texture;
+  g.tex_offset_m = {x0, y0};  // texture anchored to world coordinates
+  g.albedo = albedo;
+  quads.push_back(g);
+}
+
+World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
+  World w;
+  Random rng(seed);
+  const int asphalt = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 1, tex, 80));
+  const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 2, tex, 20));
+  std::vector<int> facades;
+  for (int i = 0; i < 8; ++i) facades.push_back(w.addTexture(makeTexture(TextureKind::Facade, seed + 10 + i, tex, tex / 24.0)));
+  const double pitch = L.block_m + L.street_width_m;
+  const double half = L.street_width_m / 2;
+  w.min_x = -pitch;
+  w.min_y = -pitch;
+  w.max_x = L.blocks_x * pitch + pitch;
+  w.max_y = L.blocks_y * pitch + pitch;
+  w.addGround(w.min_x, w.min_y, w.max_x, w.max_y, 0.0, asphalt);
+  // Blocks lie between street centre lines i and i+1; each block is split into buildings along
+  // its sides so that facades vary in height and texture.
+  for (int bx = -1; bx <= L.blocks_x; ++bx)
+    for (int by = -1; by <= L.blocks_y; ++by) {
+      const double x0 = bx * pitch + half + L.sidewalk_m, x1 = (bx + 1) * pitch - half - L.sidewalk_m;
+      const double y0 = by * pitch + half + L.sidewalk_m, y1 = (by + 1) * pitch - half - L.sidewalk_m;
+      const int nx = rng.uniformInt(2, 3), ny = rng.uniformInt(2, 3);
+      for (int i = 0; i < nx; ++i)
+        for (int j = 0; j < ny; ++j) {
+          const double ax = x0 + (x1 - x0) * i / nx, bxx = x0 + (x1 - x0) * (i + 1) / nx;
+          const double ay = y0 + (y1 - y0) * j / ny, byy = y0 + (y1 - y0) * (j + 1) / ny;
+          const double h = rng.uniform(L.building_height_min_m, L.building_height_max_m);
+          const double setback = rng.uniform(0, 1.5);
+          Eigen::Vector3d mn(ax + (i == 0 ? setback : 0), ay + (j == 0 ? setback : 0), 0);
+          Eigen::Vector3d mx(bxx - (i == nx - 1 ? setback : 0), byy - (j == ny - 1 ? setback : 0), h);
+          w.addBox(mn, mx, facades[rng.uniformInt(0, static_cast<int>(facades.size()) - 1)], roof, rng.next());
+        }
+    }
+  return w;
+}
+
+World makeUavWorld(const FieldLayout& L, uint64_t seed, int tex) {
+  World w;
+  Random rng(seed);
+  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, tex, 20));
+  const int soil = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 2, tex, 25));
+  const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 3, tex, 25));
+  const int facade = w.addTexture(makeTexture(TextureKind::Facade, seed + 4, tex, tex / 24.0));
+  const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 5, tex, 40));
+  const int bark = w.addTexture(makeTexture(TextureKind::Bark, seed + 6, tex, 60));
+  w.min_x = -L.size_x_m / 2;
+  w.max_x = L.size_x_m / 2;
+  w.min_y = -L.size_y_m / 2;
+  w.max_y = L.size_y_m / 2;
+  // Fields: a patchwork of ground rectangles with different textures and albedo.
+  const double field = 50;
+  for (double x = w.min_x; x < w.max_x; x += field)
+    for (double y = w.min_y; y < w.max_y; y += field)
+      w.addGround(x, y, std::min(x + field, w.max_x), std::min(y + field, w.max_y), 0.0,
+                  rng.uniform() < 0.6 ? grass : soil, static_cast<float>(rng.uniform(0.7, 1.2)));
+  for (int i = 0; i < L.buildings; ++i) {
+    const double cx = rng.uniform(w.min_x + 20, w.max_x - 20), cy = rng.uniform(w.min_y + 20, w.max_y - 20);
+    const double sx = rng.uniform(8, 25), sy = rng.uniform(8, 25), h = rng.uniform(4, 12);
+    w.addBox({cx - sx / 2, cy - sy / 2, 0}, {cx + sx / 2, cy + sy / 2, h}, facade, roof, rng.next());
+  }
+  for (int i = 0; i < L.trees; ++i) {
+    const double cx = rng.uniform(w.min_x + 5, w.max_x - 5), cy = rng.uniform(w.min_y + 5, w.max_y - 5);
+    const double r = rng.uniform(1.5, 3.5), trunk = rng.uniform(1.5, 3);
+    w.addBox({cx - 0.2, cy - 0.2, 0}, {cx + 0.2, cy + 0.2, trunk}, bark, bark, rng.next());
+    w.addBox({cx - r, cy - r, trunk}, {cx + r, cy + r, trunk + 2 * r}, foliage, foliage, rng.next(), false);
+  }
+  return w;
+}
+
+World makeOrchardWorld(const OrchardLayout& L, uint64_t seed, int tex) {
+  World w;
+  Random rng(seed);
+  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, tex, 60));
+  const int bark = w.addTexture(makeTexture(TextureKind::Bark, seed + 2, tex, 80));
+  const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 3, tex, 50));
+  const double margin = 25;
+  w.min_x = -margin;
+  w.max_x = L.row_length_m + margin;
+  w.min_y = -margin;
+  w.max_y = (L.rows - 1) * L.row_spacing_m + margin;
+  w.addGround(w.min_x, w.min_y, w.max_x, w.max_y, 0.0, grass);
+  for (int r = 0; r < L.rows; ++r) {
+    const double y = r * L.row_spacing_m;
+    for (double x = 0; x <= L.row_length_m + 1e-9; x += L.tree_spacing_m) {
+      const double jx = rng.uniform(-0.15, 0.15), jy = rng.uniform(-0.15, 0.15);
+      const double t = rng.uniform(0.12, 0.2);
+      w.addBox({x + jx - t, y + jy - t, 0}, {x + jx + t, y + jy + t, L.trunk_height_m + 0.3}, bark, bark, rng.next());
+      const double cw = L.canopy_width_m * rng.uniform(0.8, 1.1) / 2;
+      w.addBox({x + jx - cw, y + jy - cw, L.trunk_height_m},
+               {x + jx + cw, y + jy + cw, L.trunk_height_m + L.canopy_height_m * rng.uniform(0.85, 1.1)}, foliage,
+               foliage, rng.next(), false);
+    }
+  }
+  // Hedges at the far ends give the headland turns something to see.
+  w.addBox({w.min_x + 2, w.min_y + 2, 0}, {w.max_x - 2, w.min_y + 3, 2.5}, foliage, foliage, rng.next());
+  w.addBox({w.min_x + 2, w.max_y - 3, 0}, {w.max_x - 2, w.max_y - 2, 2.5}, foliage, foliage, rng.next());
+  return w;
+}
+
+}  // namespace orbis::sim
