@@ -101,7 +101,7 @@ TEST(Renderer, DepthIsTrueZAndOcclusionWorks) {
   // A second board closer to the camera covering part of the first.
   Quad front = w.quads[0];
   front.origin.y() = 2.0;
-  front.origin.x() -= 0.3;
+  front.origin.x() -= 0.5;
   w.quads.push_back(front);
   CameraModel cam;
   Renderer r(w, cam);
