@@ -176,3 +176,16 @@ TEST(Cli, ShippedConfigsAreValidAndDefaultsAreCurrent) {
   EXPECT_EQ(r.output, ss.str()) << "share/orbis/config/defaults.ini is stale: run "
                                    "'orbis config --defaults > share/orbis/config/defaults.ini'";
 }
+
+TEST(Cli, FuzzerFindingsAreCleanErrors) {
+  // Inputs found by fuzz/fuzz_rawlog: corrupt length fields that made MRPT allocate GiBs.
+  const fs::path dir = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions";
+  size_t n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    ++n;
+    const auto r = test::run("ORBIS_MEMORY_LIMIT_MB=2000 " + test::orbis() + " inspect " + test::quote(e.path().string()));
+    EXPECT_EQ(r.rc, 3) << e.path() << ": " << r.output;
+    EXPECT_NE(r.output.find("corrupt rawlog at object #"), std::string::npos) << r.output;
+  }
+  EXPECT_EQ(n, 3u);
+}

@@ -1,6 +1,10 @@
 // orbis: one program, one verb per task (`orbis <verb> --help`).
 #include <CLI/CLI.hpp>
 
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cstdlib>
 #include <iostream>
 #include <map>
 
@@ -8,7 +12,31 @@
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
 
+namespace {
+/** Caps the address space (default: half the physical memory; ORBIS_MEMORY_LIMIT_MB overrides,
+ * 0 disables). MRPT's deserialiser trusts element counts read from the file, so a corrupt rawlog
+ * can ask for tens of GiB: with the cap the allocation fails (std::bad_alloc, reported as a
+ * corrupt object) instead of the machine running out of memory. */
+void limitAddressSpace() {
+  long long mb = 0;
+  if (const char* env = std::getenv("ORBIS_MEMORY_LIMIT_MB")) {
+    mb = std::atoll(env);
+  } else {
+    const long long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+    if (pages > 0 && page > 0) mb = pages * page / 2 / (1024 * 1024);
+  }
+  if (mb <= 0) return;
+  rlimit lim{};
+  if (::getrlimit(RLIMIT_AS, &lim) != 0) return;
+  const rlim_t wanted = static_cast<rlim_t>(mb) * 1024 * 1024;
+  if (lim.rlim_cur != RLIM_INFINITY && lim.rlim_cur <= wanted) return;
+  lim.rlim_cur = lim.rlim_max == RLIM_INFINITY ? wanted : std::min(wanted, lim.rlim_max);
+  ::setrlimit(RLIMIT_AS, &lim);
+}
+}  // namespace
+
 int main(int argc, char** argv) {
+  limitAddressSpace();
   using namespace orbis;
   CLI::App app{"Orbis: visual SLAM on MRPT rawlogs (stereo/mono, IMU, GPS)", "orbis"};
   app.require_subcommand(1);

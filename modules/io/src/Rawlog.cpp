@@ -12,6 +12,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "orbis/core/Strings.h"
+
 namespace fs = std::filesystem;
 
 namespace orbis::io {
@@ -91,11 +93,29 @@ bool RawlogReader::readObject() {
                       objects_read_, offset);
   } catch (const std::exception& e) {
     finished_ = true;
-    std::string what = e.what();
-    if (what.size() > 300) what = what.substr(0, 300) + "...";
-    // Keep only the first line of MRPT's multi-line exception text.
-    const auto nl = what.find('\n');
-    if (nl != std::string::npos) what = what.substr(0, nl);
+    // MRPT's exception text spans several lines (banner, source locations, message): keep the
+    // message lines only.
+    std::string what;
+    for (const auto& line : core::split(e.what(), "\n")) {
+      const std::string t = core::trim(line);
+      if (t.empty() || core::startsWith(t, "====") || t.find(".cpp:") != std::string::npos ||
+          t.find(".h:") != std::string::npos)
+        continue;
+      what += (what.empty() ? "" : " ") + t;
+    }
+    // Nested MRPT exceptions: name the outer object's class and give the innermost message.
+    std::string cls;
+    const auto tpos = what.find("typed object '");
+    if (tpos != std::string::npos) cls = what.substr(tpos + 14, what.find('\'', tpos + 14) - tpos - 14);
+    const auto mpos = what.rfind("Message:");
+    if (mpos != std::string::npos) what = core::trim(what.substr(mpos + 8));
+    for (const char* cut : {" from mrpt::io::", " Call stack backtrace"}) {
+      const auto at = what.find(cut);
+      if (at != std::string::npos) what = what.substr(0, at);
+    }
+    if (what.empty()) what = "unreadable object";
+    if (what.size() > 200) what = what.substr(0, 200) + "...";
+    if (!cls.empty()) what = "in " + cls + ": " + what;
     throw RawlogError(path_ + ": corrupt rawlog at object #" + std::to_string(objects_read_) +
                           ", byte offset " + std::to_string(offset) + ": " + what,
                       objects_read_, offset);
