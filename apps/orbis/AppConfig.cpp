@@ -8,6 +8,7 @@
 #include "orbis/inspect/Inspector.h"
 #include "orbis/io/Importers.h"
 #include "orbis/io/Sensors.h"
+#include "orbis/sim/SimParams.h"
 
 namespace orbis::app {
 
@@ -17,6 +18,13 @@ core::ConfigSchema makeSchema() {
   s.add<io::ImportParams>();
   s.add<inspect::InspectParams>();
   s.add<eval::EvalParams>();
+  s.add<sim::SimParams>();
+  s.add<sim::SimWorldParams>();
+  s.add<sim::SimRouteParams>();
+  s.add<sim::SimCameraParams>();
+  s.add<sim::SimPhotometryParams>();
+  s.add<sim::SimImuParams>();
+  s.add<sim::SimGpsParams>();
   return s;
 }
 

@@ -26,5 +26,6 @@ Runner addConfigVerb(CLI::App& app, CommonOptions& common);
 Runner addImportVerb(CLI::App& app, CommonOptions& common);
 Runner addInspectVerb(CLI::App& app, CommonOptions& common);
 Runner addEvalVerb(CLI::App& app, CommonOptions& common);
+Runner addSimulateVerb(CLI::App& app, CommonOptions& common);
 
 }  // namespace orbis::app

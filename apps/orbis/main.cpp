@@ -47,6 +47,7 @@ int main(int argc, char** argv) {
   runners["import"] = app::addImportVerb(app, common);
   runners["inspect"] = app::addInspectVerb(app, common);
   runners["eval"] = app::addEvalVerb(app, common);
+  runners["simulate"] = app::addSimulateVerb(app, common);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

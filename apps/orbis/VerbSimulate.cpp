@@ -1,0 +1,50 @@
+// orbis simulate -c sim.ini -o out.rawlog
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "AppConfig.h"
+#include "Verbs.h"
+#include "orbis/sim/Simulator.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::app {
+
+Runner addSimulateVerb(CLI::App& app, CommonOptions& common) {
+  auto* cmd = app.add_subcommand("simulate", "Write a synthetic log (car, UAV or orchard) with exact ground truth");
+  struct Options {
+    std::string output;
+  };
+  auto o = std::make_shared<Options>();
+  cmd->add_option("-o,--output", o->output, "rawlog to write (images in <name>_Images/)")->required();
+  addCommonOptions(cmd, common);
+  return [o, &common]() {
+    AppConfig cfg(common.config_path, common.overrides);
+    sim::SimConfig config;
+    config.load(cfg.document());
+    const fs::path out(o->output);
+    if (out.has_parent_path()) fs::create_directories(out.parent_path());
+    const bool tty = ::isatty(STDERR_FILENO);
+    const auto start = std::chrono::steady_clock::now();
+    const auto result = sim::simulate(config, o->output, [&](double f) {
+      if (tty) std::fprintf(stderr, "\rsimulating %s: %3.0f%%", config.sim.scenario.c_str(), 100 * f);
+    });
+    if (tty) std::fprintf(stderr, "\n");
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const std::string effective = (out.parent_path() / (out.stem().string() + ".config_effective.ini")).string();
+    cfg.writeEffective(effective);
+    std::printf("simulated %s: %.1f s, %.1f m route -> %s (%.1f s wall)\n", config.sim.scenario.c_str(),
+                result.duration_s, result.route_length_m, o->output.c_str(), seconds);
+    std::printf("  %zu camera frames, %zu IMU samples, %zu GNSS fixes\n", result.frames, result.imu_samples,
+                result.gps_fixes);
+    for (const auto& f : result.files) std::printf("  %s\n", f.c_str());
+    std::printf("  effective config -> %s\n", effective.c_str());
+    return 0;
+  };
+}
+
+}  // namespace orbis::app

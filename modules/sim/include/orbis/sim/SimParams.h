@@ -1,0 +1,132 @@
+/** \file SimParams.h
+ * Every knob of `orbis simulate`, one INI section per concern. Time windows ("hard segments",
+ * GPS outages, street canyons) are lists "start_s+length_s, ..." relative to the start.
+ */
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "orbis/core/Params.h"
+
+namespace orbis::sim {
+
+struct Interval {
+  double start_s = 0, length_s = 0;
+  bool contains(double t) const { return t >= start_s && t < start_s + length_s; }
+};
+/** Parses "10+30, 100+5" (start_s+length_s); throws ConfigError naming `key`. */
+std::vector<Interval> parseIntervals(const std::string& text, const std::string& key);
+bool inAny(const std::vector<Interval>& intervals, double t);
+
+struct SimParams : core::ParamsBase<SimParams> {
+  std::string scenario = "car";  ///< car | uav | orchard
+  int seed = 1;
+  double duration_s = 0;         ///< 0 = the whole route
+  double start_time_s = 1700000000.0;  ///< Unix time of the first sample
+  double origin_latitude_deg = 36.7213, origin_longitude_deg = -4.4214, origin_altitude_m = 20.0;
+  int texture_size_px = 512;
+  int png_compression = 1;
+  std::string section() const override { return "sim"; }
+  std::string description() const override { return "Simulator: scenario, seed, geo-origin (orbis simulate)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct SimWorldParams : core::ParamsBase<SimWorldParams> {
+  int city_blocks_x = 4, city_blocks_y = 3;
+  double city_block_m = 60, city_street_width_m = 14;
+  double city_building_height_min_m = 6, city_building_height_max_m = 24;
+  double field_size_x_m = 400, field_size_y_m = 300;
+  int field_buildings = 12, field_trees = 150;
+  int orchard_rows = 6;
+  double orchard_row_spacing_m = 5.0, orchard_tree_spacing_m = 3.0, orchard_row_length_m = 90;
+  std::string section() const override { return "sim_world"; }
+  std::string description() const override { return "Simulated world geometry"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct SimRouteParams : core::ParamsBase<SimRouteParams> {
+  std::string type = "loop";  ///< loop | random (car), lawnmower (uav), rows (orchard)
+  int laps = 2;
+  double random_length_m = 1000;
+  double max_speed_m_s = 10, max_turn_speed_m_s = 5, max_accel_m_s2 = 1.5, max_lateral_accel_m_s2 = 3;
+  double turn_radius_m = 7, lane_offset_m = 3;
+  double altitude_m = 40, line_spacing_m = 30;
+  std::string fast_turns;   ///< intervals with turn speed/lateral limits raised x2.5
+  std::string section() const override { return "sim_route"; }
+  std::string description() const override { return "Vehicle route and speed profile"; }
+  void describe(core::ParamTable& t) override;
+  void checkConsistency(std::vector<std::string>& problems) const override;
+};
+
+struct SimCameraParams : core::ParamsBase<SimCameraParams> {
+  bool stereo = true;
+  std::string label = "CAMERA";
+  int width_px = 640, height_px = 480;
+  double fx_px = 500, fy_px = 500, cx_px = 0, cy_px = 0;  ///< 0 = image centre
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  double baseline_m = 0.5;
+  double rate_hz = 10;
+  double mount_x_m = 1.5, mount_y_m = 0, mount_z_m = 1.6, mount_pitch_down_deg = 0;
+  bool nadir = false;  ///< looking straight down (UAV)
+  std::string drop_frames;  ///< intervals without camera frames
+  std::string low_rate;     ///< intervals where only every 4th frame is kept
+  std::string section() const override { return "sim_camera"; }
+  std::string description() const override { return "Simulated camera (stereo or mono) and its mount"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct SimPhotometryParams : core::ParamsBase<SimPhotometryParams> {
+  double exposure_variation = 0.15, exposure_period_s = 40;
+  double noise_sigma_dn = 2.0;
+  double sun_azimuth_deg = 135, sun_elevation_deg = 50, ambient = 0.45;
+  int motion_blur_samples = 0;  ///< 0 = off; else renders averaged over the exposure
+  double exposure_time_s = 0.01;
+  std::string dark;          ///< intervals rendered at 15% gain
+  std::string low_texture;   ///< intervals with contrast reduced to 10% (fog)
+  std::string section() const override { return "sim_photometry"; }
+  std::string description() const override { return "Exposure, illumination, noise and hard photometric segments"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct SimImuParams : core::ParamsBase<SimImuParams> {
+  bool enabled = true;
+  std::string label = "IMU";
+  double rate_hz = 200;
+  double gyro_noise_density = 1.6968e-4, gyro_random_walk = 1.9393e-5;  ///< rad/s/sqrt(Hz), rad/s^2/sqrt(Hz)
+  double accel_noise_density = 2.0e-3, accel_random_walk = 3.0e-3;      ///< m/s^2/sqrt(Hz), m/s^3/sqrt(Hz)
+  double gravity_m_s2 = 9.81;
+  std::string section() const override { return "sim_imu"; }
+  std::string description() const override { return "Simulated IMU at the vehicle origin (EuRoC ADIS16448 noise)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct SimGpsParams : core::ParamsBase<SimGpsParams> {
+  bool enabled = true;
+  std::string label = "GPS";
+  double rate_hz = 5;
+  int fix_quality = 1;
+  double sigma_horizontal_m = 1.5, sigma_vertical_m = 3.0, correlation_time_s = 0;
+  double hdop = 0.9;
+  double lever_x_m = 0, lever_y_m = 0, lever_z_m = 1.8;
+  std::string outages;        ///< intervals with no fix (quality 0 reported)
+  std::string canyons;        ///< intervals with degraded fixes and multipath jumps
+  double canyon_sigma_factor = 4, canyon_hdop = 4.0, canyon_jump_probability = 0.05, canyon_jump_m = 25;
+  std::string section() const override { return "sim_gps"; }
+  std::string description() const override { return "Simulated GNSS receiver (NMEA GGA + RMC)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+/** All simulator sections. */
+struct SimConfig {
+  SimParams sim;
+  SimWorldParams world;
+  SimRouteParams route;
+  SimCameraParams camera;
+  SimPhotometryParams photometry;
+  SimImuParams imu;
+  SimGpsParams gps;
+  void load(const core::IniDocument& doc);
+};
+
+}  // namespace orbis::sim

@@ -1,0 +1,170 @@
+#include "orbis/sim/SimParams.h"
+
+#include "orbis/core/Error.h"
+#include "orbis/core/Strings.h"
+
+namespace orbis::sim {
+
+std::vector<Interval> parseIntervals(const std::string& text, const std::string& key) {
+  std::vector<Interval> out;
+  for (const auto& item : core::split(text, ",", true)) {
+    const std::string t = core::trim(item);
+    if (t.empty()) continue;
+    const auto plus = t.find('+');
+    auto a = core::parseDouble(t.substr(0, plus == std::string::npos ? t.size() : plus));
+    auto b = plus == std::string::npos ? std::nullopt : core::parseDouble(t.substr(plus + 1));
+    if (!a || !b || *a < 0 || *b <= 0)
+      throw core::ConfigError(key + ": '" + t + "' is not 'start_s+length_s' with start >= 0, length > 0");
+    out.push_back({*a, *b});
+  }
+  return out;
+}
+
+bool inAny(const std::vector<Interval>& intervals, double t) {
+  for (const auto& i : intervals)
+    if (i.contains(t)) return true;
+  return false;
+}
+
+namespace {
+void checkIntervals(const std::string& text, const std::string& key, std::vector<std::string>& problems) {
+  try {
+    parseIntervals(text, key);
+  } catch (const core::ConfigError& e) {
+    problems.push_back(e.what());
+  }
+}
+}  // namespace
+
+void SimParams::describe(core::ParamTable& t) {
+  t.add("scenario", scenario, "world and route family").oneOf({"car", "uav", "orchard"});
+  t.add("seed", seed, "random seed: same INI and seed give byte-identical output").min(0);
+  t.add("duration_s", duration_s, "stop after this long (0 = the whole route)").min(0);
+  t.add("start_time_s", start_time_s, "Unix time of the first sample").min(0);
+  t.add("origin_latitude_deg", origin_latitude_deg, "geo-origin of the local ENU frame").range(-90, 90);
+  t.add("origin_longitude_deg", origin_longitude_deg, "geo-origin of the local ENU frame").range(-180, 180);
+  t.add("origin_altitude_m", origin_altitude_m, "geo-origin altitude (ellipsoidal)");
+  t.add("texture_size_px", texture_size_px, "side of each procedural texture").range(64, 4096);
+  t.add("png_compression", png_compression, "PNG compression of written images (0-9)").range(0, 9);
+}
+
+void SimWorldParams::describe(core::ParamTable& t) {
+  t.add("city_blocks_x", city_blocks_x, "car: blocks along x (east)").range(1, 100);
+  t.add("city_blocks_y", city_blocks_y, "car: blocks along y (north)").range(1, 100);
+  t.add("city_block_m", city_block_m, "car: block side").min(10);
+  t.add("city_street_width_m", city_street_width_m, "car: street width between facades").min(6);
+  t.add("city_building_height_min_m", city_building_height_min_m, "car: lowest building").min(2);
+  t.add("city_building_height_max_m", city_building_height_max_m, "car: highest building").min(2);
+  t.add("field_size_x_m", field_size_x_m, "uav: terrain size east").min(50);
+  t.add("field_size_y_m", field_size_y_m, "uav: terrain size north").min(50);
+  t.add("field_buildings", field_buildings, "uav: number of buildings").min(0);
+  t.add("field_trees", field_trees, "uav: number of trees").min(0);
+  t.add("orchard_rows", orchard_rows, "orchard: tree rows").range(2, 200);
+  t.add("orchard_row_spacing_m", orchard_row_spacing_m, "orchard: distance between rows").min(2);
+  t.add("orchard_tree_spacing_m", orchard_tree_spacing_m, "orchard: distance between trees").min(0.5);
+  t.add("orchard_row_length_m", orchard_row_length_m, "orchard: row length").min(5);
+}
+
+void SimRouteParams::describe(core::ParamTable& t) {
+  t.add("type", type, "car: loop | random; uav: lawnmower; orchard: rows").oneOf({"loop", "random", "lawnmower", "rows"});
+  t.add("laps", laps, "loop: laps around the block ring (revisits for loop closure)").range(1, 1000);
+  t.add("random_length_m", random_length_m, "random: route length").min(50);
+  t.add("max_speed_m_s", max_speed_m_s, "top speed").min(0.1);
+  t.add("max_turn_speed_m_s", max_turn_speed_m_s, "speed cap in turns").min(0.1);
+  t.add("max_accel_m_s2", max_accel_m_s2, "longitudinal acceleration limit").min(0.05);
+  t.add("max_lateral_accel_m_s2", max_lateral_accel_m_s2, "lateral acceleration limit in turns").min(0.05);
+  t.add("turn_radius_m", turn_radius_m, "radius of corners").min(0.5);
+  t.add("lane_offset_m", lane_offset_m, "car: drive this far right of the street centre").min(0);
+  t.add("altitude_m", altitude_m, "uav: flight height above ground").min(2);
+  t.add("line_spacing_m", line_spacing_m, "uav: distance between survey lines").min(2);
+  t.add("fast_turns", fast_turns, "hard segments: intervals 'start_s+length_s' with 2.5x turn speed");
+}
+
+void SimRouteParams::checkConsistency(std::vector<std::string>& problems) const {
+  checkIntervals(fast_turns, "fast_turns", problems);
+}
+
+void SimCameraParams::describe(core::ParamTable& t) {
+  t.add("stereo", stereo, "stereo pair (true) or monocular (false)");
+  t.add("label", label, "sensor label in the rawlog");
+  t.add("width_px", width_px, "image width").range(32, 8192);
+  t.add("height_px", height_px, "image height").range(32, 8192);
+  t.add("fx_px", fx_px, "focal length x").min(1);
+  t.add("fy_px", fy_px, "focal length y").min(1);
+  t.add("cx_px", cx_px, "principal point x (0 = centre)").min(0);
+  t.add("cy_px", cy_px, "principal point y (0 = centre)").min(0);
+  t.add("k1", k1, "radial distortion k1 of the output images");
+  t.add("k2", k2, "radial distortion k2");
+  t.add("p1", p1, "tangential distortion p1");
+  t.add("p2", p2, "tangential distortion p2");
+  t.add("baseline_m", baseline_m, "stereo baseline").min(0.01);
+  t.add("rate_hz", rate_hz, "frame rate").range(0.1, 200);
+  t.add("mount_x_m", mount_x_m, "camera position on the vehicle (forward)");
+  t.add("mount_y_m", mount_y_m, "camera position on the vehicle (left)");
+  t.add("mount_z_m", mount_z_m, "camera position on the vehicle (up)");
+  t.add("mount_pitch_down_deg", mount_pitch_down_deg, "camera tilt towards the ground").range(-90, 90);
+  t.add("nadir", nadir, "camera looks straight down (UAV survey)");
+  t.add("drop_frames", drop_frames, "hard segments: intervals without frames");
+  t.add("low_rate", low_rate, "hard segments: intervals keeping every 4th frame");
+}
+
+void SimPhotometryParams::describe(core::ParamTable& t) {
+  t.add("exposure_variation", exposure_variation, "relative amplitude of slow exposure changes").range(0, 0.9);
+  t.add("exposure_period_s", exposure_period_s, "period of the exposure changes").min(0.1);
+  t.add("noise_sigma_dn", noise_sigma_dn, "Gaussian sensor noise in grey levels (0-255)").range(0, 50);
+  t.add("sun_azimuth_deg", sun_azimuth_deg, "sun direction, clockwise from north").range(0, 360);
+  t.add("sun_elevation_deg", sun_elevation_deg, "sun elevation").range(0, 90);
+  t.add("ambient", ambient, "ambient share of the illumination").range(0, 1);
+  t.add("motion_blur_samples", motion_blur_samples, "renders averaged over the exposure (0 = no blur)").range(0, 32);
+  t.add("exposure_time_s", exposure_time_s, "exposure time for motion blur").range(0, 0.2);
+  t.add("dark", dark, "hard segments: intervals rendered at 15% gain");
+  t.add("low_texture", low_texture, "hard segments: intervals with 10% contrast (fog)");
+}
+
+void SimImuParams::describe(core::ParamTable& t) {
+  t.add("enabled", enabled, "write IMU observations");
+  t.add("label", label, "sensor label");
+  t.add("rate_hz", rate_hz, "sample rate").range(10, 2000);
+  t.add("gyro_noise_density", gyro_noise_density, "gyro white noise [rad/s/sqrt(Hz)]").min(0);
+  t.add("gyro_random_walk", gyro_random_walk, "gyro bias random walk [rad/s^2/sqrt(Hz)]").min(0);
+  t.add("accel_noise_density", accel_noise_density, "accelerometer white noise [m/s^2/sqrt(Hz)]").min(0);
+  t.add("accel_random_walk", accel_random_walk, "accelerometer bias random walk [m/s^3/sqrt(Hz)]").min(0);
+  t.add("gravity_m_s2", gravity_m_s2, "gravity magnitude").range(9.7, 9.9);
+}
+
+void SimGpsParams::describe(core::ParamTable& t) {
+  t.add("enabled", enabled, "write GNSS observations");
+  t.add("label", label, "sensor label");
+  t.add("rate_hz", rate_hz, "fix rate").range(0.1, 50);
+  t.add("fix_quality", fix_quality, "NMEA quality of good fixes (1 GPS, 2 DGPS, 4 RTK fixed, 5 RTK float)").range(1, 8);
+  t.add("sigma_horizontal_m", sigma_horizontal_m, "horizontal noise per axis").min(0);
+  t.add("sigma_vertical_m", sigma_vertical_m, "vertical noise").min(0);
+  t.add("correlation_time_s", correlation_time_s, "Gauss-Markov correlation of the noise (0 = white)").min(0);
+  t.add("hdop", hdop, "reported HDOP of good fixes").min(0.1);
+  t.add("lever_x_m", lever_x_m, "antenna on the vehicle (forward)");
+  t.add("lever_y_m", lever_y_m, "antenna on the vehicle (left)");
+  t.add("lever_z_m", lever_z_m, "antenna on the vehicle (up)");
+  t.add("outages", outages, "GPS-denied intervals (tunnels): quality-0 fixes");
+  t.add("canyons", canyons, "street-canyon intervals: larger noise, HDOP and multipath jumps");
+  t.add("canyon_sigma_factor", canyon_sigma_factor, "noise multiplier in canyons").min(1);
+  t.add("canyon_hdop", canyon_hdop, "reported HDOP in canyons").min(0.1);
+  t.add("canyon_jump_probability", canyon_jump_probability, "chance of a multipath jump per fix in canyons").range(0, 1);
+  t.add("canyon_jump_m", canyon_jump_m, "size of a multipath jump").min(0);
+}
+
+void SimConfig::load(const core::IniDocument& doc) {
+  sim.loadAndValidate(doc);
+  world.loadAndValidate(doc);
+  route.loadAndValidate(doc);
+  camera.loadAndValidate(doc);
+  photometry.loadAndValidate(doc);
+  imu.loadAndValidate(doc);
+  gps.loadAndValidate(doc);
+  for (const auto& [text, key] : std::vector<std::pair<std::string, std::string>>{
+           {camera.drop_frames, "[sim_camera] drop_frames"}, {camera.low_rate, "[sim_camera] low_rate"},
+           {photometry.dark, "[sim_photometry] dark"}, {photometry.low_texture, "[sim_photometry] low_texture"},
+           {gps.outages, "[sim_gps] outages"}, {gps.canyons, "[sim_gps] canyons"}})
+    parseIntervals(text, key);
+}
+
+}  // namespace orbis::sim

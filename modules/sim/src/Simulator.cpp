@@ -1,0 +1,385 @@
+#include "orbis/sim/Simulator.h"
+
+#include <mrpt/obs/CObservationGPS.h>
+#include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CObservationImage.h>
+#include <mrpt/obs/CObservationStereoImages.h>
+#include <mrpt/poses/CPose3DQuat.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <future>
+
+#include "orbis/core/Error.h"
+#include "orbis/io/Rawlog.h"
+#include "orbis/io/Time.h"
+#include "orbis/io/Trajectory.h"
+#include "orbis/sim/SensorModels.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::sim {
+namespace {
+
+CityLayout cityLayout(const SimWorldParams& w) {
+  CityLayout L;
+  L.blocks_x = w.city_blocks_x;
+  L.blocks_y = w.city_blocks_y;
+  L.block_m = w.city_block_m;
+  L.street_width_m = w.city_street_width_m;
+  L.building_height_min_m = w.city_building_height_min_m;
+  L.building_height_max_m = std::max(w.city_building_height_min_m, w.city_building_height_max_m);
+  return L;
+}
+
+mrpt::poses::CPose3D toPose(const Eigen::Isometry3d& t) {
+  mrpt::math::CMatrixDouble44 m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = t.matrix()(r, c);
+  return mrpt::poses::CPose3D(m);
+}
+
+}  // namespace
+
+World buildWorld(const SimConfig& c) {
+  const uint64_t seed = static_cast<uint64_t>(c.sim.seed) * 1000003ULL + 17;
+  if (c.sim.scenario == "car") return makeCityWorld(cityLayout(c.world), seed, c.sim.texture_size_px);
+  if (c.sim.scenario == "uav") {
+    FieldLayout L;
+    L.size_x_m = c.world.field_size_x_m;
+    L.size_y_m = c.world.field_size_y_m;
+    L.buildings = c.world.field_buildings;
+    L.trees = c.world.field_trees;
+    return makeUavWorld(L, seed, c.sim.texture_size_px);
+  }
+  OrchardLayout L;
+  L.rows = c.world.orchard_rows;
+  L.row_spacing_m = c.world.orchard_row_spacing_m;
+  L.tree_spacing_m = c.world.orchard_tree_spacing_m;
+  L.row_length_m = c.world.orchard_row_length_m;
+  return makeOrchardWorld(L, seed, c.sim.texture_size_px);
+}
+
+Route buildRoute(const SimConfig& c) {
+  const auto& r = c.route;
+  SpeedLimits limits;
+  limits.max_speed_m_s = r.max_speed_m_s;
+  limits.max_turn_speed_m_s = r.max_turn_speed_m_s;
+  limits.max_accel_m_s2 = r.max_accel_m_s2;
+  limits.max_lateral_accel_m_s2 = r.max_lateral_accel_m_s2;
+  std::vector<Eigen::Vector2d> wp;
+  double z = 0;
+  if (c.sim.scenario == "car") {
+    if (r.type != "loop" && r.type != "random")
+      throw core::ConfigError("[sim_route] type = " + r.type + ": the car scenario drives 'loop' or 'random'");
+    const CityLayout L = cityLayout(c.world);
+    const double x0 = L.streetCoordinate(0), x1 = L.streetCoordinate(L.blocks_x);
+    const double y0 = L.streetCoordinate(0), y1 = L.streetCoordinate(L.blocks_y);
+    if (r.type == "loop") {
+      // Counter-clockwise around the ring, starting mid-way along the south street.
+      const double xm = L.streetCoordinate(L.blocks_x / 2) + L.block_m / 2;
+      wp.push_back({xm, y0});
+      for (int lap = 0; lap < r.laps; ++lap) {
+        wp.push_back({x1, y0});
+        wp.push_back({x1, y1});
+        wp.push_back({x0, y1});
+        wp.push_back({x0, y0});
+        wp.push_back({xm, y0});
+      }
+    } else {
+      Random rng(static_cast<uint64_t>(c.sim.seed) * 7919 + 3);
+      int ix = 0, iy = 0, dx = 1, dy = 0;
+      double len = 0;
+      const double pitch = L.block_m + L.street_width_m;
+      wp.push_back({L.streetCoordinate(0), L.streetCoordinate(0)});
+      while (len < r.random_length_m) {
+        // Choose among straight, left, right (never a U-turn), staying on the grid.
+        std::vector<std::pair<int, int>> options;
+        for (auto [ndx, ndy] : {std::pair{dx, dy}, std::pair{-dy, dx}, std::pair{dy, -dx}}) {
+          const int nx = ix + ndx, ny = iy + ndy;
+          if (nx >= 0 && nx <= L.blocks_x && ny >= 0 && ny <= L.blocks_y) options.push_back({ndx, ndy});
+        }
+        if (options.empty()) options.push_back({-dx, -dy});
+        const auto [ndx, ndy] = options[static_cast<size_t>(rng.uniformInt(0, static_cast<int>(options.size()) - 1))];
+        dx = ndx, dy = ndy;
+        ix += dx, iy += dy;
+        wp.push_back({L.streetCoordinate(ix), L.streetCoordinate(iy)});
+        len += pitch;
+      }
+    }
+    wp = offsetPolyline(wp, r.lane_offset_m);
+  } else if (c.sim.scenario == "uav") {
+    z = r.altitude_m;
+    const double hx = c.world.field_size_x_m / 2 - 30, hy = c.world.field_size_y_m / 2 - 30;
+    bool east = true;
+    for (double y = -hy; y <= hy + 1e-9; y += r.line_spacing_m) {
+      wp.push_back({east ? -hx : hx, y});
+      wp.push_back({east ? hx : -hx, y});
+      east = !east;
+    }
+  } else {
+    z = 0;
+    const double spacing = c.world.orchard_row_spacing_m;
+    bool east = true;
+    for (int row = 0; row + 1 < c.world.orchard_rows; ++row) {
+      const double y = (row + 0.5) * spacing;
+      wp.push_back({east ? -8.0 : c.world.orchard_row_length_m + 8, y});
+      wp.push_back({east ? c.world.orchard_row_length_m + 8 : -8.0, y});
+      east = !east;
+    }
+  }
+  const double radius = c.sim.scenario == "orchard" ? c.world.orchard_row_spacing_m / 2
+                        : c.sim.scenario == "uav"   ? r.line_spacing_m / 2
+                                                    : r.turn_radius_m;
+  return Route(wp, z, radius, limits);
+}
+
+Eigen::Isometry3d cameraMount(const SimCameraParams& p) {
+  Eigen::Matrix3d R;
+  if (p.nadir) {
+    R.col(0) = Eigen::Vector3d(0, -1, 0);
+    R.col(1) = Eigen::Vector3d(-1, 0, 0);
+    R.col(2) = Eigen::Vector3d(0, 0, -1);
+  } else {
+    const double a = p.mount_pitch_down_deg * M_PI / 180;
+    R.col(0) = Eigen::Vector3d(0, -1, 0);
+    R.col(1) = Eigen::Vector3d(-std::sin(a), 0, -std::cos(a));
+    R.col(2) = Eigen::Vector3d(std::cos(a), 0, -std::sin(a));
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = R;
+  T.translation() = Eigen::Vector3d(p.mount_x_m, p.mount_y_m, p.mount_z_m);
+  return T;
+}
+
+CameraModel cameraModel(const SimCameraParams& p) {
+  CameraModel c;
+  c.width = p.width_px;
+  c.height = p.height_px;
+  c.fx = p.fx_px;
+  c.fy = p.fy_px;
+  c.cx = p.cx_px > 0 ? p.cx_px : (p.width_px - 1) / 2.0;
+  c.cy = p.cy_px > 0 ? p.cy_px : (p.height_px - 1) / 2.0;
+  c.k1 = p.k1, c.k2 = p.k2, c.p1 = p.p1, c.p2 = p.p2;
+  return c;
+}
+
+Lighting lighting(const SimPhotometryParams& p) {
+  Lighting l;
+  const double az = p.sun_azimuth_deg * M_PI / 180, el = p.sun_elevation_deg * M_PI / 180;
+  l.sun_direction = Eigen::Vector3d(std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el));
+  l.ambient = p.ambient;
+  return l;
+}
+
+cv::Mat exposeImage(const cv::Mat& radiance, double gain, double contrast, double noise, Random& rng) {
+  cv::Mat out(radiance.rows, radiance.cols, CV_8U);
+  for (int r = 0; r < radiance.rows; ++r) {
+    const float* in = radiance.ptr<float>(r);
+    uint8_t* o = out.ptr<uint8_t>(r);
+    for (int c = 0; c < radiance.cols; ++c) {
+      const double v = 255.0 * gain * (0.5 + contrast * (in[c] - 0.5)) + (noise > 0 ? rng.gaussian(noise) : 0.0);
+      o[c] = static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+    }
+  }
+  return out;
+}
+
+namespace {
+std::string stemOf(const std::string& rawlog) {
+  fs::path p(rawlog);
+  std::string name = p.filename().string();
+  if (name.size() > 7 && name.substr(name.size() - 7) == ".rawlog") name = name.substr(0, name.size() - 7);
+  return (p.parent_path() / name).string();
+}
+
+void writeGrid(const World& w, const std::string& stem, std::vector<std::string>& files) {
+  const double res = 0.2;
+  const int cols = static_cast<int>(std::ceil((w.max_x - w.min_x) / res));
+  const int rows = static_cast<int>(std::ceil((w.max_y - w.min_y) / res));
+  cv::Mat img(rows, cols, CV_8U, cv::Scalar(254));
+  for (const auto& f : w.footprints) {
+    // Row 0 of a map_server image is the top (largest y).
+    const int c0 = static_cast<int>(std::floor((f.x0 - w.min_x) / res)), c1 = static_cast<int>(std::ceil((f.x1 - w.min_x) / res));
+    const int r0 = rows - static_cast<int>(std::ceil((f.y1 - w.min_y) / res)), r1 = rows - static_cast<int>(std::floor((f.y0 - w.min_y) / res));
+    cv::rectangle(img, cv::Rect(cv::Point(std::max(0, c0), std::max(0, r0)), cv::Point(std::min(cols, c1), std::min(rows, r1))),
+                  cv::Scalar(0), cv::FILLED);
+  }
+  const std::string pgm = stem + "_grid.pgm";
+  if (!cv::imwrite(pgm, img)) throw core::Error(pgm + ": cannot write");
+  std::ofstream yaml(stem + "_grid.yaml");
+  yaml << "image: " << fs::path(pgm).filename().string() << "\nresolution: " << res << "\norigin: [" << w.min_x << ", "
+       << w.min_y << ", 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
+  files.push_back(pgm);
+  files.push_back(stem + "_grid.yaml");
+}
+}  // namespace
+
+SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std::function<void(double)>& progress) {
+  const uint64_t seed = static_cast<uint64_t>(c.sim.seed);
+  const World world = buildWorld(c);
+  const Route route = buildRoute(c);
+  const double duration = c.sim.duration_s > 0 ? std::min(c.sim.duration_s, route.duration()) : route.duration();
+  const CameraModel cam = cameraModel(c.camera);
+  const Renderer renderer(world, cam);
+  const Lighting light = lighting(c.photometry);
+  const Eigen::Isometry3d T_body_left = cameraMount(c.camera);
+  Eigen::Isometry3d T_left_right = Eigen::Isometry3d::Identity();
+  T_left_right.translation() = Eigen::Vector3d(c.camera.baseline_m, 0, 0);
+  const io::LocalEnuFrame frame(c.sim.origin_latitude_deg, c.sim.origin_longitude_deg, c.sim.origin_altitude_m);
+  const auto drops = parseIntervals(c.camera.drop_frames, "[sim_camera] drop_frames");
+  const auto low_rate = parseIntervals(c.camera.low_rate, "[sim_camera] low_rate");
+  const auto dark = parseIntervals(c.photometry.dark, "[sim_photometry] dark");
+  const auto foggy = parseIntervals(c.photometry.low_texture, "[sim_photometry] low_texture");
+
+  SimResult result;
+  result.rawlog = out_rawlog;
+  result.duration_s = duration;
+  result.route_length_m = route.at(duration).s;
+  const std::string stem = stemOf(out_rawlog);
+  io::RawlogWriter writer(out_rawlog);
+  const std::string images_dir = writer.imagesDir();
+
+  mrpt::img::TCamera tcam;
+  tcam.ncols = static_cast<uint32_t>(cam.width);
+  tcam.nrows = static_cast<uint32_t>(cam.height);
+  tcam.setIntrinsicParamsFromValues(cam.fx, cam.fy, cam.cx, cam.cy);
+  if (cam.distorted()) tcam.setDistortionPlumbBob(cam.k1, cam.k2, cam.p1, cam.p2);
+
+  ImuModel imu(c.imu, seed);
+  GpsModel gps(c.gps, frame, seed);
+  const double t0 = c.sim.start_time_s;
+  const double cam_dt = 1.0 / c.camera.rate_hz, imu_dt = 1.0 / c.imu.rate_hz, gps_dt = 1.0 / c.gps.rate_hz;
+  size_t cam_k = 0, imu_k = 0, gps_k = 0;
+  io::Trajectory gt_camera, gt_body;
+  std::ofstream gps_truth(stem + "_gps_truth.csv");
+  gps_truth << "time_s,true_latitude_deg,true_longitude_deg,true_altitude_m,true_east_m,true_north_m,true_up_m,"
+               "fix_quality,reported_east_m,reported_north_m,reported_up_m,hdop,outage,canyon,jump\n";
+  double last_progress = -1;
+
+  auto renderAt = [&](double t, const Eigen::Isometry3d& T_body_cam, Random& rng, double gain, double contrast) {
+    RenderResult rr;
+    const int samples = std::max(1, c.photometry.motion_blur_samples);
+    cv::Mat acc;
+    for (int s = 0; s < samples; ++s) {
+      const double ts = samples == 1 ? t : t - c.photometry.exposure_time_s * (0.5 - (s + 0.5) / samples);
+      renderer.render(route.at(ts).pose() * T_body_cam, light, rr);
+      if (s == 0)
+        acc = rr.radiance.clone();
+      else
+        acc += rr.radiance;
+    }
+    if (samples > 1) acc /= samples;
+    return exposeImage(acc, gain, contrast, c.photometry.noise_sigma_dn, rng);
+  };
+
+  while (true) {
+    const double tc = cam_k * cam_dt, ti = c.imu.enabled ? imu_k * imu_dt : 1e300, tg = c.gps.enabled ? gps_k * gps_dt : 1e300;
+    const double t = std::min({tc, ti, tg});
+    if (t > duration + 1e-9) break;
+    const KinematicState k = route.at(t);
+    if (ti <= t) {
+      const auto s = imu.sample(t, k, imu_k == 0 ? 0.0 : imu_dt);
+      mrpt::obs::CObservationIMU obs;
+      obs.sensorLabel = c.imu.label;
+      obs.timestamp = io::fromUnixSeconds(t0 + t);
+      using namespace mrpt::obs;
+      obs.set(IMU_WX, s.gyro.x());
+      obs.set(IMU_WY, s.gyro.y());
+      obs.set(IMU_WZ, s.gyro.z());
+      obs.set(IMU_X_ACC, s.accel.x());
+      obs.set(IMU_Y_ACC, s.accel.y());
+      obs.set(IMU_Z_ACC, s.accel.z());
+      writer.write(obs);
+      ++imu_k;
+      ++result.imu_samples;
+      continue;
+    }
+    if (tg <= t) {
+      const auto s = gps.sample(t, t0 + t, k, gps_dt);
+      auto obs = io::makeGpsObservation(s.fix, c.gps.label);
+      obs->sensorPose = mrpt::poses::CPose3D(c.gps.lever_x_m, c.gps.lever_y_m, c.gps.lever_z_m, 0, 0, 0);
+      writer.write(*obs);
+      const Eigen::Vector3d geo = frame.toGeodetic(s.true_enu);
+      char line[512];
+      std::snprintf(line, sizeof(line), "%.6f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%.4f,%.4f,%.4f,%.2f,%d,%d,%d\n", t0 + t,
+                    geo.x(), geo.y(), geo.z(), s.true_enu.x(), s.true_enu.y(), s.true_enu.z(), s.fix.fix_quality,
+                    s.reported_enu.x(), s.reported_enu.y(), s.reported_enu.z(), s.fix.hdop, s.outage, s.canyon, s.jump);
+      gps_truth << line;
+      ++gps_k;
+      ++result.gps_fixes;
+      continue;
+    }
+    // Camera frame.
+    const size_t index = cam_k++;
+    if (inAny(drops, t) || (inAny(low_rate, t) && index % 4 != 0)) continue;
+    const double gain = (1 + c.photometry.exposure_variation * std::sin(2 * M_PI * t / c.photometry.exposure_period_s)) *
+                        (inAny(dark, t) ? 0.15 : 1.0);
+    const double contrast = inAny(foggy, t) ? 0.1 : 1.0;
+    const Eigen::Isometry3d T_world_left = k.pose() * T_body_left;
+    char name[64];
+    std::snprintf(name, sizeof(name), "%06zu", index);
+    const std::vector<int> png{cv::IMWRITE_PNG_COMPRESSION, c.sim.png_compression};
+    const mrpt::Clock::time_point stamp = io::fromUnixSeconds(t0 + t);
+    if (c.camera.stereo) {
+      Random rng_l = Random::derived(seed, 0x3333, 2 * index), rng_r = Random::derived(seed, 0x3333, 2 * index + 1);
+      auto right_future = std::async(std::launch::async, [&] { return renderAt(t, T_body_left * T_left_right, rng_r, gain, contrast); });
+      const cv::Mat left = renderAt(t, T_body_left, rng_l, gain, contrast);
+      const cv::Mat right = right_future.get();
+      const std::string ln = std::string(name) + "_left.png", rn = std::string(name) + "_right.png";
+      if (!cv::imwrite((fs::path(images_dir) / ln).string(), left, png) || !cv::imwrite((fs::path(images_dir) / rn).string(), right, png))
+        throw core::Error(images_dir + ": cannot write images");
+      mrpt::obs::CObservationStereoImages obs;
+      obs.sensorLabel = c.camera.label;
+      obs.timestamp = stamp;
+      obs.imageLeft.setExternalStorage(ln);
+      obs.imageRight.setExternalStorage(rn);
+      obs.hasImageRight = true;
+      obs.leftCamera = tcam;
+      obs.rightCamera = tcam;
+      obs.cameraPose = mrpt::poses::CPose3DQuat(toPose(T_body_left));
+      obs.rightCameraPose = mrpt::poses::CPose3DQuat(toPose(T_left_right));
+      writer.write(obs);
+    } else {
+      Random rng = Random::derived(seed, 0x3333, 2 * index);
+      const cv::Mat img = renderAt(t, T_body_left, rng, gain, contrast);
+      const std::string n = std::string(name) + ".png";
+      if (!cv::imwrite((fs::path(images_dir) / n).string(), img, png)) throw core::Error(images_dir + ": cannot write images");
+      mrpt::obs::CObservationImage obs;
+      obs.sensorLabel = c.camera.label;
+      obs.timestamp = stamp;
+      obs.image.setExternalStorage(n);
+      obs.cameraParams = tcam;
+      obs.cameraPose = toPose(T_body_left);
+      writer.write(obs);
+    }
+    ++result.frames;
+    const double ts = io::toUnixSeconds(stamp);
+    gt_camera.push_back({ts, T_world_left});
+    gt_body.push_back({ts, k.pose()});
+    if (progress && t / duration - last_progress >= 0.01) {
+      last_progress = t / duration;
+      progress(last_progress);
+    }
+  }
+  writer.close();
+  io::writeTum(stem + "_gt_camera.tum", gt_camera);
+  io::writeTum(stem + "_gt_body.tum", gt_body);
+  {
+    std::ofstream origin(stem + "_origin.txt");
+    char buf[160];
+    std::snprintf(buf, sizeof(buf), "%.9f %.9f %.4f\n", c.sim.origin_latitude_deg, c.sim.origin_longitude_deg, c.sim.origin_altitude_m);
+    origin << "# latitude_deg longitude_deg altitude_m of the ENU origin (x east, y north, z up)\n" << buf;
+  }
+  result.files = {stem + "_gt_camera.tum", stem + "_gt_body.tum", stem + "_gps_truth.csv", stem + "_origin.txt"};
+  writeGrid(world, stem, result.files);
+  if (progress) progress(1.0);
+  return result;
+}
+
+}  // namespace orbis::sim

@@ -1,0 +1,271 @@
+// The simulator's outputs against their ground truth: stereo ORB disparities, IMU integration,
+// GNSS error statistics, determinism.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <opencv2/features2d.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "orbis/io/Rawlog.h"
+#include "orbis/sim/SensorModels.h"
+#include "orbis/sim/Simulator.h"
+
+using namespace orbis;
+using namespace orbis::sim;
+namespace fs = std::filesystem;
+
+namespace {
+SimConfig carConfig() {
+  SimConfig c;
+  c.sim.texture_size_px = 512;
+  return c;
+}
+}  // namespace
+
+TEST(Stereo, OrbMatchesHaveGroundTruthDisparity) {
+  const SimConfig c = carConfig();
+  const World world = buildWorld(c);
+  const Route route = buildRoute(c);
+  const CameraModel cam = cameraModel(c.camera);
+  const Renderer renderer(world, cam);
+  const Lighting light = lighting(c.photometry);
+  const Eigen::Isometry3d T_body_left = cameraMount(c.camera);
+  Eigen::Isometry3d T_lr = Eigen::Isometry3d::Identity();
+  T_lr.translation().x() = c.camera.baseline_m;
+  size_t total = 0, within_1px = 0;
+  std::vector<double> errors;
+  for (double t : {5.0, 20.0, 40.0}) {
+    const Eigen::Isometry3d T_wl = route.at(t).pose() * T_body_left;
+    RenderResult L, R;
+    renderer.render(T_wl, light, L);
+    renderer.render(T_wl * T_lr, light, R);
+    Random rng(1);
+    const cv::Mat left = exposeImage(L.radiance, 1.0, 1.0, 2.0, rng), right = exposeImage(R.radiance, 1.0, 1.0, 2.0, rng);
+    auto orb = cv::ORB::create(2000);
+    std::vector<cv::KeyPoint> kl, kr;
+    cv::Mat dl, dr;
+    orb->detectAndCompute(left, cv::noArray(), kl, dl);
+    orb->detectAndCompute(right, cv::noArray(), kr, dr);
+    ASSERT_GT(kl.size(), 500u) << "too few ORB features in a simulated image at t=" << t;
+    cv::BFMatcher matcher(cv::NORM_HAMMING, true);
+    std::vector<cv::DMatch> matches;
+    matcher.match(dl, dr, matches);
+    for (const auto& m : matches) {
+      const auto& a = kl[m.queryIdx].pt;
+      const auto& b = kr[m.trainIdx].pt;
+      if (m.distance > 40 || std::abs(a.y - b.y) > 1.0 || a.x - b.x <= 0.5) continue;
+      // Full-resolution keypoints only: coarser octaves quantise positions to 1.2^n pixels.
+      if (kl[m.queryIdx].octave != 0 || kr[m.trainIdx].octave != 0) continue;
+      // Ground-truth disparity from the depth buffer, away from depth edges.
+      const int u = static_cast<int>(std::lround(a.x)), v = static_cast<int>(std::lround(a.y));
+      if (u < 2 || v < 2 || u >= cam.width - 2 || v >= cam.height - 2) continue;
+      const cv::Mat patch = L.depth(cv::Rect(u - 2, v - 2, 5, 5));
+      double mn, mx;
+      cv::minMaxLoc(patch, &mn, &mx);
+      if (!std::isfinite(mx) || mx > 1.03 * mn) continue;
+      // Depth at the sub-pixel keypoint: ray through (a.x, a.y) hits the plane seen at (u, v).
+      const double z = L.depth.at<float>(v, u);
+      const double gt = cam.fx * c.camera.baseline_m / z;
+      const double err = (a.x - b.x) - gt;
+      errors.push_back(std::abs(err));
+      ++total;
+      if (std::abs(err) < 1.0) ++within_1px;
+    }
+  }
+  // Measured: 645 level-0 matches, median error 0.22 px (integer keypoint positions), 98.8%
+  // within 1 px; the bounds leave a margin for texture changes.
+  ASSERT_GT(total, 300u);
+  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+  const double median = errors[errors.size() / 2];
+  std::printf("stereo: %zu matches, median |disparity error| %.3f px, %.1f%% within 1 px\n", total, median,
+              100.0 * within_1px / total);
+  EXPECT_LT(median, 0.5);
+  EXPECT_GT(static_cast<double>(within_1px) / total, 0.8);
+}
+
+namespace {
+/** Strapdown integration of IMU samples from the true initial state; returns final position. */
+Eigen::Vector3d integrate(const Route& route, ImuModel& imu, double rate, double T, double g, double* rot_err_deg) {
+  const double dt = 1.0 / rate;
+  KinematicState k0 = route.at(0);
+  Eigen::Matrix3d R = k0.pose().linear();
+  Eigen::Vector3d v = k0.velocity, p = k0.position;
+  ImuSample prev = imu.sample(0, k0, 0);
+  const int n = static_cast<int>(std::lround(T * rate));
+  for (int i = 1; i <= n; ++i) {
+    const double t = i * dt;
+    const ImuSample s = imu.sample(t, route.at(t), dt);
+    // Trapezoidal: average of consecutive samples over the interval.
+    const Eigen::Vector3d w = 0.5 * (prev.gyro + s.gyro), f = 0.5 * (prev.accel + s.accel);
+    const Eigen::Matrix3d R_mid = R * Eigen::AngleAxisd(0.5 * w.norm() * dt, w.normalized()).toRotationMatrix();
+    const Eigen::Vector3d a = R_mid * f - Eigen::Vector3d(0, 0, g);
+    p += v * dt + 0.5 * a * dt * dt;
+    v += a * dt;
+    if (w.norm() > 0) R = R * Eigen::AngleAxisd(w.norm() * dt, w.normalized()).toRotationMatrix();
+    prev = s;
+  }
+  const Eigen::Matrix3d Rt = route.at(n * dt).pose().linear();
+  if (rot_err_deg) *rot_err_deg = Eigen::AngleAxisd(Rt.transpose() * R).angle() * 180 / M_PI;
+  return p;
+}
+}  // namespace
+
+TEST(Imu, NoiseFreeIntegrationReturnsTheMotion) {
+  SimConfig c = carConfig();
+  c.imu.gyro_noise_density = c.imu.gyro_random_walk = c.imu.accel_noise_density = c.imu.accel_random_walk = 0;
+  const Route route = buildRoute(c);
+  ImuModel imu(c.imu, 1);
+  double rot = 0;
+  // 30 s from the start includes the first corner.
+  const Eigen::Vector3d p = integrate(route, imu, c.imu.rate_hz, 30.0, c.imu.gravity_m_s2, &rot);
+  const Eigen::Vector3d truth = route.at(30.0).position;
+  std::printf("noise-free IMU: %.4f m after 30 s (%.1f m travelled), rotation %.5f deg\n", (p - truth).norm(),
+              route.at(30.0).s, rot);
+  // What remains is the sampling of the yaw-rate step where a straight meets an arc (the route
+  // has no clothoids): a few mm per corner, far below the noise bounds of the next test.
+  EXPECT_LT((p - truth).norm(), 0.3);
+  EXPECT_LT(rot, 0.1);
+}
+
+TEST(Imu, NoisyIntegrationErrorMatchesTheNoiseModel) {
+  SimConfig c = carConfig();
+  const Route route = buildRoute(c);
+  const double T = 10.0;
+  // Predicted 1-sigma position error per axis after T seconds (standard strapdown results):
+  // accelerometer white noise, accelerometer bias walk, and gyro white noise tilting gravity.
+  const double qa = c.imu.accel_noise_density, ba = c.imu.accel_random_walk, qg = c.imu.gyro_noise_density;
+  const double bg = c.imu.gyro_random_walk, g = c.imu.gravity_m_s2;
+  const double s_white = qa * std::pow(T, 1.5) / std::sqrt(3.0);
+  const double s_walk = ba * std::pow(T, 2.5) / std::sqrt(20.0);
+  const double s_tilt = g * qg * std::pow(T, 2.5) / std::sqrt(20.0);
+  const double s_gbias = g * bg * std::pow(T, 3.5) / std::sqrt(252.0);
+  // Two tilt axes affect the horizontal plane; per-axis sum of variances, times 3 axes.
+  const double per_axis = std::sqrt(s_white * s_white + s_walk * s_walk + s_tilt * s_tilt + s_gbias * s_gbias);
+  double sq = 0;
+  const int runs = 24;
+  for (int seed = 0; seed < runs; ++seed) {
+    ImuModel imu(c.imu, 1000 + seed);
+    const Eigen::Vector3d p = integrate(route, imu, c.imu.rate_hz, T, g, nullptr);
+    sq += (p - route.at(T).position).squaredNorm();
+  }
+  const double rms = std::sqrt(sq / runs);
+  const double predicted = std::sqrt(3.0) * per_axis;
+  std::printf("noisy IMU: rms 3-D error %.3f m after %.0f s over %d seeds, predicted %.3f m\n", rms, T, runs, predicted);
+  EXPECT_GT(rms, 0.5 * predicted);
+  EXPECT_LT(rms, 2.0 * predicted);
+}
+
+TEST(Gps, ErrorStatisticsMatchTheConfiguration) {
+  SimConfig c = carConfig();
+  c.gps.outages = "100+30";
+  c.gps.canyons = "200+100";
+  c.gps.canyon_jump_probability = 0.1;
+  c.route.laps = 4;
+  const Route route = buildRoute(c);
+  const io::LocalEnuFrame frame(c.sim.origin_latitude_deg, c.sim.origin_longitude_deg, c.sim.origin_altitude_m);
+  GpsModel gps(c.gps, frame, 5);
+  const double dt = 1.0 / c.gps.rate_hz;
+  std::vector<double> ex, ey, ez, cx;
+  size_t outage_fixes = 0, outage_total = 0, jumps = 0, canyon_fixes = 0;
+  for (double t = 0; t < std::min(route.duration(), 400.0); t += dt) {
+    const auto s = gps.sample(t, 1e9 + t, route.at(t), dt);
+    if (t >= 100 && t < 130) {
+      ++outage_total;
+      if (s.fix.fix_quality == 0) ++outage_fixes;
+      continue;
+    }
+    ASSERT_EQ(s.fix.fix_quality, c.gps.fix_quality);
+    // Reported lat/lon converted back: what a consumer sees.
+    const Eigen::Vector3d enu = frame.toEnu(s.fix.latitude_deg, s.fix.longitude_deg, s.fix.altitude_m);
+    const Eigen::Vector3d e = enu - s.true_enu;
+    if (s.canyon) {
+      ++canyon_fixes;
+      if (s.jump) ++jumps;
+      else cx.push_back(e.x());
+      EXPECT_DOUBLE_EQ(s.fix.hdop, c.gps.canyon_hdop);
+      continue;
+    }
+    EXPECT_DOUBLE_EQ(s.fix.hdop, c.gps.hdop);
+    ex.push_back(e.x());
+    ey.push_back(e.y());
+    ez.push_back(e.z());
+  }
+  auto stdev = [](const std::vector<double>& v) {
+    double m = 0, s = 0;
+    for (double x : v) m += x;
+    m /= v.size();
+    for (double x : v) s += (x - m) * (x - m);
+    return std::sqrt(s / (v.size() - 1));
+  };
+  std::printf("GNSS: %zu open-sky fixes, sigma e/n/u %.3f %.3f %.3f m; %zu canyon fixes, %zu jumps\n", ex.size(),
+              stdev(ex), stdev(ey), stdev(ez), canyon_fixes, jumps);
+  ASSERT_GT(ex.size(), 1000u);
+  // Sample std of n >= 1000 normals is within 10% of sigma with overwhelming probability.
+  EXPECT_NEAR(stdev(ex), c.gps.sigma_horizontal_m, 0.1 * c.gps.sigma_horizontal_m);
+  EXPECT_NEAR(stdev(ey), c.gps.sigma_horizontal_m, 0.1 * c.gps.sigma_horizontal_m);
+  EXPECT_NEAR(stdev(ez), c.gps.sigma_vertical_m, 0.1 * c.gps.sigma_vertical_m);
+  EXPECT_NEAR(stdev(cx), c.gps.sigma_horizontal_m * c.gps.canyon_sigma_factor, 0.2 * c.gps.sigma_horizontal_m * c.gps.canyon_sigma_factor);
+  EXPECT_EQ(outage_fixes, outage_total);
+  EXPECT_EQ(outage_total, 150u);  // 30 s at 5 Hz
+  EXPECT_EQ(canyon_fixes, 500u);  // 100 s at 5 Hz
+  // Jumps: binomial(500, 0.1): mean 50, sd 6.7.
+  EXPECT_GT(jumps, 25u);
+  EXPECT_LT(jumps, 75u);
+}
+
+TEST(Simulator, SameSeedGivesByteIdenticalOutput) {
+  SimConfig c = carConfig();
+  c.sim.duration_s = 1.0;
+  c.sim.texture_size_px = 128;
+  c.camera.width_px = 160;
+  c.camera.height_px = 120;
+  c.camera.fx_px = c.camera.fy_px = 125;
+  const fs::path dir = fs::temp_directory_path() / ("orbis_sim_det_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const auto a = simulate(c, (dir / "a" / "s.rawlog").string());
+  const auto b = simulate(c, (dir / "b" / "s.rawlog").string());
+  EXPECT_EQ(a.frames, 11u);
+  EXPECT_EQ(a.imu_samples, 201u);
+  auto bytes = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  size_t compared = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir / "a")) {
+    if (!e.is_regular_file()) continue;
+    const fs::path rel = fs::relative(e.path(), dir / "a");
+    EXPECT_EQ(bytes(e.path()), bytes(dir / "b" / rel)) << rel;
+    ++compared;
+  }
+  EXPECT_GT(compared, 20u);
+  c.sim.seed = 2;
+  const auto d = simulate(c, (dir / "c" / "s.rawlog").string());
+  EXPECT_NE(bytes(dir / "a/s_Images/000005_left.png"), bytes(dir / "c/s_Images/000005_left.png"));
+  fs::remove_all(dir);
+}
+
+TEST(Route, LoopRevisitsAndRespectsLimits) {
+  SimConfig c = carConfig();
+  const Route route = buildRoute(c);
+  double max_lat = 0, max_speed = 0;
+  for (double t = 0; t < route.duration(); t += 0.05) {
+    const auto k = route.at(t);
+    max_speed = std::max(max_speed, k.speed);
+    max_lat = std::max(max_lat, std::abs(k.speed * k.yaw_rate));
+  }
+  EXPECT_LE(max_speed, c.route.max_speed_m_s + 1e-9);
+  EXPECT_LE(max_lat, c.route.max_lateral_accel_m_s2 + 1e-6);
+  // Two laps: the car passes the start again after one lap.
+  const auto start = route.at(0).position;
+  double closest = 1e9;
+  for (double t = route.duration() * 0.4; t < route.duration() * 0.6; t += 0.1)
+    closest = std::min(closest, (route.at(t).position - start).norm());
+  EXPECT_LT(closest, 1.0);
+}
