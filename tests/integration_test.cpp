@@ -189,3 +189,34 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
   }
   EXPECT_EQ(n, 3u);
 }
+
+TEST(Cli, SimulateWritesALogThatInspectAndRawlogEditRead) {
+  test::TempDir d("simulate");
+  const std::string set = " --set sim.duration_s=3 --set sim_camera.width_px=320 --set sim_camera.height_px=240"
+                          " --set sim_camera.fx_px=250 --set sim_camera.fy_px=250 --set sim.texture_size_px=256";
+  const auto r = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) +
+                           "/rawlogs/car_stereo_gps.ini -o " + d / "car.rawlog" + set);
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto i = test::run(test::orbis() + " inspect --json " + d / "car.rawlog");
+  ASSERT_EQ(i.rc, 0) << i.output;
+  const auto j = nlohmann::json::parse(i.output.substr(i.output.find('{')));
+  std::map<std::string, nlohmann::json> by;
+  for (const auto& l : j["labels"]) by[l["label"]] = l;
+  EXPECT_EQ(by["STEREO"]["count"], 31);  // 3 s at 10 Hz, both ends
+  EXPECT_EQ(by["STEREO"]["images_missing"], 0);
+  EXPECT_EQ(by["STEREO"]["image_width"], 320);
+  EXPECT_NEAR(by["IMU"]["rate_hz"].get<double>(), 200, 0.1);
+  // The car accelerates at 1.5 m/s^2 from the start: |f| = sqrt(9.81^2 + 1.5^2) = 9.924.
+  EXPECT_NEAR(by["IMU"]["mean_gravity_m_s2"].get<double>(), std::hypot(9.81, 1.5), 0.02);
+  EXPECT_EQ(by["GPS"]["count"], 16);
+  EXPECT_NEAR(by["GPS"]["rate_hz"].get<double>(), 5, 0.01);
+  EXPECT_EQ(j["roles"]["stereo"], "STEREO");
+  if (test::haveRawlogEdit()) EXPECT_EQ(test::rawlogEditObjects(d / "car.rawlog"), 31 + 601 + 16);
+  EXPECT_EQ(io::readTum(d / "car_gt_camera.tum").size(), 31u);
+  EXPECT_EQ(io::readTum(d / "car_gt_body.tum").size(), 31u);
+  for (const char* f : {"car_gps_truth.csv", "car_origin.txt", "car_grid.pgm", "car_grid.yaml", "car.config_effective.ini"})
+    EXPECT_TRUE(fs::exists(d.path / f)) << f;
+  const auto bad = test::run(test::orbis() + " simulate -o " + d / "x.rawlog --set sim_gps.outages=10-5");
+  EXPECT_EQ(bad.rc, 2) << bad.output;
+  EXPECT_NE(bad.output.find("start_s+length_s"), std::string::npos) << bad.output;
+}

@@ -27,5 +27,6 @@ Runner addImportVerb(CLI::App& app, CommonOptions& common);
 Runner addInspectVerb(CLI::App& app, CommonOptions& common);
 Runner addEvalVerb(CLI::App& app, CommonOptions& common);
 Runner addSimulateVerb(CLI::App& app, CommonOptions& common);
+Runner addBenchVerb(CLI::App& app, CommonOptions& common);
 
 }  // namespace orbis::app

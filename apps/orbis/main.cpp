@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
   runners["inspect"] = app::addInspectVerb(app, common);
   runners["eval"] = app::addEvalVerb(app, common);
   runners["simulate"] = app::addSimulateVerb(app, common);
+  runners["bench"] = app::addBenchVerb(app, common);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -81,28 +81,42 @@ Route::Route(const std::vector<Eigen::Vector2d>& wp_in, double z, double radius,
   const double ds = 0.25;
   const size_t n = static_cast<size_t>(std::ceil(s / ds)) + 1;
   s_.resize(n);
-  v_.resize(n);
+  std::vector<double> curvature(n, 0.0);
   for (size_t i = 0; i < n; ++i) {
     s_[i] = std::min(s, i * ds);
-    // Curvature of the cell on either side, so that no cell entering an arc is too fast.
+    // Curvature of the cells on either side, so that no cell entering an arc is too fast.
     Eigen::Vector2d p;
-    double h, k = 0;
+    double h;
     for (double probe : {s_[i] - ds, s_[i], s_[i] + ds}) {
       double kp;
       geometry(std::clamp(probe, 0.0, s), p, h, kp);
-      if (std::abs(kp) > std::abs(k)) k = kp;
+      if (std::abs(kp) > std::abs(curvature[i])) curvature[i] = kp;
     }
-    double v = L.max_speed_m_s;
-    if (std::abs(k) > 1e-9) v = std::min({v, L.max_turn_speed_m_s, std::sqrt(L.max_lateral_accel_m_s2 / std::abs(k))});
-    v_[i] = v;
   }
-  v_[0] = std::min(v_[0], L.start_speed_m_s);
-  for (size_t i = 1; i < n; ++i)
-    v_[i] = std::min(v_[i], std::sqrt(v_[i - 1] * v_[i - 1] + 2 * L.max_accel_m_s2 * (s_[i] - s_[i - 1])));
-  for (size_t i = n - 1; i-- > 0;)
-    v_[i] = std::min(v_[i], std::sqrt(v_[i + 1] * v_[i + 1] + 2 * L.max_accel_m_s2 * (s_[i + 1] - s_[i])));
-  times_.assign(n, 0.0);
-  for (size_t i = 1; i < n; ++i) times_[i] = times_[i - 1] + 2 * (s_[i] - s_[i - 1]) / (v_[i] + v_[i - 1]);
+  std::vector<bool> fast(n, false);
+  auto profile = [&]() {
+    v_.assign(n, 0.0);
+    for (size_t i = 0; i < n; ++i) {
+      const double f = fast[i] ? 2.5 : 1.0;
+      double v = L.max_speed_m_s;
+      if (std::abs(curvature[i]) > 1e-9)
+        v = std::min({v, f * L.max_turn_speed_m_s, std::sqrt(f * L.max_lateral_accel_m_s2 / std::abs(curvature[i]))});
+      v_[i] = v;
+    }
+    v_[0] = std::min(v_[0], L.start_speed_m_s);
+    for (size_t i = 1; i < n; ++i)
+      v_[i] = std::min(v_[i], std::sqrt(v_[i - 1] * v_[i - 1] + 2 * L.max_accel_m_s2 * (s_[i] - s_[i - 1])));
+    for (size_t i = n - 1; i-- > 0;)
+      v_[i] = std::min(v_[i], std::sqrt(v_[i + 1] * v_[i + 1] + 2 * L.max_accel_m_s2 * (s_[i + 1] - s_[i])));
+    times_.assign(n, 0.0);
+    for (size_t i = 1; i < n; ++i) times_[i] = times_[i - 1] + 2 * (s_[i] - s_[i - 1]) / (v_[i] + v_[i - 1]);
+  };
+  profile();
+  if (!L.fast_windows_s.empty()) {
+    for (size_t i = 0; i < n; ++i)
+      for (const auto& [a, b] : L.fast_windows_s) fast[i] = fast[i] || (times_[i] >= a && times_[i] < b);
+    profile();
+  }
 }
 
 void Route::geometry(double s, Eigen::Vector2d& p, double& heading, double& curvature) const {

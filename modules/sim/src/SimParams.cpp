@@ -68,6 +68,8 @@ void SimWorldParams::describe(core::ParamTable& t) {
 void SimRouteParams::describe(core::ParamTable& t) {
   t.add("type", type, "car: loop | random; uav: lawnmower; orchard: rows").oneOf({"loop", "random", "lawnmower", "rows"});
   t.add("laps", laps, "loop: laps around the block ring (revisits for loop closure)").range(1, 1000);
+  t.add("loop_start_fraction", loop_start_fraction, "loop: start point along the ring (0..1)").range(0, 1);
+  t.add("loop_clockwise", loop_clockwise, "loop: drive clockwise (a second agent in the other direction)");
   t.add("random_length_m", random_length_m, "random: route length").min(50);
   t.add("max_speed_m_s", max_speed_m_s, "top speed").min(0.1);
   t.add("max_turn_speed_m_s", max_turn_speed_m_s, "speed cap in turns").min(0.1);

@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -72,6 +73,8 @@ Route buildRoute(const SimConfig& c) {
   limits.max_turn_speed_m_s = r.max_turn_speed_m_s;
   limits.max_accel_m_s2 = r.max_accel_m_s2;
   limits.max_lateral_accel_m_s2 = r.max_lateral_accel_m_s2;
+  for (const auto& w : parseIntervals(r.fast_turns, "[sim_route] fast_turns"))
+    limits.fast_windows_s.emplace_back(w.start_s, w.start_s + w.length_s);
   std::vector<Eigen::Vector2d> wp;
   double z = 0;
   if (c.sim.scenario == "car") {
@@ -81,15 +84,21 @@ Route buildRoute(const SimConfig& c) {
     const double x0 = L.streetCoordinate(0), x1 = L.streetCoordinate(L.blocks_x);
     const double y0 = L.streetCoordinate(0), y1 = L.streetCoordinate(L.blocks_y);
     if (r.type == "loop") {
-      // Counter-clockwise around the ring, starting mid-way along the south street.
-      const double xm = L.streetCoordinate(L.blocks_x / 2) + L.block_m / 2;
-      wp.push_back({xm, y0});
+      // Around the ring of outer streets, from a point at loop_start_fraction of its length.
+      std::vector<Eigen::Vector2d> ring{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+      if (r.loop_clockwise) std::reverse(ring.begin() + 1, ring.end());
+      const double perimeter = 2 * ((x1 - x0) + (y1 - y0));
+      double d = r.loop_start_fraction * perimeter;
+      size_t edge = 0;
+      while (edge < 3 && d > (ring[(edge + 1) % 4] - ring[edge]).norm()) {
+        d -= (ring[(edge + 1) % 4] - ring[edge]).norm();
+        ++edge;
+      }
+      const Eigen::Vector2d start = ring[edge] + d * (ring[(edge + 1) % 4] - ring[edge]).normalized();
+      wp.push_back(start);
       for (int lap = 0; lap < r.laps; ++lap) {
-        wp.push_back({x1, y0});
-        wp.push_back({x1, y1});
-        wp.push_back({x0, y1});
-        wp.push_back({x0, y0});
-        wp.push_back({xm, y0});
+        for (size_t k = 1; k <= 4; ++k) wp.push_back(ring[(edge + k) % 4]);
+        wp.push_back(start);
       }
     } else {
       Random rng(static_cast<uint64_t>(c.sim.seed) * 7919 + 3);

@@ -79,7 +79,7 @@ cv::Mat facade(Random& rng, int size, double ppm) {
 cv::Mat asphalt(Random& rng, int size) {
   cv::Mat img = octaves(rng, size, 8, 6, 0.6) * 0.3 + 0.25;
   blobs(img, rng, size * 2, 1, 4, 0.05f, 0.7f);  // gravel
-  blobs(img, rng, size / 16, 6, size / 12.0, 0.15f, 0.45f);  // patches and stains
+  blobs(img, rng, size / 16, 6, std::min(size / 12.0, 40.0), 0.15f, 0.45f);  // patches and stains
   for (int i = 0; i < size / 64; ++i) {  // cracks
     cv::Point p(rng.uniformInt(0, size - 1), rng.uniformInt(0, size - 1));
     for (int k = 0; k < 12; ++k) {
@@ -94,6 +94,8 @@ cv::Mat asphalt(Random& rng, int size) {
 cv::Mat organic(Random& rng, int size, double base, double contrast, int blob_count, double blob_r) {
   cv::Mat img = octaves(rng, size, 8, 7, 0.65) * contrast + base;
   blobs(img, rng, blob_count, 1, blob_r, static_cast<float>(base - contrast), static_cast<float>(base + contrast));
+  // Mid-size clumps (bushes, stones, leaf clusters): corners at the scales FAST sees.
+  blobs(img, rng, size / 3, 2, 9, static_cast<float>(base - 1.5 * contrast), static_cast<float>(base + 1.5 * contrast));
   return img;
 }
 

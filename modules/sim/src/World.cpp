@@ -5,6 +5,11 @@
 #include "orbis/sim/Random.h"
 
 namespace orbis::sim {
+namespace {
+// Ground textures are large so that their tiling period (size / pixels-per-metre) exceeds what
+// one image sees: repeated patterns would make place recognition and matching ambiguous.
+int groundSize(int tex) { return std::max(tex, 2048); }
+}  // namespace
 
 int World::addTexture(Texture t) {
   textures.push_back(std::move(t));
@@ -55,7 +60,7 @@ void World::addGround(double x0, double y0, double x1, double y1, double z, int 
 World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
   World w;
   Random rng(seed);
-  const int asphalt = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 1, tex, 80));
+  const int asphalt = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 1, groundSize(tex), 80));
   const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 2, tex, 20));
   std::vector<int> facades;
   for (int i = 0; i < 8; ++i) facades.push_back(w.addTexture(makeTexture(TextureKind::Facade, seed + 10 + i, tex, tex / 24.0)));
@@ -90,8 +95,8 @@ World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
 World makeUavWorld(const FieldLayout& L, uint64_t seed, int tex) {
   World w;
   Random rng(seed);
-  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, tex, 20));
-  const int soil = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 2, tex, 25));
+  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, groundSize(tex), 12));
+  const int soil = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 2, groundSize(tex), 14));
   const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 3, tex, 25));
   const int facade = w.addTexture(makeTexture(TextureKind::Facade, seed + 4, tex, tex / 24.0));
   const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 5, tex, 40));
@@ -104,8 +109,11 @@ World makeUavWorld(const FieldLayout& L, uint64_t seed, int tex) {
   const double field = 50;
   for (double x = w.min_x; x < w.max_x; x += field)
     for (double y = w.min_y; y < w.max_y; y += field)
+    {
       w.addGround(x, y, std::min(x + field, w.max_x), std::min(y + field, w.max_y), 0.0,
                   rng.uniform() < 0.6 ? grass : soil, static_cast<float>(rng.uniform(0.7, 1.2)));
+      w.quads.back().tex_offset_m = {rng.uniform(0, 170), rng.uniform(0, 170)};  // a different patch each
+    }
   for (int i = 0; i < L.buildings; ++i) {
     const double cx = rng.uniform(w.min_x + 20, w.max_x - 20), cy = rng.uniform(w.min_y + 20, w.max_y - 20);
     const double sx = rng.uniform(8, 25), sy = rng.uniform(8, 25), h = rng.uniform(4, 12);
@@ -123,7 +131,7 @@ World makeUavWorld(const FieldLayout& L, uint64_t seed, int tex) {
 World makeOrchardWorld(const OrchardLayout& L, uint64_t seed, int tex) {
   World w;
   Random rng(seed);
-  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, tex, 60));
+  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, groundSize(tex), 60));
   const int bark = w.addTexture(makeTexture(TextureKind::Bark, seed + 2, tex, 80));
   const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 3, tex, 50));
   const double margin = 25;

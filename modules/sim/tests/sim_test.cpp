@@ -77,7 +77,7 @@ TEST(Stereo, OrbMatchesHaveGroundTruthDisparity) {
       if (std::abs(err) < 1.0) ++within_1px;
     }
   }
-  // Measured: 645 level-0 matches, median error 0.22 px (integer keypoint positions), 98.8%
+  // Measured: 533 level-0 matches, median error 0.26 px (integer keypoint positions), 98.7%
   // within 1 px; the bounds leave a margin for texture changes.
   ASSERT_GT(total, 300u);
   std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());

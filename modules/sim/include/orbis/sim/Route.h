@@ -18,6 +18,9 @@ struct SpeedLimits {
   double max_accel_m_s2 = 1.5;
   double max_lateral_accel_m_s2 = 3.0;
   double start_speed_m_s = 0.5;
+  /** Time windows [start, end) (s) in which turn speed and lateral limits are raised 2.5x:
+   * the "fast turns" hard segments. Applied on a second pass, so they hold approximately. */
+  std::vector<std::pair<double, double>> fast_windows_s;
 };
 
 struct KinematicState {

@@ -48,6 +48,8 @@ struct SimWorldParams : core::ParamsBase<SimWorldParams> {
 struct SimRouteParams : core::ParamsBase<SimRouteParams> {
   std::string type = "loop";  ///< loop | random (car), lawnmower (uav), rows (orchard)
   int laps = 2;
+  double loop_start_fraction = 0.05;  ///< where on the ring the loop starts (0..1 of its length)
+  bool loop_clockwise = false;
   double random_length_m = 1000;
   double max_speed_m_s = 10, max_turn_speed_m_s = 5, max_accel_m_s2 = 1.5, max_lateral_accel_m_s2 = 3;
   double turn_radius_m = 7, lane_offset_m = 3;

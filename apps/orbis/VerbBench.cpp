@@ -1,0 +1,182 @@
+// orbis bench [--case NAME] [--out DIR]: named benchmark cases, each run in a child process so
+// that its peak memory is its own; writes DIR/results.md and DIR/results.json.
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iostream>
+
+#include "AppConfig.h"
+#include "Verbs.h"
+#include "orbis/core/Error.h"
+#include "orbis/core/Ini.h"
+#include "orbis/sim/Simulator.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::app {
+namespace {
+
+struct Metric {
+  std::string name, unit;
+  double value = 0;
+  double target = 0;
+  std::string comparison;  ///< "<=", ">=" or "" (no target)
+  bool met() const { return comparison == "<=" ? value <= target : comparison == ">=" ? value >= target : true; }
+};
+
+struct Case {
+  std::string name, description;
+  std::function<std::vector<Metric>(const fs::path& work)> run;
+};
+
+std::vector<Metric> simulateCase(const std::string& ini_text, const fs::path& work, double target_s) {
+  sim::SimConfig c;
+  c.load(core::IniDocument::parse(ini_text, "bench"));
+  const auto start = std::chrono::steady_clock::now();
+  const auto r = sim::simulate(c, (work / "sim.rawlog").string());
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return {{"wall time", "s", wall, target_s, "<="},
+          {"camera frames", "", static_cast<double>(r.frames), 0, ""},
+          {"frames per second", "1/s", r.frames / wall, 0, ""},
+          {"ms per frame", "ms", 1000 * wall / std::max<size_t>(1, r.frames), 0, ""},
+          {"route length", "m", r.route_length_m, 0, ""}};
+}
+
+std::vector<Case> cases() {
+  return {
+      {"sim-car-5min", "orbis simulate: 5-minute car log, 3000 stereo pairs 640x480 at 10 Hz, IMU 200 Hz, GPS 5 Hz",
+       [](const fs::path& w) {
+         return simulateCase("[sim]\nscenario=car\nduration_s=300\n[sim_route]\nlaps=3\n", w, 300.0);
+       }},
+      {"sim-uav-1min", "orbis simulate: 1-minute UAV survey, mono 800x600 nadir at 2 Hz",
+       [](const fs::path& w) {
+         return simulateCase("[sim]\nscenario=uav\nduration_s=60\n[sim_route]\ntype=lawnmower\n[sim_camera]\nstereo=false\n"
+                             "nadir=true\nwidth_px=800\nheight_px=600\nfx_px=600\nfy_px=600\nrate_hz=2\n",
+                             w, 60.0);
+       }},
+      {"sim-orchard-1min", "orbis simulate: 1-minute orchard traversal, stereo 640x480 at 15 Hz",
+       [](const fs::path& w) {
+         return simulateCase("[sim]\nscenario=orchard\nduration_s=60\n[sim_route]\ntype=rows\nmax_speed_m_s=1.5\n"
+                             "[sim_camera]\nrate_hz=15\nbaseline_m=0.12\nmount_pitch_down_deg=10\n[sim_gps]\nenabled=false\n",
+                             w, 60.0);
+       }},
+  };
+}
+
+/** Runs one case in a child process; returns its metrics plus peak RSS. */
+nlohmann::json runIsolated(const Case& c, const fs::path& work) {
+  int fds[2];
+  if (::pipe(fds) != 0) throw core::Error("bench: pipe failed");
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::close(fds[0]);
+    nlohmann::json out;
+    try {
+      for (const auto& m : c.run(work))
+        out["metrics"].push_back({{"name", m.name}, {"unit", m.unit}, {"value", m.value}, {"target", m.target},
+                                  {"comparison", m.comparison}, {"met", m.met()}});
+    } catch (const std::exception& e) {
+      out["error"] = e.what();
+    }
+    const std::string text = out.dump();
+    const ssize_t written = ::write(fds[1], text.data(), text.size());
+    (void)written;
+    ::close(fds[1]);
+    ::_exit(0);
+  }
+  ::close(fds[1]);
+  std::string text;
+  char buf[4096];
+  ssize_t n;
+  while ((n = ::read(fds[0], buf, sizeof(buf))) > 0) text.append(buf, static_cast<size_t>(n));
+  ::close(fds[0]);
+  int status = 0;
+  rusage usage{};
+  ::wait4(pid, &status, 0, &usage);
+  nlohmann::json j = text.empty() ? nlohmann::json{{"error", "case crashed"}} : nlohmann::json::parse(text);
+  j["peak_rss_mb"] = usage.ru_maxrss / 1024.0;
+  return j;
+}
+
+}  // namespace
+
+Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
+  auto* cmd = app.add_subcommand("bench", "Run benchmark cases and write results.md / results.json");
+  struct Options {
+    std::vector<std::string> only;
+    std::string out = "bench";
+    bool list = false;
+    bool keep = false;
+  };
+  auto o = std::make_shared<Options>();
+  cmd->add_option("--case", o->only, "run only these cases (repeatable)");
+  cmd->add_option("--out", o->out, "folder for results.md and results.json");
+  cmd->add_flag("--list", o->list, "list the cases");
+  cmd->add_flag("--keep", o->keep, "keep the generated data under <out>/work");
+  addCommonOptions(cmd, common);
+  return [o]() {
+    const auto all = cases();
+    if (o->list) {
+      for (const auto& c : all) std::printf("%-20s %s\n", c.name.c_str(), c.description.c_str());
+      return 0;
+    }
+    for (const auto& name : o->only) {
+      bool known = false;
+      for (const auto& c : all) known = known || c.name == name;
+      if (!known) throw core::ConfigError("bench: unknown case '" + name + "' (see orbis bench --list)");
+    }
+    fs::create_directories(o->out);
+    nlohmann::json results;
+    char host[256] = "";
+    ::gethostname(host, sizeof(host) - 1);
+    results["machine"] = {{"cores", ::sysconf(_SC_NPROCESSORS_ONLN)}, {"host", host}};
+    std::ofstream md(fs::path(o->out) / "results.md");
+    md << "# orbis bench results\n\n| case | metric | value | target | met |\n|---|---|---|---|---|\n";
+    bool all_met = true;
+    for (const auto& c : all) {
+      if (!o->only.empty() && std::find(o->only.begin(), o->only.end(), c.name) == o->only.end()) continue;
+      const fs::path work = fs::path(o->out) / "work" / c.name;
+      fs::remove_all(work);
+      fs::create_directories(work);
+      std::fprintf(stderr, "bench: %s ...\n", c.name.c_str());
+      nlohmann::json r = runIsolated(c, work);
+      r["description"] = c.description;
+      results["cases"][c.name] = r;
+      if (r.contains("error")) {
+        md << "| " << c.name << " | error | " << r["error"].get<std::string>() << " | | no |\n";
+        all_met = false;
+      }
+      for (const auto& m : r["metrics"]) {
+        char line[512];
+        const std::string target = m["comparison"].get<std::string>().empty()
+                                       ? ""
+                                       : m["comparison"].get<std::string>() + " " + nlohmann::json(m["target"]).dump();
+        std::snprintf(line, sizeof(line), "| %s | %s%s | %.4g | %s | %s |\n", c.name.c_str(),
+                      m["name"].get<std::string>().c_str(),
+                      m["unit"].get<std::string>().empty() ? "" : (" [" + m["unit"].get<std::string>() + "]").c_str(),
+                      m["value"].get<double>(), target.c_str(),
+                      target.empty() ? "" : (m["met"].get<bool>() ? "yes" : "NO"));
+        md << line;
+        all_met = all_met && m["met"].get<bool>();
+      }
+      char rss[160];
+      std::snprintf(rss, sizeof(rss), "| %s | peak RSS [MB] | %.1f | | |\n", c.name.c_str(), r["peak_rss_mb"].get<double>());
+      md << rss;
+      if (!o->keep) fs::remove_all(work);
+    }
+    std::ofstream(fs::path(o->out) / "results.json") << results.dump(2) << "\n";
+    std::printf("bench results -> %s/results.md, %s/results.json (%s)\n", o->out.c_str(), o->out.c_str(),
+                all_met ? "all targets met" : "some targets missed");
+    return 0;
+  };
+}
+
+}  // namespace orbis::app
