@@ -25,6 +25,8 @@ core::ConfigSchema makeSchema() {
   s.add<sim::SimPhotometryParams>();
   s.add<sim::SimImuParams>();
   s.add<sim::SimGpsParams>();
+  s.add<sim::SimLidarParams>();
+  s.add<sim::SimStreetImagesParams>();
   return s;
 }
 

@@ -39,8 +39,8 @@ Runner addSimulateVerb(CLI::App& app, CommonOptions& common) {
     cfg.writeEffective(effective);
     std::printf("simulated %s: %.1f s, %.1f m route -> %s (%.1f s wall)\n", config.sim.scenario.c_str(),
                 result.duration_s, result.route_length_m, o->output.c_str(), seconds);
-    std::printf("  %zu camera frames, %zu IMU samples, %zu GNSS fixes\n", result.frames, result.imu_samples,
-                result.gps_fixes);
+    std::printf("  %zu camera frames, %zu IMU samples, %zu GNSS fixes, %zu LiDAR scans\n", result.frames,
+                result.imu_samples, result.gps_fixes, result.lidar_scans);
     for (const auto& f : result.files) std::printf("  %s\n", f.c_str());
     std::printf("  effective config -> %s\n", effective.c_str());
     return 0;

@@ -59,28 +59,32 @@ Renderer::Renderer(const World& world, const CameraModel& camera, double near_m)
 
 void Renderer::render(const Eigen::Isometry3d& T_wc, const Lighting& light, RenderResult& out) const {
   if (!camera_.distorted()) {
-    renderIdeal(T_wc, light, camera_.width, camera_.height, camera_.cx, camera_.cy, out.radiance, out.depth);
+    renderIdeal(T_wc, light, camera_.width, camera_.height, camera_.cx, camera_.cy, out.radiance, out.depth, out.surface);
     return;
   }
-  cv::Mat radiance, depth;
-  renderIdeal(T_wc, light, ideal_width_, ideal_height_, ideal_cx_, ideal_cy_, radiance, depth);
+  cv::Mat radiance, depth, surface;
+  renderIdeal(T_wc, light, ideal_width_, ideal_height_, ideal_cx_, ideal_cy_, radiance, depth, surface);
+  cv::remap(surface, out.surface, map_x_, map_y_, cv::INTER_NEAREST, cv::BORDER_REPLICATE);
   cv::remap(radiance, out.radiance, map_x_, map_y_, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   // Depth along the distorted pixel's own ray: nearest ideal sample keeps edges sharp.
   cv::remap(depth, out.depth, map_x_, map_y_, cv::INTER_NEAREST, cv::BORDER_REPLICATE);
 }
 
 void Renderer::renderIdeal(const Eigen::Isometry3d& T_wc, const Lighting& light, int W, int H, double cx,
-                           double cy, cv::Mat& radiance, cv::Mat& depth) const {
+                           double cy, cv::Mat& radiance, cv::Mat& depth, cv::Mat& surface) const {
   const double fx = camera_.fx, fy = camera_.fy;
   const float inf = std::numeric_limits<float>::infinity();
   radiance.create(H, W, CV_32F);
   depth.create(H, W, CV_32F);
   depth.setTo(inf);
+  surface.create(H, W, CV_32S);
+  surface.setTo(-1);
   const Eigen::Isometry3d T_cw = T_wc.inverse();
   const Eigen::Matrix3d R = T_cw.linear();
   const Eigen::Vector3d t = T_cw.translation();
 
-  for (const Quad& q : world_.quads) {
+  for (size_t qi = 0; qi < world_.quads.size(); ++qi) {
+    const Quad& q = world_.quads[qi];
     const Eigen::Vector3d p0 = R * q.origin + t, U = R * q.u, V = R * q.v;
     // Clip the polygon to z > near to bound the pixels it can cover.
     const Eigen::Vector3d corners[4] = {p0, p0 + U, p0 + U + V, p0 + V};
@@ -120,6 +124,7 @@ void Renderer::renderIdeal(const Eigen::Isometry3d& T_wc, const Lighting& light,
       const double y = (v - cy) / fy;
       float* rad = radiance.ptr<float>(v);
       float* dep = depth.ptr<float>(v);
+      int32_t* srf = surface.ptr<int32_t>(v);
       // Linear in x along the row: n.d, U.d, V.d with d = (x, y, 1).
       const double nd0 = normal.y() * y + normal.z(), Ud0 = U.y() * y + U.z(), Vd0 = V.y() * y + V.z();
       for (int u = u0; u <= u1; ++u) {
@@ -137,6 +142,7 @@ void Renderer::renderIdeal(const Eigen::Isometry3d& T_wc, const Lighting& light,
         const float value = tex.sample((a * lenU + q.tex_offset_m.x()) * ppm, (b * lenV + q.tex_offset_m.y()) * ppm, footprint);
         dep[u] = static_cast<float>(z);
         rad[u] = shade * value;
+        srf[u] = static_cast<int32_t>(qi);
       }
     }
   }

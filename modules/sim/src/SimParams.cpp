@@ -154,7 +154,40 @@ void SimGpsParams::describe(core::ParamTable& t) {
   t.add("canyon_jump_m", canyon_jump_m, "size of a multipath jump").min(0);
 }
 
+void SimLidarParams::describe(core::ParamTable& t) {
+  t.add("enabled", enabled, "write LiDAR point clouds (CObservationPointCloud)");
+  t.add("label", label, "sensor label");
+  t.add("rate_hz", rate_hz, "scan rate").range(0.1, 50);
+  t.add("beams", beams, "vertical channels").range(1, 256);
+  t.add("elevation_min_deg", elevation_min_deg, "lowest beam").range(-40, 40);
+  t.add("elevation_max_deg", elevation_max_deg, "highest beam").range(-40, 40);
+  t.add("azimuth_steps", azimuth_steps, "points per channel and revolution").range(8, 8192);
+  t.add("max_range_m", max_range_m, "longest range returned").min(1);
+  t.add("range_noise_m", range_noise_m, "Gaussian range noise").min(0);
+  t.add("mount_x_m", mount_x_m, "LiDAR on the vehicle (forward)");
+  t.add("mount_y_m", mount_y_m, "LiDAR on the vehicle (left)");
+  t.add("mount_z_m", mount_z_m, "LiDAR on the vehicle (up)");
+  t.add("mount_yaw_deg", mount_yaw_deg, "LiDAR yaw on the vehicle").range(-180, 180);
+}
+
+void SimLidarParams::checkConsistency(std::vector<std::string>& problems) const {
+  if (elevation_min_deg > elevation_max_deg) problems.push_back("elevation_min_deg must not exceed elevation_max_deg");
+}
+
+void SimStreetImagesParams::describe(core::ParamTable& t) {
+  t.add("enabled", enabled, "write <stem>_street_images/ with a CSV of lat/lon/heading");
+  t.add("spacing_m", spacing_m, "distance along the route between images").min(0.5);
+  t.add("sun_azimuth_deg", sun_azimuth_deg, "sun of the other time of day").range(0, 360);
+  t.add("sun_elevation_deg", sun_elevation_deg, "sun elevation of the other time of day").range(0, 90);
+  t.add("ambient", ambient, "ambient share of the other time of day").range(0, 1);
+  t.add("gain", gain, "exposure gain of the other time of day").range(0.05, 3);
+  t.add("lateral_offset_m", lateral_offset_m, "images taken this far left of the vehicle's path");
+  t.add("jpeg_quality", jpeg_quality, "JPEG quality").range(10, 100);
+}
+
 void SimConfig::load(const core::IniDocument& doc) {
+  lidar.loadAndValidate(doc);
+  street.loadAndValidate(doc);
   sim.loadAndValidate(doc);
   world.loadAndValidate(doc);
   route.loadAndValidate(doc);

@@ -20,7 +20,11 @@
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Time.h"
 #include "orbis/io/Trajectory.h"
+#include "orbis/sim/Lidar.h"
 #include "orbis/sim/SensorModels.h"
+
+#include <mrpt/maps/CSimplePointsMap.h>
+#include <mrpt/obs/CObservationPointCloud.h>
 
 namespace fs = std::filesystem;
 
@@ -229,6 +233,55 @@ void writeGrid(const World& w, const std::string& stem, std::vector<std::string>
 }
 }  // namespace
 
+namespace {
+/** Images along the route every spacing_m, under another sun, ambient and exposure, slightly
+ * off the vehicle's path: the geo-tagged input of an appearance map. */
+void writeStreetImages(const SimConfig& c, const World& world, const Route& route, double duration,
+                       const CameraModel& cam, const std::string& stem, std::vector<std::string>& files) {
+  const fs::path dir = stem + "_street_images";
+  fs::create_directories(dir);
+  const Renderer renderer(world, cam);
+  SimPhotometryParams other = c.photometry;
+  other.sun_azimuth_deg = c.street.sun_azimuth_deg;
+  other.sun_elevation_deg = c.street.sun_elevation_deg;
+  other.ambient = c.street.ambient;
+  const Lighting light = lighting(other);
+  const io::LocalEnuFrame frame(c.sim.origin_latitude_deg, c.sim.origin_longitude_deg, c.sim.origin_altitude_m);
+  const Eigen::Isometry3d T_body_cam = cameraMount(c.camera);
+  std::ofstream csv(dir / "street_images.csv");
+  csv << "file,latitude_deg,longitude_deg,altitude_m,heading_deg,true_east_m,true_north_m,true_up_m\n";
+  const double end_s = route.at(duration).s;
+  size_t n = 0;
+  double t = 0;
+  for (double s = 0; s <= end_s; s += c.street.spacing_m) {
+    while (t < duration && route.at(t).s < s) t += 0.01;
+    KinematicState k = route.at(t);
+    Eigen::Isometry3d T_wb = k.pose();
+    T_wb.translation() += T_wb.linear() * Eigen::Vector3d(0, c.street.lateral_offset_m, 0);
+    const Eigen::Isometry3d T_wc = T_wb * T_body_cam;
+    RenderResult rr;
+    renderer.render(T_wc, light, rr);
+    Random rng = Random::derived(static_cast<uint64_t>(c.sim.seed), 0x5555, n);
+    const cv::Mat img = exposeImage(rr.radiance, c.street.gain, 1.0, c.photometry.noise_sigma_dn, rng);
+    char name[32];
+    std::snprintf(name, sizeof(name), "%05zu.jpg", n);
+    if (!cv::imwrite((dir / name).string(), img, {cv::IMWRITE_JPEG_QUALITY, c.street.jpeg_quality}))
+      throw core::Error((dir / name).string() + ": cannot write");
+    const Eigen::Vector3d p = T_wc.translation();
+    const Eigen::Vector3d geo = frame.toGeodetic(p);
+    const Eigen::Vector3d forward = T_wc.linear().col(2);
+    double heading = std::atan2(forward.x(), forward.y()) * 180 / M_PI;  // clockwise from north
+    if (heading < 0) heading += 360;
+    char line[256];
+    std::snprintf(line, sizeof(line), "%s,%.9f,%.9f,%.3f,%.2f,%.3f,%.3f,%.3f\n", name, geo.x(), geo.y(), geo.z(), heading,
+                  p.x(), p.y(), p.z());
+    csv << line;
+    ++n;
+  }
+  files.push_back((dir / "street_images.csv").string());
+}
+}  // namespace
+
 SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std::function<void(double)>& progress) {
   const uint64_t seed = static_cast<uint64_t>(c.sim.seed);
   const World world = buildWorld(c);
@@ -264,7 +317,10 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
   GpsModel gps(c.gps, frame, seed);
   const double t0 = c.sim.start_time_s;
   const double cam_dt = 1.0 / c.camera.rate_hz, imu_dt = 1.0 / c.imu.rate_hz, gps_dt = 1.0 / c.gps.rate_hz;
-  size_t cam_k = 0, imu_k = 0, gps_k = 0;
+  size_t cam_k = 0, imu_k = 0, gps_k = 0, lidar_k = 0;
+  std::unique_ptr<LidarModel> lidar;
+  if (c.lidar.enabled) lidar = std::make_unique<LidarModel>(world, c.lidar);
+  const double lidar_dt = 1.0 / c.lidar.rate_hz;
   io::Trajectory gt_camera, gt_body;
   std::ofstream gps_truth(stem + "_gps_truth.csv");
   gps_truth << "time_s,true_latitude_deg,true_longitude_deg,true_altitude_m,true_east_m,true_north_m,true_up_m,"
@@ -289,7 +345,8 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
 
   while (true) {
     const double tc = cam_k * cam_dt, ti = c.imu.enabled ? imu_k * imu_dt : 1e300, tg = c.gps.enabled ? gps_k * gps_dt : 1e300;
-    const double t = std::min({tc, ti, tg});
+    const double tl = lidar ? lidar_k * lidar_dt : 1e300;
+    const double t = std::min({tc, ti, tg, tl});
     if (t > duration + 1e-9) break;
     const KinematicState k = route.at(t);
     if (ti <= t) {
@@ -322,6 +379,22 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       gps_truth << line;
       ++gps_k;
       ++result.gps_fixes;
+      continue;
+    }
+    if (tl <= t) {
+      Random rng = Random::derived(seed, 0x4444, lidar_k);
+      const auto pts = lidar->scan(k.pose() * lidar->mount(), rng);
+      auto map = mrpt::maps::CSimplePointsMap::Create();
+      map->reserve(pts.size());
+      for (const auto& q : pts) map->insertPointFast(q.x(), q.y(), q.z());
+      mrpt::obs::CObservationPointCloud obs;
+      obs.sensorLabel = c.lidar.label;
+      obs.timestamp = io::fromUnixSeconds(t0 + t);
+      obs.sensorPose = toPose(lidar->mount());
+      obs.pointcloud = map;
+      writer.write(obs);
+      ++lidar_k;
+      ++result.lidar_scans;
       continue;
     }
     // Camera frame.
@@ -387,6 +460,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
   }
   result.files = {stem + "_gt_camera.tum", stem + "_gt_body.tum", stem + "_gps_truth.csv", stem + "_origin.txt"};
   writeGrid(world, stem, result.files);
+  if (c.street.enabled) writeStreetImages(c, world, route, duration, cam, stem, result.files);
   if (progress) progress(1.0);
   return result;
 }

@@ -269,3 +269,81 @@ TEST(Route, LoopRevisitsAndRespectsLimits) {
     closest = std::min(closest, (route.at(t).position - start).norm());
   EXPECT_LT(closest, 1.0);
 }
+
+#include "orbis/sim/Lidar.h"
+
+TEST(Lidar, RangesToGroundAndWallAreExact) {
+  World w;
+  const int tex = w.addTexture(makeTexture(TextureKind::Asphalt, 1, 64, 10));
+  w.addGround(-200, -200, 200, 200, 0.0, tex);
+  // A wall facing the sensor 20 m ahead (x = 20), from y = -50 to 50.
+  Quad wall;
+  wall.origin = {20, -50, 0};
+  wall.u = {0, 100, 0};
+  wall.v = {0, 0, 30};
+  wall.texture = tex;
+  w.quads.push_back(wall);
+  SimLidarParams p;
+  p.range_noise_m = 0;
+  p.beams = 16;
+  p.azimuth_steps = 720;
+  LidarModel lidar(w, p);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(0, 0, 1.9);
+  Random rng(1);
+  const auto pts = lidar.scan(T, rng);
+  ASSERT_GT(pts.size(), 5000u);
+  double worst_ground = 0, worst_wall = 0;
+  size_t ground = 0, on_wall = 0;
+  for (const auto& q : pts) {
+    const Eigen::Vector3d pw = T * q.cast<double>();
+    // Points closer to the wall plane than to the ground plane belong to the wall.
+    if (std::abs(pw.x() - 20) < std::abs(pw.z())) {
+      worst_wall = std::max(worst_wall, std::abs(pw.x() - 20));
+      ++on_wall;
+    } else {
+      worst_ground = std::max(worst_ground, std::abs(pw.z()));
+      ++ground;
+    }
+  }
+  std::printf("lidar: %zu points, %zu on the ground (max error %.4f m), %zu on the wall (max error %.4f m)\n",
+              pts.size(), ground, worst_ground, on_wall, worst_wall);
+  EXPECT_GT(ground, 3000u);
+  EXPECT_GT(on_wall, 500u);
+  EXPECT_LT(worst_ground, 0.01);
+  EXPECT_LT(worst_wall, 0.01);
+  // Every point is on one of the two surfaces.
+  EXPECT_EQ(ground + on_wall, pts.size());
+}
+
+TEST(Simulator, StreetImagesAreGeoTaggedAlongTheRoute) {
+  SimConfig c = carConfig();
+  c.sim.duration_s = 6.0;
+  c.sim.texture_size_px = 128;
+  c.camera.width_px = 160;
+  c.camera.height_px = 120;
+  c.camera.fx_px = c.camera.fy_px = 125;
+  c.imu.enabled = false;
+  c.street.enabled = true;
+  c.street.spacing_m = 5;
+  const fs::path dir = fs::temp_directory_path() / ("orbis_sim_street_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const auto r = simulate(c, (dir / "s.rawlog").string());
+  std::ifstream csv(dir / "s_street_images" / "street_images.csv");
+  std::string line;
+  std::getline(csv, line);
+  size_t rows = 0;
+  const io::LocalEnuFrame frame(c.sim.origin_latitude_deg, c.sim.origin_longitude_deg, c.sim.origin_altitude_m);
+  while (std::getline(csv, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    ASSERT_EQ(f.size(), 8u);
+    EXPECT_TRUE(fs::exists(dir / "s_street_images" / f[0]));
+    const Eigen::Vector3d enu = frame.toEnu(std::stod(f[1]), std::stod(f[2]), std::stod(f[3]));
+    EXPECT_LT((enu - Eigen::Vector3d(std::stod(f[5]), std::stod(f[6]), std::stod(f[7]))).norm(), 1e-3);
+    ++rows;
+  }
+  EXPECT_EQ(rows, static_cast<size_t>(std::floor(r.route_length_m / 5.0)) + 1);
+  fs::remove_all(dir);
+}

@@ -32,6 +32,7 @@ struct Lighting {
 struct RenderResult {
   cv::Mat radiance;  ///< CV_32F, scene radiance before exposure and noise
   cv::Mat depth;     ///< CV_32F, z in the camera frame [m]; +inf where the ray hits no surface
+  cv::Mat surface;   ///< CV_32S, index of the quad seen at each pixel; -1 for the sky
 };
 
 class Renderer {
@@ -40,10 +41,11 @@ class Renderer {
   /** Renders the world seen by a camera at `T_world_camera` (camera: x right, y down, z fwd). */
   void render(const Eigen::Isometry3d& T_world_camera, const Lighting& light, RenderResult& out) const;
   const CameraModel& camera() const { return camera_; }
+  const World& world() const { return world_; }
 
  private:
   void renderIdeal(const Eigen::Isometry3d& T_world_camera, const Lighting& light, int width, int height,
-                   double cx, double cy, cv::Mat& radiance, cv::Mat& depth) const;
+                   double cx, double cy, cv::Mat& radiance, cv::Mat& depth, cv::Mat& surface) const;
   const World& world_;
   CameraModel camera_;
   double near_;

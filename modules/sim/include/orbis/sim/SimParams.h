@@ -119,6 +119,34 @@ struct SimGpsParams : core::ParamsBase<SimGpsParams> {
   void describe(core::ParamTable& t) override;
 };
 
+struct SimLidarParams : core::ParamsBase<SimLidarParams> {
+  bool enabled = false;
+  std::string label = "LIDAR";
+  double rate_hz = 10;
+  int beams = 16;
+  double elevation_min_deg = -15, elevation_max_deg = 15;
+  int azimuth_steps = 900;
+  double max_range_m = 100, range_noise_m = 0.02;
+  double mount_x_m = 0.5, mount_y_m = 0, mount_z_m = 1.9, mount_yaw_deg = 0;
+  std::string section() const override { return "sim_lidar"; }
+  std::string description() const override { return "Simulated spinning LiDAR (point clouds ray-cast against the world)"; }
+  void describe(core::ParamTable& t) override;
+  void checkConsistency(std::vector<std::string>& problems) const override;
+};
+
+struct SimStreetImagesParams : core::ParamsBase<SimStreetImagesParams> {
+  bool enabled = false;
+  double spacing_m = 10;
+  double sun_azimuth_deg = 260, sun_elevation_deg = 15, ambient = 0.3, gain = 0.8;
+  double lateral_offset_m = 1.0;
+  int jpeg_quality = 90;
+  std::string section() const override { return "sim_street_images"; }
+  std::string description() const override {
+    return "Geo-tagged street-level images along the route under another appearance (appearance-map input)";
+  }
+  void describe(core::ParamTable& t) override;
+};
+
 /** All simulator sections. */
 struct SimConfig {
   SimParams sim;
@@ -128,6 +156,8 @@ struct SimConfig {
   SimPhotometryParams photometry;
   SimImuParams imu;
   SimGpsParams gps;
+  SimLidarParams lidar;
+  SimStreetImagesParams street;
   void load(const core::IniDocument& doc);
 };
 
