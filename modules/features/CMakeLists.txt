@@ -1,0 +1,5 @@
+orbis_add_module(NAME features
+  SOURCES src/OrbExtractor.cpp src/StereoMatcher.cpp
+  DEPENDS orbis::core orbis::opencv
+  TESTS tests/orb_test.cpp)
+target_link_libraries(orbis_features_tests PRIVATE orbis::sim)

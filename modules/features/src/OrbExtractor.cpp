@@ -1,0 +1,270 @@
+#include "orbis/features/OrbExtractor.h"
+
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <list>
+#include <numeric>
+
+#include "orbis/core/Error.h"
+
+namespace orbis::features {
+
+void OrbParams::describe(core::ParamTable& t) {
+  t.add("features", features, "keypoints per image").range(10, 50000);
+  t.add("scale_factor", scale_factor, "pyramid scale between levels").min(1.0, false).max(2.0);
+  t.add("levels", levels, "pyramid levels").range(1, 16);
+  t.add("fast_threshold", fast_threshold, "initial FAST threshold").range(1, 255);
+  t.add("fast_min_threshold", fast_min_threshold, "FAST threshold in cells where the initial finds nothing").range(1, 255);
+  t.add("cell_px", cell_px, "FAST grid cell size").range(8, 200);
+}
+
+void OrbParams::checkConsistency(std::vector<std::string>& problems) const {
+  if (fast_min_threshold > fast_threshold) problems.push_back("fast_min_threshold must not exceed fast_threshold");
+}
+
+namespace {
+/** splitmix64: a fixed, documented sequence for the BRIEF pattern. */
+uint64_t nextRandom(uint64_t& state) {
+  uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+double uniform01(uint64_t& state) { return static_cast<double>(nextRandom(state) >> 11) * 0x1.0p-53; }
+}  // namespace
+
+OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
+  params_.validate();
+  scale_.resize(p.levels);
+  sigma2_.resize(p.levels);
+  for (int i = 0; i < p.levels; ++i) {
+    scale_[i] = std::pow(p.scale_factor, i);
+    sigma2_[i] = scale_[i] * scale_[i];
+  }
+  // Features per level: a geometric series with ratio 1/scale, summing to `features`.
+  const double f = 1.0 / p.scale_factor;
+  double n = p.features * (1 - f) / (1 - std::pow(f, p.levels));
+  int sum = 0;
+  per_level_.resize(p.levels);
+  for (int i = 0; i < p.levels - 1; ++i) {
+    per_level_[i] = static_cast<int>(std::lround(n));
+    sum += per_level_[i];
+    n *= f;
+  }
+  per_level_[p.levels - 1] = std::max(p.features - sum, 0);
+  // Circular patch for the intensity centroid.
+  umax_.resize(kHalfPatch + 1);
+  for (int v = 0; v <= kHalfPatch; ++v)
+    umax_[v] = static_cast<int>(std::floor(std::sqrt(kHalfPatch * kHalfPatch - v * v + 0.5)));
+  // BRIEF pairs from an isotropic Gaussian (sigma = patch/5), kept inside radius 13 so that any
+  // rotation stays within the smoothed patch.
+  uint64_t state = 0x0bb15;
+  const double sigma = kPatchSize / 5.0, radius = 13.0;
+  while (pattern_.size() < 512) {
+    const double u1 = std::max(uniform01(state), 1e-12), u2 = uniform01(state);
+    const double r = sigma * std::sqrt(-2 * std::log(u1));
+    const double x = r * std::cos(2 * M_PI * u2), y = r * std::sin(2 * M_PI * u2);
+    if (x * x + y * y > radius * radius) continue;
+    const cv::Point pt(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
+    // No degenerate pair (both points equal).
+    if (pattern_.size() % 2 == 1 && pattern_.back() == pt) continue;
+    pattern_.push_back(pt);
+  }
+}
+
+std::vector<cv::Mat> OrbExtractor::pyramid(const cv::Mat& image) const {
+  std::vector<cv::Mat> levels(params_.levels);
+  levels[0] = image;
+  for (int i = 1; i < params_.levels; ++i) {
+    const cv::Size sz(static_cast<int>(std::lround(image.cols / scale_[i])), static_cast<int>(std::lround(image.rows / scale_[i])));
+    cv::resize(levels[i - 1], levels[i], sz, 0, 0, cv::INTER_LINEAR);
+  }
+  return levels;
+}
+
+namespace {
+struct Node {
+  int x0, y0, x1, y1;
+  std::vector<int> members;
+};
+}  // namespace
+
+std::vector<cv::KeyPoint> OrbExtractor::distribute(std::vector<cv::KeyPoint>& kps, int x0, int y0, int x1, int y1,
+                                                   int wanted) const {
+  if (kps.empty() || wanted <= 0) return {};
+  // Initial nodes: about square, side by side along the longer axis.
+  const int n_init = std::max(1, static_cast<int>(std::lround(static_cast<double>(x1 - x0) / (y1 - y0))));
+  const double w = static_cast<double>(x1 - x0) / n_init;
+  std::list<Node> nodes;
+  for (int i = 0; i < n_init; ++i)
+    nodes.push_back({x0 + static_cast<int>(std::lround(i * w)), y0, x0 + static_cast<int>(std::lround((i + 1) * w)), y1, {}});
+  for (int k = 0; k < static_cast<int>(kps.size()); ++k) {
+    const int i = std::min(n_init - 1, static_cast<int>((kps[k].pt.x - x0) / w));
+    std::next(nodes.begin(), i)->members.push_back(k);
+  }
+  nodes.remove_if([](const Node& n) { return n.members.empty(); });
+
+  auto split = [&](const Node& n, std::vector<Node>& out) {
+    const int mx = (n.x0 + n.x1) / 2, my = (n.y0 + n.y1) / 2;
+    Node c[4] = {{n.x0, n.y0, mx, my, {}}, {mx, n.y0, n.x1, my, {}}, {n.x0, my, mx, n.y1, {}}, {mx, my, n.x1, n.y1, {}}};
+    for (int k : n.members) {
+      const auto& p = kps[k].pt;
+      const int q = (p.x >= mx ? 1 : 0) + (p.y >= my ? 2 : 0);
+      c[q].members.push_back(k);
+    }
+    for (auto& ch : c)
+      if (!ch.members.empty()) out.push_back(std::move(ch));
+  };
+  while (static_cast<int>(nodes.size()) < wanted) {
+    std::vector<const Node*> splittable;
+    for (const auto& n : nodes)
+      if (n.members.size() > 1 && (n.x1 - n.x0) > 1 && (n.y1 - n.y0) > 1) splittable.push_back(&n);
+    if (splittable.empty()) break;
+    const size_t before = nodes.size();
+    if (static_cast<int>(nodes.size() + 3 * splittable.size()) <= wanted) {
+      std::list<Node> next;
+      for (const auto& n : nodes) {
+        if (n.members.size() > 1 && (n.x1 - n.x0) > 1 && (n.y1 - n.y0) > 1) {
+          std::vector<Node> ch;
+          split(n, ch);
+          for (auto& c : ch) next.push_back(std::move(c));
+        } else {
+          next.push_back(n);
+        }
+      }
+      nodes.swap(next);
+    } else {
+      // Near the target: split the most populated nodes first, one at a time.
+      std::vector<std::list<Node>::iterator> order;
+      for (auto it = nodes.begin(); it != nodes.end(); ++it)
+        if (it->members.size() > 1 && (it->x1 - it->x0) > 1 && (it->y1 - it->y0) > 1) order.push_back(it);
+      std::stable_sort(order.begin(), order.end(),
+                       [](const auto& a, const auto& b) { return a->members.size() > b->members.size(); });
+      for (auto it : order) {
+        if (static_cast<int>(nodes.size()) >= wanted) break;
+        std::vector<Node> ch;
+        split(*it, ch);
+        for (auto& c : ch) nodes.push_back(std::move(c));
+        nodes.erase(it);
+      }
+    }
+    if (nodes.size() == before) break;
+  }
+  std::vector<cv::KeyPoint> out;
+  out.reserve(nodes.size());
+  for (const auto& n : nodes) {
+    int best = n.members[0];
+    for (int k : n.members)
+      if (kps[k].response > kps[best].response) best = k;
+    out.push_back(kps[best]);
+  }
+  // Strongest first, so that truncation keeps the best (ties by position: deterministic).
+  std::stable_sort(out.begin(), out.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
+    if (a.response != b.response) return a.response > b.response;
+    if (a.pt.y != b.pt.y) return a.pt.y < b.pt.y;
+    return a.pt.x < b.pt.x;
+  });
+  if (static_cast<int>(out.size()) > wanted) out.resize(static_cast<size_t>(wanted));
+  return out;
+}
+
+OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
+  if (image.empty() || image.type() != CV_8UC1) throw core::InputError("ORB extraction needs an 8-bit grey image");
+  const auto levels = pyramid(image);
+  OrbFeatures out;
+  std::vector<cv::Mat> descriptor_rows;
+  out.descriptors.create(0, 32, CV_8U);
+  for (int lv = 0; lv < params_.levels; ++lv) {
+    const cv::Mat& img = levels[lv];
+    const int min_x = kEdge - 3, min_y = kEdge - 3, max_x = img.cols - kEdge + 3, max_y = img.rows - kEdge + 3;
+    if (max_x - min_x < 2 * kEdge || max_y - min_y < 2 * kEdge) continue;
+    // FAST per cell, initial threshold then fallback.
+    std::vector<cv::KeyPoint> candidates;
+    const int cols = std::max(1, (max_x - min_x) / params_.cell_px), rows = std::max(1, (max_y - min_y) / params_.cell_px);
+    const double cw = static_cast<double>(max_x - min_x) / cols, ch = static_cast<double>(max_y - min_y) / rows;
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) {
+        const int x0 = min_x + static_cast<int>(c * cw), y0 = min_y + static_cast<int>(r * ch);
+        const int x1 = std::min(max_x, min_x + static_cast<int>((c + 1) * cw) + 6);
+        const int y1 = std::min(max_y, min_y + static_cast<int>((r + 1) * ch) + 6);
+        if (x1 - x0 < 7 || y1 - y0 < 7) continue;
+        const cv::Mat cell = img(cv::Rect(x0, y0, x1 - x0, y1 - y0));
+        std::vector<cv::KeyPoint> kp;
+        cv::FAST(cell, kp, params_.fast_threshold, true);
+        if (kp.empty()) cv::FAST(cell, kp, params_.fast_min_threshold, true);
+        for (auto& k : kp) {
+          k.pt.x += static_cast<float>(x0);
+          k.pt.y += static_cast<float>(y0);
+          // Overlapping cells see the same corner twice; keep it in the cell that owns it.
+          const int owner_c = std::min(cols - 1, static_cast<int>((k.pt.x - min_x) / cw));
+          const int owner_r = std::min(rows - 1, static_cast<int>((k.pt.y - min_y) / ch));
+          if (owner_c != c || owner_r != r) continue;
+          if (k.pt.x < kEdge || k.pt.y < kEdge || k.pt.x >= img.cols - kEdge || k.pt.y >= img.rows - kEdge) continue;
+          candidates.push_back(k);
+        }
+      }
+    auto kept = distribute(candidates, min_x, min_y, max_x, max_y, per_level_[lv]);
+    // Orientation by intensity centroid on the unsmoothed level.
+    for (auto& k : kept) {
+      const int cx = static_cast<int>(std::lround(k.pt.x)), cy = static_cast<int>(std::lround(k.pt.y));
+      int m01 = 0, m10 = 0;
+      const uint8_t* centre = img.ptr<uint8_t>(cy) + cx;
+      for (int u = -kHalfPatch; u <= kHalfPatch; ++u) m10 += u * centre[u];
+      const int step = static_cast<int>(img.step1());
+      for (int v = 1; v <= kHalfPatch; ++v) {
+        int v_sum = 0;
+        for (int u = -umax_[v]; u <= umax_[v]; ++u) {
+          const int up = centre[u + v * step], down = centre[u - v * step];
+          v_sum += up - down;
+          m10 += u * (up + down);
+        }
+        m01 += v * v_sum;
+      }
+      k.angle = static_cast<float>(cv::fastAtan2(static_cast<float>(m01), static_cast<float>(m10)));
+      k.octave = lv;
+      k.size = static_cast<float>(kPatchSize * scale_[lv]);
+    }
+    // Rotated BRIEF on the smoothed level.
+    cv::Mat blurred;
+    cv::GaussianBlur(img, blurred, cv::Size(7, 7), 2, 2, cv::BORDER_REFLECT_101);
+    cv::Mat desc(static_cast<int>(kept.size()), 32, CV_8U);
+    for (size_t i = 0; i < kept.size(); ++i) {
+      const auto& k = kept[i];
+      const double a = k.angle * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
+      const int cx = static_cast<int>(std::lround(k.pt.x)), cy = static_cast<int>(std::lround(k.pt.y));
+      auto at = [&](const cv::Point& p) {
+        const int x = static_cast<int>(std::lround(p.x * ca - p.y * sa)), y = static_cast<int>(std::lround(p.x * sa + p.y * ca));
+        return blurred.at<uint8_t>(cy + y, cx + x);
+      };
+      uint8_t* d = desc.ptr<uint8_t>(static_cast<int>(i));
+      for (int byte = 0; byte < 32; ++byte) {
+        uint8_t value = 0;
+        for (int bit = 0; bit < 8; ++bit) {
+          const int pair = byte * 8 + bit;
+          if (at(pattern_[2 * pair]) < at(pattern_[2 * pair + 1])) value |= static_cast<uint8_t>(1 << bit);
+        }
+        d[byte] = value;
+      }
+    }
+    for (auto& k : kept) {
+      k.pt.x = static_cast<float>(k.pt.x * scale_[lv]);
+      k.pt.y = static_cast<float>(k.pt.y * scale_[lv]);
+      out.keypoints.push_back(k);
+    }
+    out.descriptors.push_back(desc);
+  }
+  return out;
+}
+
+int descriptorDistance(const cv::Mat& a, const cv::Mat& b) {
+  const uint64_t* pa = a.ptr<uint64_t>();
+  const uint64_t* pb = b.ptr<uint64_t>();
+  int d = 0;
+  for (int i = 0; i < 4; ++i) d += __builtin_popcountll(pa[i] ^ pb[i]);
+  return d;
+}
+
+}  // namespace orbis::features
