@@ -1,0 +1,117 @@
+/** \file Factors.h
+ * Reprojection residuals for Ceres, shared by pose-only optimisation and local bundle adjustment.
+ * Pose parameters: 6 values, angle-axis rotation then translation, of T_cw (world to camera).
+ * Residuals are whitened by the keypoint's pyramid level: sqrt(1 / scale^2).
+ *  - Stereo: (u, v, u_right) with u_right = u - bf / z.
+ *  - Mono:   (u, v).
+ */
+#pragma once
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <Eigen/Core>
+
+namespace orbis::tracking {
+
+struct Intrinsics {
+  double fx, fy, cx, cy, bf;
+};
+
+template <typename T>
+inline void projectStereo(const T* pose, const T* point, const Intrinsics& K, T* uvr) {
+  T pc[3];
+  ceres::AngleAxisRotatePoint(pose, point, pc);
+  pc[0] += pose[3];
+  pc[1] += pose[4];
+  pc[2] += pose[5];
+  const T inv_z = T(1.0) / pc[2];
+  uvr[0] = T(K.fx) * pc[0] * inv_z + T(K.cx);
+  uvr[1] = T(K.fy) * pc[1] * inv_z + T(K.cy);
+  uvr[2] = uvr[0] - T(K.bf) * inv_z;
+}
+
+/** Stereo observation; pose and point both variables (bundle adjustment). */
+struct StereoFactor {
+  StereoFactor(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info) : obs_(obs), K_(K), w_(sqrt_info) {}
+  template <typename T>
+  bool operator()(const T* pose, const T* point, T* r) const {
+    T p[3];
+    projectStereo(pose, point, K_, p);
+    for (int i = 0; i < 3; ++i) r[i] = T(w_) * (p[i] - T(obs_[i]));
+    return true;
+  }
+  static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info) {
+    return new ceres::AutoDiffCostFunction<StereoFactor, 3, 6, 3>(new StereoFactor(obs, K, sqrt_info));
+  }
+  Eigen::Vector3d obs_;
+  Intrinsics K_;
+  double w_;
+};
+
+/** Monocular observation; pose and point both variables. */
+struct MonoFactor {
+  MonoFactor(const Eigen::Vector2d& obs, const Intrinsics& K, double sqrt_info) : obs_(obs), K_(K), w_(sqrt_info) {}
+  template <typename T>
+  bool operator()(const T* pose, const T* point, T* r) const {
+    T p[3];
+    projectStereo(pose, point, K_, p);
+    r[0] = T(w_) * (p[0] - T(obs_[0]));
+    r[1] = T(w_) * (p[1] - T(obs_[1]));
+    return true;
+  }
+  static ceres::CostFunction* create(const Eigen::Vector2d& obs, const Intrinsics& K, double sqrt_info) {
+    return new ceres::AutoDiffCostFunction<MonoFactor, 2, 6, 3>(new MonoFactor(obs, K, sqrt_info));
+  }
+  Eigen::Vector2d obs_;
+  Intrinsics K_;
+  double w_;
+};
+
+/** Pose-only stereo observation of a fixed point (tracking). */
+struct StereoPoseFactor {
+  StereoPoseFactor(const Eigen::Vector3d& obs, const Eigen::Vector3d& point, const Intrinsics& K, double sqrt_info)
+      : obs_(obs), X_(point), K_(K), w_(sqrt_info) {}
+  template <typename T>
+  bool operator()(const T* pose, T* r) const {
+    const T X[3] = {T(X_[0]), T(X_[1]), T(X_[2])};
+    T p[3];
+    projectStereo(pose, X, K_, p);
+    for (int i = 0; i < 3; ++i) r[i] = T(w_) * (p[i] - T(obs_[i]));
+    return true;
+  }
+  static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w) {
+    return new ceres::AutoDiffCostFunction<StereoPoseFactor, 3, 6>(new StereoPoseFactor(obs, X, K, w));
+  }
+  Eigen::Vector3d obs_, X_;
+  Intrinsics K_;
+  double w_;
+};
+
+/** Pose-only monocular observation of a fixed point. */
+struct MonoPoseFactor {
+  MonoPoseFactor(const Eigen::Vector2d& obs, const Eigen::Vector3d& point, const Intrinsics& K, double sqrt_info)
+      : obs_(obs), X_(point), K_(K), w_(sqrt_info) {}
+  template <typename T>
+  bool operator()(const T* pose, T* r) const {
+    const T X[3] = {T(X_[0]), T(X_[1]), T(X_[2])};
+    T p[3];
+    projectStereo(pose, X, K_, p);
+    r[0] = T(w_) * (p[0] - T(obs_[0]));
+    r[1] = T(w_) * (p[1] - T(obs_[1]));
+    return true;
+  }
+  static ceres::CostFunction* create(const Eigen::Vector2d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w) {
+    return new ceres::AutoDiffCostFunction<MonoPoseFactor, 2, 6>(new MonoPoseFactor(obs, X, K, w));
+  }
+  Eigen::Vector2d obs_;
+  Eigen::Vector3d X_;
+  Intrinsics K_;
+  double w_;
+};
+
+/** T_cw <-> 6-vector (angle-axis, translation). */
+void poseToParams(const Eigen::Isometry3d& T_cw, double* params);
+Eigen::Isometry3d paramsToPose(const double* params);
+
+}  // namespace orbis::tracking

@@ -1,0 +1,56 @@
+/** \file Frame.h
+ * A stereo frame: ORB features of the left image, their stereo matches (right x coordinate and
+ * depth), the map points they are associated with, and the pose. Also the rectified pinhole
+ * stereo camera it was taken with.
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <vector>
+
+#include "orbis/features/OrbExtractor.h"
+#include "orbis/features/StereoMatcher.h"
+
+namespace orbis::tracking {
+
+struct StereoCamera {
+  double fx = 0, fy = 0, cx = 0, cy = 0, baseline_m = 0;
+  int width = 0, height = 0;
+  double bf() const { return fx * baseline_m; }
+  bool inImage(double u, double v) const { return u >= 0 && v >= 0 && u < width && v < height; }
+};
+
+struct Frame {
+  long id = -1;
+  double time_s = 0;
+  features::OrbFeatures features;
+  std::vector<double> u_right;   ///< right x of each keypoint, < 0 when unmatched
+  std::vector<double> depth_m;   ///< stereo depth, < 0 when unmatched
+  std::vector<bool> close;       ///< depth closer than the close threshold
+  std::vector<long> map_points;  ///< associated map point id per keypoint, -1 when none
+  std::vector<bool> outlier;
+  Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();  ///< world to camera
+  bool has_pose = false;
+  // Keypoint grid for radius searches.
+  static constexpr int kGridCols = 64, kGridRows = 48;
+  std::vector<std::vector<int>> grid;
+  double grid_cell_w = 1, grid_cell_h = 1;
+
+  size_t size() const { return features.keypoints.size(); }
+  Eigen::Isometry3d T_wc() const { return T_cw.inverse(); }
+  Eigen::Vector3d centre() const { return T_wc().translation(); }
+  /** Keypoints within `radius` px of (u, v) with octave in [min_level, max_level] (-1: any). */
+  std::vector<int> featuresInArea(double u, double v, double radius, int min_level = -1, int max_level = -1) const;
+  /** Back-projected 3D point (camera frame) of a keypoint with stereo depth. */
+  Eigen::Vector3d unprojectCamera(int i, const StereoCamera& cam) const;
+  void buildGrid(const StereoCamera& cam);
+};
+
+/** Extracts left and right in parallel (deterministic: independent work) and matches them. */
+Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const StereoCamera& cam,
+                      const features::OrbExtractor& orb, const features::StereoMatcher& stereo,
+                      double* extract_ms = nullptr, double* stereo_ms = nullptr);
+
+}  // namespace orbis::tracking

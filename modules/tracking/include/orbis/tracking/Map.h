@@ -1,0 +1,96 @@
+/** \file Map.h
+ * The one owner of keyframes and map points. Other stages refer to them by id and never keep
+ * pointers across calls. The covisibility graph (shared map points between keyframes) and a
+ * spanning tree (each keyframe's parent is its strongest covisible when inserted) are kept up to
+ * date here. Pose corrections from outside (a back-end, GPS alignment) go through
+ * correctKeyFramePose(), which also moves the map points that keyframe is the reference of.
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <functional>
+#include <map>
+#include <mutex>
+#include <vector>
+
+#include "orbis/tracking/Frame.h"
+
+namespace orbis::tracking {
+
+struct MapPoint {
+  long id = -1;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< world
+  cv::Mat descriptor;                                  ///< the most representative of its observations
+  std::map<long, int> observations;                    ///< keyframe id -> keypoint index
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();   ///< mean viewing direction
+  double min_distance = 0, max_distance = 0;           ///< scale-invariance range
+  long reference_keyframe = -1;
+  long first_keyframe = -1;
+  int visible = 1, found = 1;  ///< times predicted in view / times matched by the tracker
+  bool bad = false;
+  double foundRatio() const { return static_cast<double>(found) / visible; }
+};
+
+struct KeyFrame {
+  long id = -1;
+  long frame_id = -1;
+  double time_s = 0;
+  Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();
+  features::OrbFeatures features;
+  std::vector<double> u_right, depth_m;
+  std::vector<long> map_points;
+  std::vector<std::vector<int>> grid;
+  double grid_cell_w = 1, grid_cell_h = 1;
+  std::map<long, int> covisibility;  ///< keyframe id -> shared map points
+  long parent = -1;
+  bool bad = false;
+  Eigen::Vector3d centre() const { return T_cw.inverse().translation(); }
+  Frame asFrame() const;
+};
+
+class Map {
+ public:
+  long addKeyFrame(const Frame& frame);
+  long addMapPoint(const Eigen::Vector3d& position, long keyframe, int keypoint);
+  void addObservation(long point, long keyframe, int keypoint);
+  void eraseObservation(long point, long keyframe);
+  void setBad(long point);
+  /** Recomputes a point's descriptor, normal and distance range from its observations. */
+  void updatePoint(long point, const features::OrbExtractor& orb);
+  /** Recomputes the covisibility of a keyframe (and its neighbours' links to it). */
+  void updateConnections(long keyframe);
+  /** Up to `n` covisible keyframes, strongest first (ties by id). */
+  std::vector<long> bestCovisible(long keyframe, size_t n) const;
+  /** Moves a keyframe (and the points it references) to a corrected pose. */
+  void correctKeyFramePose(long keyframe, const Eigen::Isometry3d& T_cw);
+  /** Called with each keyframe id after insertion. */
+  void onKeyFrame(std::function<void(long)> listener) { listeners_.push_back(std::move(listener)); }
+
+  KeyFrame& keyframe(long id) { return keyframes_.at(id); }
+  const KeyFrame& keyframe(long id) const { return keyframes_.at(id); }
+  MapPoint& point(long id) { return points_.at(id); }
+  const MapPoint& point(long id) const { return points_.at(id); }
+  bool hasPoint(long id) const { return points_.count(id) > 0; }
+  bool pointIsGood(long id) const {
+    auto it = points_.find(id);
+    return it != points_.end() && !it->second.bad;
+  }
+  const std::map<long, KeyFrame>& keyframes() const { return keyframes_; }
+  const std::map<long, MapPoint>& points() const { return points_; }
+  size_t goodPoints() const;
+  void erasePoint(long id);
+  void clear();
+  std::mutex& mutex() const { return mutex_; }
+  void announce(long keyframe) const;
+
+ private:
+  std::map<long, KeyFrame> keyframes_;
+  std::map<long, MapPoint> points_;
+  long next_kf_ = 0, next_point_ = 0;
+  std::vector<std::function<void(long)>> listeners_;
+  mutable std::mutex mutex_;
+};
+
+}  // namespace orbis::tracking

@@ -1,0 +1,25 @@
+/** \file Optimizer.h
+ * Pose-only optimisation of a frame against its associated map points (as ORB-SLAM's
+ * PoseOptimization: four rounds, Huber kernel, chi-square outlier classification at 95%), and
+ * local bundle adjustment of a keyframe's covisible neighbourhood with outer keyframes fixed.
+ */
+#pragma once
+
+#include "orbis/tracking/Frame.h"
+#include "orbis/tracking/Map.h"
+
+namespace orbis::tracking {
+
+/** Optimises frame.T_cw; marks frame.outlier; returns the number of inliers. */
+int optimizePose(Frame& frame, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2);
+
+struct LocalBAStats {
+  size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0;
+};
+
+/** Bundle adjustment of `keyframe` and its covisible keyframes and their points; keyframes that
+ * see those points but are not covisible stay fixed. Removes outlier observations. */
+LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
+                                   const features::OrbExtractor& orb);
+
+}  // namespace orbis::tracking

@@ -1,0 +1,100 @@
+/** \file Tracker.h
+ * ORB-SLAM-style stereo tracking: constant-velocity motion model with a projection search,
+ * reference-keyframe tracking when it fails, local-map tracking, pose-only optimisation, the
+ * stereo keyframe rules, OK / RECENTLY_LOST / LOST with relocalisation by PnP RANSAC, and a new
+ * map when lost for long (the old one is kept). Sequential and deterministic: the local mapper
+ * runs inside track() when a keyframe is inserted.
+ *
+ * Not yet as in ORB-SLAM: reference-keyframe tracking and relocalisation match descriptors by
+ * brute force (no bag-of-words vocabulary yet), relocalisation candidates are the recent and
+ * covisible keyframes (no keyframe database), and the local mapper does not triangulate new
+ * points between keyframes (stereo points only) nor cull redundant keyframes.
+ */
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "orbis/core/Params.h"
+#include "orbis/tracking/Frame.h"
+#include "orbis/tracking/Map.h"
+
+namespace orbis::tracking {
+
+struct TrackingParams : core::ParamsBase<TrackingParams> {
+  int init_min_stereo_points = 500;
+  int min_frames_between_keyframes = 0;
+  int max_frames_between_keyframes = 10;   ///< ORB-SLAM: the frame rate
+  int close_tracked_min = 100, close_untracked_min = 70;
+  double keyframe_inlier_ratio = 0.75;
+  int motion_min_matches = 20;
+  double motion_search_radius_px = 7;
+  int min_inliers_motion = 10;
+  int min_inliers_local_map = 30;
+  int min_inliers_after_relocalisation = 50;
+  double local_map_radius_factor = 1.0;
+  int local_keyframes = 80;
+  double lost_new_map_s = 5.0;   ///< lost this long: start a new map
+  int relocalisation_candidates = 10;
+  int ransac_seed = 42;
+  bool local_bundle_adjustment = true;
+  std::string section() const override { return "tracking"; }
+  std::string description() const override { return "Stereo tracker and keyframe rules (ORB-SLAM2 defaults)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+enum class TrackingState { NotInitialized, Ok, RecentlyLost, Lost };
+std::string toString(TrackingState s);
+
+struct TrackResult {
+  TrackingState state = TrackingState::NotInitialized;
+  Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
+  bool has_pose = false;
+  bool keyframe = false;
+  bool relocalised = false;
+  bool used_reference_keyframe = false;
+  int map_index = 0;                ///< increments when a new map is started
+  int matches = 0, inliers = 0;
+  double ms_motion = 0, ms_local_map = 0, ms_mapping = 0, ms_relocalisation = 0;
+};
+
+class Tracker {
+ public:
+  Tracker(const TrackingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb);
+  TrackResult track(Frame frame);
+  Map& map() { return *map_; }
+  const Map& map() const { return *map_; }
+  /** Maps abandoned after long losses, oldest first. */
+  const std::vector<std::unique_ptr<Map>>& previousMaps() const { return previous_; }
+  TrackingState state() const { return state_; }
+
+ private:
+  bool initialise(Frame& f);
+  bool trackMotionModel(Frame& f, int& matches);
+  bool trackReferenceKeyFrame(Frame& f, int& matches);
+  int trackLocalMap(Frame& f);
+  bool relocalise(Frame& f);
+  bool needKeyFrame(const Frame& f, int inliers) const;
+  void insertKeyFrame(Frame& f);
+  void localMapping(long kf);
+  void startNewMap();
+
+  TrackingParams params_;
+  StereoCamera cam_;
+  const features::OrbExtractor& orb_;
+  std::vector<double> inv_sigma2_;
+  std::unique_ptr<Map> map_;
+  std::vector<std::unique_ptr<Map>> previous_;
+  TrackingState state_ = TrackingState::NotInitialized;
+  Frame last_;
+  bool have_last_ = false, have_velocity_ = false;
+  Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();
+  long reference_kf_ = -1, last_kf_ = -1, last_kf_frame_ = -1, last_reloc_frame_ = -1000;
+  double lost_since_ = -1;
+  int map_index_ = 0;
+  std::vector<long> recent_points_;
+};
+
+}  // namespace orbis::tracking

@@ -1,0 +1,79 @@
+#include "orbis/tracking/Frame.h"
+
+#include <chrono>
+#include <cmath>
+#include <future>
+
+namespace orbis::tracking {
+
+void Frame::buildGrid(const StereoCamera& cam) {
+  grid.assign(kGridCols * kGridRows, {});
+  grid_cell_w = static_cast<double>(cam.width) / kGridCols;
+  grid_cell_h = static_cast<double>(cam.height) / kGridRows;
+  for (int i = 0; i < static_cast<int>(size()); ++i) {
+    const auto& p = features.keypoints[static_cast<size_t>(i)].pt;
+    const int c = std::clamp(static_cast<int>(p.x / grid_cell_w), 0, kGridCols - 1);
+    const int r = std::clamp(static_cast<int>(p.y / grid_cell_h), 0, kGridRows - 1);
+    grid[static_cast<size_t>(r * kGridCols + c)].push_back(i);
+  }
+}
+
+std::vector<int> Frame::featuresInArea(double u, double v, double radius, int min_level, int max_level) const {
+  std::vector<int> out;
+  const int c0 = std::max(0, static_cast<int>(std::floor((u - radius) / grid_cell_w)));
+  const int c1 = std::min(kGridCols - 1, static_cast<int>(std::floor((u + radius) / grid_cell_w)));
+  const int r0 = std::max(0, static_cast<int>(std::floor((v - radius) / grid_cell_h)));
+  const int r1 = std::min(kGridRows - 1, static_cast<int>(std::floor((v + radius) / grid_cell_h)));
+  for (int r = r0; r <= r1; ++r)
+    for (int c = c0; c <= c1; ++c)
+      for (int i : grid[static_cast<size_t>(r * kGridCols + c)]) {
+        const auto& k = features.keypoints[static_cast<size_t>(i)];
+        if (min_level >= 0 && k.octave < min_level) continue;
+        if (max_level >= 0 && k.octave > max_level) continue;
+        const double du = k.pt.x - u, dv = k.pt.y - v;
+        if (du * du + dv * dv <= radius * radius) out.push_back(i);
+      }
+  return out;
+}
+
+Eigen::Vector3d Frame::unprojectCamera(int i, const StereoCamera& cam) const {
+  const auto& p = features.keypoints[static_cast<size_t>(i)].pt;
+  const double z = depth_m[static_cast<size_t>(i)];
+  return {(p.x - cam.cx) * z / cam.fx, (p.y - cam.cy) * z / cam.fy, z};
+}
+
+Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const StereoCamera& cam,
+                      const features::OrbExtractor& orb, const features::StereoMatcher& stereo, double* extract_ms,
+                      double* stereo_ms) {
+  using clock = std::chrono::steady_clock;
+  const auto t0 = clock::now();
+  auto right_future = std::async(std::launch::async, [&] {
+    auto f = orb.extract(right);
+    return std::make_pair(std::move(f), orb.pyramid(right));
+  });
+  Frame frame;
+  frame.id = id;
+  frame.time_s = time_s;
+  frame.features = orb.extract(left);
+  const auto left_pyr = orb.pyramid(left);
+  auto [right_features, right_pyr] = right_future.get();
+  const auto t1 = clock::now();
+  const size_t n = frame.size();
+  frame.u_right.assign(n, -1.0);
+  frame.depth_m.assign(n, -1.0);
+  frame.close.assign(n, false);
+  frame.map_points.assign(n, -1);
+  frame.outlier.assign(n, false);
+  for (const auto& m : stereo.match(frame.features, right_features, left_pyr, right_pyr, cam.fx, cam.baseline_m)) {
+    frame.u_right[static_cast<size_t>(m.left)] = m.u_right;
+    frame.depth_m[static_cast<size_t>(m.left)] = m.depth_m;
+    frame.close[static_cast<size_t>(m.left)] = m.close;
+  }
+  frame.buildGrid(cam);
+  const auto t2 = clock::now();
+  if (extract_ms) *extract_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  if (stereo_ms) *stereo_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
+  return frame;
+}
+
+}  // namespace orbis::tracking

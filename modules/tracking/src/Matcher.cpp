@@ -1,0 +1,126 @@
+#include "orbis/tracking/Matcher.h"
+
+#include <cmath>
+#include <set>
+
+namespace orbis::tracking {
+
+namespace {
+Eigen::Vector3d project(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const StereoCamera& cam, bool& ok) {
+  const Eigen::Vector3d c = T_cw * X;
+  ok = c.z() > 0;
+  if (!ok) return {};
+  const double u = cam.fx * c.x() / c.z() + cam.cx, v = cam.fy * c.y() / c.z() + cam.cy;
+  ok = cam.inImage(u, v);
+  return {u, v, u - cam.bf() / c.z()};
+}
+}  // namespace
+
+int searchByProjection(Frame& cur, const Frame& last, const Map& map, const StereoCamera& cam,
+                       const features::OrbExtractor& orb, double radius) {
+  int found = 0;
+  const int top = orb.levels() - 1;
+  for (size_t i = 0; i < last.size(); ++i) {
+    const long pid = last.map_points[i];
+    if (pid < 0 || last.outlier[i] || !map.pointIsGood(pid)) continue;
+    const auto& mp = map.point(pid);
+    bool ok;
+    const Eigen::Vector3d uvr = project(cur.T_cw, mp.position, cam, ok);
+    if (!ok) continue;
+    const int level = last.features.keypoints[i].octave;
+    const double r = radius * orb.scales()[static_cast<size_t>(level)];
+    int best = 256, best_idx = -1;
+    for (int j : cur.featuresInArea(uvr.x(), uvr.y(), r, std::max(0, level - 1), std::min(top, level + 1))) {
+      if (cur.map_points[static_cast<size_t>(j)] >= 0) continue;
+      if (cur.u_right[static_cast<size_t>(j)] >= 0 && std::abs(uvr.z() - cur.u_right[static_cast<size_t>(j)]) > r) continue;
+      const int d = features::descriptorDistance(mp.descriptor, cur.features.descriptors.row(j));
+      if (d < best) {
+        best = d;
+        best_idx = j;
+      }
+    }
+    if (best_idx >= 0 && best <= kThHigh) {
+      cur.map_points[static_cast<size_t>(best_idx)] = pid;
+      ++found;
+    }
+  }
+  return found;
+}
+
+int searchByProjection(Frame& f, const std::vector<long>& points, Map& map, const StereoCamera& cam,
+                       const features::OrbExtractor& orb, double radius_factor, bool count_visible) {
+  std::set<long> in_frame;
+  for (long pid : f.map_points)
+    if (pid >= 0) in_frame.insert(pid);
+  const Eigen::Vector3d centre = f.centre();
+  const double log_scale = std::log(orb.scaleFactor());
+  int found = 0;
+  for (long pid : points) {
+    if (in_frame.count(pid) || !map.pointIsGood(pid)) continue;
+    auto& mp = map.point(pid);
+    bool ok;
+    const Eigen::Vector3d uvr = project(f.T_cw, mp.position, cam, ok);
+    if (!ok) continue;
+    const Eigen::Vector3d ray = mp.position - centre;
+    const double dist = ray.norm();
+    if (dist < 0.8 * mp.min_distance || dist > 1.2 * mp.max_distance) continue;
+    if (ray.dot(mp.normal) < 0.5 * dist) continue;  // viewing angle over 60 degrees
+    if (count_visible) mp.visible++;
+    const int level = std::clamp(static_cast<int>(std::ceil(std::log(mp.max_distance / dist) / log_scale)), 0, orb.levels() - 1);
+    // Window: 2.5 px for a frontal view, 4 px otherwise, times the level's scale and the factor.
+    const double r = radius_factor * (ray.dot(mp.normal) > 0.998 * dist ? 2.5 : 4.0) * orb.scales()[static_cast<size_t>(level)];
+    int best = 256, best_level = -1, second = 256, second_level = -1, best_idx = -1;
+    for (int j : f.featuresInArea(uvr.x(), uvr.y(), r, level - 1, level)) {
+      const long other = f.map_points[static_cast<size_t>(j)];
+      if (other >= 0 && map.pointIsGood(other) && map.point(other).observations.size() > 0) continue;
+      if (f.u_right[static_cast<size_t>(j)] >= 0 && std::abs(uvr.z() - f.u_right[static_cast<size_t>(j)]) > r) continue;
+      const int d = features::descriptorDistance(mp.descriptor, f.features.descriptors.row(j));
+      const int lv = f.features.keypoints[static_cast<size_t>(j)].octave;
+      if (d < best) {
+        second = best;
+        second_level = best_level;
+        best = d;
+        best_level = lv;
+        best_idx = j;
+      } else if (d < second) {
+        second = d;
+        second_level = lv;
+      }
+    }
+    if (best_idx < 0 || best > kThHigh) continue;
+    if (best_level == second_level && best > 0.8 * second) continue;
+    f.map_points[static_cast<size_t>(best_idx)] = pid;
+    ++found;
+  }
+  return found;
+}
+
+int searchKeyFrame(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  std::vector<int> best_for_frame(f.size(), 257);
+  int found = 0;
+  for (size_t i = 0; i < kf.map_points.size(); ++i) {
+    const long pid = kf.map_points[i];
+    if (pid < 0 || !map.pointIsGood(pid)) continue;
+    const cv::Mat d0 = kf.features.descriptors.row(static_cast<int>(i));
+    int best = 256, second = 256, best_j = -1;
+    for (int j = 0; j < static_cast<int>(f.size()); ++j) {
+      const int d = features::descriptorDistance(d0, f.features.descriptors.row(j));
+      if (d < best) {
+        second = best;
+        best = d;
+        best_j = j;
+      } else if (d < second) {
+        second = d;
+      }
+    }
+    if (best_j < 0 || best > kThLow || best > ratio * second) continue;
+    if (best >= best_for_frame[static_cast<size_t>(best_j)]) continue;
+    if (f.map_points[static_cast<size_t>(best_j)] < 0) ++found;
+    best_for_frame[static_cast<size_t>(best_j)] = best;
+    f.map_points[static_cast<size_t>(best_j)] = pid;
+  }
+  return found;
+}
+
+}  // namespace orbis::tracking

@@ -1,0 +1,179 @@
+#include "orbis/tracking/Optimizer.h"
+
+#include <set>
+
+#include "orbis/tracking/Factors.h"
+
+namespace orbis::tracking {
+
+void poseToParams(const Eigen::Isometry3d& T, double* p) {
+  const Eigen::AngleAxisd aa(T.linear());
+  const Eigen::Vector3d r = aa.angle() * aa.axis();
+  p[0] = r.x(), p[1] = r.y(), p[2] = r.z();
+  p[3] = T.translation().x(), p[4] = T.translation().y(), p[5] = T.translation().z();
+}
+
+Eigen::Isometry3d paramsToPose(const double* p) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  const Eigen::Vector3d r(p[0], p[1], p[2]);
+  const double angle = r.norm();
+  T.linear() = angle > 1e-15 ? Eigen::AngleAxisd(angle, r / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+  T.translation() = Eigen::Vector3d(p[3], p[4], p[5]);
+  return T;
+}
+
+namespace {
+constexpr double kChi2Mono = 5.991, kChi2Stereo = 7.815;
+
+Intrinsics intrinsics(const StereoCamera& c) { return {c.fx, c.fy, c.cx, c.cy, c.bf()}; }
+
+double chi2(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const Intrinsics& K, const Eigen::Vector3d& obs,
+            bool stereo, double inv_sigma2) {
+  double pose[6], point[3] = {X.x(), X.y(), X.z()}, p[3];
+  poseToParams(T_cw, pose);
+  projectStereo(pose, point, K, p);
+  const Eigen::Vector3d Xc = T_cw * X;
+  if (Xc.z() <= 0) return 1e9;
+  const double du = p[0] - obs[0], dv = p[1] - obs[1], dr = p[2] - obs[2];
+  return inv_sigma2 * (du * du + dv * dv + (stereo ? dr * dr : 0.0));
+}
+}  // namespace
+
+int optimizePose(Frame& f, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2) {
+  const Intrinsics K = intrinsics(cam);
+  struct Edge {
+    int index;
+    Eigen::Vector3d obs, X;
+    bool stereo;
+    double info;
+  };
+  std::vector<Edge> edges;
+  for (int i = 0; i < static_cast<int>(f.size()); ++i) {
+    const long pid = f.map_points[static_cast<size_t>(i)];
+    if (pid < 0 || !map.pointIsGood(pid)) continue;
+    const auto& k = f.features.keypoints[static_cast<size_t>(i)];
+    const bool stereo = f.u_right[static_cast<size_t>(i)] >= 0;
+    edges.push_back({i, Eigen::Vector3d(k.pt.x, k.pt.y, f.u_right[static_cast<size_t>(i)]), map.point(pid).position, stereo,
+                     inv_sigma2[static_cast<size_t>(k.octave)]});
+    f.outlier[static_cast<size_t>(i)] = false;
+  }
+  if (edges.size() < 3) return 0;
+  double pose[6];
+  poseToParams(f.T_cw, pose);
+  std::vector<bool> out(edges.size(), false);
+  int inliers = 0;
+  for (int round = 0; round < 4; ++round) {
+    ceres::Problem problem;
+    problem.AddParameterBlock(pose, 6);
+    for (size_t e = 0; e < edges.size(); ++e) {
+      if (out[e]) continue;
+      const auto& E = edges[e];
+      const double w = std::sqrt(E.info);
+      // Huber on whitened residuals, delta from the chi-square threshold; dropped in the last rounds.
+      ceres::LossFunction* loss = round < 2 ? new ceres::HuberLoss(std::sqrt(E.stereo ? kChi2Stereo : kChi2Mono)) : nullptr;
+      if (E.stereo)
+        problem.AddResidualBlock(StereoPoseFactor::create(E.obs, E.X, K, w), loss, pose);
+      else
+        problem.AddResidualBlock(MonoPoseFactor::create(E.obs.head<2>(), E.X, K, w), loss, pose);
+    }
+    ceres::Solver::Options opt;
+    opt.max_num_iterations = 10;
+    opt.linear_solver_type = ceres::DENSE_QR;
+    opt.num_threads = 1;
+    opt.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(opt, &problem, &summary);
+    const Eigen::Isometry3d T = paramsToPose(pose);
+    inliers = 0;
+    for (size_t e = 0; e < edges.size(); ++e) {
+      const auto& E = edges[e];
+      const double c = chi2(T, E.X, K, E.obs, E.stereo, E.info);
+      out[e] = c > (E.stereo ? kChi2Stereo : kChi2Mono);
+      if (!out[e]) ++inliers;
+    }
+    if (inliers < 10) break;
+  }
+  f.T_cw = paramsToPose(pose);
+  for (size_t e = 0; e < edges.size(); ++e) f.outlier[static_cast<size_t>(edges[e].index)] = out[e];
+  return inliers;
+}
+
+LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
+                                   const features::OrbExtractor& orb) {
+  LocalBAStats stats;
+  const Intrinsics K = intrinsics(cam);
+  std::set<long> local{keyframe};
+  for (long k : map.bestCovisible(keyframe, 20)) local.insert(k);
+  std::set<long> points;
+  for (long k : local)
+    for (long pid : map.keyframe(k).map_points)
+      if (pid >= 0 && map.pointIsGood(pid)) points.insert(pid);
+  std::set<long> fixed;
+  for (long pid : points)
+    for (const auto& [k, idx] : map.point(pid).observations)
+      if (!local.count(k)) fixed.insert(k);
+  // The first keyframe anchors the map.
+  const long first = map.keyframes().begin()->first;
+  std::map<long, std::array<double, 6>> poses;
+  std::map<long, std::array<double, 3>> xyz;
+  for (long k : local) poseToParams(map.keyframe(k).T_cw, poses[k].data());
+  for (long k : fixed) poseToParams(map.keyframe(k).T_cw, poses[k].data());
+  for (long pid : points) {
+    const auto& p = map.point(pid).position;
+    xyz[pid] = {p.x(), p.y(), p.z()};
+  }
+  struct Obs {
+    long point, kf;
+    int index;
+    bool stereo;
+  };
+  std::vector<Obs> observations;
+  ceres::Problem problem;
+  for (long pid : points)
+    for (const auto& [k, idx] : map.point(pid).observations) {
+      const auto& kf = map.keyframe(k);
+      const auto& kp = kf.features.keypoints[static_cast<size_t>(idx)];
+      const double w = std::sqrt(inv_sigma2[static_cast<size_t>(kp.octave)]);
+      const bool stereo = kf.u_right[static_cast<size_t>(idx)] >= 0;
+      ceres::LossFunction* loss = new ceres::HuberLoss(std::sqrt(stereo ? kChi2Stereo : kChi2Mono));
+      if (stereo)
+        problem.AddResidualBlock(StereoFactor::create({kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(idx)]}, K, w), loss,
+                                 poses[k].data(), xyz[pid].data());
+      else
+        problem.AddResidualBlock(MonoFactor::create({kp.pt.x, kp.pt.y}, K, w), loss, poses[k].data(), xyz[pid].data());
+      observations.push_back({pid, k, idx, stereo});
+    }
+  for (auto& [k, p] : poses)
+    if (fixed.count(k) || k == first) problem.SetParameterBlockConstant(p.data());
+  ceres::Solver::Options opt;
+  opt.max_num_iterations = 10;
+  opt.linear_solver_type = ceres::SPARSE_SCHUR;
+  opt.num_threads = 1;
+  opt.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(opt, &problem, &summary);
+  stats.keyframes = local.size();
+  stats.fixed_keyframes = fixed.size();
+  stats.points = points.size();
+  stats.observations = observations.size();
+  // Write back, then drop observations that are outliers at the solution.
+  for (long k : local)
+    if (k != first) map.keyframe(k).T_cw = paramsToPose(poses[k].data());
+  for (long pid : points) map.point(pid).position = Eigen::Vector3d(xyz[pid][0], xyz[pid][1], xyz[pid][2]);
+  for (const auto& o : observations) {
+    if (!map.pointIsGood(o.point)) continue;
+    const auto& kf = map.keyframe(o.kf);
+    const auto& kp = kf.features.keypoints[static_cast<size_t>(o.index)];
+    const Eigen::Vector3d obs(kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(o.index)]);
+    const double c = chi2(kf.T_cw, map.point(o.point).position, K, obs, o.stereo, inv_sigma2[static_cast<size_t>(kp.octave)]);
+    if (c > (o.stereo ? kChi2Stereo : kChi2Mono)) {
+      map.eraseObservation(o.point, o.kf);
+      ++stats.outliers_removed;
+    }
+  }
+  for (long pid : points)
+    if (map.pointIsGood(pid)) map.updatePoint(pid, orb);
+  return stats;
+}
+
+}  // namespace orbis::tracking

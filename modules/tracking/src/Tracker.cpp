@@ -1,0 +1,382 @@
+#include "orbis/tracking/Tracker.h"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+
+#include "orbis/tracking/Matcher.h"
+#include "orbis/tracking/Optimizer.h"
+
+namespace orbis::tracking {
+
+void TrackingParams::describe(core::ParamTable& t) {
+  t.add("init_min_stereo_points", init_min_stereo_points, "stereo points needed to start a map").min(10);
+  t.add("min_frames_between_keyframes", min_frames_between_keyframes, "ORB-SLAM mMinFrames").min(0);
+  t.add("max_frames_between_keyframes", max_frames_between_keyframes, "ORB-SLAM mMaxFrames (the frame rate)").min(1);
+  t.add("close_tracked_min", close_tracked_min, "keyframe when fewer close points are tracked...").min(0);
+  t.add("close_untracked_min", close_untracked_min, "...and more close points could be created").min(0);
+  t.add("keyframe_inlier_ratio", keyframe_inlier_ratio, "keyframe when tracked points fall below this share of the reference keyframe's").range(0, 1);
+  t.add("motion_min_matches", motion_min_matches, "motion-model matches below which the search widens").min(0);
+  t.add("motion_search_radius_px", motion_search_radius_px, "motion-model projection window at level 0").min(1);
+  t.add("min_inliers_motion", min_inliers_motion, "inliers for motion-model / reference-keyframe tracking").min(3);
+  t.add("min_inliers_local_map", min_inliers_local_map, "inliers after local-map tracking").min(3);
+  t.add("min_inliers_after_relocalisation", min_inliers_after_relocalisation, "inliers needed shortly after a relocalisation").min(3);
+  t.add("local_map_radius_factor", local_map_radius_factor, "local-map projection window factor").min(0.1);
+  t.add("local_keyframes", local_keyframes, "largest local map, in keyframes").min(1);
+  t.add("lost_new_map_s", lost_new_map_s, "lost this long: start a new map, keeping the old").min(0);
+  t.add("relocalisation_candidates", relocalisation_candidates, "keyframes tried by relocalisation").min(1);
+  t.add("ransac_seed", ransac_seed, "seed of PnP RANSAC (deterministic runs)").min(0);
+  t.add("local_bundle_adjustment", local_bundle_adjustment, "run local bundle adjustment at each keyframe");
+}
+
+std::string toString(TrackingState s) {
+  switch (s) {
+    case TrackingState::NotInitialized: return "NOT_INITIALIZED";
+    case TrackingState::Ok: return "OK";
+    case TrackingState::RecentlyLost: return "RECENTLY_LOST";
+    case TrackingState::Lost: return "LOST";
+  }
+  return "?";
+}
+
+namespace {
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+Tracker::Tracker(const TrackingParams& p, const StereoCamera& cam, const features::OrbExtractor& orb)
+    : params_(p), cam_(cam), orb_(orb), map_(std::make_unique<Map>()) {
+  params_.validate();
+  for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
+}
+
+bool Tracker::initialise(Frame& f) {
+  int stereo = 0;
+  for (double d : f.depth_m) stereo += d > 0 ? 1 : 0;
+  if (stereo < params_.init_min_stereo_points) return false;
+  if (!f.has_pose) f.T_cw = Eigen::Isometry3d::Identity();
+  f.has_pose = true;
+  const long kf = map_->addKeyFrame(f);
+  const Eigen::Isometry3d T_wc = f.T_wc();
+  for (int i = 0; i < static_cast<int>(f.size()); ++i) {
+    if (f.depth_m[static_cast<size_t>(i)] <= 0) continue;
+    const long pid = map_->addMapPoint(T_wc * f.unprojectCamera(i, cam_), kf, i);
+    map_->updatePoint(pid, orb_);
+    f.map_points[static_cast<size_t>(i)] = pid;
+  }
+  map_->updateConnections(kf);
+  reference_kf_ = last_kf_ = kf;
+  last_kf_frame_ = f.id;
+  map_->announce(kf);
+  return true;
+}
+
+bool Tracker::trackMotionModel(Frame& f, int& matches) {
+  f.T_cw = velocity_ * last_.T_cw;
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  matches = searchByProjection(f, last_, *map_, cam_, orb_, params_.motion_search_radius_px);
+  if (matches < params_.motion_min_matches) {
+    std::fill(f.map_points.begin(), f.map_points.end(), -1);
+    matches = searchByProjection(f, last_, *map_, cam_, orb_, 2 * params_.motion_search_radius_px);
+  }
+  if (matches < params_.motion_min_matches) return false;
+  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
+  return inliers >= params_.min_inliers_motion;
+}
+
+bool Tracker::trackReferenceKeyFrame(Frame& f, int& matches) {
+  matches = searchKeyFrame(f, map_->keyframe(reference_kf_), *map_);
+  if (matches < 15) return false;
+  f.T_cw = last_.T_cw;
+  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
+  return inliers >= params_.min_inliers_motion;
+}
+
+int Tracker::trackLocalMap(Frame& f) {
+  // Local keyframes: those seeing the frame's points, plus their best covisible ones.
+  std::map<long, int> votes;
+  for (long pid : f.map_points)
+    if (pid >= 0 && map_->pointIsGood(pid))
+      for (const auto& [kf, idx] : map_->point(pid).observations) votes[kf]++;
+  std::vector<std::pair<int, long>> ranked;
+  for (const auto& [kf, n] : votes) ranked.emplace_back(n, kf);
+  std::sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+  std::set<long> local;
+  for (const auto& [n, kf] : ranked) {
+    if (static_cast<int>(local.size()) >= params_.local_keyframes) break;
+    local.insert(kf);
+  }
+  if (!ranked.empty()) reference_kf_ = ranked.front().second;
+  for (const auto& [n, kf] : ranked) {
+    if (static_cast<int>(local.size()) >= params_.local_keyframes) break;
+    for (long c : map_->bestCovisible(kf, 10)) local.insert(c);
+  }
+  std::vector<long> points;
+  std::set<long> seen;
+  for (long kf : local)
+    for (long pid : map_->keyframe(kf).map_points)
+      if (pid >= 0 && map_->pointIsGood(pid) && seen.insert(pid).second) points.push_back(pid);
+  for (long pid : f.map_points)
+    if (pid >= 0 && map_->pointIsGood(pid)) map_->point(pid).visible++;
+  const double factor = params_.local_map_radius_factor * (f.id - last_reloc_frame_ < 2 ? 5.0 : 1.0);
+  searchByProjection(f, points, *map_, cam_, orb_, factor, true);
+  optimizePose(f, *map_, cam_, inv_sigma2_);
+  int inliers = 0;
+  for (size_t i = 0; i < f.size(); ++i) {
+    const long pid = f.map_points[i];
+    if (pid < 0) continue;
+    if (f.outlier[i]) {
+      f.map_points[i] = -1;
+      f.outlier[i] = false;
+      continue;
+    }
+    if (map_->pointIsGood(pid)) {
+      map_->point(pid).found++;
+      if (!map_->point(pid).observations.empty()) ++inliers;
+    }
+  }
+  return inliers;
+}
+
+bool Tracker::relocalise(Frame& f) {
+  std::vector<long> candidates;
+  std::set<long> added;
+  auto add = [&](long kf) {
+    if (static_cast<int>(candidates.size()) < params_.relocalisation_candidates && added.insert(kf).second && !map_->keyframe(kf).bad)
+      candidates.push_back(kf);
+  };
+  if (reference_kf_ >= 0) {
+    add(reference_kf_);
+    for (long c : map_->bestCovisible(reference_kf_, 5)) add(c);
+  }
+  for (auto it = map_->keyframes().rbegin(); it != map_->keyframes().rend(); ++it) add(it->first);
+  for (long kf : candidates) {
+    Frame trial = f;
+    if (searchKeyFrame(trial, map_->keyframe(kf), *map_, 0.75) < 15) continue;
+    std::vector<cv::Point3f> object;
+    std::vector<cv::Point2f> image;
+    std::vector<int> index;
+    for (int i = 0; i < static_cast<int>(trial.size()); ++i) {
+      const long pid = trial.map_points[static_cast<size_t>(i)];
+      if (pid < 0) continue;
+      const auto& X = map_->point(pid).position;
+      object.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()));
+      image.push_back(trial.features.keypoints[static_cast<size_t>(i)].pt);
+      index.push_back(i);
+    }
+    const cv::Matx33d K(cam_.fx, 0, cam_.cx, 0, cam_.fy, cam_.cy, 0, 0, 1);
+    cv::Mat rvec, tvec;
+    std::vector<int> inliers;
+    cv::theRNG().state = static_cast<uint64_t>(params_.ransac_seed);  // deterministic RANSAC
+    if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, 300, 4.0, 0.99, inliers, cv::SOLVEPNP_EPNP) ||
+        inliers.size() < 10)
+      continue;
+    cv::Mat R;
+    cv::Rodrigues(rvec, R);
+    Eigen::Matrix3d Re;
+    cv::cv2eigen(R, Re);
+    trial.T_cw = Eigen::Isometry3d::Identity();
+    trial.T_cw.linear() = Re;
+    trial.T_cw.translation() = Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+    std::vector<long> keep(trial.size(), -1);
+    for (int k : inliers) keep[static_cast<size_t>(index[static_cast<size_t>(k)])] = trial.map_points[static_cast<size_t>(index[static_cast<size_t>(k)])];
+    trial.map_points = keep;
+    int good = optimizePose(trial, *map_, cam_, inv_sigma2_);
+    if (good < params_.min_inliers_after_relocalisation) {
+      for (size_t i = 0; i < trial.size(); ++i)
+        if (trial.outlier[i]) trial.map_points[i] = -1;
+      std::vector<long> pts;
+      for (long pid : map_->keyframe(kf).map_points)
+        if (pid >= 0) pts.push_back(pid);
+      searchByProjection(trial, pts, *map_, cam_, orb_, 3.0, false);
+      good = optimizePose(trial, *map_, cam_, inv_sigma2_);
+    }
+    if (good >= params_.min_inliers_after_relocalisation) {
+      for (size_t i = 0; i < trial.size(); ++i)
+        if (trial.outlier[i]) trial.map_points[i] = -1, trial.outlier[i] = false;
+      f = std::move(trial);
+      reference_kf_ = kf;
+      last_reloc_frame_ = f.id;
+      return true;
+    }
+  }
+  return false;
+}
+
+bool Tracker::needKeyFrame(const Frame& f, int inliers) const {
+  const auto& ref = map_->keyframe(reference_kf_);
+  const int min_obs = map_->keyframes().size() <= 2 ? 2 : 3;
+  int ref_matches = 0;
+  for (long pid : ref.map_points)
+    if (pid >= 0 && map_->pointIsGood(pid) && static_cast<int>(map_->point(pid).observations.size()) >= min_obs) ++ref_matches;
+  int tracked_close = 0, untracked_close = 0;
+  for (size_t i = 0; i < f.size(); ++i) {
+    if (!f.close[i]) continue;
+    if (f.map_points[i] >= 0) ++tracked_close;
+    else ++untracked_close;
+  }
+  const bool need_close = tracked_close < params_.close_tracked_min && untracked_close > params_.close_untracked_min;
+  const long since = f.id - last_kf_frame_;
+  const bool c1a = since >= params_.max_frames_between_keyframes;
+  const bool c1b = since >= params_.min_frames_between_keyframes;  // the sequential mapper is always idle
+  const bool c1c = inliers < 0.25 * ref_matches || need_close;
+  const bool c2 = (inliers < params_.keyframe_inlier_ratio * ref_matches || need_close) && inliers > 15;
+  return (c1a || c1b || c1c) && c2;
+}
+
+void Tracker::insertKeyFrame(Frame& f) {
+  const long kf = map_->addKeyFrame(f);
+  for (int i = 0; i < static_cast<int>(f.size()); ++i) {
+    const long pid = f.map_points[static_cast<size_t>(i)];
+    if (pid >= 0 && map_->pointIsGood(pid)) {
+      map_->addObservation(pid, kf, i);
+      map_->updatePoint(pid, orb_);
+    }
+  }
+  // New points from stereo: all closer than the threshold, at least the 100 nearest.
+  std::vector<std::pair<double, int>> by_depth;
+  for (int i = 0; i < static_cast<int>(f.size()); ++i)
+    if (f.depth_m[static_cast<size_t>(i)] > 0 && f.map_points[static_cast<size_t>(i)] < 0)
+      by_depth.emplace_back(f.depth_m[static_cast<size_t>(i)], i);
+  std::sort(by_depth.begin(), by_depth.end());
+  const Eigen::Isometry3d T_wc = f.T_wc();
+  int created = 0;
+  for (const auto& [depth, i] : by_depth) {
+    if (!f.close[static_cast<size_t>(i)] && created >= 100) break;
+    const long pid = map_->addMapPoint(T_wc * f.unprojectCamera(i, cam_), kf, i);
+    map_->updatePoint(pid, orb_);
+    f.map_points[static_cast<size_t>(i)] = pid;
+    recent_points_.push_back(pid);
+    ++created;
+  }
+  map_->updateConnections(kf);
+  last_kf_ = kf;
+  last_kf_frame_ = f.id;
+  reference_kf_ = kf;
+  map_->announce(kf);
+}
+
+void Tracker::localMapping(long kf) {
+  // Cull recent points that the tracker rarely finds or that few keyframes observe.
+  std::vector<long> keep;
+  for (long pid : recent_points_) {
+    if (!map_->pointIsGood(pid)) continue;
+    const auto& p = map_->point(pid);
+    const long age = kf - p.first_keyframe;
+    if (p.foundRatio() < 0.25 || (age >= 2 && p.observations.size() <= 2)) {
+      map_->setBad(pid);
+    } else if (age < 3) {
+      keep.push_back(pid);
+    }
+  }
+  recent_points_ = keep;
+  if (params_.local_bundle_adjustment && map_->keyframes().size() > 2)
+    localBundleAdjustment(kf, *map_, cam_, inv_sigma2_, orb_);
+  for (long k : map_->bestCovisible(kf, 20)) map_->updateConnections(k);
+  map_->updateConnections(kf);
+}
+
+void Tracker::startNewMap() {
+  previous_.push_back(std::move(map_));
+  map_ = std::make_unique<Map>();
+  ++map_index_;
+  state_ = TrackingState::NotInitialized;
+  have_velocity_ = have_last_ = false;
+  reference_kf_ = last_kf_ = -1;
+  recent_points_.clear();
+}
+
+TrackResult Tracker::track(Frame f) {
+  TrackResult r;
+  using clock = std::chrono::steady_clock;
+  if (state_ == TrackingState::NotInitialized) {
+    if (initialise(f)) {
+      state_ = TrackingState::Ok;
+      r.keyframe = true;
+      r.has_pose = true;
+      r.inliers = static_cast<int>(map_->goodPoints());
+    }
+    r.state = state_;
+    r.map_index = map_index_;
+    r.T_wc = f.T_wc();
+    if (r.has_pose) {
+      last_ = f;
+      have_last_ = true;
+    }
+    return r;
+  }
+  auto t0 = clock::now();
+  bool ok = false;
+  int matches = 0;
+  if (state_ == TrackingState::Ok) {
+    if (have_velocity_) ok = trackMotionModel(f, matches);
+    if (!ok) {
+      ok = trackReferenceKeyFrame(f, matches);
+      r.used_reference_keyframe = true;
+    }
+  } else {
+    auto tr = clock::now();
+    ok = relocalise(f);
+    r.relocalised = ok;
+    r.ms_relocalisation = msSince(tr);
+  }
+  r.ms_motion = msSince(t0);
+  r.matches = matches;
+  int inliers = 0;
+  if (ok) {
+    auto tl = clock::now();
+    inliers = trackLocalMap(f);
+    r.ms_local_map = msSince(tl);
+    const int needed = f.id - last_reloc_frame_ < 30 ? params_.min_inliers_after_relocalisation : params_.min_inliers_local_map;
+    ok = inliers >= needed;
+  }
+  r.inliers = inliers;
+  if (ok) {
+    state_ = TrackingState::Ok;
+    lost_since_ = -1;
+    f.has_pose = true;
+    if (have_last_) {
+      velocity_ = f.T_cw * last_.T_wc();
+      have_velocity_ = true;
+    }
+    if (needKeyFrame(f, inliers)) {
+      auto tm = clock::now();
+      insertKeyFrame(f);
+      localMapping(last_kf_);
+      r.keyframe = true;
+      r.ms_mapping = msSince(tm);
+    }
+    r.has_pose = true;
+    last_ = f;
+    have_last_ = true;
+  } else {
+    if (state_ == TrackingState::Ok) {
+      state_ = TrackingState::RecentlyLost;
+      lost_since_ = f.time_s;
+    } else if (lost_since_ >= 0 && f.time_s - lost_since_ > 1.0) {
+      state_ = TrackingState::Lost;
+    }
+    have_velocity_ = false;
+    if (lost_since_ >= 0 && f.time_s - lost_since_ > params_.lost_new_map_s) {
+      startNewMap();
+      r.state = TrackingState::Lost;
+      r.map_index = map_index_;
+      return r;
+    }
+  }
+  r.state = state_;
+  r.map_index = map_index_;
+  r.T_wc = f.T_wc();
+  return r;
+}
+
+}  // namespace orbis::tracking

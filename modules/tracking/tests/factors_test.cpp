@@ -1,0 +1,73 @@
+// Every Ceres factor against central-difference derivatives.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "orbis/tracking/Factors.h"
+
+using namespace orbis::tracking;
+
+namespace {
+const Intrinsics K{707.0, 705.0, 601.9, 183.1, 707.0 * 0.54};
+
+/** Compares the analytic (autodiff) Jacobians of `cost` at `params` with central differences. */
+void checkJacobians(ceres::CostFunction* cost, std::vector<std::vector<double>> params) {
+  const int nr = cost->num_residuals();
+  std::vector<double*> blocks;
+  for (auto& p : params) blocks.push_back(p.data());
+  std::vector<std::vector<double>> J(params.size());
+  std::vector<double*> jac;
+  for (size_t b = 0; b < params.size(); ++b) {
+    J[b].resize(static_cast<size_t>(nr) * params[b].size());
+    jac.push_back(J[b].data());
+  }
+  std::vector<double> r(static_cast<size_t>(nr));
+  ASSERT_TRUE(cost->Evaluate(blocks.data(), r.data(), jac.data()));
+  for (size_t b = 0; b < params.size(); ++b)
+    for (size_t k = 0; k < params[b].size(); ++k) {
+      const double h = 1e-6 * std::max(1.0, std::abs(params[b][k]));
+      std::vector<double> rp(static_cast<size_t>(nr)), rm(static_cast<size_t>(nr));
+      const double saved = params[b][k];
+      params[b][k] = saved + h;
+      cost->Evaluate(blocks.data(), rp.data(), nullptr);
+      params[b][k] = saved - h;
+      cost->Evaluate(blocks.data(), rm.data(), nullptr);
+      params[b][k] = saved;
+      for (int i = 0; i < nr; ++i) {
+        const double numeric = (rp[static_cast<size_t>(i)] - rm[static_cast<size_t>(i)]) / (2 * h);
+        const double analytic = J[b][static_cast<size_t>(i) * params[b].size() + k];
+        EXPECT_NEAR(analytic, numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << "block " << b << " param " << k << " residual " << i;
+      }
+    }
+  delete cost;
+}
+}  // namespace
+
+TEST(Factors, StereoAndMonoJacobiansMatchNumericalDerivatives) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    std::vector<double> pose{0.3 * u(rng), 0.3 * u(rng), 0.3 * u(rng), u(rng), u(rng), u(rng)};
+    std::vector<double> point{3 * u(rng), 2 * u(rng), 8 + 4 * u(rng)};
+    const Eigen::Vector3d obs(600 + 50 * u(rng), 180 + 40 * u(rng), 560 + 30 * u(rng));
+    checkJacobians(StereoFactor::create(obs, K, 0.8), {pose, point});
+    checkJacobians(MonoFactor::create(obs.head<2>(), K, 0.7), {pose, point});
+    const Eigen::Vector3d X(point[0], point[1], point[2]);
+    checkJacobians(StereoPoseFactor::create(obs, X, K, 1.0), {pose});
+    checkJacobians(MonoPoseFactor::create(obs.head<2>(), X, K, 1.0), {pose});
+  }
+}
+
+TEST(Factors, ZeroResidualAtTheTruePose) {
+  const Eigen::Isometry3d T = paramsToPose(std::vector<double>{0.1, -0.2, 0.05, 0.3, -0.1, 0.2}.data());
+  const Eigen::Vector3d X(1.0, -0.5, 10.0);
+  const Eigen::Vector3d c = T * X;
+  const Eigen::Vector3d obs(K.fx * c.x() / c.z() + K.cx, K.fy * c.y() / c.z() + K.cy, K.fx * c.x() / c.z() + K.cx - K.bf / c.z());
+  double pose[6];
+  poseToParams(T, pose);
+  double r[3];
+  StereoPoseFactor f(obs, X, K, 1.0);
+  ASSERT_TRUE(f(pose, r));
+  for (double v : r) EXPECT_NEAR(v, 0.0, 1e-9);
+  EXPECT_LT((paramsToPose(pose).matrix() - T.matrix()).norm(), 1e-12);
+}

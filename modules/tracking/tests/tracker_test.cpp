@@ -1,0 +1,51 @@
+// The tracker on simulated stereo with exact ground truth.
+#include <gtest/gtest.h>
+
+#include "orbis/sim/Simulator.h"
+#include "orbis/tracking/Tracker.h"
+
+using namespace orbis;
+
+TEST(Tracker, FollowsASimulatedCarWithinBounds) {
+  sim::SimConfig c;
+  const sim::World world = sim::buildWorld(c);
+  const sim::Route route = sim::buildRoute(c);
+  const auto cam_model = sim::cameraModel(c.camera);
+  const sim::Renderer renderer(world, cam_model);
+  const auto light = sim::lighting(c.photometry);
+  const Eigen::Isometry3d T_bl = sim::cameraMount(c.camera);
+  Eigen::Isometry3d T_lr = Eigen::Isometry3d::Identity();
+  T_lr.translation().x() = c.camera.baseline_m;
+  tracking::StereoCamera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, c.camera.baseline_m, cam_model.width, cam_model.height};
+  features::OrbParams op;
+  op.features = 1200;
+  features::OrbExtractor orb(op);
+  features::StereoMatcher stereo(features::StereoParams{}, orb);
+  tracking::Tracker tracker(tracking::TrackingParams{}, cam, orb);
+  const Eigen::Isometry3d T_w0 = route.at(0).pose() * T_bl;  // estimate starts at identity
+  double worst = 0, last_err = 0;
+  int keyframes = 0, ok = 0;
+  const int frames = 120;  // 12 s at 10 Hz, through the first corner
+  for (int i = 0; i < frames; ++i) {
+    const double t = i / c.camera.rate_hz;
+    const Eigen::Isometry3d T_wl = route.at(t).pose() * T_bl;
+    sim::RenderResult L, R;
+    renderer.render(T_wl, light, L);
+    renderer.render(T_wl * T_lr, light, R);
+    sim::Random rng = sim::Random::derived(1, 9, static_cast<uint64_t>(i));
+    const cv::Mat left = sim::exposeImage(L.radiance, 1.0, 1.0, 2.0, rng), right = sim::exposeImage(R.radiance, 1.0, 1.0, 2.0, rng);
+    auto frame = tracking::makeStereoFrame(i, t, left, right, cam, orb, stereo);
+    const auto res = tracker.track(std::move(frame));
+    if (res.state == tracking::TrackingState::Ok) ++ok;
+    if (res.keyframe) ++keyframes;
+    const Eigen::Isometry3d gt = T_w0.inverse() * T_wl;  // ground truth in the first camera's frame
+    const double err = (res.T_wc.translation() - gt.translation()).norm();
+    worst = std::max(worst, err);
+    last_err = err;
+  }
+  const double travelled = route.at((frames - 1) / c.camera.rate_hz).s;
+  std::printf("tracker: %d/%d frames OK, %d keyframes, %zu map points, worst position error %.3f m, final %.3f m over %.1f m\n",
+              ok, frames, keyframes, tracker.map().goodPoints(), worst, last_err, travelled);
+  EXPECT_EQ(ok, frames);
+  EXPECT_LT(last_err, 0.01 * travelled);  // under 1 % drift without any alignment
+}
