@@ -9,6 +9,7 @@
 #include "orbis/io/Importers.h"
 #include "orbis/io/Sensors.h"
 #include "orbis/sim/SimParams.h"
+#include "orbis/pipeline/StereoRun.h"
 
 namespace orbis::app {
 
@@ -17,6 +18,10 @@ core::ConfigSchema makeSchema() {
   s.add<io::SensorParams>();
   s.add<io::ImportParams>();
   s.add<inspect::InspectParams>();
+  s.add<pipeline::RunParams>();
+  s.add<features::OrbParams>();
+  s.add<features::StereoParams>();
+  s.add<tracking::TrackingParams>();
   s.add<eval::EvalParams>();
   s.add<sim::SimParams>();
   s.add<sim::SimWorldParams>();

@@ -28,5 +28,6 @@ Runner addInspectVerb(CLI::App& app, CommonOptions& common);
 Runner addEvalVerb(CLI::App& app, CommonOptions& common);
 Runner addSimulateVerb(CLI::App& app, CommonOptions& common);
 Runner addBenchVerb(CLI::App& app, CommonOptions& common);
+Runner addRunVerb(CLI::App& app, CommonOptions& common);
 
 }  // namespace orbis::app

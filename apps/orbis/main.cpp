@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   runners["eval"] = app::addEvalVerb(app, common);
   runners["simulate"] = app::addSimulateVerb(app, common);
   runners["bench"] = app::addBenchVerb(app, common);
+  runners["run"] = app::addRunVerb(app, common);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

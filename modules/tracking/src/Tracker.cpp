@@ -311,6 +311,7 @@ TrackResult Tracker::track(Frame f) {
     if (r.has_pose) {
       last_ = f;
       have_last_ = true;
+      r.reference_keyframe = reference_kf_;
     }
     return r;
   }
@@ -376,6 +377,10 @@ TrackResult Tracker::track(Frame f) {
   r.state = state_;
   r.map_index = map_index_;
   r.T_wc = f.T_wc();
+  if (r.has_pose && reference_kf_ >= 0) {
+    r.reference_keyframe = reference_kf_;
+    r.T_ref_c = map_->keyframe(reference_kf_).T_cw * f.T_wc();
+  }
   return r;
 }
 

@@ -56,6 +56,8 @@ struct TrackResult {
   bool relocalised = false;
   bool used_reference_keyframe = false;
   int map_index = 0;                ///< increments when a new map is started
+  long reference_keyframe = -1;     ///< for re-expressing the pose after later map corrections
+  Eigen::Isometry3d T_ref_c = Eigen::Isometry3d::Identity();  ///< camera in the reference keyframe
   int matches = 0, inliers = 0;
   double ms_motion = 0, ms_local_map = 0, ms_mapping = 0, ms_relocalisation = 0;
 };

@@ -1,0 +1,57 @@
+// orbis run -c cfg.ini -i log.rawlog -o outdir
+#include <unistd.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "AppConfig.h"
+#include "Verbs.h"
+#include "orbis/core/Error.h"
+#include "orbis/pipeline/StereoRun.h"
+
+namespace orbis::app {
+namespace {
+std::atomic<bool> g_stop{false};
+extern "C" void onInterrupt(int) { g_stop = true; }
+}  // namespace
+
+Runner addRunVerb(CLI::App& app, CommonOptions& common) {
+  auto* cmd = app.add_subcommand("run", "Track a stereo rawlog and write the trajectory, keyframes and per-frame statistics");
+  struct Options {
+    std::string input, output;
+    int threads = 0;
+  };
+  auto o = std::make_shared<Options>();
+  cmd->add_option("-i,--input", o->input, "rawlog")->required();
+  cmd->add_option("-o,--output", o->output, "output folder")->required();
+  cmd->add_option("--threads", o->threads, "real-time threaded mode (not implemented yet: runs sequentially)");
+  addCommonOptions(cmd, common);
+  return [o, &common]() {
+    AppConfig cfg(common.config_path, common.overrides);
+    pipeline::RunConfig rc;
+    rc.run = cfg.get<pipeline::RunParams>();
+    rc.sensors = cfg.get<io::SensorParams>();
+    rc.orb = cfg.get<features::OrbParams>();
+    rc.stereo = cfg.get<features::StereoParams>();
+    rc.tracking = cfg.get<tracking::TrackingParams>();
+    if (o->threads > 0) std::fprintf(stderr, "orbis run: --threads is not implemented yet; running sequentially\n");
+    std::filesystem::create_directories(o->output);
+    cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());
+    std::signal(SIGINT, onInterrupt);
+    const bool tty = ::isatty(STDERR_FILENO);
+    const auto s = pipeline::runStereo(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
+      if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\rtracking: %zu / %zu frames", done, total);
+    });
+    if (tty) std::fprintf(stderr, "\n");
+    std::printf("tracked %zu of %zu frames (%zu losses), %zu keyframes, %zu map points, %.1f ms/frame median\n", s.tracked,
+                s.frames, s.losses, s.keyframes, s.map_points, s.median_ms);
+    std::printf("results in %s/: trajectory_tum.txt keyframes_tum.txt trajectory_kitti.txt frames.csv summary.json config_effective.ini\n",
+                o->output.c_str());
+    return g_stop ? 130 : 0;
+  };
+}
+
+}  // namespace orbis::app

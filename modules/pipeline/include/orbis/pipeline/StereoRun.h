@@ -1,0 +1,52 @@
+/** \file StereoRun.h
+ * `orbis run` for stereo logs: streams the rawlog, rectifies when the log carries unrectified
+ * stereo (distortion or a rotated right camera), tracks every frame sequentially and writes
+ * trajectory_tum.txt, keyframes_tum.txt, trajectory_kitti.txt, frames.csv and summary.json.
+ * Frame poses are written relative to their reference keyframe's final pose, so corrections by
+ * bundle adjustment reach every frame (as ORB-SLAM saves trajectories).
+ */
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "orbis/core/Params.h"
+#include "orbis/features/OrbExtractor.h"
+#include "orbis/features/StereoMatcher.h"
+#include "orbis/io/Sensors.h"
+#include "orbis/tracking/Tracker.h"
+
+namespace orbis::pipeline {
+
+struct RunParams : core::ParamsBase<RunParams> {
+  int max_frames = 0;        ///< 0 = all
+  int skip_frames = 0;
+  std::string section() const override { return "run"; }
+  std::string description() const override { return "orbis run: which frames to process"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct RunConfig {
+  RunParams run;
+  io::SensorParams sensors;
+  features::OrbParams orb;
+  features::StereoParams stereo;
+  tracking::TrackingParams tracking;
+};
+
+struct RunSummary {
+  size_t frames = 0, tracked = 0, keyframes = 0, map_points = 0, losses = 0, lost_frames = 0, maps = 1;
+  double median_ms = 0, p95_ms = 0, mean_ms = 0;
+  nlohmann::json json;
+};
+
+/** Runs the log; `stop` is polled between frames (Ctrl-C); outputs are written either way.
+ * `progress(done, total)` is called after every frame. */
+RunSummary runStereo(const RunConfig& config, const std::string& rawlog, const std::string& out_dir,
+                     const std::atomic<bool>* stop = nullptr,
+                     const std::function<void(size_t, size_t)>& progress = {});
+
+}  // namespace orbis::pipeline

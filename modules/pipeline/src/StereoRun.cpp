@@ -1,0 +1,300 @@
+#include "orbis/pipeline/StereoRun.h"
+
+#include <mrpt/obs/CObservationStereoImages.h>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "orbis/core/Error.h"
+#include "orbis/io/Rawlog.h"
+#include "orbis/io/Time.h"
+#include "orbis/io/Trajectory.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::pipeline {
+
+void RunParams::describe(core::ParamTable& t) {
+  t.add("max_frames", max_frames, "stop after this many stereo frames (0 = all)").min(0);
+  t.add("skip_frames", skip_frames, "skip this many stereo frames at the start").min(0);
+}
+
+namespace {
+
+/** Calibration of the stereo pair as the tracker needs it, with rectification maps if needed. */
+struct Rectification {
+  tracking::StereoCamera camera;
+  bool needed = false;
+  cv::Mat map_lx, map_ly, map_rx, map_ry;
+  Eigen::Matrix3d R_rect_left = Eigen::Matrix3d::Identity();  ///< X_rect = R X_left
+};
+
+cv::Mat distortionOf(const mrpt::img::TCamera& c) {
+  cv::Mat d(1, 5, CV_64F);
+  d.at<double>(0) = c.k1();
+  d.at<double>(1) = c.k2();
+  d.at<double>(2) = c.p1();
+  d.at<double>(3) = c.p2();
+  d.at<double>(4) = c.k3();
+  return d;
+}
+
+Rectification calibrate(const mrpt::obs::CObservationStereoImages& obs, const std::string& where) {
+  Rectification r;
+  const auto& L = obs.leftCamera;
+  const auto& R = obs.rightCamera;
+  const mrpt::poses::CPose3D T_lr(obs.rightCameraPose);
+  const bool distorted = L.distortion != mrpt::img::DistortionModel::none &&
+                         (L.k1() != 0 || L.k2() != 0 || L.p1() != 0 || L.p2() != 0 || R.k1() != 0 || R.k2() != 0);
+  const bool rotated = std::abs(T_lr.yaw()) > 1e-9 || std::abs(T_lr.pitch()) > 1e-9 || std::abs(T_lr.roll()) > 1e-9 ||
+                       std::abs(T_lr.y()) > 1e-6 || std::abs(T_lr.z()) > 1e-6;
+  if (!obs.hasImageRight) throw core::InputError(where + ": stereo observation without a right image");
+  if (L.distortion == mrpt::img::DistortionModel::kannala_brandt)
+    throw core::InputError(where + ": fisheye (Kannala-Brandt) stereo is not supported yet");
+  r.camera.width = static_cast<int>(L.ncols);
+  r.camera.height = static_cast<int>(L.nrows);
+  if (!distorted && !rotated) {
+    r.camera.fx = L.fx();
+    r.camera.fy = L.fy();
+    r.camera.cx = L.cx();
+    r.camera.cy = L.cy();
+    r.camera.baseline_m = T_lr.x();
+    if (!(r.camera.baseline_m > 0)) throw core::InputError(where + ": right camera is not to the right of the left one");
+    return r;
+  }
+  // Unrectified pair: rectify (OpenCV convention: X_right = R X_left + T).
+  r.needed = true;
+  const cv::Matx33d K1(L.fx(), 0, L.cx(), 0, L.fy(), L.cy(), 0, 0, 1), K2(R.fx(), 0, R.cx(), 0, R.fy(), R.cy(), 0, 0, 1);
+  const mrpt::poses::CPose3D T_rl = -T_lr;
+  mrpt::math::CMatrixDouble33 rot = T_rl.getRotationMatrix();
+  cv::Matx33d Rm;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) Rm(i, j) = rot(i, j);
+  const cv::Vec3d T(T_rl.x(), T_rl.y(), T_rl.z());
+  cv::Mat R1, R2, P1, P2, Q;
+  const cv::Size size(static_cast<int>(L.ncols), static_cast<int>(L.nrows));
+  cv::stereoRectify(K1, distortionOf(L), K2, distortionOf(R), size, Rm, T, R1, R2, P1, P2, Q, cv::CALIB_ZERO_DISPARITY, 0);
+  cv::initUndistortRectifyMap(K1, distortionOf(L), R1, P1, size, CV_32FC1, r.map_lx, r.map_ly);
+  cv::initUndistortRectifyMap(K2, distortionOf(R), R2, P2, size, CV_32FC1, r.map_rx, r.map_ry);
+  r.camera.fx = P1.at<double>(0, 0);
+  r.camera.fy = P1.at<double>(1, 1);
+  r.camera.cx = P1.at<double>(0, 2);
+  r.camera.cy = P1.at<double>(1, 2);
+  r.camera.baseline_m = -P2.at<double>(0, 3) / P2.at<double>(0, 0);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.R_rect_left(i, j) = R1.at<double>(i, j);
+  return r;
+}
+
+cv::Mat grey(const mrpt::img::CImage& img, const std::string& where) {
+  cv::Mat m;
+  try {
+    m = img.asCvMat<cv::Mat>(mrpt::img::SHALLOW_COPY);
+  } catch (const std::exception& e) {
+    throw core::InputError(where + ": cannot load image: " + std::string(e.what()).substr(0, 200));
+  }
+  if (m.empty()) throw core::InputError(where + ": empty image (missing external image file?)");
+  cv::Mat g;
+  if (m.channels() == 3)
+    cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
+  else
+    g = m.clone();
+  return g;
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))];
+}
+
+struct FrameRecord {
+  long index;
+  double time_s;
+  tracking::TrackResult result;
+  size_t features = 0, stereo = 0;
+  double ms_extract = 0, ms_stereo = 0, ms_total = 0;
+};
+}  // namespace
+
+RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir,
+                     const std::atomic<bool>* stop, const std::function<void(size_t, size_t)>& progress) {
+  // Pre-pass: labels for the role check and the frame count for progress.
+  std::vector<io::LabelInfo> labels;
+  {
+    io::RawlogReader scan(rawlog);
+    io::RawlogItem item;
+    std::map<std::string, size_t> index;
+    try {
+      while (scan.next(item)) {
+        if (!item.observation) continue;
+        const std::string cls = item.observation->GetRuntimeClass()->className;
+        auto [it, inserted] = index.emplace(item.observation->sensorLabel, labels.size());
+        if (inserted) labels.push_back({item.observation->sensorLabel, cls, 0});
+        labels[it->second].count++;
+      }
+    } catch (const io::RawlogError&) {
+      // Reported again by the main pass, after the frames before it are processed.
+    }
+  }
+  const auto roles = io::resolveRoles(cfg.sensors, labels);
+  const std::string label = roles.labelFor("stereo");
+  if (label.empty())
+    throw core::InputError(rawlog + ": no stereo camera (CObservationStereoImages) found, or several: set [sensors] stereo");
+  size_t total = 0;
+  for (const auto& l : labels)
+    if (l.label == label) total = l.count;
+
+  features::OrbExtractor orb(cfg.orb);
+  features::StereoMatcher stereo(cfg.stereo, orb);
+  std::unique_ptr<tracking::Tracker> tracker;
+  Rectification rect;
+  fs::create_directories(out_dir);
+  std::vector<FrameRecord> records;
+  std::string error;
+  io::RawlogReader reader(rawlog);
+  io::RawlogItem item;
+  long index = -1;
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    while (reader.next(item)) {
+      if (stop && stop->load()) break;
+      auto obs = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(item.observation);
+      if (!obs || obs->sensorLabel != label) continue;
+      ++index;
+      if (index < cfg.run.skip_frames) continue;
+      if (cfg.run.max_frames > 0 && static_cast<int>(records.size()) >= cfg.run.max_frames) break;
+      const std::string where = rawlog + ": object #" + std::to_string(item.object_index);
+      if (!tracker) {
+        rect = calibrate(*obs, where);
+        tracker = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb);
+      }
+      cv::Mat left = grey(obs->imageLeft, where), right = grey(obs->imageRight, where);
+      obs->imageLeft.unload();
+      obs->imageRight.unload();
+      if (left.cols != rect.camera.width || left.rows != rect.camera.height)
+        throw core::InputError(where + ": image size " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
+                               " differs from the calibration's " + std::to_string(rect.camera.width) + "x" +
+                               std::to_string(rect.camera.height));
+      if (rect.needed) {
+        cv::Mat l2, r2;
+        cv::remap(left, l2, rect.map_lx, rect.map_ly, cv::INTER_LINEAR);
+        cv::remap(right, r2, rect.map_rx, rect.map_ry, cv::INTER_LINEAR);
+        left = l2;
+        right = r2;
+      }
+      const auto t0 = std::chrono::steady_clock::now();
+      FrameRecord rec;
+      rec.index = index;
+      rec.time_s = io::toUnixSeconds(obs->timestamp);
+      auto frame = tracking::makeStereoFrame(index, rec.time_s, left, right, rect.camera, orb, stereo, &rec.ms_extract, &rec.ms_stereo);
+      rec.features = frame.size();
+      for (double d : frame.depth_m) rec.stereo += d > 0 ? 1 : 0;
+      rec.result = tracker->track(std::move(frame));
+      rec.ms_total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      records.push_back(rec);
+      if (progress) progress(records.size(), total);
+    }
+  } catch (const io::RawlogError& e) {
+    error = e.what();
+  }
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  // Trajectories: each frame relative to its reference keyframe's final pose.
+  RunSummary s;
+  io::Trajectory traj, kfs;
+  const Eigen::Isometry3d T_rect_left = [&] {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = rect.R_rect_left;
+    return T;
+  }();
+  const int current_map = tracker ? static_cast<int>(tracker->previousMaps().size()) : 0;
+  for (const auto& r : records) {
+    ++s.frames;
+    if (r.result.keyframe) ++s.keyframes;
+    if (!r.result.has_pose) {
+      ++s.lost_frames;
+      continue;
+    }
+    ++s.tracked;
+    Eigen::Isometry3d T_wc = r.result.T_wc;
+    const tracking::Map* map = !tracker ? nullptr
+                               : r.result.map_index == current_map ? &tracker->map()
+                                                                   : tracker->previousMaps()[static_cast<size_t>(r.result.map_index)].get();
+    if (map && r.result.reference_keyframe >= 0 && map->keyframes().count(r.result.reference_keyframe))
+      T_wc = map->keyframe(r.result.reference_keyframe).T_cw.inverse() * r.result.T_ref_c;
+    // Report the original (unrectified) left camera: T_w_left = T_w_rect * T_rect_left.
+    traj.push_back({r.time_s, T_wc * T_rect_left});
+  }
+  if (tracker)
+    for (const auto& [id, kf] : tracker->map().keyframes()) kfs.push_back({kf.time_s, kf.T_cw.inverse() * T_rect_left});
+  for (size_t i = 1; i < records.size(); ++i)
+    if (records[i].result.state != tracking::TrackingState::Ok && records[i - 1].result.state == tracking::TrackingState::Ok) ++s.losses;
+  s.map_points = tracker ? tracker->map().goodPoints() : 0;
+  s.maps = tracker ? tracker->previousMaps().size() + 1 : 0;
+  io::writeTum((fs::path(out_dir) / "trajectory_tum.txt").string(), traj);
+  io::writeTum((fs::path(out_dir) / "keyframes_tum.txt").string(), kfs);
+  io::writeKitti((fs::path(out_dir) / "trajectory_kitti.txt").string(), traj);
+  std::ofstream csv(fs::path(out_dir) / "frames.csv");
+  csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
+         "ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,ms_relocalisation,ms_total\n";
+  std::vector<double> totals, tracking_ms;
+  for (const auto& r : records) {
+    char line[512];
+    std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", r.index,
+                  r.time_s, tracking::toString(r.result.state).c_str(), r.result.map_index, r.features, r.stereo,
+                  r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0, r.ms_extract,
+                  r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping, r.result.ms_relocalisation,
+                  r.ms_total);
+    csv << line;
+    totals.push_back(r.ms_total);
+    tracking_ms.push_back(r.ms_total - r.result.ms_mapping);
+  }
+  s.median_ms = percentile(totals, 0.5);
+  s.p95_ms = percentile(totals, 0.95);
+  double sum = 0;
+  for (double v : totals) sum += v;
+  s.mean_ms = totals.empty() ? 0 : sum / totals.size();
+  auto stage = [&](auto get) {
+    std::vector<double> v;
+    for (const auto& r : records) v.push_back(get(r));
+    return nlohmann::json{{"median", percentile(v, 0.5)}, {"p95", percentile(v, 0.95)}};
+  };
+  s.json = {{"rawlog", rawlog},
+            {"stereo_label", label},
+            {"frames", s.frames},
+            {"tracked_frames", s.tracked},
+            {"lost_frames", s.lost_frames},
+            {"losses", s.losses},
+            {"keyframes_inserted", s.keyframes},
+            {"keyframes_in_map", tracker ? tracker->map().keyframes().size() : 0},
+            {"map_points", s.map_points},
+            {"maps", s.maps},
+            {"camera", {{"fx", rect.camera.fx}, {"fy", rect.camera.fy}, {"cx", rect.camera.cx}, {"cy", rect.camera.cy},
+                        {"baseline_m", rect.camera.baseline_m}, {"width", rect.camera.width}, {"height", rect.camera.height},
+                        {"rectified_here", rect.needed}}},
+            {"ms_per_frame", {{"median", s.median_ms}, {"p95", s.p95_ms}, {"mean", s.mean_ms}}},
+            {"ms_tracking_only", {{"median", percentile(tracking_ms, 0.5)}, {"p95", percentile(tracking_ms, 0.95)}}},
+            {"ms_per_stage",
+             {{"extract", stage([](const FrameRecord& r) { return r.ms_extract; })},
+              {"stereo", stage([](const FrameRecord& r) { return r.ms_stereo; })},
+              {"motion", stage([](const FrameRecord& r) { return r.result.ms_motion; })},
+              {"local_map", stage([](const FrameRecord& r) { return r.result.ms_local_map; })},
+              {"mapping", stage([](const FrameRecord& r) { return r.result.ms_mapping; })}}},
+            {"wall_s", wall},
+            {"frames_per_second", wall > 0 ? s.frames / wall : 0},
+            {"interrupted", stop && stop->load()},
+            {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};
+  std::ofstream(fs::path(out_dir) / "summary.json") << s.json.dump(2) << "\n";
+  if (!error.empty()) throw io::RawlogError(error + " (results for the frames before it were written)", 0, 0);
+  return s;
+}
+
+}  // namespace orbis::pipeline
