@@ -17,6 +17,9 @@
 #include "Verbs.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/Ini.h"
+#include "orbis/eval/Report.h"
+#include "orbis/io/Importers.h"
+#include "orbis/pipeline/StereoRun.h"
 #include "orbis/sim/Simulator.h"
 
 namespace fs = std::filesystem;
@@ -50,8 +53,90 @@ std::vector<Metric> simulateCase(const std::string& ini_text, const fs::path& wo
           {"route length", "m", r.route_length_m, 0, ""}};
 }
 
+pipeline::RunConfig runConfig(const std::string& share_ini, const std::string& extra = "") {
+  auto doc = core::IniDocument::loadFile(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/" + share_ini);
+  if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
+  pipeline::RunConfig c;
+  c.run.loadAndValidate(doc);
+  c.sensors.loadAndValidate(doc);
+  c.orb.loadAndValidate(doc);
+  c.stereo.loadAndValidate(doc);
+  c.tracking.loadAndValidate(doc);
+  return c;
+}
+
+double estimatePathLength(const io::Trajectory& t) {
+  double len = 0;
+  for (size_t i = 1; i < t.size(); ++i) len += (t[i].pose.translation() - t[i - 1].pose.translation()).norm();
+  return len;
+}
+
+/** Runs the tracker on `rawlog` and evaluates against `gt`; common metrics with targets. */
+std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::string& rawlog, const std::string& gt,
+                                     const fs::path& work, double ate_target, double drift_target, bool kitti_drift) {
+  const auto s = pipeline::runStereo(rc, rawlog, (work / "run").string());
+  eval::EvalParams ep;
+  ep.align = "se3";
+  const auto gt_traj = io::readTrajectory(gt);
+  const auto est = io::readTum((work / "run" / "trajectory_tum.txt").string());
+  const auto report = eval::evaluate(gt_traj, est, ep);
+  std::vector<Metric> m;
+  m.push_back({"ATE RMSE (se3)", "m", report.ape.translation_m.rmse, ate_target, "<="});
+  if (drift_target > 0) {
+    const double drift = kitti_drift && report.kitti ? report.kitti->translation_percent : report.end_point_drift_percent;
+    m.push_back({kitti_drift && report.kitti ? "drift (KITTI t_rel)" : "end-point drift", "%", drift, drift_target, "<="});
+  }
+  m.push_back({"RPE 1 frame (trans)", "m", report.rpe_frames.translation_m.rmse, 0, ""});
+  m.push_back({"path length (ground truth)", "m", report.path_length_m, 0, ""});
+  m.push_back({"frames tracked", "", static_cast<double>(s.tracked), static_cast<double>(s.frames), ">="});
+  m.push_back({"losses", "", static_cast<double>(s.losses), 0, "<="});
+  m.push_back({"keyframes", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
+  m.push_back({"median ms per frame (all stages)", "ms", s.median_ms, 0, ""});
+  m.push_back({"p95 ms per frame", "ms", s.p95_ms, 0, ""});
+  m.push_back({"median ms tracking (no mapping)", "ms", s.json["ms_tracking_only"]["median"].get<double>(), 30.0, "<="});
+  m.push_back({"median ms ORB left+right", "ms", s.json["ms_per_stage"]["extract"]["median"].get<double>(), 0, ""});
+  m.push_back({"pipeline frames per second", "1/s", s.json["frames_per_second"].get<double>(), 12.0, ">="});
+  m.push_back({"estimated path length", "m", estimatePathLength(est), 0, ""});
+  return m;
+}
+
+fs::path datasetsDir() { return fs::path(ORBIS_SOURCE_DIR) / ".." / "shared" / "datasets"; }
+
 std::vector<Case> cases() {
   return {
+      {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
+       [](const fs::path& w) {
+         const auto src = datasetsDir() / "kitti_odometry_snippet";
+         if (!fs::exists(src)) throw core::InputError(src.string() + " not found (../shared/datasets)");
+         io::importKitti(src.string(), (w / "kitti.rawlog").string(), (w / "gt.tum").string(), io::ImportParams{});
+         return trackAndEvaluate(runConfig("kitti_stereo.ini"), (w / "kitti.rawlog").string(), (w / "gt.tum").string(), w,
+                                 0.15, 1.0, false);
+       }},
+      {"euroc-micro", "EuRoC V1_01 first 95 frames (imported on the fly), stereo only; the MAV moves 1.7 cm",
+       [](const fs::path& w) {
+         const auto src = datasetsDir() / "euroc_V1_01_micro";
+         if (!fs::exists(src)) throw core::InputError(src.string() + " not found (../shared/datasets)");
+         io::importEuroc(src.string(), (w / "euroc.rawlog").string(), (w / "gt.tum").string(), "camera", io::ImportParams{});
+         auto m = trackAndEvaluate(runConfig("euroc_stereo.ini"), (w / "euroc.rawlog").string(), (w / "gt.tum").string(), w,
+                                   0.001, 0, false);
+         // No spurious motion: the estimate's path stays within a few centimetres.
+         for (auto& x : m)
+           if (x.name == "estimated path length") x.target = 0.05, x.comparison = "<=";
+         return m;
+       }},
+      {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
+       [](const fs::path& w) {
+         sim::SimConfig c;
+         c.load(core::IniDocument::loadFile(std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini"));
+         c.sim.duration_s = 0;
+         c.route.laps = 1;
+         sim::simulate(c, (w / "car.rawlog").string());
+         auto m = trackAndEvaluate(runConfig("sim_car_stereo.ini"), (w / "car.rawlog").string(), (w / "car_gt_camera.tum").string(),
+                                   w, 0, 1.0, true);
+         m.erase(m.begin());  // no ATE target on this case
+         return m;
+       }},
+
       {"sim-car-5min", "orbis simulate: 5-minute car log, 3000 stereo pairs 640x480 at 10 Hz, IMU 200 Hz, GPS 5 Hz",
        [](const fs::path& w) {
          return simulateCase("[sim]\nscenario=car\nduration_s=300\n[sim_route]\nlaps=3\n", w, 300.0);

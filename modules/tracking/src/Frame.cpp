@@ -47,16 +47,14 @@ Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat
                       double* stereo_ms) {
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
-  auto right_future = std::async(std::launch::async, [&] {
-    auto f = orb.extract(right);
-    return std::make_pair(std::move(f), orb.pyramid(right));
-  });
+  auto right_future = std::async(std::launch::async, [&] { return orb.extract(right); });
   Frame frame;
   frame.id = id;
   frame.time_s = time_s;
   frame.features = orb.extract(left);
-  const auto left_pyr = orb.pyramid(left);
-  auto [right_features, right_pyr] = right_future.get();
+  const auto right_features = right_future.get();
+  const auto& left_pyr = frame.features.pyramid;
+  const auto& right_pyr = right_features.pyramid;
   const auto t1 = clock::now();
   const size_t n = frame.size();
   frame.u_right.assign(n, -1.0);
@@ -70,6 +68,7 @@ Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat
     frame.close[static_cast<size_t>(m.left)] = m.close;
   }
   frame.buildGrid(cam);
+  frame.features.pyramid.clear();  // not needed after stereo matching; frames are copied around
   const auto t2 = clock::now();
   if (extract_ms) *extract_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
   if (stereo_ms) *stereo_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();

@@ -35,6 +35,7 @@ struct OrbParams : core::ParamsBase<OrbParams> {
 struct OrbFeatures {
   std::vector<cv::KeyPoint> keypoints;
   cv::Mat descriptors;
+  std::vector<cv::Mat> pyramid;  ///< the image pyramid they were found on (shared, not copied)
 };
 
 class OrbExtractor {
