@@ -233,3 +233,26 @@ TEST(Datasets, MrptLaserLogsInBothFormats) {
   EXPECT_EQ(demo["actions"], 37);
   EXPECT_EQ(demo["observations"], 37);
 }
+
+TEST(Datasets, KittiSnippetIsTrackedAccurately) {
+  ORBIS_REQUIRE_DATASET("kitti_odometry_snippet");
+  test::TempDir d("kitti_run");
+  const auto src = (test::datasets() / "kitti_odometry_snippet").string();
+  ASSERT_EQ(test::run(test::orbis() + " import kitti " + test::quote(src) + " -o " + d / "k.rawlog --gt " + d / "gt.tum").rc, 0);
+  const auto r = test::run(test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/kitti_stereo.ini -i " +
+                           d / "k.rawlog -o " + d / "out");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto e = test::run(test::orbis() + " eval --json --gt " + d / "gt.tum --est " + d / "out/trajectory_tum.txt");
+  ASSERT_EQ(e.rc, 0) << e.output;
+  const auto j = nlohmann::json::parse(e.output.substr(e.output.find('{')));
+  // Measured 0.033-0.057 m ATE and < 0.2 % end-point drift over 59.9 m; the target is
+  // 0.15 m and 1 %, which the assert keeps.
+  EXPECT_EQ(j["matched_poses"], 51);
+  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.15);
+  EXPECT_LT(j["end_point_drift_percent"].get<double>(), 1.0);
+  for (const char* f : {"keyframes_tum.txt", "trajectory_kitti.txt", "frames.csv", "summary.json", "config_effective.ini"})
+    EXPECT_TRUE(fs::exists(d.path / "out" / f)) << f;
+  const auto s = nlohmann::json::parse(std::ifstream(d / "out/summary.json"));
+  EXPECT_EQ(s["tracked_frames"], 51);
+  EXPECT_EQ(s["losses"], 0);
+}

@@ -220,3 +220,35 @@ TEST(Cli, SimulateWritesALogThatInspectAndRawlogEditRead) {
   EXPECT_EQ(bad.rc, 2) << bad.output;
   EXPECT_NE(bad.output.find("start_s+length_s"), std::string::npos) << bad.output;
 }
+
+TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
+  test::TempDir d("run_sim");
+  // 20 s of the car sample (200 stereo frames, ~150 m with a corner).
+  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                           d / "car.rawlog --set sim.duration_s=20");
+  ASSERT_EQ(s.rc, 0) << s.output;
+  const auto r = test::run(test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " +
+                           d / "car.rawlog -o " + d / "out");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto e = test::run(test::orbis() + " eval --json --gt " + d / "car_gt_camera.tum --est " + d / "out/trajectory_tum.txt");
+  ASSERT_EQ(e.rc, 0) << e.output;
+  const auto j = nlohmann::json::parse(e.output.substr(e.output.find('{')));
+  EXPECT_EQ(j["matched_poses"], 201);
+  // Measured on this log: ATE ~0.1 m over ~150 m; the bound allows 3x.
+  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.3);
+  EXPECT_LT(j["end_point_drift_percent"].get<double>(), 1.0);
+  // Deterministic: a second run gives the identical trajectory.
+  ASSERT_EQ(test::run(test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " +
+                      d / "car.rawlog -o " + d / "out2").rc, 0);
+  std::ifstream a(d / "out/trajectory_tum.txt"), b(d / "out2/trajectory_tum.txt");
+  std::stringstream sa, sb;
+  sa << a.rdbuf();
+  sb << b.rdbuf();
+  EXPECT_EQ(sa.str(), sb.str());
+}
+
+TEST(Cli, RunRejectsLogsWithoutStereo) {
+  const auto r = test::run(test::orbis() + " run -i " + kSample + " -o /tmp/orbis_run_nostereo");
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.output.find("no stereo camera"), std::string::npos) << r.output;
+}
