@@ -1,5 +1,6 @@
 #include "orbis/tracking/Matcher.h"
 
+#include <array>
 #include <cmath>
 #include <set>
 
@@ -14,11 +15,51 @@ Eigen::Vector3d project(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X,
   ok = cam.inImage(u, v);
   return {u, v, u - cam.bf() / c.z()};
 }
+/** Keeps only matches whose keypoint rotation change falls in the three most common 12-degree
+ * bins (ORB-SLAM's orientation check): a rigid image motion rotates all keypoints alike. */
+class RotationConsistency {
+ public:
+  void add(float angle_from, float angle_to, int index) {
+    float rot = angle_from - angle_to;
+    if (rot < 0) rot += 360.0f;
+    int bin = static_cast<int>(std::lround(rot * kBins / 360.0f));
+    if (bin == kBins) bin = 0;
+    bins_[static_cast<size_t>(bin)].push_back(index);
+  }
+  /** Indices to drop. */
+  std::vector<int> rejected() const {
+    size_t m1 = 0, m2 = 0, m3 = 0;
+    int i1 = -1, i2 = -1, i3 = -1;
+    for (int b = 0; b < kBins; ++b) {
+      const size_t n = bins_[static_cast<size_t>(b)].size();
+      if (n > m1) {
+        m3 = m2, i3 = i2, m2 = m1, i2 = i1, m1 = n, i1 = b;
+      } else if (n > m2) {
+        m3 = m2, i3 = i2, m2 = n, i2 = b;
+      } else if (n > m3) {
+        m3 = n, i3 = b;
+      }
+    }
+    if (m2 < 0.1 * m1) i2 = i3 = -1;
+    else if (m3 < 0.1 * m1) i3 = -1;
+    std::vector<int> out;
+    for (int b = 0; b < kBins; ++b)
+      if (b != i1 && b != i2 && b != i3)
+        out.insert(out.end(), bins_[static_cast<size_t>(b)].begin(), bins_[static_cast<size_t>(b)].end());
+    return out;
+  }
+
+ private:
+  static constexpr int kBins = 30;
+  std::array<std::vector<int>, kBins> bins_;
+};
+
 }  // namespace
 
 int searchByProjection(Frame& cur, const Frame& last, const Map& map, const StereoCamera& cam,
                        const features::OrbExtractor& orb, double radius) {
   int found = 0;
+  RotationConsistency rotation;
   const int top = orb.levels() - 1;
   for (size_t i = 0; i < last.size(); ++i) {
     const long pid = last.map_points[i];
@@ -41,8 +82,13 @@ int searchByProjection(Frame& cur, const Frame& last, const Map& map, const Ster
     }
     if (best_idx >= 0 && best <= kThHigh) {
       cur.map_points[static_cast<size_t>(best_idx)] = pid;
+      rotation.add(last.features.keypoints[i].angle, cur.features.keypoints[static_cast<size_t>(best_idx)].angle, best_idx);
       ++found;
     }
+  }
+  for (int j : rotation.rejected()) {
+    cur.map_points[static_cast<size_t>(j)] = -1;
+    --found;
   }
   return found;
 }
@@ -97,7 +143,7 @@ int searchByProjection(Frame& f, const std::vector<long>& points, Map& map, cons
 
 int searchKeyFrame(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
   std::fill(f.map_points.begin(), f.map_points.end(), -1);
-  std::vector<int> best_for_frame(f.size(), 257);
+  std::vector<int> best_for_frame(f.size(), 257), source(f.size(), -1);
   int found = 0;
   for (size_t i = 0; i < kf.map_points.size(); ++i) {
     const long pid = kf.map_points[i];
@@ -116,10 +162,17 @@ int searchKeyFrame(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
     }
     if (best_j < 0 || best > kThLow || best > ratio * second) continue;
     if (best >= best_for_frame[static_cast<size_t>(best_j)]) continue;
-    if (f.map_points[static_cast<size_t>(best_j)] < 0) ++found;
     best_for_frame[static_cast<size_t>(best_j)] = best;
     f.map_points[static_cast<size_t>(best_j)] = pid;
+    source[static_cast<size_t>(best_j)] = static_cast<int>(i);
   }
+  RotationConsistency rotation;
+  for (int j = 0; j < static_cast<int>(f.size()); ++j)
+    if (f.map_points[static_cast<size_t>(j)] >= 0)
+      rotation.add(kf.features.keypoints[static_cast<size_t>(source[static_cast<size_t>(j)])].angle,
+                   f.features.keypoints[static_cast<size_t>(j)].angle, j);
+  for (int j : rotation.rejected()) f.map_points[static_cast<size_t>(j)] = -1;
+  for (long pid : f.map_points) found += pid >= 0 ? 1 : 0;
   return found;
 }
 

@@ -318,36 +318,60 @@ TrackResult Tracker::track(Frame f) {
   auto t0 = clock::now();
   bool ok = false;
   int matches = 0;
-  if (state_ == TrackingState::Ok) {
-    if (have_velocity_) ok = trackMotionModel(f, matches);
-    if (!ok) {
-      ok = trackReferenceKeyFrame(f, matches);
-      r.used_reference_keyframe = true;
+  int inliers = 0;
+  auto needed = [&]() {
+    return f.id - last_reloc_frame_ < 30 ? params_.min_inliers_after_relocalisation : params_.min_inliers_local_map;
+  };
+  // The constant-velocity model is only valid when the previous frame was tracked.
+  const bool velocity_valid = have_velocity_ && have_last_ && last_.id == f.id - 1;
+  if (state_ == TrackingState::Ok && velocity_valid) ok = trackMotionModel(f, matches);
+  if (ok) {
+    auto tl = clock::now();
+    inliers = trackLocalMap(f);
+    r.ms_local_map += msSince(tl);
+    ok = inliers >= needed();
+  }
+  if (!ok && reference_kf_ >= 0 && have_last_) {
+    // Motion model failed (or its local map was too thin, as when a turn starts): match against
+    // the reference keyframe from the last pose, then the local map again. Also the first try
+    // when recently lost, before relocalisation.
+    std::fill(f.map_points.begin(), f.map_points.end(), -1);
+    std::fill(f.outlier.begin(), f.outlier.end(), false);
+    ok = trackReferenceKeyFrame(f, matches);
+    r.used_reference_keyframe = true;
+    if (ok) {
+      auto tl = clock::now();
+      inliers = trackLocalMap(f);
+      r.ms_local_map += msSince(tl);
+      ok = inliers >= needed();
     }
-  } else {
+  }
+  r.ms_motion = msSince(t0) - r.ms_local_map;
+  if (!ok && state_ != TrackingState::Ok) {
+    std::fill(f.map_points.begin(), f.map_points.end(), -1);
+    std::fill(f.outlier.begin(), f.outlier.end(), false);
     auto tr = clock::now();
     ok = relocalise(f);
     r.relocalised = ok;
     r.ms_relocalisation = msSince(tr);
+    if (ok) {
+      auto tl = clock::now();
+      inliers = trackLocalMap(f);
+      r.ms_local_map += msSince(tl);
+      ok = inliers >= needed();
+    }
   }
-  r.ms_motion = msSince(t0);
   r.matches = matches;
-  int inliers = 0;
-  if (ok) {
-    auto tl = clock::now();
-    inliers = trackLocalMap(f);
-    r.ms_local_map = msSince(tl);
-    const int needed = f.id - last_reloc_frame_ < 30 ? params_.min_inliers_after_relocalisation : params_.min_inliers_local_map;
-    ok = inliers >= needed;
-  }
   r.inliers = inliers;
   if (ok) {
     state_ = TrackingState::Ok;
     lost_since_ = -1;
     f.has_pose = true;
-    if (have_last_) {
+    if (have_last_ && last_.id == f.id - 1) {
       velocity_ = f.T_cw * last_.T_wc();
       have_velocity_ = true;
+    } else {
+      have_velocity_ = false;
     }
     if (needKeyFrame(f, inliers)) {
       auto tm = clock::now();
