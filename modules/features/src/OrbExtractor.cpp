@@ -257,9 +257,14 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
         d[byte] = value;
       }
     }
+    // Level pixel centres to level-0 coordinates. Each resize maps centres as
+    // (x + 0.5) * W_prev / W_cur - 0.5, so the composition is exact with the level's true size
+    // ratio; scaling by scale^level alone would shift keypoints by 0.5 (scale - 1) px, a bearing
+    // bias that changes as points move between levels (a slow yaw drift when driving forward).
+    const double sx = static_cast<double>(image.cols) / img.cols, sy = static_cast<double>(image.rows) / img.rows;
     for (auto& k : kept) {
-      k.pt.x = static_cast<float>(k.pt.x * scale_[lv]);
-      k.pt.y = static_cast<float>(k.pt.y * scale_[lv]);
+      k.pt.x = static_cast<float>((k.pt.x + 0.5) * sx - 0.5);
+      k.pt.y = static_cast<float>((k.pt.y + 0.5) * sy - 0.5);
       out.keypoints.push_back(k);
     }
     out.descriptors.push_back(desc);

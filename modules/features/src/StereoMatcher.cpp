@@ -55,8 +55,11 @@ std::vector<StereoMatch> StereoMatcher::match(const OrbFeatures& L, const OrbFea
     const double s = extractor_.scales()[static_cast<size_t>(lv)];
     const cv::Mat& il = lp[static_cast<size_t>(lv)];
     const cv::Mat& ir = rp[static_cast<size_t>(lv)];
-    const int ul = static_cast<int>(std::lround(kl.pt.x / s)), vl = static_cast<int>(std::lround(kl.pt.y / s));
-    const int ur0 = static_cast<int>(std::lround(R.keypoints[static_cast<size_t>(best_j)].pt.x / s));
+    // Level-0 <-> level coordinates with the level's exact size ratio (see OrbExtractor).
+    const double sx = static_cast<double>(lp[0].cols) / il.cols, sy = static_cast<double>(lp[0].rows) / il.rows;
+    (void)s;
+    const int ul = static_cast<int>(std::lround((kl.pt.x + 0.5) / sx - 0.5)), vl = static_cast<int>(std::lround((kl.pt.y + 0.5) / sy - 0.5));
+    const int ur0 = static_cast<int>(std::lround((R.keypoints[static_cast<size_t>(best_j)].pt.x + 0.5) / sx - 0.5));
     if (vl - w < 0 || vl + w >= il.rows || ul - w < 0 || ul + w >= il.cols) continue;
     if (ur0 - L_search - w < 0 || ur0 + L_search + w >= ir.cols) continue;
     std::vector<int> dists(static_cast<size_t>(2 * L_search + 1));
@@ -86,7 +89,7 @@ std::vector<StereoMatch> StereoMatcher::match(const OrbFeatures& L, const OrbFea
     const double denom = 2.0 * (d1 + d3 - 2.0 * d2);
     const double delta = denom != 0 ? (d1 - d3) / denom : 0.0;
     if (delta < -1 || delta > 1) continue;
-    const double u_right = s * (ur0 + best_inc + delta);
+    const double u_right = (ur0 + best_inc + delta + 0.5) * sx - 0.5;
     const double disparity = kl.pt.x - u_right;
     if (disparity <= min_d || disparity >= max_d) continue;
     StereoMatch m;

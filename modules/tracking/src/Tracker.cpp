@@ -347,7 +347,7 @@ TrackResult Tracker::track(Frame f) {
     }
   }
   r.ms_motion = msSince(t0) - r.ms_local_map;
-  if (!ok && state_ != TrackingState::Ok) {
+  if (!ok) {  // relocalise at once rather than losing a frame
     std::fill(f.map_points.begin(), f.map_points.end(), -1);
     std::fill(f.outlier.begin(), f.outlier.end(), false);
     auto tr = clock::now();

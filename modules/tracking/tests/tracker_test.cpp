@@ -1,6 +1,8 @@
 // The tracker on simulated stereo with exact ground truth.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "orbis/sim/Simulator.h"
 #include "orbis/tracking/Tracker.h"
 
@@ -25,6 +27,7 @@ TEST(Tracker, FollowsASimulatedCarWithinBounds) {
   const Eigen::Isometry3d T_w0 = route.at(0).pose() * T_bl;  // estimate starts at identity
   double worst = 0, last_err = 0;
   int keyframes = 0, ok = 0;
+  std::vector<int> inliers;
   const int frames = 120;  // 12 s at 10 Hz, through the first corner
   for (int i = 0; i < frames; ++i) {
     const double t = i / c.camera.rate_hz;
@@ -38,12 +41,15 @@ TEST(Tracker, FollowsASimulatedCarWithinBounds) {
     const auto res = tracker.track(std::move(frame));
     if (res.state == tracking::TrackingState::Ok) ++ok;
     if (res.keyframe) ++keyframes;
+    inliers.push_back(res.inliers);
     const Eigen::Isometry3d gt = T_w0.inverse() * T_wl;  // ground truth in the first camera's frame
     const double err = (res.T_wc.translation() - gt.translation()).norm();
     worst = std::max(worst, err);
     last_err = err;
   }
   const double travelled = route.at((frames - 1) / c.camera.rate_hz).s;
+  std::sort(inliers.begin(), inliers.end());
+  std::printf("tracker: median inliers %d\n", inliers[inliers.size() / 2]);
   std::printf("tracker: %d/%d frames OK, %d keyframes, %zu map points, worst position error %.3f m, final %.3f m over %.1f m\n",
               ok, frames, keyframes, tracker.map().goodPoints(), worst, last_err, travelled);
   EXPECT_EQ(ok, frames);
