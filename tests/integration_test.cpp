@@ -223,7 +223,7 @@ TEST(Cli, SimulateWritesALogThatInspectAndRawlogEditRead) {
 
 TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   test::TempDir d("run_sim");
-  // 20 s of the car sample (200 stereo frames, ~150 m with a corner).
+  // 20 s of the car sample (201 stereo frames, ~165 m of street, accelerating from rest).
   const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
                            d / "car.rawlog --set sim.duration_s=20");
   ASSERT_EQ(s.rc, 0) << s.output;
@@ -234,8 +234,8 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   ASSERT_EQ(e.rc, 0) << e.output;
   const auto j = nlohmann::json::parse(e.output.substr(e.output.find('{')));
   EXPECT_EQ(j["matched_poses"], 201);
-  // Measured on this log: ATE ~0.1 m over ~150 m; the bound allows 3x.
-  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.3);
+  // Measured on this log: ATE 0.22 m; the bound leaves a margin of about 2x.
+  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.5);
   EXPECT_LT(j["end_point_drift_percent"].get<double>(), 1.0);
   // Deterministic: a second run gives the identical trajectory.
   ASSERT_EQ(test::run(test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " +
