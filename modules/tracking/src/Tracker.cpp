@@ -1,7 +1,5 @@
 #include "orbis/tracking/Tracker.h"
 
-#include <opencv2/calib3d.hpp>
-#include <opencv2/core/eigen.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -10,6 +8,7 @@
 
 #include "orbis/tracking/Matcher.h"
 #include "orbis/tracking/Optimizer.h"
+#include "orbis/tracking/Pnp.h"
 
 namespace orbis::tracking {
 
@@ -162,31 +161,20 @@ bool Tracker::relocalise(Frame& f) {
   for (long kf : candidates) {
     Frame trial = f;
     if (searchKeyFrame(trial, map_->keyframe(kf), *map_, 0.75) < 15) continue;
-    std::vector<cv::Point3f> object;
+    std::vector<Eigen::Vector3d> object;
     std::vector<cv::Point2f> image;
     std::vector<int> index;
     for (int i = 0; i < static_cast<int>(trial.size()); ++i) {
       const long pid = trial.map_points[static_cast<size_t>(i)];
       if (pid < 0) continue;
-      const auto& X = map_->point(pid).position;
-      object.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()));
+      object.push_back(map_->point(pid).position);
       image.push_back(trial.features.keypoints[static_cast<size_t>(i)].pt);
       index.push_back(i);
     }
-    const cv::Matx33d K(cam_.fx, 0, cam_.cx, 0, cam_.fy, cam_.cy, 0, 0, 1);
-    cv::Mat rvec, tvec;
-    std::vector<int> inliers;
-    cv::theRNG().state = static_cast<uint64_t>(params_.ransac_seed);  // deterministic RANSAC
-    if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, 300, 4.0, 0.99, inliers, cv::SOLVEPNP_EPNP) ||
-        inliers.size() < 10)
-      continue;
-    cv::Mat R;
-    cv::Rodrigues(rvec, R);
-    Eigen::Matrix3d Re;
-    cv::cv2eigen(R, Re);
-    trial.T_cw = Eigen::Isometry3d::Identity();
-    trial.T_cw.linear() = Re;
-    trial.T_cw.translation() = Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+    const PnpResult pnp = solvePnpRansac(object, image, cam_, params_.ransac_seed);
+    if (!pnp.ok || pnp.inliers.size() < 10) continue;
+    const std::vector<int>& inliers = pnp.inliers;
+    trial.T_cw = pnp.T_cw;
     std::vector<long> keep(trial.size(), -1);
     for (int k : inliers) keep[static_cast<size_t>(index[static_cast<size_t>(k)])] = trial.map_points[static_cast<size_t>(index[static_cast<size_t>(k)])];
     trial.map_points = keep;

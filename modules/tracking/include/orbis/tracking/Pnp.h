@@ -1,0 +1,26 @@
+/** \file Pnp.h
+ * Camera pose from 3D-2D correspondences by RANSAC over EPnP minimal sets (OpenCV), seeded so
+ * that runs are deterministic; used by relocalisation.
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <vector>
+
+#include "orbis/tracking/Frame.h"
+
+namespace orbis::tracking {
+
+struct PnpResult {
+  bool ok = false;
+  Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();
+  std::vector<int> inliers;  ///< indices into the correspondences
+};
+
+/** `world[i]` is seen at pixel `image[i]` by a pinhole camera `cam` (no distortion). */
+PnpResult solvePnpRansac(const std::vector<Eigen::Vector3d>& world, const std::vector<cv::Point2f>& image,
+                         const StereoCamera& cam, int seed, double max_error_px = 4.0, int iterations = 300);
+
+}  // namespace orbis::tracking
