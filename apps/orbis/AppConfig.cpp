@@ -10,6 +10,7 @@
 #include "orbis/io/Sensors.h"
 #include "orbis/sim/SimParams.h"
 #include "orbis/pipeline/StereoRun.h"
+#include "orbis/features/Vocabulary.h"
 
 namespace orbis::app {
 
@@ -22,6 +23,7 @@ core::ConfigSchema makeSchema() {
   s.add<features::OrbParams>();
   s.add<features::StereoParams>();
   s.add<tracking::TrackingParams>();
+  s.add<features::VocabularyParams>();
   s.add<eval::EvalParams>();
   s.add<sim::SimParams>();
   s.add<sim::SimWorldParams>();

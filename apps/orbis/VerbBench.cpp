@@ -18,7 +18,16 @@
 #include "orbis/core/Error.h"
 #include "orbis/core/Ini.h"
 #include "orbis/eval/Report.h"
+#include "orbis/features/Vocabulary.h"
+#include "orbis/io/Gps.h"
 #include "orbis/io/Importers.h"
+#include "orbis/io/LocalFrame.h"
+#include "orbis/io/Rawlog.h"
+
+#include <mrpt/obs/CObservationGPS.h>
+#include <mrpt/obs/CObservationImage.h>
+#include <opencv2/imgproc.hpp>
+#include <optional>
 #include "orbis/pipeline/StereoRun.h"
 #include "orbis/sim/Simulator.h"
 
@@ -102,6 +111,38 @@ std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::s
 
 fs::path datasetsDir() { return fs::path(ORBIS_SOURCE_DIR) / ".." / "shared" / "datasets"; }
 
+/** Top-1 place recognition: each query's best database match is correct within `radius_m`.
+ * Returns precision at no threshold (= recall) and precision/recall at the median best score. */
+std::vector<Metric> placeRecognition(const std::string& name, const std::vector<features::BowVector>& db,
+                                     const std::vector<Eigen::Vector3d>& db_pos, const std::vector<features::BowVector>& queries,
+                                     const std::vector<Eigen::Vector3d>& q_pos, double radius_m,
+                                     const std::function<bool(size_t, size_t)>& allowed) {
+  std::vector<std::pair<double, bool>> best;
+  for (size_t q = 0; q < queries.size(); ++q) {
+    double s_best = -1;
+    size_t i_best = 0;
+    for (size_t i = 0; i < db.size(); ++i) {
+      if (!allowed(q, i)) continue;
+      const double sc = features::Vocabulary::score(queries[q], db[i]);
+      if (sc > s_best) s_best = sc, i_best = i;
+    }
+    if (s_best >= 0) best.emplace_back(s_best, (db_pos[i_best] - q_pos[q]).norm() < radius_m);
+  }
+  size_t correct = 0;
+  for (const auto& b : best) correct += b.second ? 1 : 0;
+  std::vector<double> scores;
+  for (const auto& b : best) scores.push_back(b.first);
+  std::sort(scores.begin(), scores.end());
+  const double th = scores.empty() ? 0 : scores[scores.size() / 2];
+  size_t accepted = 0, accepted_correct = 0;
+  for (const auto& b : best)
+    if (b.first >= th) ++accepted, accepted_correct += b.second ? 1 : 0;
+  return {{name + ": queries", "", static_cast<double>(best.size()), 0, ""},
+          {name + ": top-1 precision (= recall)", "%", best.empty() ? 0 : 100.0 * correct / best.size(), 0, ""},
+          {name + ": precision at median score", "%", accepted ? 100.0 * accepted_correct / accepted : 0, 0, ""},
+          {name + ": recall at median score", "%", best.empty() ? 0 : 100.0 * accepted_correct / best.size(), 0, ""}};
+}
+
 std::vector<Case> cases() {
   return {
       {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
@@ -137,6 +178,65 @@ std::vector<Case> cases() {
          return m;
        }},
 
+      {"vocab-place-recognition",
+       "shipped vocabulary: revisits of the simulated city (a world not used in training) and overlapping UAV survey lines (real)",
+       [](const fs::path&) {
+         const auto voc = features::Vocabulary::load(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/vocab/orbis_k10l4.voc");
+         features::OrbParams op;
+         features::OrbExtractor orb(op);
+         std::vector<Metric> m{{"words", "", static_cast<double>(voc.words()), 0, ""}};
+         // Simulated: lap 2 queries against lap 1, correct within 10 m.
+         sim::SimConfig c;
+         const sim::World world = sim::buildWorld(c);
+         const sim::Route route = sim::buildRoute(c);
+         const sim::Renderer renderer(world, sim::cameraModel(c.camera));
+         const auto light = sim::lighting(c.photometry);
+         const double lap = route.duration() / c.route.laps;
+         std::vector<features::BowVector> db, qs;
+         std::vector<Eigen::Vector3d> dbp, qp;
+         for (double t = 2; t < 2 * lap - 2; t += 2.0) {
+           const Eigen::Isometry3d T = route.at(t).pose() * sim::cameraMount(c.camera);
+           sim::RenderResult r;
+           renderer.render(T, light, r);
+           sim::Random rng(static_cast<uint64_t>(t * 100));
+           const auto v = voc.transform(orb.extract(sim::exposeImage(r.radiance, 1.0, 1.0, 2.0, rng)).descriptors);
+           (t < lap ? db : qs).push_back(v);
+           (t < lap ? dbp : qp).push_back(T.translation());
+         }
+         for (auto& x : placeRecognition("sim city revisits", db, dbp, qs, qp, 10.0, [](size_t, size_t) { return true; })) m.push_back(x);
+         // Real: caliterra photos against photos at least 5 images away (other survey lines),
+         // correct when their EXIF GPS positions are within 20 m (the footprint is ~60 m).
+         const auto dir = datasetsDir() / "uav_caliterra" / "images";
+         if (fs::exists(dir)) {
+           const fs::path log = fs::temp_directory_path() / ("orbis_bench_caliterra_" + std::to_string(::getpid()) + ".rawlog");
+           io::importImages(dir.string(), log.string(), io::ImportParams{});
+           std::vector<features::BowVector> photos;
+           std::vector<Eigen::Vector3d> where;
+           std::optional<io::LocalEnuFrame> frame;
+           io::RawlogReader reader(log.string());
+           io::RawlogItem item;
+           Eigen::Vector3d last_gps = Eigen::Vector3d::Zero();
+           while (reader.next(item)) {
+             if (auto g = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(item.observation)) {
+               const auto fix = io::extractGpsFix(*g);
+               if (!frame) frame.emplace(fix->latitude_deg, fix->longitude_deg, 0.0);
+               last_gps = frame->toEnu(fix->latitude_deg, fix->longitude_deg, 0.0);
+             } else if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation)) {
+               cv::Mat g;
+               cv::cvtColor(im->image.asCvMat<cv::Mat>(mrpt::img::SHALLOW_COPY), g, cv::COLOR_BGR2GRAY);
+               photos.push_back(voc.transform(orb.extract(g).descriptors));
+               where.push_back(last_gps);
+               im->image.unload();
+             }
+           }
+           fs::remove(log);
+           fs::remove_all(io::defaultImagesDir(log.string()));
+           for (auto& x : placeRecognition("UAV photos, other survey lines", photos, where, photos, where, 20.0,
+                                           [](size_t q, size_t i) { return (q > i ? q - i : i - q) >= 5; }))
+             m.push_back(x);
+         }
+         return m;
+       }},
       {"sim-car-5min", "orbis simulate: 5-minute car log, 3000 stereo pairs 640x480 at 10 Hz, IMU 200 Hz, GPS 5 Hz",
        [](const fs::path& w) {
          return simulateCase("[sim]\nscenario=car\nduration_s=300\n[sim_route]\nlaps=3\n", w, 300.0);

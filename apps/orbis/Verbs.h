@@ -29,5 +29,6 @@ Runner addEvalVerb(CLI::App& app, CommonOptions& common);
 Runner addSimulateVerb(CLI::App& app, CommonOptions& common);
 Runner addBenchVerb(CLI::App& app, CommonOptions& common);
 Runner addRunVerb(CLI::App& app, CommonOptions& common);
+Runner addVocabVerb(CLI::App& app, CommonOptions& common);
 
 }  // namespace orbis::app

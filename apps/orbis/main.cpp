@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   runners["simulate"] = app::addSimulateVerb(app, common);
   runners["bench"] = app::addBenchVerb(app, common);
   runners["run"] = app::addRunVerb(app, common);
+  runners["vocab"] = app::addVocabVerb(app, common);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
