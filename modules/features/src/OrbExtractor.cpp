@@ -9,6 +9,7 @@
 #include <numeric>
 
 #include "orbis/core/Error.h"
+#include "orbis/core/SplitMix.h"
 
 namespace orbis::features {
 
@@ -26,14 +27,7 @@ void OrbParams::checkConsistency(std::vector<std::string>& problems) const {
 }
 
 namespace {
-/** splitmix64: a fixed, documented sequence for the BRIEF pattern. */
-uint64_t nextRandom(uint64_t& state) {
-  uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-double uniform01(uint64_t& state) { return static_cast<double>(nextRandom(state) >> 11) * 0x1.0p-53; }
+double uniform01(uint64_t& state) { return core::splitMixUniform(state); }
 }  // namespace
 
 OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "orbis/core/Error.h"
+#include "orbis/core/SplitMix.h"
 
 namespace orbis::features {
 
@@ -26,13 +27,8 @@ inline int hamming(const uint8_t* a, const uint8_t* b) {
   return __builtin_popcountll(x[0] ^ y[0]) + __builtin_popcountll(x[1] ^ y[1]) + __builtin_popcountll(x[2] ^ y[2]) +
          __builtin_popcountll(x[3] ^ y[3]);
 }
-uint64_t next(uint64_t& s) {
-  uint64_t z = (s += 0x9e3779b97f4a7c15ULL);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-double uniform(uint64_t& s) { return static_cast<double>(next(s) >> 11) * 0x1.0p-53; }
+uint64_t next(uint64_t& s) { return core::splitMix64(s); }
+double uniform(uint64_t& s) { return core::splitMixUniform(s); }
 }  // namespace
 
 void Vocabulary::cluster(int node, const std::vector<const uint8_t*>& members, int level, uint64_t& rng, int iterations) {
