@@ -2,6 +2,7 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -71,6 +72,22 @@ inline long rawlogEditObjects(const std::string& rawlog, std::string* output = n
   if (pos == std::string::npos) return -1;
   const auto colon = r.output.find(':', pos);
   return std::stol(r.output.substr(colon + 1));
+}
+
+/** `orbis run -c share/orbis/config/<config> -i rawlog -o out`. */
+inline RunResult runTracker(const std::string& config, const std::string& rawlog, const std::string& out) {
+  return run(orbis() + " run -c " + quote(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/" + config) + " -i " +
+             quote(rawlog) + " -o " + quote(out));
+}
+
+/** `orbis eval --json` of an estimate against ground truth; null (and a failure) if it fails. */
+inline nlohmann::json evalJson(const std::string& gt, const std::string& est) {
+  const auto e = run(orbis() + " eval --json --gt " + quote(gt) + " --est " + quote(est));
+  if (e.rc != 0) {
+    ADD_FAILURE() << e.output;
+    return {};
+  }
+  return nlohmann::json::parse(e.output.substr(e.output.find('{')));
 }
 
 inline bool haveRawlogEdit() { return run("command -v rawlog-edit").rc == 0; }

@@ -239,12 +239,10 @@ TEST(Datasets, KittiSnippetIsTrackedAccurately) {
   test::TempDir d("kitti_run");
   const auto src = (test::datasets() / "kitti_odometry_snippet").string();
   ASSERT_EQ(test::run(test::orbis() + " import kitti " + test::quote(src) + " -o " + d / "k.rawlog --gt " + d / "gt.tum").rc, 0);
-  const auto r = test::run(test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/kitti_stereo.ini -i " +
-                           d / "k.rawlog -o " + d / "out");
+  const auto r = test::runTracker("kitti_stereo.ini", d / "k.rawlog", d / "out");
   ASSERT_EQ(r.rc, 0) << r.output;
-  const auto e = test::run(test::orbis() + " eval --json --gt " + d / "gt.tum --est " + d / "out/trajectory_tum.txt");
-  ASSERT_EQ(e.rc, 0) << e.output;
-  const auto j = nlohmann::json::parse(e.output.substr(e.output.find('{')));
+  const auto j = test::evalJson(d / "gt.tum", d / "out/trajectory_tum.txt");
+  ASSERT_FALSE(j.is_null());
   // Measured 0.033-0.057 m ATE and < 0.2 % end-point drift over 59.9 m; the target is
   // 0.15 m and 1 %, which the assert keeps.
   EXPECT_EQ(j["matched_poses"], 51);

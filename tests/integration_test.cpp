@@ -211,7 +211,9 @@ TEST(Cli, SimulateWritesALogThatInspectAndRawlogEditRead) {
   EXPECT_EQ(by["GPS"]["count"], 16);
   EXPECT_NEAR(by["GPS"]["rate_hz"].get<double>(), 5, 0.01);
   EXPECT_EQ(j["roles"]["stereo"], "STEREO");
-  if (test::haveRawlogEdit()) EXPECT_EQ(test::rawlogEditObjects(d / "car.rawlog"), 31 + 601 + 16);
+  if (test::haveRawlogEdit()) {
+    EXPECT_EQ(test::rawlogEditObjects(d / "car.rawlog"), 31 + 601 + 16);
+  }
   EXPECT_EQ(io::readTum(d / "car_gt_camera.tum").size(), 31u);
   EXPECT_EQ(io::readTum(d / "car_gt_body.tum").size(), 31u);
   for (const char* f : {"car_gps_truth.csv", "car_origin.txt", "car_grid.pgm", "car_grid.yaml", "car.config_effective.ini"})
@@ -227,19 +229,16 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
                            d / "car.rawlog --set sim.duration_s=20");
   ASSERT_EQ(s.rc, 0) << s.output;
-  const auto r = test::run(test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " +
-                           d / "car.rawlog -o " + d / "out");
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out");
   ASSERT_EQ(r.rc, 0) << r.output;
-  const auto e = test::run(test::orbis() + " eval --json --gt " + d / "car_gt_camera.tum --est " + d / "out/trajectory_tum.txt");
-  ASSERT_EQ(e.rc, 0) << e.output;
-  const auto j = nlohmann::json::parse(e.output.substr(e.output.find('{')));
+  const auto j = test::evalJson(d / "car_gt_camera.tum", d / "out/trajectory_tum.txt");
+  ASSERT_FALSE(j.is_null());
   EXPECT_EQ(j["matched_poses"], 201);
   // Measured on this log: ATE 0.22 m; the bound leaves a margin of about 2x.
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.5);
   EXPECT_LT(j["end_point_drift_percent"].get<double>(), 1.0);
   // Deterministic: a second run gives the identical trajectory.
-  ASSERT_EQ(test::run(test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " +
-                      d / "car.rawlog -o " + d / "out2").rc, 0);
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out2").rc, 0);
   std::ifstream a(d / "out/trajectory_tum.txt"), b(d / "out2/trajectory_tum.txt");
   std::stringstream sa, sb;
   sa << a.rdbuf();

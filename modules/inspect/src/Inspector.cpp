@@ -132,13 +132,7 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
     if (l.count == 1 && !is_comment) {
       // The role this label plays decides which [sensors] *_pose override applies.
       const std::string role = io::roleOfClass(cls);
-      const std::string configured = role.empty() ? "" : [&] {
-        io::SensorParams copy = sensors;
-        std::map<std::string, std::string> by_role = {{"stereo", copy.stereo}, {"camera", copy.camera},
-                                                      {"imu", copy.imu},       {"gps", copy.gps},
-                                                      {"lidar", copy.lidar}};
-        return by_role.count(role) ? by_role[role] : std::string();
-      }();
+      const std::string configured = sensors.configuredLabel(role);
       mrpt::poses::CPose3D pose;
       obs->getSensorPose(pose);
       if (!role.empty() && configured == label) {

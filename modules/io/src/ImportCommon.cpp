@@ -1,4 +1,5 @@
 #include "ImportCommon.h"
+#include "orbis/io/PoseConversions.h"
 
 #include <mrpt/core/bits_math.h>
 
@@ -110,19 +111,11 @@ void requireFile(const std::string& path, const std::string& what) {
 }  // namespace detail
 }  // namespace orbis::io
 
-namespace orbis::io::detail {
-mrpt::poses::CPose3D toPose(const Eigen::Isometry3d& t) {
+namespace orbis::io {
+mrpt::poses::CPose3D toMrptPose(const Eigen::Isometry3d& t) {
   mrpt::math::CMatrixDouble44 m;
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) m(r, c) = t.matrix()(r, c);
   return mrpt::poses::CPose3D(m);
 }
-Eigen::Isometry3d toIsometry(const mrpt::poses::CPose3D& p) {
-  mrpt::math::CMatrixDouble44 m;
-  p.getHomogeneousMatrix(m);
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 4; ++c) t.matrix()(r, c) = m(r, c);
-  return t;
-}
-}  // namespace orbis::io::detail
+}  // namespace orbis::io

@@ -41,10 +41,3 @@ void requireFolder(const std::string& path, const std::string& what);
 void requireFile(const std::string& path, const std::string& what);
 
 }  // namespace orbis::io::detail
-
-#include <Eigen/Geometry>
-#include <mrpt/poses/CPose3D.h>
-namespace orbis::io::detail {
-mrpt::poses::CPose3D toPose(const Eigen::Isometry3d& t);
-Eigen::Isometry3d toIsometry(const mrpt::poses::CPose3D& p);
-}  // namespace orbis::io::detail

@@ -12,6 +12,7 @@
 #include "ImportCommon.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/Strings.h"
+#include "orbis/io/PoseConversions.h"
 #include "orbis/io/Time.h"
 #include "orbis/io/Trajectory.h"
 
@@ -183,8 +184,8 @@ ImportResult importEuroc(const std::string& folder_in, const std::string& out_ra
     obs->hasImageRight = true;
     obs->leftCamera = toTCamera(cam0, "cam0");
     obs->rightCamera = toTCamera(cam1, "cam1");
-    obs->cameraPose = mrpt::poses::CPose3DQuat(detail::toPose(T_B_C0));
-    obs->rightCameraPose = mrpt::poses::CPose3DQuat(detail::toPose(T_C0_C1));
+    obs->cameraPose = mrpt::poses::CPose3DQuat(toMrptPose(T_B_C0));
+    obs->rightCameraPose = mrpt::poses::CPose3DQuat(toMrptPose(T_C0_C1));
     ordered.add(obs, 1);
     if (!any) first_ns = ns;
     last_ns = ns;
@@ -217,7 +218,7 @@ ImportResult importEuroc(const std::string& folder_in, const std::string& out_ra
         for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = T[i];
         t.linear() = nearestRotation(m.topLeftCorner<3, 3>());
         t.translation() = m.topRightCorner<3, 1>();
-        imu_pose = detail::toPose(t);
+        imu_pose = toMrptPose(t);
       }
     }
     int64_t prev = 0;

@@ -59,6 +59,21 @@ void SensorParams::checkConsistency(std::vector<std::string>& problems) const {
   }
 }
 
+const std::vector<std::string>& SensorParams::roles() {
+  static const std::vector<std::string> kRoles{"stereo", "camera", "imu", "gps", "lidar", "odometry"};
+  return kRoles;
+}
+
+std::string SensorParams::configuredLabel(const std::string& role) const {
+  if (role == "stereo") return stereo;
+  if (role == "camera") return camera;
+  if (role == "imu") return imu;
+  if (role == "gps") return gps;
+  if (role == "lidar") return lidar;
+  if (role == "odometry") return odometry;
+  return "";
+}
+
 std::optional<mrpt::poses::CPose3D> SensorParams::poseOverride(const std::string& role) const {
   const std::string* v = nullptr;
   if (role == "stereo") v = &stereo_pose;
@@ -89,30 +104,28 @@ std::string roleOfClass(const std::string& c) {
 
 SensorRoles resolveRoles(const SensorParams& p, const std::vector<LabelInfo>& labels) {
   SensorRoles roles;
-  const std::pair<std::string, const std::string*> wanted[] = {
-      {"stereo", &p.stereo}, {"camera", &p.camera}, {"imu", &p.imu},
-      {"gps", &p.gps},       {"lidar", &p.lidar},   {"odometry", &p.odometry}};
   std::vector<std::string> all_labels;
   for (const auto& l : labels) all_labels.push_back(l.label);
-  for (const auto& [role, configured] : wanted) {
+  for (const auto& role : SensorParams::roles()) {
+    const std::string configured = p.configuredLabel(role);
     std::vector<std::string> candidates;
     for (const auto& l : labels)
       if (roleOfClass(l.class_name) == role) candidates.push_back(l.label);
-    if (!configured->empty()) {
+    if (!configured.empty()) {
       bool exists = false;
       for (const auto& l : labels)
-        if (l.label == *configured) {
+        if (l.label == configured) {
           exists = true;
           if (roleOfClass(l.class_name) != role)
-            throw core::InputError("[sensors] " + role + " = " + *configured + ": that label is a " +
+            throw core::InputError("[sensors] " + role + " = " + configured + ": that label is a " +
                                    l.class_name + ", which cannot serve as " + role);
         }
       if (!exists)
-        throw core::InputError("[sensors] " + role + " = " + *configured +
+        throw core::InputError("[sensors] " + role + " = " + configured +
                                ": no such sensor label in the log" +
-                               core::didYouMean(*configured, all_labels));
-      roles.label_of_role[role] = *configured;
-      roles.notes.push_back(role + " = " + *configured + " (from config)");
+                               core::didYouMean(configured, all_labels));
+      roles.label_of_role[role] = configured;
+      roles.notes.push_back(role + " = " + configured + " (from config)");
     } else if (candidates.size() == 1) {
       roles.label_of_role[role] = candidates[0];
       roles.notes.push_back(role + " = " + candidates[0] + " (auto-detected)");

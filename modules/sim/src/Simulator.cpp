@@ -17,6 +17,7 @@
 #include <future>
 
 #include "orbis/core/Error.h"
+#include "orbis/io/PoseConversions.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Time.h"
 #include "orbis/io/Trajectory.h"
@@ -40,13 +41,6 @@ CityLayout cityLayout(const SimWorldParams& w) {
   L.building_height_min_m = w.city_building_height_min_m;
   L.building_height_max_m = std::max(w.city_building_height_min_m, w.city_building_height_max_m);
   return L;
-}
-
-mrpt::poses::CPose3D toPose(const Eigen::Isometry3d& t) {
-  mrpt::math::CMatrixDouble44 m;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) m(r, c) = t.matrix()(r, c);
-  return mrpt::poses::CPose3D(m);
 }
 
 }  // namespace
@@ -390,7 +384,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       mrpt::obs::CObservationPointCloud obs;
       obs.sensorLabel = c.lidar.label;
       obs.timestamp = io::fromUnixSeconds(t0 + t);
-      obs.sensorPose = toPose(lidar->mount());
+      obs.sensorPose = io::toMrptPose(lidar->mount());
       obs.pointcloud = map;
       writer.write(obs);
       ++lidar_k;
@@ -424,8 +418,8 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       obs.hasImageRight = true;
       obs.leftCamera = tcam;
       obs.rightCamera = tcam;
-      obs.cameraPose = mrpt::poses::CPose3DQuat(toPose(T_body_left));
-      obs.rightCameraPose = mrpt::poses::CPose3DQuat(toPose(T_left_right));
+      obs.cameraPose = mrpt::poses::CPose3DQuat(io::toMrptPose(T_body_left));
+      obs.rightCameraPose = mrpt::poses::CPose3DQuat(io::toMrptPose(T_left_right));
       writer.write(obs);
     } else {
       Random rng = Random::derived(seed, 0x3333, 2 * index);
@@ -437,7 +431,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       obs.timestamp = stamp;
       obs.image.setExternalStorage(n);
       obs.cameraParams = tcam;
-      obs.cameraPose = toPose(T_body_left);
+      obs.cameraPose = io::toMrptPose(T_body_left);
       writer.write(obs);
     }
     ++result.frames;

@@ -43,6 +43,12 @@ std::string toString(TrackingState s) {
 }
 
 namespace {
+/** Forgets the associations the last pose optimisation classified as outliers. */
+void dropOutliers(Frame& f) {
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
+}
+
 double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -85,8 +91,7 @@ bool Tracker::trackMotionModel(Frame& f, int& matches) {
   }
   if (matches < params_.motion_min_matches) return false;
   const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
-  for (size_t i = 0; i < f.size(); ++i)
-    if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
+  dropOutliers(f);
   return inliers >= params_.min_inliers_motion;
 }
 
@@ -95,8 +100,7 @@ bool Tracker::trackReferenceKeyFrame(Frame& f, int& matches) {
   if (matches < 15) return false;
   f.T_cw = last_.T_cw;
   const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
-  for (size_t i = 0; i < f.size(); ++i)
-    if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
+  dropOutliers(f);
   return inliers >= params_.min_inliers_motion;
 }
 
@@ -180,8 +184,7 @@ bool Tracker::relocalise(Frame& f) {
     trial.map_points = keep;
     int good = optimizePose(trial, *map_, cam_, inv_sigma2_);
     if (good < params_.min_inliers_after_relocalisation) {
-      for (size_t i = 0; i < trial.size(); ++i)
-        if (trial.outlier[i]) trial.map_points[i] = -1;
+      dropOutliers(trial);
       std::vector<long> pts;
       for (long pid : map_->keyframe(kf).map_points)
         if (pid >= 0) pts.push_back(pid);
@@ -189,8 +192,7 @@ bool Tracker::relocalise(Frame& f) {
       good = optimizePose(trial, *map_, cam_, inv_sigma2_);
     }
     if (good >= params_.min_inliers_after_relocalisation) {
-      for (size_t i = 0; i < trial.size(); ++i)
-        if (trial.outlier[i]) trial.map_points[i] = -1, trial.outlier[i] = false;
+      dropOutliers(trial);
       f = std::move(trial);
       reference_kf_ = kf;
       last_reloc_frame_ = f.id;

@@ -66,7 +66,7 @@ TEST(Factors, ZeroResidualAtTheTruePose) {
   double pose[6];
   poseToParams(T, pose);
   double r[3];
-  StereoPoseFactor f(obs, X, K, 1.0);
+  FixedPointFactor<StereoFactor> f(StereoFactor(obs, K, 1.0), X);
   ASSERT_TRUE(f(pose, r));
   for (double v : r) EXPECT_NEAR(v, 0.0, 1e-9);
   EXPECT_LT((paramsToPose(pose).matrix() - T.matrix()).norm(), 1e-12);

@@ -31,6 +31,10 @@ struct SensorParams : core::ParamsBase<SensorParams> {
   void describe(core::ParamTable& t) override;
   void checkConsistency(std::vector<std::string>& problems) const override;
 
+  /** The roles, in the order they are resolved and reported. */
+  static const std::vector<std::string>& roles();
+  /** The label configured for `role` ("" when left to auto-detection or unknown role). */
+  std::string configuredLabel(const std::string& role) const;
   /** Parsed pose override for a role, nullopt when empty (keep the observation's pose). */
   std::optional<mrpt::poses::CPose3D> poseOverride(const std::string& role) const;
 };

@@ -68,46 +68,33 @@ struct MonoFactor {
   double w_;
 };
 
-/** Pose-only stereo observation of a fixed point (tracking). */
-struct StereoPoseFactor {
-  StereoPoseFactor(const Eigen::Vector3d& obs, const Eigen::Vector3d& point, const Intrinsics& K, double sqrt_info)
-      : obs_(obs), X_(point), K_(K), w_(sqrt_info) {}
+/** Pose-only version of a bundle-adjustment factor: the point is a fixed constant (tracking). */
+template <class Factor>
+struct FixedPointFactor {
+  FixedPointFactor(const Factor& factor, const Eigen::Vector3d& point) : factor_(factor), X_(point) {}
   template <typename T>
   bool operator()(const T* pose, T* r) const {
     const T X[3] = {T(X_[0]), T(X_[1]), T(X_[2])};
-    T p[3];
-    projectStereo(pose, X, K_, p);
-    for (int i = 0; i < 3; ++i) r[i] = T(w_) * (p[i] - T(obs_[i]));
-    return true;
+    return factor_(pose, X, r);
   }
+  Factor factor_;
+  Eigen::Vector3d X_;
+};
+
+/** Pose-only stereo observation of a fixed point. */
+struct StereoPoseFactor {
   static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w) {
-    return new ceres::AutoDiffCostFunction<StereoPoseFactor, 3, 6>(new StereoPoseFactor(obs, X, K, w));
+    using F = FixedPointFactor<StereoFactor>;
+    return new ceres::AutoDiffCostFunction<F, 3, 6>(new F(StereoFactor(obs, K, w), X));
   }
-  Eigen::Vector3d obs_, X_;
-  Intrinsics K_;
-  double w_;
 };
 
 /** Pose-only monocular observation of a fixed point. */
 struct MonoPoseFactor {
-  MonoPoseFactor(const Eigen::Vector2d& obs, const Eigen::Vector3d& point, const Intrinsics& K, double sqrt_info)
-      : obs_(obs), X_(point), K_(K), w_(sqrt_info) {}
-  template <typename T>
-  bool operator()(const T* pose, T* r) const {
-    const T X[3] = {T(X_[0]), T(X_[1]), T(X_[2])};
-    T p[3];
-    projectStereo(pose, X, K_, p);
-    r[0] = T(w_) * (p[0] - T(obs_[0]));
-    r[1] = T(w_) * (p[1] - T(obs_[1]));
-    return true;
-  }
   static ceres::CostFunction* create(const Eigen::Vector2d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w) {
-    return new ceres::AutoDiffCostFunction<MonoPoseFactor, 2, 6>(new MonoPoseFactor(obs, X, K, w));
+    using F = FixedPointFactor<MonoFactor>;
+    return new ceres::AutoDiffCostFunction<F, 2, 6>(new F(MonoFactor(obs, K, w), X));
   }
-  Eigen::Vector2d obs_;
-  Eigen::Vector3d X_;
-  Intrinsics K_;
-  double w_;
 };
 
 /** T_cw <-> 6-vector (angle-axis, translation). */
