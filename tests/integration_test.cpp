@@ -14,7 +14,7 @@ const std::string kSample = std::string(ORBIS_SOURCE_DIR) + "/rawlogs/sample_gps
 }
 
 TEST(Cli, EveryVerbHasHelp) {
-  for (const char* verb : {"config", "import", "inspect", "eval"}) {
+  for (const char* verb : {"config", "import", "inspect", "eval", "simulate", "run", "bench", "vocab train"}) {
     const auto r = test::run(test::orbis() + " " + verb + " --help");
     EXPECT_EQ(r.rc, 0) << verb << ": " << r.output;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << r.output;
@@ -244,6 +244,21 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   sa << a.rdbuf();
   sb << b.rdbuf();
   EXPECT_EQ(sa.str(), sb.str());
+}
+
+TEST(Cli, RunKeepsFramesTrackedBeforeAMissingImage) {
+  test::TempDir d("run_missing");
+  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                      d / "car.rawlog --set sim.duration_s=2 --set sim_imu.enabled=false --set sim_gps.enabled=false")
+                .rc,
+            0);
+  fs::remove(d.path / "car_Images" / "000012_left.png");
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out");
+  EXPECT_EQ(r.rc, 1) << r.output;
+  EXPECT_NE(r.output.find("000012_left.png"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("results for the 12 frames before it were written"), std::string::npos) << r.output;
+  EXPECT_EQ(io::readTum(d / "out/trajectory_tum.txt").size(), 12u);
+  EXPECT_TRUE(fs::exists(d.path / "out/summary.json"));
 }
 
 TEST(Cli, RunRejectsLogsWithoutStereo) {

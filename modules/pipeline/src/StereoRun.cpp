@@ -202,7 +202,9 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
       records.push_back(rec);
       if (progress) progress(records.size(), total);
     }
-  } catch (const io::RawlogError& e) {
+  } catch (const core::InputError& e) {
+    // A corrupt log, a missing image or a calibration problem mid-log: keep every frame tracked
+    // so far and report the error after writing the outputs.
     error = e.what();
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -293,7 +295,8 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
             {"interrupted", stop && stop->load()},
             {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};
   std::ofstream(fs::path(out_dir) / "summary.json") << s.json.dump(2) << "\n";
-  if (!error.empty()) throw io::RawlogError(error + " (results for the frames before it were written)", 0, 0);
+  if (!error.empty()) throw core::InputError(error + " (results for the " + std::to_string(records.size()) +
+                                              " frames before it were written)");
   return s;
 }
 
