@@ -14,6 +14,8 @@
 
 namespace orbis::app {
 
+std::string shippedVocabulary() { return std::string(ORBIS_SOURCE_DIR) + "/share/orbis/vocab/orbis_k10l4.voc"; }
+
 core::ConfigSchema makeSchema() {
   core::ConfigSchema s;
   s.add<io::SensorParams>();
@@ -23,6 +25,7 @@ core::ConfigSchema makeSchema() {
   s.add<features::OrbParams>();
   s.add<features::StereoParams>();
   s.add<tracking::TrackingParams>();
+  s.add<tracking::LocalMappingParams>();
   s.add<features::VocabularyParams>();
   s.add<eval::EvalParams>();
   s.add<sim::SimParams>();

@@ -12,6 +12,9 @@
 
 namespace orbis::app {
 
+/** The vocabulary in share/orbis/vocab that runs use unless [run] vocabulary_file says otherwise. */
+std::string shippedVocabulary();
+
 /** Every section of every module, in the order `config --defaults` prints them. */
 core::ConfigSchema makeSchema();
 

@@ -65,13 +65,7 @@ std::vector<Metric> simulateCase(const std::string& ini_text, const fs::path& wo
 pipeline::RunConfig runConfig(const std::string& share_ini, const std::string& extra = "") {
   auto doc = core::IniDocument::loadFile(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/" + share_ini);
   if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
-  pipeline::RunConfig c;
-  c.run.loadAndValidate(doc);
-  c.sensors.loadAndValidate(doc);
-  c.orb.loadAndValidate(doc);
-  c.stereo.loadAndValidate(doc);
-  c.tracking.loadAndValidate(doc);
-  return c;
+  return pipeline::RunConfig::load(doc, shippedVocabulary());
 }
 
 double estimatePathLength(const io::Trajectory& t) {
@@ -181,7 +175,7 @@ std::vector<Case> cases() {
       {"vocab-place-recognition",
        "shipped vocabulary: revisits of the simulated city (a world not used in training) and overlapping UAV survey lines (real)",
        [](const fs::path&) {
-         const auto voc = features::Vocabulary::load(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/vocab/orbis_k10l4.voc");
+         const auto voc = features::Vocabulary::load(shippedVocabulary());
          features::OrbParams op;
          features::OrbExtractor orb(op);
          std::vector<Metric> m{{"words", "", static_cast<double>(voc.words()), 0, ""}};

@@ -31,12 +31,7 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
   addCommonOptions(cmd, common);
   return [o, &common]() {
     AppConfig cfg(common.config_path, common.overrides);
-    pipeline::RunConfig rc;
-    rc.run = cfg.get<pipeline::RunParams>();
-    rc.sensors = cfg.get<io::SensorParams>();
-    rc.orb = cfg.get<features::OrbParams>();
-    rc.stereo = cfg.get<features::StereoParams>();
-    rc.tracking = cfg.get<tracking::TrackingParams>();
+    const pipeline::RunConfig rc = pipeline::RunConfig::load(cfg.document(), shippedVocabulary());
     if (o->threads > 0) std::fprintf(stderr, "orbis run: --threads is not implemented yet; running sequentially\n");
     std::filesystem::create_directories(o->output);
     cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());

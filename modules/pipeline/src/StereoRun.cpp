@@ -24,6 +24,21 @@ namespace orbis::pipeline {
 void RunParams::describe(core::ParamTable& t) {
   t.add("max_frames", max_frames, "stop after this many stereo frames (0 = all)").min(0);
   t.add("skip_frames", skip_frames, "skip this many stereo frames at the start").min(0);
+  t.add("vocabulary_file", vocabulary_file, "bag-of-words vocabulary (empty: the shipped one; none: brute-force matching, no triangulation)");
+}
+
+RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipped_vocabulary) {
+  RunConfig c;
+  c.run.loadAndValidate(doc);
+  c.sensors.loadAndValidate(doc);
+  c.orb.loadAndValidate(doc);
+  c.stereo.loadAndValidate(doc);
+  c.tracking.loadAndValidate(doc);
+  c.local_mapping.loadAndValidate(doc);
+  c.vocabulary_path = c.run.vocabulary_file.empty() ? shipped_vocabulary
+                      : c.run.vocabulary_file == "none" ? std::string()
+                                                        : c.run.vocabulary_file;
+  return c;
 }
 
 namespace {
@@ -152,6 +167,8 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
   for (const auto& l : labels)
     if (l.label == label) total = l.count;
 
+  features::Vocabulary vocabulary;
+  if (!cfg.vocabulary_path.empty()) vocabulary = features::Vocabulary::load(cfg.vocabulary_path);
   features::OrbExtractor orb(cfg.orb);
   features::StereoMatcher stereo(cfg.stereo, orb);
   std::unique_ptr<tracking::Tracker> tracker;
@@ -174,7 +191,8 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
       const std::string where = rawlog + ": object #" + std::to_string(item.object_index);
       if (!tracker) {
         rect = calibrate(*obs, where);
-        tracker = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb);
+        tracker = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary.empty() ? nullptr : &vocabulary,
+                                                      cfg.local_mapping);
       }
       cv::Mat left = grey(obs->imageLeft, where), right = grey(obs->imageRight, where);
       obs->imageLeft.unload();
@@ -231,12 +249,13 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
                                : r.result.map_index == current_map ? &tracker->map()
                                                                    : tracker->previousMaps()[static_cast<size_t>(r.result.map_index)].get();
     if (map && r.result.reference_keyframe >= 0 && map->keyframes().count(r.result.reference_keyframe))
-      T_wc = map->keyframe(r.result.reference_keyframe).T_cw.inverse() * r.result.T_ref_c;
+      T_wc = map->keyFramePose(r.result.reference_keyframe).inverse() * r.result.T_ref_c;
     // Report the original (unrectified) left camera: T_w_left = T_w_rect * T_rect_left.
     traj.push_back({r.time_s, T_wc * T_rect_left});
   }
   if (tracker)
-    for (const auto& [id, kf] : tracker->map().keyframes()) kfs.push_back({kf.time_s, kf.T_cw.inverse() * T_rect_left});
+    for (const auto& [id, kf] : tracker->map().keyframes())
+      if (!kf.bad) kfs.push_back({kf.time_s, kf.T_cw.inverse() * T_rect_left});
   for (size_t i = 1; i < records.size(); ++i)
     if (records[i].result.state != tracking::TrackingState::Ok && records[i - 1].result.state == tracking::TrackingState::Ok) ++s.losses;
   s.map_points = tracker ? tracker->map().goodPoints() : 0;
@@ -246,14 +265,18 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
   io::writeKitti((fs::path(out_dir) / "trajectory_kitti.txt").string(), traj);
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
   csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
-         "ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,ms_relocalisation,ms_total\n";
+         "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"
+         "ms_triangulation,ms_fuse,ms_bundle_adjustment,ms_keyframe_culling,ms_relocalisation,ms_total\n";
   std::vector<double> totals, tracking_ms;
   for (const auto& r : records) {
     char line[512];
-    std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", r.index,
+    std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", r.index,
                   r.time_s, tracking::toString(r.result.state).c_str(), r.result.map_index, r.features, r.stereo,
-                  r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0, r.ms_extract,
-                  r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping, r.result.ms_relocalisation,
+                  r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0,
+                  r.result.mapping.triangulated, r.result.mapping.fused, r.result.mapping.culled_keyframes, r.ms_extract,
+                  r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping,
+                  r.result.mapping.ms_triangulation, r.result.mapping.ms_fuse, r.result.mapping.ms_bundle_adjustment,
+                  r.result.mapping.ms_keyframe_culling, r.result.ms_relocalisation,
                   r.ms_total);
     csv << line;
     totals.push_back(r.ms_total);

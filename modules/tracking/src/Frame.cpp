@@ -18,22 +18,34 @@ void Frame::buildGrid(const StereoCamera& cam) {
   }
 }
 
-std::vector<int> Frame::featuresInArea(double u, double v, double radius, int min_level, int max_level) const {
+std::vector<int> featuresInGrid(const std::vector<std::vector<int>>& grid, double grid_cell_w, double grid_cell_h,
+                                const std::vector<cv::KeyPoint>& keypoints, double u, double v, double radius,
+                                int min_level, int max_level) {
   std::vector<int> out;
+  if (grid.empty()) return out;
   const int c0 = std::max(0, static_cast<int>(std::floor((u - radius) / grid_cell_w)));
-  const int c1 = std::min(kGridCols - 1, static_cast<int>(std::floor((u + radius) / grid_cell_w)));
+  const int c1 = std::min(Frame::kGridCols - 1, static_cast<int>(std::floor((u + radius) / grid_cell_w)));
   const int r0 = std::max(0, static_cast<int>(std::floor((v - radius) / grid_cell_h)));
-  const int r1 = std::min(kGridRows - 1, static_cast<int>(std::floor((v + radius) / grid_cell_h)));
+  const int r1 = std::min(Frame::kGridRows - 1, static_cast<int>(std::floor((v + radius) / grid_cell_h)));
   for (int r = r0; r <= r1; ++r)
     for (int c = c0; c <= c1; ++c)
-      for (int i : grid[static_cast<size_t>(r * kGridCols + c)]) {
-        const auto& k = features.keypoints[static_cast<size_t>(i)];
+      for (int i : grid[static_cast<size_t>(r * Frame::kGridCols + c)]) {
+        const auto& k = keypoints[static_cast<size_t>(i)];
         if (min_level >= 0 && k.octave < min_level) continue;
         if (max_level >= 0 && k.octave > max_level) continue;
         const double du = k.pt.x - u, dv = k.pt.y - v;
         if (du * du + dv * dv <= radius * radius) out.push_back(i);
       }
   return out;
+}
+
+std::vector<int> Frame::featuresInArea(double u, double v, double radius, int min_level, int max_level) const {
+  return featuresInGrid(grid, grid_cell_w, grid_cell_h, features.keypoints, u, v, radius, min_level, max_level);
+}
+
+void Frame::computeBow(const features::Vocabulary& voc) {
+  if (!bow.empty() || size() == 0) return;
+  bow = voc.transform(features.descriptors, &fv, 2);
 }
 
 Eigen::Vector3d Frame::unprojectCamera(int i, const StereoCamera& cam) const {

@@ -30,6 +30,9 @@ long Map::addKeyFrame(const Frame& f) {
   kf.features = f.features;
   kf.u_right = f.u_right;
   kf.depth_m = f.depth_m;
+  kf.close = f.close;
+  kf.bow = f.bow;
+  kf.fv = f.fv;
   kf.map_points.assign(f.size(), -1);
   kf.grid = f.grid;
   kf.grid_cell_w = f.grid_cell_w;
@@ -152,6 +155,7 @@ std::vector<long> Map::bestCovisible(long keyframe, size_t n) const {
 
 void Map::correctKeyFramePose(long keyframe, const Eigen::Isometry3d& T_cw) {
   auto& kf = keyframes_.at(keyframe);
+  if (kf.bad) return;  // culled keyframes follow their parent (keyFramePose)
   const Eigen::Isometry3d correction = T_cw.inverse() * kf.T_cw;  // old camera -> new world
   for (auto& [id, p] : points_)
     if (!p.bad && p.reference_keyframe == keyframe) p.position = correction * p.position;
@@ -167,6 +171,114 @@ size_t Map::goodPoints() const {
 void Map::clear() {
   keyframes_.clear();
   points_.clear();
+  inverted_.clear();
+}
+
+Eigen::Vector3d KeyFrame::unprojectWorld(int i, double fx, double fy, double cx, double cy) const {
+  const auto& p = features.keypoints[static_cast<size_t>(i)].pt;
+  const double z = depth_m[static_cast<size_t>(i)];
+  return T_cw.inverse() * Eigen::Vector3d((p.x - cx) * z / fx, (p.y - cy) * z / fy, z);
+}
+
+Eigen::Isometry3d Map::keyFramePose(long keyframe) const {
+  const KeyFrame* kf = &keyframes_.at(keyframe);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();  // accumulated camera <- current keyframe
+  for (int guard = 0; kf->bad && kf->parent >= 0 && guard < 100000; ++guard) {
+    T = T * kf->T_c_parent;
+    kf = &keyframes_.at(kf->parent);
+  }
+  return T * kf->T_cw;
+}
+
+void Map::setBadKeyFrame(long id) {
+  auto& kf = keyframes_.at(id);
+  if (kf.bad) return;
+  // Remove from the database first (it needs the bag of words).
+  for (const auto& [word, w] : kf.bow) {
+    auto& list = inverted_[word];
+    list.erase(std::remove(list.begin(), list.end(), id), list.end());
+  }
+  for (const auto& [other, n] : kf.covisibility) keyframes_.at(other).covisibility.erase(id);
+  kf.covisibility.clear();
+  for (size_t i = 0; i < kf.map_points.size(); ++i)
+    if (kf.map_points[i] >= 0 && pointIsGood(kf.map_points[i])) eraseObservation(kf.map_points[i], id);
+  // Children move to this keyframe's parent; the pose is kept relative to the parent.
+  long parent = kf.parent;
+  while (parent >= 0 && keyframes_.at(parent).bad) parent = keyframes_.at(parent).parent;
+  for (auto& [cid, child] : keyframes_)
+    if (child.parent == id) child.parent = parent;
+  if (parent >= 0) kf.T_c_parent = kf.T_cw * keyframes_.at(parent).T_cw.inverse();
+  kf.parent = parent;
+  kf.bad = true;
+  // Free what a culled keyframe no longer needs.
+  kf.features = {};
+  kf.u_right.clear();
+  kf.depth_m.clear();
+  kf.close.clear();
+  kf.map_points.clear();
+  kf.bow.clear();
+  kf.fv.clear();
+  kf.grid.clear();
+}
+
+void Map::replacePoint(long old_id, long new_id) {
+  if (old_id == new_id || !pointIsGood(old_id) || !pointIsGood(new_id)) return;
+  auto obs = points_.at(old_id).observations;
+  auto& np = points_.at(new_id);
+  auto& op = points_.at(old_id);
+  for (const auto& [kfid, idx] : obs) {
+    auto& kf = keyframes_.at(kfid);
+    if (np.observations.count(kfid)) {
+      if (kf.map_points[static_cast<size_t>(idx)] == old_id) kf.map_points[static_cast<size_t>(idx)] = -1;
+    } else {
+      np.observations[kfid] = idx;
+      kf.map_points[static_cast<size_t>(idx)] = new_id;
+    }
+  }
+  np.visible += op.visible;
+  np.found += op.found;
+  op.observations.clear();
+  op.bad = true;
+}
+
+void Map::addToDatabase(long id) {
+  for (const auto& [word, w] : keyframes_.at(id).bow) inverted_[word].push_back(id);
+}
+
+std::vector<long> Map::relocalisationCandidates(const features::BowVector& bow) const {
+  std::map<long, int> shared;
+  for (const auto& [word, w] : bow) {
+    auto it = inverted_.find(word);
+    if (it == inverted_.end()) continue;
+    for (long kf : it->second) shared[kf]++;
+  }
+  int max_shared = 0;
+  for (const auto& [kf, n] : shared) max_shared = std::max(max_shared, n);
+  const int min_shared = static_cast<int>(0.8 * max_shared);
+  std::map<long, double> score;
+  for (const auto& [kf, n] : shared)
+    if (n > min_shared && !keyframes_.at(kf).bad) score[kf] = features::Vocabulary::score(bow, keyframes_.at(kf).bow);
+  if (score.empty()) return {};
+  // Accumulate over covisible groups; each group is represented by its best keyframe.
+  std::vector<std::pair<double, long>> groups;
+  double best_acc = 0;
+  for (const auto& [kf, s] : score) {
+    double acc = s, best = s;
+    long best_kf = kf;
+    for (long c : bestCovisible(kf, 10)) {
+      auto it = score.find(c);
+      if (it == score.end()) continue;
+      acc += it->second;
+      if (it->second > best || (it->second == best && c < best_kf)) best = it->second, best_kf = c;
+    }
+    groups.emplace_back(acc, best_kf);
+    best_acc = std::max(best_acc, acc);
+  }
+  std::sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+  std::vector<long> out;
+  for (const auto& [acc, kf] : groups)
+    if (acc > 0.75 * best_acc && std::find(out.begin(), out.end(), kf) == out.end()) out.push_back(kf);
+  return out;
 }
 
 void Map::announce(long keyframe) const {

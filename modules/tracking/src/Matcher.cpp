@@ -176,4 +176,166 @@ int searchKeyFrame(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
   return found;
 }
 
+int searchByBoW(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
+  if (f.fv.empty() || kf.fv.empty()) return searchKeyFrame(f, kf, map, ratio);
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  std::vector<int> best_for_frame(f.size(), 257), source(f.size(), -1);
+  auto kit = kf.fv.begin();
+  auto fit = f.fv.begin();
+  while (kit != kf.fv.end() && fit != f.fv.end()) {
+    if (kit->first < fit->first) {
+      ++kit;
+      continue;
+    }
+    if (fit->first < kit->first) {
+      ++fit;
+      continue;
+    }
+    for (int i : kit->second) {
+      const long pid = kf.map_points[static_cast<size_t>(i)];
+      if (pid < 0 || !map.pointIsGood(pid)) continue;
+      const cv::Mat d0 = kf.features.descriptors.row(i);
+      int best = 256, second = 256, best_j = -1;
+      for (int j : fit->second) {
+        const int d = features::descriptorDistance(d0, f.features.descriptors.row(j));
+        if (d < best) {
+          second = best;
+          best = d;
+          best_j = j;
+        } else if (d < second) {
+          second = d;
+        }
+      }
+      if (best_j < 0 || best > kThLow || best > ratio * second) continue;
+      if (best >= best_for_frame[static_cast<size_t>(best_j)]) continue;
+      best_for_frame[static_cast<size_t>(best_j)] = best;
+      f.map_points[static_cast<size_t>(best_j)] = pid;
+      source[static_cast<size_t>(best_j)] = i;
+    }
+    ++kit;
+    ++fit;
+  }
+  RotationConsistency rotation;
+  for (int j = 0; j < static_cast<int>(f.size()); ++j)
+    if (f.map_points[static_cast<size_t>(j)] >= 0)
+      rotation.add(kf.features.keypoints[static_cast<size_t>(source[static_cast<size_t>(j)])].angle,
+                   f.features.keypoints[static_cast<size_t>(j)].angle, j);
+  for (int j : rotation.rejected()) f.map_points[static_cast<size_t>(j)] = -1;
+  int found = 0;
+  for (long pid : f.map_points) found += pid >= 0 ? 1 : 0;
+  return found;
+}
+
+std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, const KeyFrame& kf2, const Eigen::Matrix3d& F12,
+                                                        const features::OrbExtractor& orb, const StereoCamera& cam) {
+  // Epipole of camera 1 in image 2: monocular pairs too close to it have no parallax.
+  const Eigen::Vector3d c1_in_2 = kf2.T_cw * kf1.centre();
+  const double ex = cam.fx * c1_in_2.x() / c1_in_2.z() + cam.cx, ey = cam.fy * c1_in_2.y() / c1_in_2.z() + cam.cy;
+  std::vector<int> match12(kf1.features.keypoints.size(), -1), best_dist2(kf2.features.keypoints.size(), 257);
+  std::vector<int> owner2(kf2.features.keypoints.size(), -1);
+  auto it1 = kf1.fv.begin();
+  auto it2 = kf2.fv.begin();
+  while (it1 != kf1.fv.end() && it2 != kf2.fv.end()) {
+    if (it1->first < it2->first) {
+      ++it1;
+      continue;
+    }
+    if (it2->first < it1->first) {
+      ++it2;
+      continue;
+    }
+    for (int i1 : it1->second) {
+      if (kf1.map_points[static_cast<size_t>(i1)] >= 0) continue;
+      const auto& k1 = kf1.features.keypoints[static_cast<size_t>(i1)];
+      const bool stereo1 = kf1.stereo(i1);
+      const Eigen::Vector3d line = F12.transpose() * Eigen::Vector3d(k1.pt.x, k1.pt.y, 1.0);  // in image 2
+      const double line_norm2 = line.x() * line.x() + line.y() * line.y();
+      if (line_norm2 <= 0) continue;
+      const cv::Mat d1 = kf1.features.descriptors.row(i1);
+      int best = kThLow + 1, best_i2 = -1;
+      for (int i2 : it2->second) {
+        if (kf2.map_points[static_cast<size_t>(i2)] >= 0) continue;
+        const int d = features::descriptorDistance(d1, kf2.features.descriptors.row(i2));
+        if (d > kThLow || d >= best) continue;
+        const auto& k2 = kf2.features.keypoints[static_cast<size_t>(i2)];
+        if (!stereo1 && !kf2.stereo(i2)) {
+          const double dx = ex - k2.pt.x, dy = ey - k2.pt.y;
+          if (dx * dx + dy * dy < 100 * orb.scales()[static_cast<size_t>(k2.octave)]) continue;
+        }
+        const double num = line.x() * k2.pt.x + line.y() * k2.pt.y + line.z();
+        if (num * num / line_norm2 >= 3.84 * orb.sigma2()[static_cast<size_t>(k2.octave)]) continue;
+        best = d;
+        best_i2 = i2;
+      }
+      if (best_i2 < 0) continue;
+      if (best >= best_dist2[static_cast<size_t>(best_i2)]) continue;
+      if (owner2[static_cast<size_t>(best_i2)] >= 0) match12[static_cast<size_t>(owner2[static_cast<size_t>(best_i2)])] = -1;
+      best_dist2[static_cast<size_t>(best_i2)] = best;
+      owner2[static_cast<size_t>(best_i2)] = i1;
+      match12[static_cast<size_t>(i1)] = best_i2;
+    }
+    ++it1;
+    ++it2;
+  }
+  RotationConsistency rotation;
+  for (int i1 = 0; i1 < static_cast<int>(match12.size()); ++i1)
+    if (match12[static_cast<size_t>(i1)] >= 0)
+      rotation.add(kf1.features.keypoints[static_cast<size_t>(i1)].angle,
+                   kf2.features.keypoints[static_cast<size_t>(match12[static_cast<size_t>(i1)])].angle, i1);
+  for (int i1 : rotation.rejected()) match12[static_cast<size_t>(i1)] = -1;
+  std::vector<std::pair<int, int>> out;
+  for (int i1 = 0; i1 < static_cast<int>(match12.size()); ++i1)
+    if (match12[static_cast<size_t>(i1)] >= 0) out.emplace_back(i1, match12[static_cast<size_t>(i1)]);
+  return out;
+}
+
+int fuse(long target, const std::vector<long>& points, Map& map, const StereoCamera& cam, const features::OrbExtractor& orb,
+         const std::vector<double>& inv_sigma2, double radius_px) {
+  const double log_scale = std::log(orb.scaleFactor());
+  int fused = 0;
+  for (long pid : points) {
+    if (!map.pointIsGood(pid)) continue;
+    const KeyFrame& kf = map.keyframe(target);
+    const MapPoint& mp = map.point(pid);
+    if (mp.observations.count(target)) continue;
+    bool ok;
+    const Eigen::Vector3d uvr = project(kf.T_cw, mp.position, cam, ok);
+    if (!ok) continue;
+    const Eigen::Vector3d ray = mp.position - kf.centre();
+    const double dist = ray.norm();
+    if (dist < 0.8 * mp.min_distance || dist > 1.2 * mp.max_distance) continue;
+    if (ray.dot(mp.normal) < 0.5 * dist) continue;
+    const int level = std::clamp(static_cast<int>(std::ceil(std::log(mp.max_distance / dist) / log_scale)), 0, orb.levels() - 1);
+    const double r = radius_px * orb.scales()[static_cast<size_t>(level)];
+    int best = 256, best_idx = -1;
+    for (int j : featuresInGrid(kf.grid, kf.grid_cell_w, kf.grid_cell_h, kf.features.keypoints, uvr.x(), uvr.y(), r, -1, -1)) {
+      const auto& k = kf.features.keypoints[static_cast<size_t>(j)];
+      if (k.octave < level - 1 || k.octave > level) continue;
+      const double du = uvr.x() - k.pt.x, dv = uvr.y() - k.pt.y;
+      double e2 = du * du + dv * dv, th = 5.99;
+      if (kf.stereo(j)) {
+        const double dr = uvr.z() - kf.u_right[static_cast<size_t>(j)];
+        e2 += dr * dr;
+        th = 7.8;
+      }
+      if (e2 * inv_sigma2[static_cast<size_t>(k.octave)] > th) continue;
+      const int d = features::descriptorDistance(mp.descriptor, kf.features.descriptors.row(j));
+      if (d < best) {
+        best = d;
+        best_idx = j;
+      }
+    }
+    if (best_idx < 0 || best > kThLow) continue;
+    const long existing = kf.map_points[static_cast<size_t>(best_idx)];
+    if (existing >= 0 && map.pointIsGood(existing)) {
+      if (map.point(existing).observations.size() > mp.observations.size()) map.replacePoint(pid, existing);
+      else map.replacePoint(existing, pid);
+    } else {
+      map.addObservation(pid, target, best_idx);
+    }
+    ++fused;
+  }
+  return fused;
+}
+
 }  // namespace orbis::tracking

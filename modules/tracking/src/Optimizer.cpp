@@ -99,7 +99,7 @@ int optimizePose(Frame& f, const Map& map, const StereoCamera& cam, const std::v
 }
 
 LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
-                                   const features::OrbExtractor& orb) {
+                                   const features::OrbExtractor& orb, int iterations) {
   LocalBAStats stats;
   const Intrinsics K = intrinsics(cam);
   std::set<long> local{keyframe};
@@ -146,8 +146,8 @@ LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& 
   for (auto& [k, p] : poses)
     if (fixed.count(k) || k == first) problem.SetParameterBlockConstant(p.data());
   ceres::Solver::Options opt;
-  opt.max_num_iterations = 10;
-  opt.linear_solver_type = ceres::SPARSE_SCHUR;
+  opt.max_num_iterations = iterations;
+  opt.linear_solver_type = ceres::DENSE_SCHUR;
   opt.num_threads = 1;
   opt.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;

@@ -23,13 +23,13 @@ void TrackingParams::describe(core::ParamTable& t) {
   t.add("motion_search_radius_px", motion_search_radius_px, "motion-model projection window at level 0").min(1);
   t.add("min_inliers_motion", min_inliers_motion, "inliers for motion-model / reference-keyframe tracking").min(3);
   t.add("min_inliers_local_map", min_inliers_local_map, "inliers after local-map tracking").min(3);
+  t.add("weak_tracking_inliers", weak_tracking_inliers, "fewer local-map inliers after the motion model: also try the reference keyframe, keep the better").min(0);
   t.add("min_inliers_after_relocalisation", min_inliers_after_relocalisation, "inliers needed shortly after a relocalisation").min(3);
   t.add("local_map_radius_factor", local_map_radius_factor, "local-map projection window factor").min(0.1);
   t.add("local_keyframes", local_keyframes, "largest local map, in keyframes").min(1);
   t.add("lost_new_map_s", lost_new_map_s, "lost this long: start a new map, keeping the old").min(0);
   t.add("relocalisation_candidates", relocalisation_candidates, "keyframes tried by relocalisation").min(1);
   t.add("ransac_seed", ransac_seed, "seed of PnP RANSAC (deterministic runs)").min(0);
-  t.add("local_bundle_adjustment", local_bundle_adjustment, "run local bundle adjustment at each keyframe");
 }
 
 std::string toString(TrackingState s) {
@@ -54,8 +54,10 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-Tracker::Tracker(const TrackingParams& p, const StereoCamera& cam, const features::OrbExtractor& orb)
-    : params_(p), cam_(cam), orb_(orb), map_(std::make_unique<Map>()) {
+Tracker::Tracker(const TrackingParams& p, const StereoCamera& cam, const features::OrbExtractor& orb,
+                 const features::Vocabulary* voc, const LocalMappingParams& mapping)
+    : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb),
+      map_(std::make_unique<Map>()) {
   params_.validate();
   for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
 }
@@ -66,7 +68,9 @@ bool Tracker::initialise(Frame& f) {
   if (stereo < params_.init_min_stereo_points) return false;
   if (!f.has_pose) f.T_cw = Eigen::Isometry3d::Identity();
   f.has_pose = true;
+  if (voc_) f.computeBow(*voc_);
   const long kf = map_->addKeyFrame(f);
+  map_->addToDatabase(kf);
   const Eigen::Isometry3d T_wc = f.T_wc();
   for (int i = 0; i < static_cast<int>(f.size()); ++i) {
     if (f.depth_m[static_cast<size_t>(i)] <= 0) continue;
@@ -96,7 +100,8 @@ bool Tracker::trackMotionModel(Frame& f, int& matches) {
 }
 
 bool Tracker::trackReferenceKeyFrame(Frame& f, int& matches) {
-  matches = searchKeyFrame(f, map_->keyframe(reference_kf_), *map_);
+  if (voc_) f.computeBow(*voc_);
+  matches = searchByBoW(f, map_->keyframe(reference_kf_), *map_);
   if (matches < 15) return false;
   f.T_cw = last_.T_cw;
   const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
@@ -157,14 +162,19 @@ bool Tracker::relocalise(Frame& f) {
     if (static_cast<int>(candidates.size()) < params_.relocalisation_candidates && added.insert(kf).second && !map_->keyframe(kf).bad)
       candidates.push_back(kf);
   };
-  if (reference_kf_ >= 0) {
-    add(reference_kf_);
-    for (long c : map_->bestCovisible(reference_kf_, 5)) add(c);
+  if (voc_) {
+    f.computeBow(*voc_);
+    for (long kf : map_->relocalisationCandidates(f.bow)) add(kf);
+  } else {
+    if (reference_kf_ >= 0) {
+      add(reference_kf_);
+      for (long c : map_->bestCovisible(reference_kf_, 5)) add(c);
+    }
+    for (auto it = map_->keyframes().rbegin(); it != map_->keyframes().rend(); ++it) add(it->first);
   }
-  for (auto it = map_->keyframes().rbegin(); it != map_->keyframes().rend(); ++it) add(it->first);
   for (long kf : candidates) {
     Frame trial = f;
-    if (searchKeyFrame(trial, map_->keyframe(kf), *map_, 0.75) < 15) continue;
+    if (searchByBoW(trial, map_->keyframe(kf), *map_, 0.75) < 15) continue;
     std::vector<Eigen::Vector3d> object;
     std::vector<cv::Point2f> image;
     std::vector<int> index;
@@ -224,7 +234,9 @@ bool Tracker::needKeyFrame(const Frame& f, int inliers) const {
 }
 
 void Tracker::insertKeyFrame(Frame& f) {
+  if (voc_) f.computeBow(*voc_);
   const long kf = map_->addKeyFrame(f);
+  map_->addToDatabase(kf);
   for (int i = 0; i < static_cast<int>(f.size()); ++i) {
     const long pid = f.map_points[static_cast<size_t>(i)];
     if (pid >= 0 && map_->pointIsGood(pid)) {
@@ -245,7 +257,7 @@ void Tracker::insertKeyFrame(Frame& f) {
     const long pid = map_->addMapPoint(T_wc * f.unprojectCamera(i, cam_), kf, i);
     map_->updatePoint(pid, orb_);
     f.map_points[static_cast<size_t>(i)] = pid;
-    recent_points_.push_back(pid);
+    mapper_.addRecentPoint(pid);
     ++created;
   }
   map_->updateConnections(kf);
@@ -255,26 +267,6 @@ void Tracker::insertKeyFrame(Frame& f) {
   map_->announce(kf);
 }
 
-void Tracker::localMapping(long kf) {
-  // Cull recent points that the tracker rarely finds or that few keyframes observe.
-  std::vector<long> keep;
-  for (long pid : recent_points_) {
-    if (!map_->pointIsGood(pid)) continue;
-    const auto& p = map_->point(pid);
-    const long age = kf - p.first_keyframe;
-    if (p.foundRatio() < 0.25 || (age >= 2 && p.observations.size() <= 2)) {
-      map_->setBad(pid);
-    } else if (age < 3) {
-      keep.push_back(pid);
-    }
-  }
-  recent_points_ = keep;
-  if (params_.local_bundle_adjustment && map_->keyframes().size() > 2)
-    localBundleAdjustment(kf, *map_, cam_, inv_sigma2_, orb_);
-  for (long k : map_->bestCovisible(kf, 20)) map_->updateConnections(k);
-  map_->updateConnections(kf);
-}
-
 void Tracker::startNewMap() {
   previous_.push_back(std::move(map_));
   map_ = std::make_unique<Map>();
@@ -282,7 +274,7 @@ void Tracker::startNewMap() {
   state_ = TrackingState::NotInitialized;
   have_velocity_ = have_last_ = false;
   reference_kf_ = last_kf_ = -1;
-  recent_points_.clear();
+  mapper_.reset();
 }
 
 TrackResult Tracker::track(Frame f) {
@@ -320,6 +312,29 @@ TrackResult Tracker::track(Frame f) {
     inliers = trackLocalMap(f);
     r.ms_local_map += msSince(tl);
     ok = inliers >= needed();
+    if (ok && inliers < params_.weak_tracking_inliers && reference_kf_ >= 0) {
+      // A thin local map after the motion model (fast turns): the prediction may have locked on
+      // to a wrong pose. Try the reference keyframe too and keep whichever explains more points.
+      Frame alt = f;
+      std::fill(alt.map_points.begin(), alt.map_points.end(), -1);
+      std::fill(alt.outlier.begin(), alt.outlier.end(), false);
+      const long ref_before = reference_kf_;
+      int alt_matches = 0;
+      if (trackReferenceKeyFrame(alt, alt_matches)) {
+        const int alt_inliers = trackLocalMap(alt);
+        if (alt_inliers > inliers) {
+          f = std::move(alt);
+          inliers = alt_inliers;
+          matches = alt_matches;
+          r.used_reference_keyframe = true;
+        } else {
+          reference_kf_ = ref_before;
+        }
+      } else {
+        reference_kf_ = ref_before;
+      }
+      r.ms_local_map += msSince(tl);
+    }
   }
   if (!ok && reference_kf_ >= 0 && have_last_) {
     // Motion model failed (or its local map was too thin, as when a turn starts): match against
@@ -366,7 +381,7 @@ TrackResult Tracker::track(Frame f) {
     if (needKeyFrame(f, inliers)) {
       auto tm = clock::now();
       insertKeyFrame(f);
-      localMapping(last_kf_);
+      r.mapping = mapper_.process(*map_, last_kf_);
       r.keyframe = true;
       r.ms_mapping = msSince(tm);
     }

@@ -24,6 +24,7 @@ namespace orbis::pipeline {
 struct RunParams : core::ParamsBase<RunParams> {
   int max_frames = 0;        ///< 0 = all
   int skip_frames = 0;
+  std::string vocabulary_file;  ///< "" = the shipped vocabulary, "none" = brute-force matching
   std::string section() const override { return "run"; }
   std::string description() const override { return "orbis run: which frames to process"; }
   void describe(core::ParamTable& t) override;
@@ -35,6 +36,11 @@ struct RunConfig {
   features::OrbParams orb;
   features::StereoParams stereo;
   tracking::TrackingParams tracking;
+  tracking::LocalMappingParams local_mapping;
+  std::string vocabulary_path;  ///< resolved from run.vocabulary_file; empty = none
+
+  /** Every section runStereo() reads; `shipped_vocabulary` replaces an empty vocabulary_file. */
+  static RunConfig load(const core::IniDocument& doc, const std::string& shipped_vocabulary);
 };
 
 struct RunSummary {

@@ -12,6 +12,7 @@
 
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
+#include "orbis/features/Vocabulary.h"
 
 namespace orbis::tracking {
 
@@ -33,6 +34,8 @@ struct Frame {
   std::vector<bool> outlier;
   Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();  ///< world to camera
   bool has_pose = false;
+  features::BowVector bow;        ///< filled by computeBow() when a vocabulary is in use
+  features::FeatureVector fv;     ///< features grouped by vocabulary node (BoW matching)
   // Keypoint grid for radius searches.
   static constexpr int kGridCols = 64, kGridRows = 48;
   std::vector<std::vector<int>> grid;
@@ -46,7 +49,14 @@ struct Frame {
   /** Back-projected 3D point (camera frame) of a keypoint with stereo depth. */
   Eigen::Vector3d unprojectCamera(int i, const StereoCamera& cam) const;
   void buildGrid(const StereoCamera& cam);
+  /** Bag-of-words vector and feature vector (once; a no-op when already computed). */
+  void computeBow(const features::Vocabulary& voc);
 };
+
+/** Keypoints of a grid within `radius` px of (u, v) with octave in [min_level, max_level]. */
+std::vector<int> featuresInGrid(const std::vector<std::vector<int>>& grid, double cell_w, double cell_h,
+                                const std::vector<cv::KeyPoint>& keypoints, double u, double v, double radius,
+                                int min_level, int max_level);
 
 /** Extracts left and right in parallel (deterministic: independent work) and matches them. */
 Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const StereoCamera& cam,

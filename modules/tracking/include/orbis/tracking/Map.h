@@ -4,6 +4,13 @@
  * spanning tree (each keyframe's parent is its strongest covisible when inserted) are kept up to
  * date here. Pose corrections from outside (a back-end, GPS alignment) go through
  * correctKeyFramePose(), which also moves the map points that keyframe is the reference of.
+ *
+ * Redundant keyframes culled by the local mapper stay in the map marked bad, without features or
+ * observations, but with their pose relative to their spanning-tree parent: frames that used
+ * them as reference keep a pose that follows later corrections (keyFramePose()).
+ *
+ * The keyframe database (an inverted file word -> keyframes) gives relocalisation candidates by
+ * bag-of-words similarity, as ORB-SLAM's KeyFrameDatabase.
  */
 #pragma once
 
@@ -15,6 +22,7 @@
 #include <mutex>
 #include <vector>
 
+#include "orbis/features/Vocabulary.h"
 #include "orbis/tracking/Frame.h"
 
 namespace orbis::tracking {
@@ -40,12 +48,19 @@ struct KeyFrame {
   Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();
   features::OrbFeatures features;
   std::vector<double> u_right, depth_m;
+  std::vector<bool> close;
   std::vector<long> map_points;
+  features::BowVector bow;
+  features::FeatureVector fv;
   std::vector<std::vector<int>> grid;
   double grid_cell_w = 1, grid_cell_h = 1;
   std::map<long, int> covisibility;  ///< keyframe id -> shared map points
   long parent = -1;
   bool bad = false;
+  Eigen::Isometry3d T_c_parent = Eigen::Isometry3d::Identity();  ///< kept when culled
+  /** Position of keypoint i in the right image, or < 0. */
+  bool stereo(int i) const { return u_right[static_cast<size_t>(i)] >= 0; }
+  Eigen::Vector3d unprojectWorld(int i, double fx, double fy, double cx, double cy) const;
   Eigen::Vector3d centre() const { return T_cw.inverse().translation(); }
   Frame asFrame() const;
 };
@@ -65,6 +80,19 @@ class Map {
   std::vector<long> bestCovisible(long keyframe, size_t n) const;
   /** Moves a keyframe (and the points it references) to a corrected pose. */
   void correctKeyFramePose(long keyframe, const Eigen::Isometry3d& T_cw);
+  /** Pose of a keyframe, through its parents when it was culled. */
+  Eigen::Isometry3d keyFramePose(long keyframe) const;
+  /** Culls a keyframe: drops its observations and links, re-parents its children, keeps its
+   * pose relative to its parent, removes it from the database. */
+  void setBadKeyFrame(long keyframe);
+  /** Replaces point `old_id` by `new_id` in every keyframe that observes it (fusion). */
+  void replacePoint(long old_id, long new_id);
+  /** Adds a keyframe (with its bag of words) to the keyframe database. */
+  void addToDatabase(long keyframe);
+  /** Relocalisation candidates for a bag of words, best group score first (ORB-SLAM's
+   * DetectRelocalizationCandidates: keyframes sharing at least 80% of the most shared words,
+   * scores accumulated over covisible groups, groups within 75% of the best). */
+  std::vector<long> relocalisationCandidates(const features::BowVector& bow) const;
   /** Called with each keyframe id after insertion. */
   void onKeyFrame(std::function<void(long)> listener) { listeners_.push_back(std::move(listener)); }
 
@@ -90,6 +118,7 @@ class Map {
   std::map<long, MapPoint> points_;
   long next_kf_ = 0, next_point_ = 0;
   std::vector<std::function<void(long)>> listeners_;
+  std::map<int, std::vector<long>> inverted_;  ///< word -> keyframes
   mutable std::mutex mutex_;
 };
 

@@ -20,6 +20,6 @@ struct LocalBAStats {
 /** Bundle adjustment of `keyframe` and its covisible keyframes and their points; keyframes that
  * see those points but are not covisible stay fixed. Removes outlier observations. */
 LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
-                                   const features::OrbExtractor& orb);
+                                   const features::OrbExtractor& orb, int iterations = 10);
 
 }  // namespace orbis::tracking

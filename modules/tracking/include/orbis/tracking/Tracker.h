@@ -5,10 +5,10 @@
  * map when lost for long (the old one is kept). Sequential and deterministic: the local mapper
  * runs inside track() when a keyframe is inserted.
  *
- * Not yet as in ORB-SLAM: reference-keyframe tracking and relocalisation match descriptors by
- * brute force (no bag-of-words vocabulary yet), relocalisation candidates are the recent and
- * covisible keyframes (no keyframe database), and the local mapper does not triangulate new
- * points between keyframes (stereo points only) nor cull redundant keyframes.
+ * With a vocabulary, reference-keyframe tracking and relocalisation match by bag of words and
+ * relocalisation candidates come from the keyframe database; without one (tests, or
+ * `vocabulary_file = none`) they fall back to brute-force matching against the recent and
+ * covisible keyframes, and the local mapper does not triangulate.
  */
 #pragma once
 
@@ -18,7 +18,9 @@
 #include <vector>
 
 #include "orbis/core/Params.h"
+#include "orbis/features/Vocabulary.h"
 #include "orbis/tracking/Frame.h"
+#include "orbis/tracking/LocalMapper.h"
 #include "orbis/tracking/Map.h"
 
 namespace orbis::tracking {
@@ -33,13 +35,13 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   double motion_search_radius_px = 7;
   int min_inliers_motion = 10;
   int min_inliers_local_map = 30;
+  int weak_tracking_inliers = 100;
   int min_inliers_after_relocalisation = 50;
   double local_map_radius_factor = 1.0;
   int local_keyframes = 80;
   double lost_new_map_s = 5.0;   ///< lost this long: start a new map
   int relocalisation_candidates = 10;
   int ransac_seed = 42;
-  bool local_bundle_adjustment = true;
   std::string section() const override { return "tracking"; }
   std::string description() const override { return "Stereo tracker and keyframe rules (ORB-SLAM2 defaults)"; }
   void describe(core::ParamTable& t) override;
@@ -60,11 +62,14 @@ struct TrackResult {
   Eigen::Isometry3d T_ref_c = Eigen::Isometry3d::Identity();  ///< camera in the reference keyframe
   int matches = 0, inliers = 0;
   double ms_motion = 0, ms_local_map = 0, ms_mapping = 0, ms_relocalisation = 0;
+  LocalMappingStats mapping;        ///< when a keyframe was inserted
 };
 
 class Tracker {
  public:
-  Tracker(const TrackingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb);
+  /** `vocabulary` may be null (brute-force matching); it must outlive the tracker. */
+  Tracker(const TrackingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb,
+          const features::Vocabulary* vocabulary = nullptr, const LocalMappingParams& mapping = {});
   TrackResult track(Frame frame);
   Map& map() { return *map_; }
   const Map& map() const { return *map_; }
@@ -80,12 +85,13 @@ class Tracker {
   bool relocalise(Frame& f);
   bool needKeyFrame(const Frame& f, int inliers) const;
   void insertKeyFrame(Frame& f);
-  void localMapping(long kf);
   void startNewMap();
 
   TrackingParams params_;
   StereoCamera cam_;
   const features::OrbExtractor& orb_;
+  const features::Vocabulary* voc_;
+  LocalMapper mapper_;
   std::vector<double> inv_sigma2_;
   std::unique_ptr<Map> map_;
   std::vector<std::unique_ptr<Map>> previous_;
@@ -96,7 +102,6 @@ class Tracker {
   long reference_kf_ = -1, last_kf_ = -1, last_kf_frame_ = -1, last_reloc_frame_ = -1000;
   double lost_since_ = -1;
   int map_index_ = 0;
-  std::vector<long> recent_points_;
 };
 
 }  // namespace orbis::tracking

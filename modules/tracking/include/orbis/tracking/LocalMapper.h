@@ -1,0 +1,66 @@
+/** \file LocalMapper.h
+ * ORB-SLAM's local mapping for each new keyframe, in its order: cull recent map points the
+ * tracker rarely finds or few keyframes observe; triangulate new points against the best
+ * covisible keyframes (bag-of-words matching under the epipolar constraint, parallax, depth,
+ * reprojection and scale checks; stereo depth where it gives more parallax); fuse duplicated
+ * points with the neighbours; local bundle adjustment; cull keyframes whose points are 90% seen
+ * by at least three other keyframes at the same or a finer scale.
+ *
+ * A plain object with one call per keyframe: sequential mode calls it from the tracker.
+ */
+#pragma once
+
+#include <vector>
+
+#include "orbis/core/Params.h"
+#include "orbis/features/OrbExtractor.h"
+#include "orbis/tracking/Map.h"
+#include "orbis/tracking/Optimizer.h"
+
+namespace orbis::tracking {
+
+struct LocalMappingParams : core::ParamsBase<LocalMappingParams> {
+  bool local_bundle_adjustment = true;
+  int ba_iterations = 5;               ///< ORB-SLAM2: 5, outlier removal, then 10 more
+  bool triangulation = true;
+  int triangulation_neighbours = 10;   ///< ORB-SLAM2: 10 for stereo, 20 for mono
+  double min_parallax_deg = 1.15;      ///< ORB-SLAM2: cos 0.9998 for two monocular rays
+  bool fuse = true;
+  int fuse_neighbours = 10;
+  double point_min_found_ratio = 0.25;
+  bool keyframe_culling = true;
+  double redundant_ratio = 0.9;
+  int redundant_observers = 3;
+  std::string section() const override { return "local_mapping"; }
+  std::string description() const override { return "Local mapping per keyframe: point culling, triangulation, fusion, local BA, keyframe culling (ORB-SLAM2 defaults)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct LocalMappingStats {
+  int culled_points = 0, triangulated = 0, fused = 0, culled_keyframes = 0;
+  double ms_triangulation = 0, ms_fuse = 0, ms_bundle_adjustment = 0, ms_keyframe_culling = 0;
+  LocalBAStats ba;
+};
+
+class LocalMapper {
+ public:
+  LocalMapper(const LocalMappingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb);
+  /** Points created with the keyframe that the next keyframes will check. */
+  void addRecentPoint(long point) { recent_.push_back(point); }
+  LocalMappingStats process(Map& map, long keyframe);
+  void reset() { recent_.clear(); }
+
+ private:
+  int cullPoints(Map& map, long keyframe);
+  int triangulate(Map& map, long keyframe);
+  int fuseNeighbours(Map& map, long keyframe);
+  int cullKeyFrames(Map& map, long keyframe);
+
+  LocalMappingParams params_;
+  StereoCamera cam_;
+  const features::OrbExtractor& orb_;
+  std::vector<double> inv_sigma2_;
+  std::vector<long> recent_;
+};
+
+}  // namespace orbis::tracking

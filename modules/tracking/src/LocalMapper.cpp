@@ -1,0 +1,224 @@
+#include "orbis/tracking/LocalMapper.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+
+#include "orbis/tracking/Matcher.h"
+
+namespace orbis::tracking {
+
+void LocalMappingParams::describe(core::ParamTable& t) {
+  t.add("local_bundle_adjustment", local_bundle_adjustment, "run local bundle adjustment at each keyframe");
+  t.add("triangulation", triangulation, "triangulate new points against covisible keyframes (needs the vocabulary)");
+  t.add("triangulation_neighbours", triangulation_neighbours, "covisible keyframes to triangulate against").min(1);
+  t.add("min_parallax_deg", min_parallax_deg, "least parallax of two monocular rays to triangulate").range(0.01, 45);
+  t.add("ba_iterations", ba_iterations, "Levenberg-Marquardt iterations of local bundle adjustment").min(1);
+  t.add("fuse", fuse, "merge duplicated map points with the neighbours");
+  t.add("fuse_neighbours", fuse_neighbours, "covisible keyframes to fuse with (plus 5 of each of theirs)").min(1);
+  t.add("point_min_found_ratio", point_min_found_ratio, "recent points found by the tracker less often than this are culled").range(0, 1);
+  t.add("keyframe_culling", keyframe_culling, "cull keyframes whose points other keyframes see");
+  t.add("redundant_ratio", redundant_ratio, "share of a keyframe's close points seen elsewhere that makes it redundant").range(0.1, 1);
+  t.add("redundant_observers", redundant_observers, "other keyframes that must see a point at the same or a finer scale").min(1);
+}
+
+LocalMapper::LocalMapper(const LocalMappingParams& p, const StereoCamera& cam, const features::OrbExtractor& orb)
+    : params_(p), cam_(cam), orb_(orb) {
+  params_.validate();
+  for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
+}
+
+LocalMappingStats LocalMapper::process(Map& map, long kf) {
+  LocalMappingStats s;
+  using clock = std::chrono::steady_clock;
+  auto ms = [](clock::time_point t0) { return std::chrono::duration<double, std::milli>(clock::now() - t0).count(); };
+  s.culled_points = cullPoints(map, kf);
+  auto t = clock::now();
+  if (params_.triangulation && !map.keyframe(kf).fv.empty()) s.triangulated = triangulate(map, kf);
+  s.ms_triangulation = ms(t);
+  t = clock::now();
+  if (params_.fuse) s.fused = fuseNeighbours(map, kf);
+  s.ms_fuse = ms(t);
+  t = clock::now();
+  if (params_.local_bundle_adjustment && map.keyframes().size() > 2) s.ba = localBundleAdjustment(kf, map, cam_, inv_sigma2_, orb_, params_.ba_iterations);
+  s.ms_bundle_adjustment = ms(t);
+  t = clock::now();
+  if (params_.keyframe_culling) s.culled_keyframes = cullKeyFrames(map, kf);
+  s.ms_keyframe_culling = ms(t);
+  for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
+  map.updateConnections(kf);
+  return s;
+}
+
+int LocalMapper::cullPoints(Map& map, long kf) {
+  std::vector<long> keep;
+  int culled = 0;
+  for (long pid : recent_) {
+    if (!map.pointIsGood(pid)) continue;
+    const auto& p = map.point(pid);
+    const long age = kf - p.first_keyframe;
+    if (p.foundRatio() < params_.point_min_found_ratio || (age >= 2 && p.observations.size() <= 2)) {
+      map.setBad(pid);
+      ++culled;
+    } else if (age < 3) {
+      keep.push_back(pid);
+    }
+  }
+  recent_ = keep;
+  return culled;
+}
+
+namespace {
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+/** Reprojection chi-square of X in a keyframe's keypoint i (with the right image when stereo). */
+double reprojectionChi2(const KeyFrame& kf, int i, const Eigen::Vector3d& X, const StereoCamera& cam, double inv_sigma2,
+                        bool& in_front) {
+  const Eigen::Vector3d c = kf.T_cw * X;
+  in_front = c.z() > 0;
+  if (!in_front) return 1e9;
+  const auto& k = kf.features.keypoints[static_cast<size_t>(i)];
+  const double u = cam.fx * c.x() / c.z() + cam.cx, v = cam.fy * c.y() / c.z() + cam.cy;
+  double e2 = (u - k.pt.x) * (u - k.pt.x) + (v - k.pt.y) * (v - k.pt.y);
+  if (kf.stereo(i)) {
+    const double ur = u - cam.bf() / c.z() - kf.u_right[static_cast<size_t>(i)];
+    e2 += ur * ur;
+  }
+  return e2 * inv_sigma2;
+}
+}  // namespace
+
+int LocalMapper::triangulate(Map& map, long kfid) {
+  const KeyFrame& kf1 = map.keyframe(kfid);
+  Eigen::Matrix3d K;
+  K << cam_.fx, 0, cam_.cx, 0, cam_.fy, cam_.cy, 0, 0, 1;
+  const Eigen::Matrix3d Kinv = K.inverse();
+  const Eigen::Vector3d O1 = kf1.centre();
+  const double min_cos = std::cos(params_.min_parallax_deg * M_PI / 180.0);
+  const double ratio_factor = 1.5 * orb_.scaleFactor();
+  int created = 0;
+  for (long n : map.bestCovisible(kfid, static_cast<size_t>(params_.triangulation_neighbours))) {
+    const KeyFrame& kf2 = map.keyframe(n);
+    if (kf2.fv.empty()) continue;
+    const Eigen::Vector3d O2 = kf2.centre();
+    if ((O2 - O1).norm() < cam_.baseline_m) continue;  // a shorter baseline than the stereo pair's adds nothing
+    const Eigen::Matrix3d R12 = kf1.T_cw.linear() * kf2.T_cw.linear().transpose();
+    const Eigen::Vector3d t12 = -R12 * kf2.T_cw.translation() + kf1.T_cw.translation();
+    const Eigen::Matrix3d F12 = Kinv.transpose() * skew(t12) * R12 * Kinv;
+    Eigen::Matrix<double, 3, 4> P1, P2;
+    P1 << kf1.T_cw.linear(), kf1.T_cw.translation();
+    P2 << kf2.T_cw.linear(), kf2.T_cw.translation();
+    const Eigen::Matrix3d Rwc1 = kf1.T_cw.linear().transpose(), Rwc2 = kf2.T_cw.linear().transpose();
+    for (const auto& [i1, i2] : searchForTriangulation(kf1, kf2, F12, orb_, cam_)) {
+      const auto& k1 = kf1.features.keypoints[static_cast<size_t>(i1)];
+      const auto& k2 = kf2.features.keypoints[static_cast<size_t>(i2)];
+      const bool s1 = kf1.stereo(i1), s2 = kf2.stereo(i2);
+      const Eigen::Vector3d xn1 = Kinv * Eigen::Vector3d(k1.pt.x, k1.pt.y, 1), xn2 = Kinv * Eigen::Vector3d(k2.pt.x, k2.pt.y, 1);
+      const Eigen::Vector3d ray1 = Rwc1 * xn1, ray2 = Rwc2 * xn2;
+      const double cos_rays = ray1.dot(ray2) / (ray1.norm() * ray2.norm());
+      const double cos_stereo1 = s1 ? std::cos(2 * std::atan2(cam_.baseline_m / 2, kf1.depth_m[static_cast<size_t>(i1)])) : cos_rays + 1;
+      const double cos_stereo2 = s2 ? std::cos(2 * std::atan2(cam_.baseline_m / 2, kf2.depth_m[static_cast<size_t>(i2)])) : cos_rays + 1;
+      const double cos_stereo = std::min(cos_stereo1, cos_stereo2);
+      Eigen::Vector3d X;
+      if (cos_rays < cos_stereo && cos_rays > 0 && (s1 || s2 || cos_rays < min_cos)) {
+        Eigen::Matrix4d A;
+        A.row(0) = xn1.x() * P1.row(2) - P1.row(0);
+        A.row(1) = xn1.y() * P1.row(2) - P1.row(1);
+        A.row(2) = xn2.x() * P2.row(2) - P2.row(0);
+        A.row(3) = xn2.y() * P2.row(2) - P2.row(1);
+        const Eigen::Vector4d h = Eigen::JacobiSVD<Eigen::Matrix4d>(A, Eigen::ComputeFullV).matrixV().col(3);
+        if (std::abs(h[3]) < 1e-12) continue;
+        X = h.head<3>() / h[3];
+      } else if (s1 && cos_stereo1 < cos_stereo2) {
+        X = kf1.unprojectWorld(i1, cam_.fx, cam_.fy, cam_.cx, cam_.cy);
+      } else if (s2 && cos_stereo2 < cos_stereo1) {
+        X = kf2.unprojectWorld(i2, cam_.fx, cam_.fy, cam_.cx, cam_.cy);
+      } else {
+        continue;  // too little parallax
+      }
+      bool front1, front2;
+      const double e1 = reprojectionChi2(kf1, i1, X, cam_, inv_sigma2_[static_cast<size_t>(k1.octave)], front1);
+      if (!front1 || e1 > (s1 ? 7.8 : 5.991)) continue;
+      const double e2 = reprojectionChi2(kf2, i2, X, cam_, inv_sigma2_[static_cast<size_t>(k2.octave)], front2);
+      if (!front2 || e2 > (s2 ? 7.8 : 5.991)) continue;
+      const double dist1 = (X - O1).norm(), dist2 = (X - O2).norm();
+      if (dist1 <= 0 || dist2 <= 0) continue;
+      const double ratio_dist = dist2 / dist1;
+      const double ratio_octave = orb_.scales()[static_cast<size_t>(k1.octave)] / orb_.scales()[static_cast<size_t>(k2.octave)];
+      if (ratio_dist * ratio_factor < ratio_octave || ratio_dist > ratio_octave * ratio_factor) continue;
+      const long pid = map.addMapPoint(X, kfid, i1);
+      map.addObservation(pid, n, i2);
+      map.updatePoint(pid, orb_);
+      recent_.push_back(pid);
+      ++created;
+    }
+  }
+  return created;
+}
+
+int LocalMapper::fuseNeighbours(Map& map, long kf) {
+  std::vector<long> targets;
+  std::set<long> seen{kf};
+  for (long n : map.bestCovisible(kf, static_cast<size_t>(params_.fuse_neighbours))) {
+    if (seen.insert(n).second) targets.push_back(n);
+    for (long m : map.bestCovisible(n, 5))
+      if (seen.insert(m).second) targets.push_back(m);
+  }
+  int fused = 0;
+  // The new keyframe's points into the neighbours...
+  for (long t : targets) {
+    std::vector<long> points;
+    for (long pid : map.keyframe(kf).map_points)
+      if (pid >= 0 && map.pointIsGood(pid)) points.push_back(pid);
+    fused += fuse(t, points, map, cam_, orb_, inv_sigma2_);
+  }
+  // ...and the neighbours' points into the new keyframe.
+  std::vector<long> candidates;
+  std::set<long> unique;
+  for (long t : targets)
+    for (long pid : map.keyframe(t).map_points)
+      if (pid >= 0 && map.pointIsGood(pid) && unique.insert(pid).second) candidates.push_back(pid);
+  fused += fuse(kf, candidates, map, cam_, orb_, inv_sigma2_);
+  for (long pid : map.keyframe(kf).map_points)
+    if (pid >= 0 && map.pointIsGood(pid)) map.updatePoint(pid, orb_);
+  map.updateConnections(kf);
+  return fused;
+}
+
+int LocalMapper::cullKeyFrames(Map& map, long kf) {
+  int culled = 0;
+  long first = map.keyframes().empty() ? -1 : map.keyframes().begin()->first;
+  for (long id : map.bestCovisible(kf, 1000000)) {
+    if (id == first || id == kf) continue;
+    const KeyFrame& k = map.keyframe(id);
+    int points = 0, redundant = 0;
+    for (size_t i = 0; i < k.map_points.size(); ++i) {
+      const long pid = k.map_points[i];
+      if (pid < 0 || !map.pointIsGood(pid)) continue;
+      if (!(k.depth_m[i] > 0 && k.close[i])) continue;  // stereo: only close points count
+      ++points;
+      const auto& obs = map.point(pid).observations;
+      if (static_cast<int>(obs.size()) <= params_.redundant_observers) continue;
+      const int level = k.features.keypoints[i].octave;
+      int others = 0;
+      for (const auto& [okf, idx] : obs) {
+        if (okf == id) continue;
+        if (map.keyframe(okf).features.keypoints[static_cast<size_t>(idx)].octave <= level + 1) ++others;
+        if (others >= params_.redundant_observers) break;
+      }
+      if (others >= params_.redundant_observers) ++redundant;
+    }
+    if (points > 0 && redundant > params_.redundant_ratio * points) {
+      map.setBadKeyFrame(id);
+      ++culled;
+    }
+  }
+  return culled;
+}
+
+}  // namespace orbis::tracking

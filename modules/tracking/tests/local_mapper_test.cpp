@@ -1,0 +1,175 @@
+// Local mapping on synthetic keyframes with exact geometry: two-view triangulation, keyframe
+// culling with pose bookkeeping, and the keyframe database.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "orbis/tracking/LocalMapper.h"
+#include "orbis/tracking/Matcher.h"
+
+using namespace orbis;
+using namespace orbis::tracking;
+
+namespace {
+const StereoCamera kCam{500, 500, 320, 240, 0.5, 640, 480};
+
+struct Scene {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<cv::Mat> descriptors;
+};
+
+Scene makeScene(int n, double min_z, double max_z, uint32_t seed) {
+  Scene s;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> x(-8, 8), y(-3, 3), z(min_z, max_z);
+  std::uniform_int_distribution<int> byte(0, 255);
+  for (int i = 0; i < n; ++i) {
+    s.points.emplace_back(x(rng), y(rng), z(rng));
+    cv::Mat d(1, 32, CV_8U);
+    for (int b = 0; b < 32; ++b) d.at<uint8_t>(b) = static_cast<uint8_t>(byte(rng));
+    s.descriptors.push_back(d);
+  }
+  return s;
+}
+
+/** A keyframe seeing the scene from T_cw: exact projections at level 0, optionally stereo. */
+Frame view(const Scene& s, const Eigen::Isometry3d& T_cw, bool stereo, long id, std::vector<int>* index_of_point) {
+  Frame f;
+  f.id = id;
+  f.T_cw = T_cw;
+  f.has_pose = true;
+  f.features.descriptors.create(0, 32, CV_8U);
+  index_of_point->assign(s.points.size(), -1);
+  for (size_t i = 0; i < s.points.size(); ++i) {
+    const Eigen::Vector3d c = T_cw * s.points[i];
+    if (c.z() <= 0) continue;
+    const double u = kCam.fx * c.x() / c.z() + kCam.cx, v = kCam.fy * c.y() / c.z() + kCam.cy;
+    if (!kCam.inImage(u, v)) continue;
+    (*index_of_point)[i] = static_cast<int>(f.features.keypoints.size());
+    f.features.keypoints.emplace_back(cv::Point2f(static_cast<float>(u), static_cast<float>(v)), 31.f, 0.f, 0.f, 0);
+    f.features.descriptors.push_back(s.descriptors[i]);
+    f.u_right.push_back(stereo ? u - kCam.bf() / c.z() : -1.0);
+    f.depth_m.push_back(stereo ? c.z() : -1.0);
+    f.close.push_back(stereo && c.z() < 40 * kCam.baseline_m);
+  }
+  const size_t n = f.size();
+  f.map_points.assign(n, -1);
+  f.outlier.assign(n, false);
+  for (size_t i = 0; i < n; ++i) f.fv[0].push_back(static_cast<int>(i));  // one vocabulary node
+  f.bow[0] = 1.0;
+  f.buildGrid(kCam);
+  return f;
+}
+
+Eigen::Isometry3d pose(double x, double z, double yaw_deg) {
+  Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
+  T_wc.linear() = Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  T_wc.translation() = Eigen::Vector3d(x, 0, z);
+  return T_wc.inverse();
+}
+
+features::OrbExtractor orb() { return features::OrbExtractor(features::OrbParams{}); }
+}  // namespace
+
+TEST(LocalMapper, TriangulatesMonocularMatchesExactly) {
+  const Scene scene = makeScene(300, 8, 30, 7);
+  Map map;
+  std::vector<int> idx1, idx2;
+  const long k1 = map.addKeyFrame(view(scene, pose(0, 0, 0), false, 0, &idx1));
+  const long k2 = map.addKeyFrame(view(scene, pose(2.0, 1.0, 5), false, 1, &idx2));
+  // 30 points already mapped in both keyframes make them covisible.
+  int anchors = 0;
+  for (size_t i = 0; i < scene.points.size() && anchors < 30; ++i) {
+    if (idx1[i] < 0 || idx2[i] < 0) continue;
+    const long pid = map.addMapPoint(scene.points[i], k1, idx1[i]);
+    map.addObservation(pid, k2, idx2[i]);
+    ++anchors;
+  }
+  map.updateConnections(k1);
+  map.updateConnections(k2);
+  const auto extractor = orb();
+  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+  LocalMappingParams lp;
+  lp.local_bundle_adjustment = lp.fuse = lp.keyframe_culling = false;
+  LocalMapper mapper(lp, kCam, extractor);
+  const size_t before = map.points().size();
+  const auto stats = mapper.process(map, k2);
+  EXPECT_GT(stats.triangulated, 150);
+  EXPECT_EQ(map.points().size(), before + static_cast<size_t>(stats.triangulated));
+  double worst = 0;
+  for (const auto& [id, p] : map.points()) {
+    if (p.bad || p.observations.size() != 2) continue;
+    const int kp = p.observations.at(k2);
+    // The truth: the scene point whose projection became this keypoint.
+    const size_t truth = static_cast<size_t>(std::find(idx2.begin(), idx2.end(), kp) - idx2.begin());
+    ASSERT_LT(truth, scene.points.size());
+    worst = std::max(worst, (p.position - scene.points[truth]).norm() / scene.points[truth].norm());
+  }
+  EXPECT_LT(worst, 1e-3);  // relative error; keypoints are exact up to float rounding
+}
+
+TEST(LocalMapper, CullsRedundantKeyFramesAndKeepsTheirPoses) {
+  const Scene scene = makeScene(250, 5, 15, 11);
+  Map map;
+  std::vector<long> ids;
+  std::vector<std::vector<int>> index;
+  for (int k = 0; k < 6; ++k) {
+    std::vector<int> idx;
+    ids.push_back(map.addKeyFrame(view(scene, pose(0.05 * k, 0.05 * k, 0.2 * k), true, k, &idx)));
+    index.push_back(idx);
+  }
+  for (size_t i = 0; i < scene.points.size(); ++i) {
+    if (index[0][i] < 0) continue;
+    const long pid = map.addMapPoint(scene.points[i], ids[0], index[0][i]);
+    for (size_t k = 1; k < ids.size(); ++k)
+      if (index[k][i] >= 0) map.addObservation(pid, ids[k], index[k][i]);
+  }
+  for (long id : ids) map.updateConnections(id);
+  const auto extractor = orb();
+  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+  std::vector<Eigen::Isometry3d> before;
+  for (long id : ids) before.push_back(map.keyframe(id).T_cw);
+  LocalMappingParams lp;
+  lp.local_bundle_adjustment = lp.fuse = lp.triangulation = false;
+  LocalMapper mapper(lp, kCam, extractor);
+  const auto stats = mapper.process(map, ids.back());
+  EXPECT_GE(stats.culled_keyframes, 1);
+  EXPECT_FALSE(map.keyframe(ids.front()).bad);  // the first keyframe anchors the map
+  EXPECT_FALSE(map.keyframe(ids.back()).bad);   // the new one is never culled
+  for (size_t k = 0; k < ids.size(); ++k) {
+    const auto& kf = map.keyframe(ids[k]);
+    EXPECT_LT((map.keyFramePose(ids[k]).matrix() - before[k].matrix()).norm(), 1e-9);
+    if (!kf.bad) continue;
+    EXPECT_TRUE(kf.covisibility.empty());
+    for (const auto& [pid, p] : map.points()) EXPECT_EQ(p.observations.count(ids[k]), 0u);
+    // A culled keyframe follows corrections of its parent.
+    ASSERT_GE(kf.parent, 0);
+    Eigen::Isometry3d shift = Eigen::Isometry3d::Identity();
+    shift.translation() = Eigen::Vector3d(1, 2, 3);
+    const Eigen::Isometry3d parent_new = map.keyframe(kf.parent).T_cw * shift;
+    const Eigen::Isometry3d expected = kf.T_c_parent * parent_new;
+    map.correctKeyFramePose(kf.parent, parent_new);
+    EXPECT_LT((map.keyFramePose(ids[k]).matrix() - expected.matrix()).norm(), 1e-9);
+    break;
+  }
+}
+
+TEST(KeyFrameDatabase, RanksTheKeyFrameWithTheSameWordsFirst) {
+  Map map;
+  const Scene scene = makeScene(50, 5, 10, 3);
+  std::vector<int> idx;
+  for (int k = 0; k < 5; ++k) {
+    Frame f = view(scene, pose(k, 0, 0), true, k, &idx);
+    f.bow.clear();
+    for (int w = 0; w < 20; ++w) f.bow[k * 10 + w] = 1.0 / 20;  // neighbours share half their words
+    const long id = map.addKeyFrame(f);
+    map.addToDatabase(id);
+  }
+  features::BowVector query;
+  for (int w = 0; w < 20; ++w) query[30 + w] = 1.0 / 20;  // the words of keyframe 3
+  const auto candidates = map.relocalisationCandidates(query);
+  ASSERT_FALSE(candidates.empty());
+  EXPECT_EQ(candidates.front(), 3);
+  map.setBadKeyFrame(3);
+  for (long c : map.relocalisationCandidates(query)) EXPECT_NE(c, 3);
+}
