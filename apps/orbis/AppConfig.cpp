@@ -9,6 +9,7 @@
 #include "orbis/io/Importers.h"
 #include "orbis/io/Sensors.h"
 #include "orbis/sim/SimParams.h"
+#include "orbis/gnss/Gnss.h"
 #include "orbis/pipeline/StereoRun.h"
 #include "orbis/features/Vocabulary.h"
 
@@ -26,6 +27,7 @@ core::ConfigSchema makeSchema() {
   s.add<features::StereoParams>();
   s.add<tracking::TrackingParams>();
   s.add<tracking::LocalMappingParams>();
+  s.add<gnss::GnssParams>();
   s.add<features::VocabularyParams>();
   s.add<eval::EvalParams>();
   s.add<sim::SimParams>();

@@ -1,4 +1,4 @@
 orbis_add_module(NAME pipeline
-  SOURCES src/StereoRun.cpp
-  DEPENDS orbis::tracking orbis::io nlohmann_json::nlohmann_json
+  SOURCES src/StereoRun.cpp src/GnssAssist.cpp
+  DEPENDS orbis::tracking orbis::gnss orbis::io nlohmann_json::nlohmann_json
   PRIVATE_DEPENDS orbis::opencv)

@@ -118,4 +118,12 @@ mrpt::poses::CPose3D toMrptPose(const Eigen::Isometry3d& t) {
     for (int c = 0; c < 4; ++c) m(r, c) = t.matrix()(r, c);
   return mrpt::poses::CPose3D(m);
 }
+
+Eigen::Isometry3d toEigen(const mrpt::poses::CPose3D& pose) {
+  const auto m = pose.getHomogeneousMatrixVal<mrpt::math::CMatrixDouble44>();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) T.matrix()(r, c) = m(r, c);
+  return T;
+}
 }  // namespace orbis::io

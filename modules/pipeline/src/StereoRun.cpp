@@ -12,7 +12,10 @@
 #include <filesystem>
 #include <fstream>
 
+#include "GnssAssist.h"
 #include "orbis/core/Error.h"
+#include "orbis/io/Gps.h"
+#include "orbis/io/PoseConversions.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Time.h"
 #include "orbis/io/Trajectory.h"
@@ -35,6 +38,7 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
   c.stereo.loadAndValidate(doc);
   c.tracking.loadAndValidate(doc);
   c.local_mapping.loadAndValidate(doc);
+  c.gnss.loadAndValidate(doc);
   c.vocabulary_path = c.run.vocabulary_file.empty() ? shipped_vocabulary
                       : c.run.vocabulary_file == "none" ? std::string()
                                                         : c.run.vocabulary_file;
@@ -143,6 +147,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
                      const std::atomic<bool>* stop, const std::function<void(size_t, size_t)>& progress) {
   // Pre-pass: labels for the role check and the frame count for progress.
   std::vector<io::LabelInfo> labels;
+  std::map<std::string, std::vector<std::pair<io::GpsFix, Eigen::Vector3d>>> gps_fixes;  // by label
   {
     io::RawlogReader scan(rawlog);
     io::RawlogItem item;
@@ -154,6 +159,13 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
         auto [it, inserted] = index.emplace(item.observation->sensorLabel, labels.size());
         if (inserted) labels.push_back({item.observation->sensorLabel, cls, 0});
         labels[it->second].count++;
+        if (auto gps = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(item.observation)) {
+          io::GpsFix fix;
+          if (auto f = io::extractGpsFix(*gps)) fix = *f;
+          fix.time_s = io::toUnixSeconds(gps->timestamp);  // a message without position is counted too
+          gps_fixes[gps->sensorLabel].emplace_back(
+              fix, Eigen::Vector3d(gps->sensorPose.x(), gps->sensorPose.y(), gps->sensorPose.z()));
+        }
       }
     } catch (const io::RawlogError&) {
       // Reported again by the main pass, after the frames before it are processed.
@@ -167,6 +179,10 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
   for (const auto& l : labels)
     if (l.label == label) total = l.count;
 
+  GnssAssist assist(cfg.gnss, true);
+  const std::string gps_label = roles.labelFor("gps");
+  if (!gps_label.empty())
+    for (const auto& [fix, antenna] : gps_fixes[gps_label]) assist.addFix(fix, antenna);
   features::Vocabulary vocabulary;
   if (!cfg.vocabulary_path.empty()) vocabulary = features::Vocabulary::load(cfg.vocabulary_path);
   features::OrbExtractor orb(cfg.orb);
@@ -193,6 +209,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
         rect = calibrate(*obs, where);
         tracker = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary.empty() ? nullptr : &vocabulary,
                                                       cfg.local_mapping);
+        assist.setCamera(io::toEigen(mrpt::poses::CPose3D(obs->cameraPose)), rect.R_rect_left);
       }
       cv::Mat left = grey(obs->imageLeft, where), right = grey(obs->imageRight, where);
       obs->imageLeft.unload();
@@ -215,7 +232,8 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
       auto frame = tracking::makeStereoFrame(index, rec.time_s, left, right, rect.camera, orb, stereo, &rec.ms_extract, &rec.ms_stereo);
       rec.features = frame.size();
       for (double d : frame.depth_m) rec.stereo += d > 0 ? 1 : 0;
-      rec.result = tracker->track(std::move(frame));
+      rec.result = tracker->track(std::move(frame), assist.prior(rec.time_s));
+      assist.update(rec.result, rec.time_s, tracker->map());
       rec.ms_total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       records.push_back(rec);
       if (progress) progress(records.size(), total);
@@ -229,7 +247,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
 
   // Trajectories: each frame relative to its reference keyframe's final pose.
   RunSummary s;
-  io::Trajectory traj, kfs;
+  io::Trajectory traj, kfs, traj_current_map;
   const Eigen::Isometry3d T_rect_left = [&] {
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = rect.R_rect_left;
@@ -252,6 +270,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
       T_wc = map->keyFramePose(r.result.reference_keyframe).inverse() * r.result.T_ref_c;
     // Report the original (unrectified) left camera: T_w_left = T_w_rect * T_rect_left.
     traj.push_back({r.time_s, T_wc * T_rect_left});
+    if (r.result.map_index == current_map) traj_current_map.push_back(traj.back());
   }
   if (tracker)
     for (const auto& [id, kf] : tracker->map().keyframes())
@@ -263,6 +282,10 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
   io::writeTum((fs::path(out_dir) / "trajectory_tum.txt").string(), traj);
   io::writeTum((fs::path(out_dir) / "keyframes_tum.txt").string(), kfs);
   io::writeKitti((fs::path(out_dir) / "trajectory_kitti.txt").string(), traj);
+  nlohmann::json gnss_json = assist.json();
+  gnss_json["label"] = gps_label;
+  if (tracker && assist.active())
+    gnss_json["alignment"] = alignmentJson(assist.writeGeo(out_dir, traj_current_map, kfs, tracker->map()));
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
   csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
          "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"
@@ -292,7 +315,41 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
     for (const auto& r : records) v.push_back(get(r));
     return nlohmann::json{{"median", percentile(v, 0.5)}, {"p95", percentile(v, 0.95)}};
   };
+  // The GPS-SLAM paper's robustness metrics (erroneous frames need ground truth: orbis compare).
+  nlohmann::json paper;
+  {
+    long last_tracked = -1;
+    int ref_calls = 0, prior_frames = 0, prior_relocs = 0;
+    std::vector<double> track_ms, reloc_ms;
+    for (const auto& r : records) {
+      if (r.result.has_pose) last_tracked = r.index;
+      ref_calls += r.result.used_reference_keyframe ? 1 : 0;
+      prior_frames += r.result.used_prior_pose ? 1 : 0;
+      prior_relocs += r.result.prior_relocalisation ? 1 : 0;
+      track_ms.push_back(r.ms_total - r.result.ms_mapping);
+      if (r.result.ms_relocalisation > 0) reloc_ms.push_back(r.result.ms_relocalisation);
+    }
+    double mean = 0, var = 0, reloc_mean = 0;
+    for (double v : track_ms) mean += v;
+    mean = track_ms.empty() ? 0 : mean / track_ms.size();
+    for (double v : track_ms) var += (v - mean) * (v - mean);
+    for (double v : reloc_ms) reloc_mean += v;
+    paper = {{"last_tracked_frame", last_tracked},
+             {"times_lost", s.losses},
+             {"lost_frames", s.lost_frames},
+             {"lost_frames_per_loss", s.losses ? static_cast<double>(s.lost_frames) / s.losses : 0.0},
+             {"track_reference_keyframe_calls", ref_calls},
+             {"frames_seeded_by_prior", prior_frames},
+             {"relocalisations_near_prior", prior_relocs},
+             {"map_points", s.map_points},
+             {"tracking_ms", {{"mean", mean}, {"std", track_ms.size() > 1 ? std::sqrt(var / (track_ms.size() - 1)) : 0.0},
+                              {"median", percentile(track_ms, 0.5)}}},
+             {"relocalisation_ms_mean", reloc_ms.empty() ? 0.0 : reloc_mean / reloc_ms.size()},
+             {"relocalisation_attempts", reloc_ms.size()}};
+  }
   s.json = {{"rawlog", rawlog},
+            {"gnss", gnss_json},
+            {"gps_slam_metrics", paper},
             {"stereo_label", label},
             {"frames", s.frames},
             {"tracked_frames", s.tracked},

@@ -99,11 +99,22 @@ bool Tracker::trackMotionModel(Frame& f, int& matches) {
   return inliers >= params_.min_inliers_motion;
 }
 
+bool Tracker::trackFromPrior(Frame& f, int& matches) {
+  f.T_cw = *prior_.T_cw;
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  matches = searchByProjection(f, last_, *map_, cam_, orb_, 2 * params_.motion_search_radius_px);
+  if (matches < params_.motion_min_matches) return false;
+  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
+  dropOutliers(f);
+  return inliers >= params_.min_inliers_motion;
+}
+
 bool Tracker::trackReferenceKeyFrame(Frame& f, int& matches) {
   if (voc_) f.computeBow(*voc_);
   matches = searchByBoW(f, map_->keyframe(reference_kf_), *map_);
   if (matches < 15) return false;
-  f.T_cw = last_.T_cw;
+  // GPS-SLAM: start from the GPS-predicted pose rather than the last frame's.
+  f.T_cw = prior_.T_cw ? *prior_.T_cw : last_.T_cw;
   const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
   dropOutliers(f);
   return inliers >= params_.min_inliers_motion;
@@ -155,15 +166,30 @@ int Tracker::trackLocalMap(Frame& f) {
   return inliers;
 }
 
-bool Tracker::relocalise(Frame& f) {
+bool Tracker::relocalise(Frame& f, bool& near_prior) {
   std::vector<long> candidates;
   std::set<long> added;
   auto add = [&](long kf) {
     if (static_cast<int>(candidates.size()) < params_.relocalisation_candidates && added.insert(kf).second && !map_->keyframe(kf).bad)
       candidates.push_back(kf);
   };
+  if (voc_) f.computeBow(*voc_);
+  size_t n_near = 0;
+  if (prior_.centre) {
+    // GPS-SLAM: keyframes within the radius of the predicted position first, best BoW score
+    // first (nearest first without a vocabulary).
+    std::vector<std::pair<double, long>> near;
+    for (const auto& [id, kf] : map_->keyframes()) {
+      if (kf.bad) continue;
+      const double d = (kf.centre() - *prior_.centre).norm();
+      if (d > prior_.radius_m) continue;
+      near.emplace_back(voc_ ? -features::Vocabulary::score(f.bow, kf.bow) : d, id);
+    }
+    std::sort(near.begin(), near.end());
+    for (const auto& [key, id] : near) add(id);
+    n_near = candidates.size();
+  }
   if (voc_) {
-    f.computeBow(*voc_);
     for (long kf : map_->relocalisationCandidates(f.bow)) add(kf);
   } else {
     if (reference_kf_ >= 0) {
@@ -172,7 +198,8 @@ bool Tracker::relocalise(Frame& f) {
     }
     for (auto it = map_->keyframes().rbegin(); it != map_->keyframes().rend(); ++it) add(it->first);
   }
-  for (long kf : candidates) {
+  for (size_t c = 0; c < candidates.size(); ++c) {
+    const long kf = candidates[c];
     Frame trial = f;
     if (searchByBoW(trial, map_->keyframe(kf), *map_, 0.75) < 15) continue;
     std::vector<Eigen::Vector3d> object;
@@ -206,6 +233,7 @@ bool Tracker::relocalise(Frame& f) {
       f = std::move(trial);
       reference_kf_ = kf;
       last_reloc_frame_ = f.id;
+      near_prior = c < n_near;
       return true;
     }
   }
@@ -277,8 +305,9 @@ void Tracker::startNewMap() {
   mapper_.reset();
 }
 
-TrackResult Tracker::track(Frame f) {
+TrackResult Tracker::track(Frame f, const FramePrior& prior) {
   TrackResult r;
+  prior_ = prior;
   using clock = std::chrono::steady_clock;
   if (state_ == TrackingState::NotInitialized) {
     if (initialise(f)) {
@@ -305,7 +334,10 @@ TrackResult Tracker::track(Frame f) {
     return f.id - last_reloc_frame_ < 30 ? params_.min_inliers_after_relocalisation : params_.min_inliers_local_map;
   };
   // The constant-velocity model is only valid when the previous frame was tracked.
-  const bool velocity_valid = have_velocity_ && have_last_ && last_.id == f.id - 1;
+  // A gap in time stamps (dropped frames, a lower frame rate) makes one frame's motion a wrong
+  // prediction too.
+  const bool velocity_valid = have_velocity_ && have_last_ && last_.id == f.id - 1 &&
+                              f.time_s - last_.time_s < 1.5 * velocity_dt_s_ + 1e-6;
   if (state_ == TrackingState::Ok && velocity_valid) ok = trackMotionModel(f, matches);
   if (ok) {
     auto tl = clock::now();
@@ -336,6 +368,19 @@ TrackResult Tracker::track(Frame f) {
       r.ms_local_map += msSince(tl);
     }
   }
+  if (!ok && prior_.T_cw && have_last_ && state_ == TrackingState::Ok) {
+    // GPS-SLAM: the motion model failed or was invalid (a dropped frame): project the last
+    // frame's points from the GPS-predicted pose.
+    std::fill(f.outlier.begin(), f.outlier.end(), false);
+    ok = trackFromPrior(f, matches);
+    r.used_prior_pose = true;
+    if (ok) {
+      auto tl = clock::now();
+      inliers = trackLocalMap(f);
+      r.ms_local_map += msSince(tl);
+      ok = inliers >= needed();
+    }
+  }
   if (!ok && reference_kf_ >= 0 && have_last_) {
     // Motion model failed (or its local map was too thin, as when a turn starts): match against
     // the reference keyframe from the last pose, then the local map again. Also the first try
@@ -344,6 +389,7 @@ TrackResult Tracker::track(Frame f) {
     std::fill(f.outlier.begin(), f.outlier.end(), false);
     ok = trackReferenceKeyFrame(f, matches);
     r.used_reference_keyframe = true;
+    r.used_prior_pose = r.used_prior_pose || prior_.T_cw.has_value();
     if (ok) {
       auto tl = clock::now();
       inliers = trackLocalMap(f);
@@ -356,7 +402,7 @@ TrackResult Tracker::track(Frame f) {
     std::fill(f.map_points.begin(), f.map_points.end(), -1);
     std::fill(f.outlier.begin(), f.outlier.end(), false);
     auto tr = clock::now();
-    ok = relocalise(f);
+    ok = relocalise(f, r.prior_relocalisation);
     r.relocalised = ok;
     r.ms_relocalisation = msSince(tr);
     if (ok) {
@@ -374,6 +420,7 @@ TrackResult Tracker::track(Frame f) {
     f.has_pose = true;
     if (have_last_ && last_.id == f.id - 1) {
       velocity_ = f.T_cw * last_.T_wc();
+      velocity_dt_s_ = f.time_s - last_.time_s;
       have_velocity_ = true;
     } else {
       have_velocity_ = false;

@@ -1,5 +1,5 @@
 /** \file PoseConversions.h
- * Eigen isometries to MRPT poses (sensor poses stored in observations).
+ * Eigen isometries to and from MRPT poses (sensor poses stored in observations).
  */
 #pragma once
 
@@ -9,5 +9,6 @@
 namespace orbis::io {
 
 mrpt::poses::CPose3D toMrptPose(const Eigen::Isometry3d& T);
+Eigen::Isometry3d toEigen(const mrpt::poses::CPose3D& pose);
 
 }  // namespace orbis::io

@@ -16,6 +16,7 @@
 #include "orbis/core/Params.h"
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
+#include "orbis/gnss/Gnss.h"
 #include "orbis/io/Sensors.h"
 #include "orbis/tracking/Tracker.h"
 
@@ -37,6 +38,7 @@ struct RunConfig {
   features::StereoParams stereo;
   tracking::TrackingParams tracking;
   tracking::LocalMappingParams local_mapping;
+  gnss::GnssParams gnss;
   std::string vocabulary_path;  ///< resolved from run.vocabulary_file; empty = none
 
   /** Every section runStereo() reads; `shipped_vocabulary` replaces an empty vocabulary_file. */

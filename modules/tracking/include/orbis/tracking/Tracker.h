@@ -14,6 +14,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,15 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   void describe(core::ParamTable& t) override;
 };
 
+/** Outside knowledge about one frame (GPS-SLAM): a predicted pose for reference-keyframe tracking
+ * and as a back-up when the motion model fails, and a predicted position with a radius for
+ * choosing relocalisation candidates. Both optional. */
+struct FramePrior {
+  std::optional<Eigen::Isometry3d> T_cw;
+  std::optional<Eigen::Vector3d> centre;  ///< camera centre, SLAM world frame
+  double radius_m = 0;
+};
+
 enum class TrackingState { NotInitialized, Ok, RecentlyLost, Lost };
 std::string toString(TrackingState s);
 
@@ -56,7 +66,9 @@ struct TrackResult {
   bool has_pose = false;
   bool keyframe = false;
   bool relocalised = false;
-  bool used_reference_keyframe = false;
+  bool used_reference_keyframe = false;  ///< TrackReferenceKeyFrame was called
+  bool used_prior_pose = false;          ///< a FramePrior pose seeded tracking
+  bool prior_relocalisation = false;     ///< relocalised on a candidate near the prior position
   int map_index = 0;                ///< increments when a new map is started
   long reference_keyframe = -1;     ///< for re-expressing the pose after later map corrections
   Eigen::Isometry3d T_ref_c = Eigen::Isometry3d::Identity();  ///< camera in the reference keyframe
@@ -70,7 +82,7 @@ class Tracker {
   /** `vocabulary` may be null (brute-force matching); it must outlive the tracker. */
   Tracker(const TrackingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb,
           const features::Vocabulary* vocabulary = nullptr, const LocalMappingParams& mapping = {});
-  TrackResult track(Frame frame);
+  TrackResult track(Frame frame, const FramePrior& prior = {});
   Map& map() { return *map_; }
   const Map& map() const { return *map_; }
   /** Maps abandoned after long losses, oldest first. */
@@ -80,9 +92,10 @@ class Tracker {
  private:
   bool initialise(Frame& f);
   bool trackMotionModel(Frame& f, int& matches);
+  bool trackFromPrior(Frame& f, int& matches);
   bool trackReferenceKeyFrame(Frame& f, int& matches);
   int trackLocalMap(Frame& f);
-  bool relocalise(Frame& f);
+  bool relocalise(Frame& f, bool& near_prior);
   bool needKeyFrame(const Frame& f, int inliers) const;
   void insertKeyFrame(Frame& f);
   void startNewMap();
@@ -96,9 +109,11 @@ class Tracker {
   std::unique_ptr<Map> map_;
   std::vector<std::unique_ptr<Map>> previous_;
   TrackingState state_ = TrackingState::NotInitialized;
+  FramePrior prior_;  ///< of the frame being tracked
   Frame last_;
   bool have_last_ = false, have_velocity_ = false;
   Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();
+  double velocity_dt_s_ = 0;
   long reference_kf_ = -1, last_kf_ = -1, last_kf_frame_ = -1, last_reloc_frame_ = -1000;
   double lost_since_ = -1;
   int map_index_ = 0;

@@ -1,0 +1,156 @@
+#include "GnssAssist.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include "orbis/io/GeoWriters.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::pipeline {
+
+GnssAssist::GnssAssist(const gnss::GnssParams& p, bool stereo)
+    : params_(p), stereo_(stereo), filter_(p), track_(p.max_interpolation_gap_s) {}
+
+void GnssAssist::addFix(const io::GpsFix& fix, const Eigen::Vector3d& antenna_in_vehicle) {
+  antenna_vehicle_ = antenna_in_vehicle;
+  if (auto e = filter_.add(fix)) track_.add(*e);
+}
+
+void GnssAssist::setCamera(const Eigen::Isometry3d& T_vehicle_left, const Eigen::Matrix3d& R_rect_left) {
+  antenna_cam_ = R_rect_left * (T_vehicle_left.inverse() * antenna_vehicle_);
+}
+
+gnss::AlignmentOptions GnssAssist::options() const {
+  gnss::AlignmentOptions o;
+  o.with_scale = params_.alignment == "similarity" || (params_.alignment == "auto" && !stereo_);
+  o.min_pairs = static_cast<size_t>(params_.align_min_pairs);
+  o.min_spread_m = params_.align_min_spread_m;
+  o.min_lateral_m = params_.align_min_lateral_m;
+  o.inlier_m = params_.align_inlier_m;
+  o.iterations = params_.align_ransac_iterations;
+  return o;
+}
+
+gnss::Alignment GnssAssist::alignMap(const tracking::Map& map) const {
+  std::vector<Eigen::Vector3d> slam, enu;
+  for (const auto& [id, kf] : map.keyframes()) {
+    if (kf.bad) continue;
+    const auto fix = track_.at(kf.time_s);
+    if (!fix) continue;
+    slam.push_back(kf.T_cw.inverse() * antenna_cam_);
+    enu.push_back(fix->enu);
+  }
+  return gnss::align(slam, enu, options());
+}
+
+tracking::FramePrior GnssAssist::prior(double t) const {
+  tracking::FramePrior p;
+  if (!active() || !alignment_.valid || last_.empty()) return p;
+  const Tracked& last = last_.back();
+  const auto now = track_.at(t), then = track_.at(last.time_s);
+  if (!now || !then) return p;
+  // Attitude: the last tracked rotation rate carried forward (no IMU yet).
+  Eigen::Matrix3d R_wc = last.T_wc.linear();
+  if (last_.size() == 2 && last.time_s > last_[0].time_s) {
+    const Eigen::AngleAxisd step(last_[0].T_wc.linear().transpose() * last.T_wc.linear());
+    const double rate = step.angle() / (last.time_s - last_[0].time_s);
+    R_wc = R_wc * Eigen::AngleAxisd(rate * (t - last.time_s), step.axis()).toRotationMatrix();
+  }
+  // Position: the antenna moves by the GPS displacement, rotated into the SLAM frame.
+  const Eigen::Vector3d antenna_then = last.T_wc * antenna_cam_;
+  const Eigen::Vector3d antenna_now = antenna_then + alignment_.enuToSlamVector(now->enu - then->enu);
+  Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
+  T_wc.linear() = R_wc;
+  T_wc.translation() = antenna_now - R_wc * antenna_cam_;
+  if (params_.reference_keyframe_prior) p.T_cw = T_wc.inverse();
+  if (params_.relocalisation_candidates) {
+    // The absolute position (not the displacement) for candidates: valid after long losses too.
+    const Eigen::Vector3d antenna_abs = alignment_.toSlam(now->enu);
+    p.centre = antenna_abs - R_wc * antenna_cam_;
+    p.radius_m = std::max(params_.relocalisation_min_radius_m,
+                          (params_.relocalisation_radius_sigmas * now->sigma_m + alignment_.rmse_m) / alignment_.scale);
+  }
+  ++frames_with_prior_;
+  return p;
+}
+
+void GnssAssist::update(const tracking::TrackResult& r, double time_s, const tracking::Map& map) {
+  if (!active()) return;
+  if (r.map_index != map_index_) {  // a new map has a new world frame
+    map_index_ = r.map_index;
+    alignment_ = {};
+    last_.clear();
+    keyframes_since_align_ = 0;
+  }
+  if (!r.has_pose) return;
+  last_.push_back({time_s, r.T_wc});
+  if (last_.size() > 2) last_.erase(last_.begin());
+  if (r.keyframe && ++keyframes_since_align_ >= params_.align_every_keyframes) {
+    keyframes_since_align_ = 0;
+    const auto a = alignMap(map);
+    if (a.valid) {
+      alignment_ = a;
+      ++alignments_;
+    } else if (!alignment_.valid) {
+      alignment_.status = a.status;
+    }
+  }
+}
+
+gnss::Alignment GnssAssist::writeGeo(const std::string& dir, const io::Trajectory& traj, const io::Trajectory& keyframes,
+                                     const tracking::Map& map) const {
+  const gnss::Alignment a = alignMap(map);
+  if (!a.valid || !filter_.hasOrigin()) return a;
+  auto convert = [&](const io::Trajectory& t) {
+    std::vector<io::GeoPoint> out;
+    for (const auto& s : t) {
+      const Eigen::Vector3d llh = filter_.frame().toGeodetic(a.toEnu(s.pose.translation()));
+      io::GeoPoint g;
+      g.time_s = s.time_s;
+      g.latitude_deg = llh.x();
+      g.longitude_deg = llh.y();
+      g.altitude_m = llh.z();
+      out.push_back(g);
+    }
+    return out;
+  };
+  const auto frames = convert(traj), kfs = convert(keyframes);
+  io::writeGeoCsv((fs::path(dir) / "trajectory_geo.csv").string(), frames);
+  io::writeKml((fs::path(dir) / "trajectory.kml").string(), "orbis trajectory", frames);
+  io::writeGeoJson((fs::path(dir) / "trajectory.geojson").string(), "orbis trajectory", frames);
+  io::writeGeoCsv((fs::path(dir) / "keyframes_geo.csv").string(), kfs);
+  return a;
+}
+
+nlohmann::json GnssAssist::json() const {
+  nlohmann::json j = {{"enabled", params_.enabled},
+                      {"fixes", filter_.total()},
+                      {"accepted", filter_.accepted()},
+                      {"rejected", filter_.rejected()},
+                      {"reanchored", filter_.reanchored()},
+                      {"frames_with_prior", frames_with_prior_},
+                      {"alignments", alignments_},
+                      {"antenna_in_camera_m", {antenna_cam_.x(), antenna_cam_.y(), antenna_cam_.z()}}};
+  if (filter_.hasOrigin())
+    j["origin"] = {{"latitude_deg", filter_.frame().originLatitudeDeg()},
+                   {"longitude_deg", filter_.frame().originLongitudeDeg()},
+                   {"altitude_m", filter_.frame().originAltitudeM()}};
+  return j;
+}
+
+nlohmann::json alignmentJson(const gnss::Alignment& a) {
+  nlohmann::json j = {{"valid", a.valid}, {"status", a.status}, {"pairs", a.pairs}, {"inliers", a.inliers},
+                      {"spread_m", a.spread_m}, {"lateral_m", a.lateral_m}};
+  if (a.valid) {
+    j["rmse_m"] = a.rmse_m;
+    j["rmse_horizontal_m"] = a.rmse_horizontal_m;
+    j["scale"] = a.scale;
+    const Eigen::Vector3d fwd = a.R * Eigen::Vector3d::UnitZ();  // camera forward of the SLAM origin
+    j["initial_heading_deg"] = std::atan2(fwd.x(), fwd.y()) * 180 / M_PI;
+    j["translation_m"] = {a.t.x(), a.t.y(), a.t.z()};
+  }
+  return j;
+}
+
+}  // namespace orbis::pipeline

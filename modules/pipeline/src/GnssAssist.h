@@ -1,0 +1,71 @@
+/** \file GnssAssist.h
+ * GPS-SLAM inside `orbis run`: the filtered GNSS track of the log, the antenna lever arm in the
+ * (rectified) camera frame, the SLAM-to-ENU alignment of each map (re-estimated every few
+ * keyframes), the per-frame prior for the tracker, and the geo-referenced outputs.
+ *
+ * The whole GNSS track is read in the pre-pass, so a frame's fix is interpolated between the fixes
+ * before and after it (an offline pipeline; a live one would lag by one fix).
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "orbis/gnss/Alignment.h"
+#include "orbis/gnss/Gnss.h"
+#include "orbis/io/Trajectory.h"
+#include "orbis/tracking/Tracker.h"
+
+namespace orbis::pipeline {
+
+nlohmann::json alignmentJson(const gnss::Alignment& a);
+
+class GnssAssist {
+ public:
+  GnssAssist(const gnss::GnssParams& params, bool stereo);
+  /** Pre-pass: every GPS observation of the receiver's label. */
+  void addFix(const io::GpsFix& fix, const Eigen::Vector3d& antenna_in_vehicle);
+  /** The camera's pose on the vehicle and the rectification rotation (X_rect = R X_left). */
+  void setCamera(const Eigen::Isometry3d& T_vehicle_left, const Eigen::Matrix3d& R_rect_left);
+  bool active() const { return params_.enabled && !track_.empty(); }
+
+  /** The prior for a frame at `time_s`, from the last tracked frame of the current map. */
+  tracking::FramePrior prior(double time_s) const;
+  /** After each tracked frame: remembers it and re-aligns the map every few keyframes. */
+  void update(const tracking::TrackResult& r, double time_s, const tracking::Map& map);
+
+  /** Final alignment of a map from all its keyframes. */
+  gnss::Alignment alignMap(const tracking::Map& map) const;
+  /** Writes <dir>/trajectory_geo.csv|kml|geojson and keyframes_geo.csv for the frames of map
+   * `map_index` (rectified camera poses `traj`); returns the alignment used. */
+  gnss::Alignment writeGeo(const std::string& dir, const io::Trajectory& traj, const io::Trajectory& keyframes,
+                           const tracking::Map& map) const;
+  nlohmann::json json() const;
+  int framesWithPrior() const { return frames_with_prior_; }
+  const gnss::GpsTrack& track() const { return track_; }
+
+ private:
+  gnss::AlignmentOptions options() const;
+  gnss::GnssParams params_;
+  bool stereo_;
+  gnss::FixFilter filter_;
+  gnss::GpsTrack track_;
+  Eigen::Vector3d antenna_vehicle_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d antenna_cam_ = Eigen::Vector3d::Zero();  ///< in the rectified camera frame
+  gnss::Alignment alignment_;  ///< of the current map
+  int map_index_ = 0, keyframes_since_align_ = 0;
+  struct Tracked {
+    double time_s;
+    Eigen::Isometry3d T_wc;
+  };
+  std::vector<Tracked> last_;  ///< last two tracked frames of the current map
+  mutable int frames_with_prior_ = 0;
+  int alignments_ = 0;
+};
+
+}  // namespace orbis::pipeline
