@@ -17,6 +17,7 @@
 #include "Verbs.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/Ini.h"
+#include "orbis/eval/Metrics.h"
 #include "orbis/eval/Report.h"
 #include "orbis/features/Vocabulary.h"
 #include "orbis/io/Gps.h"
@@ -170,6 +171,61 @@ std::vector<Case> cases() {
                                    w, 0, 1.0, true);
          m.erase(m.begin());  // no ATE target on this case
          return m;
+       }},
+      {"gps-slam-car",
+       "GPS-SLAM: 100 s simulated car with a fast turn, dropped frames, a low frame rate and a 30 s GPS outage, "
+       "without and with GPS assistance",
+       [](const fs::path& w) {
+         sim::SimConfig c;
+         c.load(core::IniDocument::loadFile(std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_gps_hard_short.ini"));
+         sim::simulate(c, (w / "car.rawlog").string());
+         const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
+         struct Out {
+           double lost = 0, erroneous = 0, track_ms = 0, geo_rmse = -1;
+         };
+         auto runOne = [&](const std::string& ini, const std::string& name) {
+           const auto s = pipeline::runStereo(runConfig(ini), (w / "car.rawlog").string(), (w / name).string());
+           Out o;
+           o.lost = s.json["gps_slam_metrics"]["lost_frames"].get<double>();
+           o.track_ms = s.json["gps_slam_metrics"]["tracking_ms"]["median"].get<double>();
+           const auto est = io::readTum((w / name / "trajectory_tum.txt").string());
+           const auto ape = eval::computeApe(gt, est, eval::associate(gt, est, 0.02), "se3");
+           for (double e : ape.errors_m) o.erroneous += e > 1.0 ? 1 : 0;
+           // Geo-referenced keyframes against the true camera positions (simulator ENU).
+           const fs::path geo = w / name / "keyframes_geo.csv";
+           if (fs::exists(geo)) {
+             std::ifstream origin_file(w / "car_origin.txt");
+             std::string line;
+             std::getline(origin_file, line);
+             double lat0, lon0, alt0;
+             origin_file >> lat0 >> lon0 >> alt0;
+             const io::LocalEnuFrame frame(lat0, lon0, alt0);
+             std::ifstream in(geo);
+             std::getline(in, line);
+             double sum = 0;
+             size_t n = 0;
+             while (std::getline(in, line)) {
+               double t, lat, lon, alt;
+               if (std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf", &t, &lat, &lon, &alt) != 4) continue;
+               const Eigen::Vector3d enu = frame.toEnu(lat, lon, alt);
+               auto it = std::min_element(gt.begin(), gt.end(), [&](const auto& a, const auto& b) { return std::abs(a.time_s - t) < std::abs(b.time_s - t); });
+               if (it == gt.end() || std::abs(it->time_s - t) > 0.02) continue;
+               sum += (enu - it->pose.translation()).head<2>().squaredNorm();
+               ++n;
+             }
+             if (n) o.geo_rmse = std::sqrt(sum / n);
+           }
+           return o;
+         };
+         const Out a = runOne("sim_car_stereo_nogps.ini", "without_gps"), b = runOne("sim_car_stereo.ini", "with_gps");
+         const double reduction = a.lost > 0 ? 100.0 * (a.lost - b.lost) / a.lost : 0;
+         return std::vector<Metric>{{"lost frames without GPS", "", a.lost, 0, ""},
+                                    {"lost frames with GPS", "", b.lost, 0, ""},
+                                    {"lost-frame reduction", "%", reduction, 70.0, ">="},
+                                    {"erroneous frames (> 1 m) without GPS", "", a.erroneous, 0, ""},
+                                    {"erroneous frames (> 1 m) with GPS", "", b.erroneous, a.erroneous, "<="},
+                                    {"geo keyframe RMSE (horizontal) / GPS sigma", "", b.geo_rmse / c.gps.sigma_horizontal_m, 1.5, "<="},
+                                    {"median tracking ms with / without GPS", "", b.track_ms / std::max(1e-9, a.track_ms), 1.10, "<="}};
        }},
 
       {"vocab-place-recognition",

@@ -26,6 +26,7 @@ Runner addConfigVerb(CLI::App& app, CommonOptions& common);
 Runner addImportVerb(CLI::App& app, CommonOptions& common);
 Runner addInspectVerb(CLI::App& app, CommonOptions& common);
 Runner addEvalVerb(CLI::App& app, CommonOptions& common);
+Runner addCompareVerb(CLI::App& app, CommonOptions& common);
 Runner addSimulateVerb(CLI::App& app, CommonOptions& common);
 Runner addBenchVerb(CLI::App& app, CommonOptions& common);
 Runner addRunVerb(CLI::App& app, CommonOptions& common);

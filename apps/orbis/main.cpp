@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
   runners["bench"] = app::addBenchVerb(app, common);
   runners["run"] = app::addRunVerb(app, common);
   runners["vocab"] = app::addVocabVerb(app, common);
+  runners["compare"] = app::addCompareVerb(app, common);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

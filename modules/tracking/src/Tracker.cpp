@@ -100,9 +100,28 @@ bool Tracker::trackMotionModel(Frame& f, int& matches) {
 }
 
 bool Tracker::trackFromPrior(Frame& f, int& matches) {
+  // The last frame's points from the predicted pose, then the points of the keyframes around
+  // the predicted position (or the reference keyframe's neighbourhood) with a wide window.
   f.T_cw = *prior_.T_cw;
   std::fill(f.map_points.begin(), f.map_points.end(), -1);
   matches = searchByProjection(f, last_, *map_, cam_, orb_, 2 * params_.motion_search_radius_px);
+  if (matches < params_.motion_min_matches) {
+    std::vector<long> kfs;
+    const Eigen::Vector3d centre = f.centre();
+    const double radius = std::max(prior_.radius_m, 10.0);
+    for (const auto& [id, kf] : map_->keyframes())
+      if (!kf.bad && (kf.centre() - centre).norm() < radius) kfs.push_back(id);
+    if (kfs.empty() && reference_kf_ >= 0) {
+      kfs.push_back(reference_kf_);
+      for (long c : map_->bestCovisible(reference_kf_, 10)) kfs.push_back(c);
+    }
+    std::vector<long> points;
+    std::set<long> seen;
+    for (long kf : kfs)
+      for (long pid : map_->keyframe(kf).map_points)
+        if (pid >= 0 && map_->pointIsGood(pid) && seen.insert(pid).second) points.push_back(pid);
+    matches += searchByProjection(f, points, *map_, cam_, orb_, 4.0, false);
+  }
   if (matches < params_.motion_min_matches) return false;
   const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
   dropOutliers(f);
@@ -169,9 +188,11 @@ int Tracker::trackLocalMap(Frame& f) {
 bool Tracker::relocalise(Frame& f, bool& near_prior) {
   std::vector<long> candidates;
   std::set<long> added;
+  // Keyframes near the prior get their own budget: they come before, not instead of, the
+  // database's candidates.
+  size_t budget = static_cast<size_t>(params_.relocalisation_candidates);
   auto add = [&](long kf) {
-    if (static_cast<int>(candidates.size()) < params_.relocalisation_candidates && added.insert(kf).second && !map_->keyframe(kf).bad)
-      candidates.push_back(kf);
+    if (candidates.size() < budget && !map_->keyframe(kf).bad && added.insert(kf).second) candidates.push_back(kf);
   };
   if (voc_) f.computeBow(*voc_);
   size_t n_near = 0;
@@ -188,6 +209,7 @@ bool Tracker::relocalise(Frame& f, bool& near_prior) {
     std::sort(near.begin(), near.end());
     for (const auto& [key, id] : near) add(id);
     n_near = candidates.size();
+    budget += n_near;
   }
   if (voc_) {
     for (long kf : map_->relocalisationCandidates(f.bow)) add(kf);
@@ -368,7 +390,7 @@ TrackResult Tracker::track(Frame f, const FramePrior& prior) {
       r.ms_local_map += msSince(tl);
     }
   }
-  if (!ok && prior_.T_cw && have_last_ && state_ == TrackingState::Ok) {
+  if (!ok && prior_.T_cw && have_last_) {
     // GPS-SLAM: the motion model failed or was invalid (a dropped frame): project the last
     // frame's points from the GPS-predicted pose.
     std::fill(f.outlier.begin(), f.outlier.end(), false);

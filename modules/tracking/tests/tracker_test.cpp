@@ -55,3 +55,52 @@ TEST(Tracker, FollowsASimulatedCarWithinBounds) {
   EXPECT_EQ(ok, frames);
   EXPECT_LT(last_err, 0.01 * travelled);  // under 1 % drift without any alignment
 }
+
+TEST(Tracker, GpsPriorBridgesAGapAndPicksRelocalisationCandidatesNearIt) {
+  sim::SimConfig c;
+  const sim::World world = sim::buildWorld(c);
+  const sim::Route route = sim::buildRoute(c);
+  const auto cam_model = sim::cameraModel(c.camera);
+  const sim::Renderer renderer(world, cam_model);
+  const auto light = sim::lighting(c.photometry);
+  const Eigen::Isometry3d T_bl = sim::cameraMount(c.camera);
+  Eigen::Isometry3d T_lr = Eigen::Isometry3d::Identity();
+  T_lr.translation().x() = c.camera.baseline_m;
+  tracking::StereoCamera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, c.camera.baseline_m, cam_model.width, cam_model.height};
+  features::OrbParams op;
+  op.features = 1200;
+  features::OrbExtractor orb(op);
+  features::StereoMatcher stereo(features::StereoParams{}, orb);
+  const auto voc = features::Vocabulary::load(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/vocab/orbis_k10l4.voc");
+  tracking::Tracker tracker(tracking::TrackingParams{}, cam, orb, &voc);
+  const Eigen::Isometry3d T_w0 = route.at(0).pose() * T_bl;
+  auto frameAt = [&](long id, double stamp, double pose_time) {
+    const Eigen::Isometry3d T_wl = route.at(pose_time).pose() * T_bl;
+    sim::RenderResult L, R;
+    renderer.render(T_wl, light, L);
+    renderer.render(T_wl * T_lr, light, R);
+    sim::Random rng = sim::Random::derived(1, 9, static_cast<uint64_t>(id));
+    const cv::Mat left = sim::exposeImage(L.radiance, 1.0, 1.0, 2.0, rng), right = sim::exposeImage(R.radiance, 1.0, 1.0, 2.0, rng);
+    return tracking::makeStereoFrame(id, stamp, left, right, cam, orb, stereo);
+  };
+  auto truth = [&](double t) { return T_w0.inverse() * route.at(t).pose() * T_bl; };  // estimate frame
+  long id = 0;
+  for (; id < 30; ++id) ASSERT_TRUE(tracker.track(frameAt(id, id * 0.1, id * 0.1)).has_pose);
+  // 1.5 s of dropped frames: the motion model is invalid; the prior (here exact) seeds tracking.
+  tracking::FramePrior prior;
+  prior.T_cw = truth(4.5).inverse();
+  const auto bridged = tracker.track(frameAt(id++, 4.5, 4.5), prior);
+  ASSERT_TRUE(bridged.has_pose);
+  EXPECT_TRUE(bridged.used_prior_pose);
+  EXPECT_LT((bridged.T_wc.translation() - truth(4.5).translation()).norm(), 0.3);
+  // Kidnapped back to the start of the route: relocalisation tries the keyframes near the
+  // prior's position first and succeeds on one of them.
+  tracking::FramePrior near;
+  near.centre = truth(0.5).translation();
+  near.radius_m = 5;
+  const auto back = tracker.track(frameAt(id++, 8.0, 0.5), near);  // a time gap: no motion model
+  ASSERT_TRUE(back.has_pose);
+  EXPECT_TRUE(back.relocalised);
+  EXPECT_TRUE(back.prior_relocalisation);
+  EXPECT_LT((back.T_wc.translation() - truth(0.5).translation()).norm(), 0.3);
+}
