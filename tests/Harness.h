@@ -75,9 +75,10 @@ inline long rawlogEditObjects(const std::string& rawlog, std::string* output = n
 }
 
 /** `orbis run -c share/orbis/config/<config> -i rawlog -o out`. */
-inline RunResult runTracker(const std::string& config, const std::string& rawlog, const std::string& out) {
+inline RunResult runTracker(const std::string& config, const std::string& rawlog, const std::string& out,
+                            const std::string& extra = "") {
   return run(orbis() + " run -c " + quote(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/" + config) + " -i " +
-             quote(rawlog) + " -o " + quote(out));
+             quote(rawlog) + " -o " + quote(out) + (extra.empty() ? "" : " " + extra));
 }
 
 /** `orbis eval --json` of an estimate against ground truth; null (and a failure) if it fails. */

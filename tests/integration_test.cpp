@@ -14,7 +14,7 @@ const std::string kSample = std::string(ORBIS_SOURCE_DIR) + "/rawlogs/sample_gps
 }
 
 TEST(Cli, EveryVerbHasHelp) {
-  for (const char* verb : {"config", "import", "inspect", "eval", "simulate", "run", "bench", "vocab train"}) {
+  for (const char* verb : {"config", "import", "inspect", "eval", "simulate", "run", "compare", "bench", "vocab train"}) {
     const auto r = test::run(test::orbis() + " " + verb + " --help");
     EXPECT_EQ(r.rc, 0) << verb << ": " << r.output;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << r.output;
@@ -237,13 +237,17 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   // Measured on this log: ATE 0.22 m; the bound leaves a margin of about 2x.
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.5);
   EXPECT_LT(j["end_point_drift_percent"].get<double>(), 1.0);
-  // Deterministic: a second run gives the identical trajectory.
-  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out2").rc, 0);
-  std::ifstream a(d / "out/trajectory_tum.txt"), b(d / "out2/trajectory_tum.txt");
-  std::stringstream sa, sb;
-  sa << a.rdbuf();
-  sb << b.rdbuf();
-  EXPECT_EQ(sa.str(), sb.str());
+  // Deterministic: a second run, in threaded mode, gives the identical trajectory and keyframes.
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out2", "--threads 2").rc, 0);
+  for (const char* file : {"trajectory_tum.txt", "keyframes_tum.txt", "trajectory_geo.csv"}) {
+    std::ifstream a(d.path / "out" / file), b(d.path / "out2" / file);
+    std::stringstream sa, sb;
+    sa << a.rdbuf();
+    sb << b.rdbuf();
+    EXPECT_FALSE(sa.str().empty()) << file;
+    EXPECT_EQ(sa.str(), sb.str()) << file;
+  }
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(d / "out2/summary.json"))["threads"], 2);
 }
 
 TEST(Cli, RunKeepsFramesTrackedBeforeAMissingImage) {

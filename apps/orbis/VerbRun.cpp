@@ -27,19 +27,20 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
   auto o = std::make_shared<Options>();
   cmd->add_option("-i,--input", o->input, "rawlog")->required();
   cmd->add_option("-o,--output", o->output, "output folder")->required();
-  cmd->add_option("--threads", o->threads, "real-time threaded mode (not implemented yet: runs sequentially)");
+  cmd->add_option("--threads", o->threads,
+                  "threaded mode: log reading and feature extraction run ahead of tracking through a bounded queue of 2 x N "
+                  "frames (identical results; the local mapper still runs inside tracking)");
   addCommonOptions(cmd, common);
   return [o, &common]() {
     AppConfig cfg(common.config_path, common.overrides);
     const pipeline::RunConfig rc = pipeline::RunConfig::load(cfg.document(), shippedVocabulary());
-    if (o->threads > 0) std::fprintf(stderr, "orbis run: --threads is not implemented yet; running sequentially\n");
     std::filesystem::create_directories(o->output);
     cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());
     std::signal(SIGINT, onInterrupt);
     const bool tty = ::isatty(STDERR_FILENO);
     const auto s = pipeline::runStereo(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
       if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\rtracking: %zu / %zu frames", done, total);
-    });
+    }, o->threads);
     if (tty) std::fprintf(stderr, "\n");
     std::printf("tracked %zu of %zu frames (%zu losses), %zu keyframes, %zu map points, %.1f ms/frame median\n", s.tracked,
                 s.frames, s.losses, s.keyframes, s.map_points, s.median_ms);

@@ -1,5 +1,6 @@
 #include "GnssAssist.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -19,6 +20,31 @@ void GnssAssist::addFix(const io::GpsFix& fix, const Eigen::Vector3d& antenna_in
 
 void GnssAssist::setCamera(const Eigen::Isometry3d& T_vehicle_left, const Eigen::Matrix3d& R_rect_left) {
   antenna_cam_ = R_rect_left * (T_vehicle_left.inverse() * antenna_vehicle_);
+  R_cam_vehicle_ = R_rect_left * T_vehicle_left.linear().transpose();
+}
+
+void GnssAssist::addGyro(double t, const Eigen::Vector3d& rate_imu, const Eigen::Matrix3d& R_vehicle_imu) {
+  if (!rate_imu.allFinite() || (!gyro_.empty() && t <= gyro_.back().time_s)) return;
+  gyro_.push_back({t, R_vehicle_imu * rate_imu});
+}
+
+std::optional<Eigen::Matrix3d> GnssAssist::gyroRotation(double t0, double t1) const {
+  if (gyro_.size() < 2 || t1 <= t0) return std::nullopt;
+  auto it = std::upper_bound(gyro_.begin(), gyro_.end(), t0, [](double v, const Gyro& g) { return v < g.time_s; });
+  if (it == gyro_.begin() || it == gyro_.end()) return std::nullopt;
+  constexpr double kMaxGap = 0.1;  // s between samples
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  double t = t0;
+  for (; it != gyro_.end() && t < t1; ++it) {
+    const double t_next = std::min(it->time_s, t1);
+    if (it->time_s - (it - 1)->time_s > kMaxGap) return std::nullopt;
+    const Eigen::Vector3d w = (it - 1)->rate;  // the rate holds until the next sample
+    const double angle = w.norm() * (t_next - t);
+    if (angle > 0) R = R * Eigen::AngleAxisd(angle, w.normalized()).toRotationMatrix();
+    t = t_next;
+  }
+  if (t < t1 - 1e-9) return std::nullopt;  // samples stop before t1
+  return R;
 }
 
 gnss::AlignmentOptions GnssAssist::options() const {
@@ -50,9 +76,13 @@ tracking::FramePrior GnssAssist::prior(double t) const {
   const Tracked& last = last_.back();
   const auto now = track_.at(t), then = track_.at(last.time_s);
   if (!now || !then) return p;
-  // Attitude: the last tracked rotation rate carried forward (no IMU yet).
+  // Attitude: from the gyro when the log has an IMU, else the last tracked rotation rate
+  // carried forward (the motion model's).
   Eigen::Matrix3d R_wc = last.T_wc.linear();
-  if (last_.size() == 2 && last.time_s > last_[0].time_s) {
+  if (const auto dR = gyroRotation(last.time_s, t)) {
+    R_wc = R_wc * R_cam_vehicle_ * *dR * R_cam_vehicle_.transpose();
+    ++frames_with_gyro_;
+  } else if (last_.size() == 2 && last.time_s > last_[0].time_s) {
     const Eigen::AngleAxisd step(last_[0].T_wc.linear().transpose() * last.T_wc.linear());
     const double rate = step.angle() / (last.time_s - last_[0].time_s);
     R_wc = R_wc * Eigen::AngleAxisd(rate * (t - last.time_s), step.axis()).toRotationMatrix();
@@ -130,6 +160,8 @@ nlohmann::json GnssAssist::json() const {
                       {"rejected", filter_.rejected()},
                       {"reanchored", filter_.reanchored()},
                       {"frames_with_prior", frames_with_prior_},
+                      {"frames_with_gyro_attitude", frames_with_gyro_},
+                      {"gyro_samples", gyro_.size()},
                       {"alignments", alignments_},
                       {"antenna_in_camera_m", {antenna_cam_.x(), antenna_cam_.y(), antenna_cam_.z()}}};
   if (filter_.hasOrigin())

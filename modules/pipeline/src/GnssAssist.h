@@ -30,6 +30,11 @@ class GnssAssist {
   GnssAssist(const gnss::GnssParams& params, bool stereo);
   /** Pre-pass: every GPS observation of the receiver's label. */
   void addFix(const io::GpsFix& fix, const Eigen::Vector3d& antenna_in_vehicle);
+  /** Pre-pass: a gyro sample (IMU frame) and the IMU's rotation on the vehicle. */
+  void addGyro(double time_s, const Eigen::Vector3d& rate_imu, const Eigen::Matrix3d& R_vehicle_imu);
+  /** Rotation of the vehicle from t0 to t1 (R_v0_v1) by integrating the gyro; nullopt when the
+   * samples do not cover the interval. */
+  std::optional<Eigen::Matrix3d> gyroRotation(double t0, double t1) const;
   /** The camera's pose on the vehicle and the rectification rotation (X_rect = R X_left). */
   void setCamera(const Eigen::Isometry3d& T_vehicle_left, const Eigen::Matrix3d& R_rect_left);
   bool active() const { return params_.enabled && !track_.empty(); }
@@ -57,6 +62,13 @@ class GnssAssist {
   gnss::GpsTrack track_;
   Eigen::Vector3d antenna_vehicle_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d antenna_cam_ = Eigen::Vector3d::Zero();  ///< in the rectified camera frame
+  Eigen::Matrix3d R_cam_vehicle_ = Eigen::Matrix3d::Identity();  ///< rectified camera <- vehicle
+  struct Gyro {
+    double time_s;
+    Eigen::Vector3d rate;  ///< vehicle frame, rad/s
+  };
+  std::vector<Gyro> gyro_;
+  mutable int frames_with_gyro_ = 0;
   gnss::Alignment alignment_;  ///< of the current map
   int map_index_ = 0, keyframes_since_align_ = 0;
   struct Tracked {

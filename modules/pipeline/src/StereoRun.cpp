@@ -1,5 +1,6 @@
 #include "orbis/pipeline/StereoRun.h"
 
+#include <mrpt/obs/CObservationIMU.h>
 #include <mrpt/obs/CObservationStereoImages.h>
 
 #include <opencv2/calib3d.hpp>
@@ -11,8 +12,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "GnssAssist.h"
+#include "orbis/core/BoundedQueue.h"
 #include "orbis/core/Error.h"
 #include "orbis/io/Gps.h"
 #include "orbis/io/PoseConversions.h"
@@ -144,10 +147,16 @@ struct FrameRecord {
 }  // namespace
 
 RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir,
-                     const std::atomic<bool>* stop, const std::function<void(size_t, size_t)>& progress) {
+                     const std::atomic<bool>* stop, const std::function<void(size_t, size_t)>& progress, int threads) {
   // Pre-pass: labels for the role check and the frame count for progress.
   std::vector<io::LabelInfo> labels;
   std::map<std::string, std::vector<std::pair<io::GpsFix, Eigen::Vector3d>>> gps_fixes;  // by label
+  struct GyroSample {
+    double t;
+    Eigen::Vector3d w;
+    Eigen::Matrix3d R_vehicle_imu;
+  };
+  std::map<std::string, std::vector<GyroSample>> gyro;  // by label
   {
     io::RawlogReader scan(rawlog);
     io::RawlogItem item;
@@ -165,6 +174,12 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
           fix.time_s = io::toUnixSeconds(gps->timestamp);  // a message without position is counted too
           gps_fixes[gps->sensorLabel].emplace_back(
               fix, Eigen::Vector3d(gps->sensorPose.x(), gps->sensorPose.y(), gps->sensorPose.z()));
+        } else if (auto imu = std::dynamic_pointer_cast<mrpt::obs::CObservationIMU>(item.observation)) {
+          using namespace mrpt::obs;
+          if (imu->has(IMU_WX) && imu->has(IMU_WY) && imu->has(IMU_WZ))
+            gyro[imu->sensorLabel].push_back({io::toUnixSeconds(imu->timestamp),
+                                              Eigen::Vector3d(imu->get(IMU_WX), imu->get(IMU_WY), imu->get(IMU_WZ)),
+                                              io::toEigen(imu->sensorPose).linear()});
         }
       }
     } catch (const io::RawlogError&) {
@@ -183,6 +198,9 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
   const std::string gps_label = roles.labelFor("gps");
   if (!gps_label.empty())
     for (const auto& [fix, antenna] : gps_fixes[gps_label]) assist.addFix(fix, antenna);
+  const std::string imu_label = roles.labelFor("imu");
+  if (!imu_label.empty())
+    for (const auto& g : gyro[imu_label]) assist.addGyro(g.t, g.w, g.R_vehicle_imu);
   features::Vocabulary vocabulary;
   if (!cfg.vocabulary_path.empty()) vocabulary = features::Vocabulary::load(cfg.vocabulary_path);
   features::OrbExtractor orb(cfg.orb);
@@ -192,56 +210,106 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
   fs::create_directories(out_dir);
   std::vector<FrameRecord> records;
   std::string error;
-  io::RawlogReader reader(rawlog);
-  io::RawlogItem item;
-  long index = -1;
   const auto start = std::chrono::steady_clock::now();
-  try {
-    while (reader.next(item)) {
-      if (stop && stop->load()) break;
-      auto obs = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(item.observation);
-      if (!obs || obs->sensorLabel != label) continue;
-      ++index;
-      if (index < cfg.run.skip_frames) continue;
-      if (cfg.run.max_frames > 0 && static_cast<int>(records.size()) >= cfg.run.max_frames) break;
-      const std::string where = rawlog + ": object #" + std::to_string(item.object_index);
-      if (!tracker) {
-        rect = calibrate(*obs, where);
-        tracker = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary.empty() ? nullptr : &vocabulary,
-                                                      cfg.local_mapping);
-        assist.setCamera(io::toEigen(mrpt::poses::CPose3D(obs->cameraPose)), rect.R_rect_left);
+
+  // Producer: reads the log, decodes, rectifies, extracts and matches features. Consumer: tracks.
+  // Sequential mode runs them alternately in this thread; threaded mode runs the producer on its
+  // own thread with a bounded queue between them. Frames do not depend on tracking, so both
+  // modes give identical results.
+  struct Prepared {
+    FrameRecord rec;
+    tracking::Frame frame;
+    std::string error;  ///< the producer's InputError, reported after the frames before it
+    bool first = false;
+  };
+  std::atomic<bool> cancel{false};
+  Rectification producer_rect;
+  Eigen::Isometry3d T_vehicle_left = Eigen::Isometry3d::Identity();
+  auto produce = [&](const std::function<bool(Prepared&&)>& emit) {
+    try {
+      io::RawlogReader reader(rawlog);
+      io::RawlogItem item;
+      long index = -1;
+      size_t produced = 0;
+      while (reader.next(item)) {
+        if ((stop && stop->load()) || cancel.load()) break;
+        auto obs = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(item.observation);
+        if (!obs || obs->sensorLabel != label) continue;
+        ++index;
+        if (index < cfg.run.skip_frames) continue;
+        if (cfg.run.max_frames > 0 && static_cast<int>(produced) >= cfg.run.max_frames) break;
+        const std::string where = rawlog + ": object #" + std::to_string(item.object_index);
+        Prepared p;
+        if (produced == 0) {
+          producer_rect = calibrate(*obs, where);
+          T_vehicle_left = io::toEigen(mrpt::poses::CPose3D(obs->cameraPose));
+          p.first = true;
+        }
+        const Rectification& r = producer_rect;
+        cv::Mat left = grey(obs->imageLeft, where), right = grey(obs->imageRight, where);
+        obs->imageLeft.unload();
+        obs->imageRight.unload();
+        if (left.cols != r.camera.width || left.rows != r.camera.height)
+          throw core::InputError(where + ": image size " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
+                                 " differs from the calibration's " + std::to_string(r.camera.width) + "x" +
+                                 std::to_string(r.camera.height));
+        if (r.needed) {
+          cv::Mat l2, r2;
+          cv::remap(left, l2, r.map_lx, r.map_ly, cv::INTER_LINEAR);
+          cv::remap(right, r2, r.map_rx, r.map_ry, cv::INTER_LINEAR);
+          left = l2;
+          right = r2;
+        }
+        p.rec.index = index;
+        p.rec.time_s = io::toUnixSeconds(obs->timestamp);
+        p.frame = tracking::makeStereoFrame(index, p.rec.time_s, left, right, r.camera, orb, stereo, &p.rec.ms_extract, &p.rec.ms_stereo);
+        p.rec.features = p.frame.size();
+        for (double d : p.frame.depth_m) p.rec.stereo += d > 0 ? 1 : 0;
+        ++produced;
+        if (!emit(std::move(p))) break;
       }
-      cv::Mat left = grey(obs->imageLeft, where), right = grey(obs->imageRight, where);
-      obs->imageLeft.unload();
-      obs->imageRight.unload();
-      if (left.cols != rect.camera.width || left.rows != rect.camera.height)
-        throw core::InputError(where + ": image size " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
-                               " differs from the calibration's " + std::to_string(rect.camera.width) + "x" +
-                               std::to_string(rect.camera.height));
-      if (rect.needed) {
-        cv::Mat l2, r2;
-        cv::remap(left, l2, rect.map_lx, rect.map_ly, cv::INTER_LINEAR);
-        cv::remap(right, r2, rect.map_rx, rect.map_ry, cv::INTER_LINEAR);
-        left = l2;
-        right = r2;
-      }
-      const auto t0 = std::chrono::steady_clock::now();
-      FrameRecord rec;
-      rec.index = index;
-      rec.time_s = io::toUnixSeconds(obs->timestamp);
-      auto frame = tracking::makeStereoFrame(index, rec.time_s, left, right, rect.camera, orb, stereo, &rec.ms_extract, &rec.ms_stereo);
-      rec.features = frame.size();
-      for (double d : frame.depth_m) rec.stereo += d > 0 ? 1 : 0;
-      rec.result = tracker->track(std::move(frame), assist.prior(rec.time_s));
-      assist.update(rec.result, rec.time_s, tracker->map());
-      rec.ms_total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      records.push_back(rec);
-      if (progress) progress(records.size(), total);
+    } catch (const core::InputError& e) {
+      // A corrupt log, a missing image or a calibration problem mid-log: keep every frame
+      // tracked so far and report the error after writing the outputs.
+      Prepared p;
+      p.error = e.what();
+      emit(std::move(p));
     }
-  } catch (const core::InputError& e) {
-    // A corrupt log, a missing image or a calibration problem mid-log: keep every frame tracked
-    // so far and report the error after writing the outputs.
-    error = e.what();
+  };
+  auto consume = [&](Prepared&& p) {
+    if (!p.error.empty()) {
+      error = p.error;
+      return false;
+    }
+    if (p.first) {
+      rect = producer_rect;
+      tracker = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary.empty() ? nullptr : &vocabulary,
+                                                    cfg.local_mapping);
+      assist.setCamera(T_vehicle_left, rect.R_rect_left);
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    FrameRecord rec = p.rec;
+    rec.result = tracker->track(std::move(p.frame), assist.prior(rec.time_s));
+    assist.update(rec.result, rec.time_s, tracker->map());
+    // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
+    rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    records.push_back(rec);
+    if (progress) progress(records.size(), total);
+    return !(stop && stop->load());
+  };
+  if (threads <= 0) {
+    produce(consume);
+  } else {
+    core::BoundedQueue<Prepared> queue(static_cast<size_t>(2 * threads));
+    std::thread producer([&] {
+      produce([&](Prepared&& p) { return queue.push(std::move(p)); });
+      queue.close();
+    });
+    while (auto p = queue.pop())
+      if (!consume(std::move(*p))) break;
+    cancel = true;
+    queue.close();
+    producer.join();
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -284,6 +352,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
   io::writeKitti((fs::path(out_dir) / "trajectory_kitti.txt").string(), traj);
   nlohmann::json gnss_json = assist.json();
   gnss_json["label"] = gps_label;
+  gnss_json["imu_label"] = imu_label;
   if (tracker && assist.active())
     gnss_json["alignment"] = alignmentJson(assist.writeGeo(out_dir, traj_current_map, kfs, tracker->map()));
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
@@ -371,6 +440,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
               {"local_map", stage([](const FrameRecord& r) { return r.result.ms_local_map; })},
               {"mapping", stage([](const FrameRecord& r) { return r.result.ms_mapping; })}}},
             {"wall_s", wall},
+            {"threads", threads},
             {"frames_per_second", wall > 0 ? s.frames / wall : 0},
             {"interrupted", stop && stop->load()},
             {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};

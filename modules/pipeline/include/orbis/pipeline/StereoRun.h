@@ -52,9 +52,11 @@ struct RunSummary {
 };
 
 /** Runs the log; `stop` is polled between frames (Ctrl-C); outputs are written either way.
- * `progress(done, total)` is called after every frame. */
+ * `progress(done, total)` is called after every frame. `threads` > 0: reading, decoding and
+ * feature extraction run on their own thread ahead of tracking, through a bounded queue of
+ * 2 x threads frames (same results as sequential; the local mapper still runs inside tracking). */
 RunSummary runStereo(const RunConfig& config, const std::string& rawlog, const std::string& out_dir,
                      const std::atomic<bool>* stop = nullptr,
-                     const std::function<void(size_t, size_t)>& progress = {});
+                     const std::function<void(size_t, size_t)>& progress = {}, int threads = 0);
 
 }  // namespace orbis::pipeline
