@@ -237,8 +237,9 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   // Measured on this log: ATE 0.22 m; the bound leaves a margin of about 2x.
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.5);
   EXPECT_LT(j["end_point_drift_percent"].get<double>(), 1.0);
-  // Deterministic: a second run, in threaded mode, gives the identical trajectory and keyframes.
-  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out2", "--threads 2").rc, 0);
+  // Deterministic: a second run, with the producer thread, gives the identical trajectory and
+  // keyframes.
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out2", "--threads 1").rc, 0);
   for (const char* file : {"trajectory_tum.txt", "keyframes_tum.txt", "trajectory_geo.csv"}) {
     std::ifstream a(d.path / "out" / file), b(d.path / "out2" / file);
     std::stringstream sa, sb;
@@ -247,7 +248,15 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
     EXPECT_FALSE(sa.str().empty()) << file;
     EXPECT_EQ(sa.str(), sb.str()) << file;
   }
-  EXPECT_EQ(nlohmann::json::parse(std::ifstream(d / "out2/summary.json"))["threads"], 2);
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(d / "out2/summary.json"))["threads"], 1);
+  // Real-time mode (local mapping on its own thread): not bit-identical. Measured over ten runs
+  // on a loaded 2-core machine: ATE 0.09-0.46 m.
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out3", "--threads 2").rc, 0);
+  const auto rt = test::evalJson(d / "car_gt_camera.tum", d / "out3/trajectory_tum.txt");
+  ASSERT_FALSE(rt.is_null());
+  EXPECT_EQ(rt["matched_poses"], 201);
+  EXPECT_LT(rt["ape"]["translation_m"]["rmse"].get<double>(), 1.0);
+  EXPECT_TRUE(nlohmann::json::parse(std::ifstream(d / "out3/summary.json"))["concurrent_mapping"].get<bool>());
 }
 
 TEST(Cli, RunKeepsFramesTrackedBeforeAMissingImage) {

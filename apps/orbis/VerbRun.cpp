@@ -28,8 +28,9 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
   cmd->add_option("-i,--input", o->input, "rawlog")->required();
   cmd->add_option("-o,--output", o->output, "output folder")->required();
   cmd->add_option("--threads", o->threads,
-                  "threaded mode: log reading and feature extraction run ahead of tracking through a bounded queue of 2 x N "
-                  "frames (identical results; the local mapper still runs inside tracking)");
+                  "threaded mode. 1: log reading and feature extraction run ahead of tracking through a bounded queue of "
+                  "2 frames (results identical to sequential). 2 or more: also local mapping on its own thread, fed by a "
+                  "bounded keyframe queue (real-time mode, like ORB-SLAM; not deterministic)");
   addCommonOptions(cmd, common);
   return [o, &common]() {
     AppConfig cfg(common.config_path, common.overrides);

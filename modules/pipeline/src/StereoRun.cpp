@@ -286,11 +286,15 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
       tracker = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary.empty() ? nullptr : &vocabulary,
                                                     cfg.local_mapping);
       assist.setCamera(T_vehicle_left, rect.R_rect_left);
+      if (threads >= 2) tracker->startConcurrentMapping(3);
     }
     const auto t0 = std::chrono::steady_clock::now();
     FrameRecord rec = p.rec;
     rec.result = tracker->track(std::move(p.frame), assist.prior(rec.time_s));
-    assist.update(rec.result, rec.time_s, tracker->map());
+    {
+      std::lock_guard<std::mutex> lock(tracker->map().mutex());  // the mapper thread may be writing
+      assist.update(rec.result, rec.time_s, tracker->map());
+    }
     // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
     rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     records.push_back(rec);
@@ -311,6 +315,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
     queue.close();
     producer.join();
   }
+  if (tracker) tracker->finishMapping();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   // Trajectories: each frame relative to its reference keyframe's final pose.
@@ -441,6 +446,7 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
               {"mapping", stage([](const FrameRecord& r) { return r.result.ms_mapping; })}}},
             {"wall_s", wall},
             {"threads", threads},
+            {"concurrent_mapping", threads >= 2},
             {"frames_per_second", wall > 0 ? s.frames / wall : 0},
             {"interrupted", stop && stop->load()},
             {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <set>
 
 #include "orbis/tracking/Matcher.h"
@@ -48,6 +49,28 @@ LocalMappingStats LocalMapper::process(Map& map, long kf) {
   s.ms_keyframe_culling = ms(t);
   for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
   map.updateConnections(kf);
+  return s;
+}
+
+LocalMappingStats LocalMapper::processConcurrently(Map& map, long kf, std::mutex& mutex, const std::function<bool()>& interrupt) {
+  LocalMappingStats s;
+  std::optional<LocalBAProblem> problem;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!map.keyframes().count(kf) || map.keyframe(kf).bad) return s;
+    s.culled_points = cullPoints(map, kf);
+    if (params_.triangulation && !map.keyframe(kf).fv.empty()) s.triangulated = triangulate(map, kf);
+    if (params_.fuse) s.fused = fuseNeighbours(map, kf);
+    if (params_.local_bundle_adjustment && map.keyframes().size() > 2) problem = LocalBAProblem::build(kf, map, cam_, inv_sigma2_);
+  }
+  if (problem) problem->solve(params_.ba_iterations, interrupt);  // the expensive part, without the lock
+  std::lock_guard<std::mutex> lock(mutex);
+  if (problem) s.ba = problem->apply(map, orb_);
+  if (params_.keyframe_culling && !map.keyframe(kf).bad) s.culled_keyframes = cullKeyFrames(map, kf);
+  if (!map.keyframe(kf).bad) {
+    for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
+    map.updateConnections(kf);
+  }
   return s;
 }
 
@@ -194,7 +217,7 @@ int LocalMapper::cullKeyFrames(Map& map, long kf) {
   int culled = 0;
   long first = map.keyframes().empty() ? -1 : map.keyframes().begin()->first;
   for (long id : map.bestCovisible(kf, 1000000)) {
-    if (id == first || id == kf) continue;
+    if (id == first || id >= kf) continue;  // newer ones: a concurrent tracker may use them
     const KeyFrame& k = map.keyframe(id);
     int points = 0, redundant = 0;
     for (size_t i = 0; i < k.map_points.size(); ++i) {

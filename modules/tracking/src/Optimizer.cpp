@@ -1,5 +1,8 @@
 #include "orbis/tracking/Optimizer.h"
 
+#include <array>
+#include <functional>
+#include <memory>
 #include <set>
 
 #include "orbis/tracking/Factors.h"
@@ -98,82 +101,128 @@ int optimizePose(Frame& f, const Map& map, const StereoCamera& cam, const std::v
   return inliers;
 }
 
-LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
-                                   const features::OrbExtractor& orb, int iterations) {
-  LocalBAStats stats;
-  const Intrinsics K = intrinsics(cam);
-  std::set<long> local{keyframe};
-  for (long k : map.bestCovisible(keyframe, 20)) local.insert(k);
-  std::set<long> points;
-  for (long k : local)
-    for (long pid : map.keyframe(k).map_points)
-      if (pid >= 0 && map.pointIsGood(pid)) points.insert(pid);
-  std::set<long> fixed;
-  for (long pid : points)
-    for (const auto& [k, idx] : map.point(pid).observations)
-      if (!local.count(k)) fixed.insert(k);
-  // The first keyframe anchors the map.
-  const long first = map.keyframes().begin()->first;
+struct LocalBAProblem::Impl {
+  long first = -1;
+  Intrinsics K{};
+  std::set<long> local, fixed, points;
   std::map<long, std::array<double, 6>> poses;
   std::map<long, std::array<double, 3>> xyz;
-  for (long k : local) poseToParams(map.keyframe(k).T_cw, poses[k].data());
-  for (long k : fixed) poseToParams(map.keyframe(k).T_cw, poses[k].data());
-  for (long pid : points) {
-    const auto& p = map.point(pid).position;
-    xyz[pid] = {p.x(), p.y(), p.z()};
-  }
   struct Obs {
     long point, kf;
     int index;
     bool stereo;
+    Eigen::Vector3d measurement;
+    double inv_sigma2;
   };
   std::vector<Obs> observations;
   ceres::Problem problem;
-  for (long pid : points)
+};
+
+LocalBAProblem::LocalBAProblem() : impl_(std::make_unique<Impl>()) {}
+LocalBAProblem::~LocalBAProblem() = default;
+LocalBAProblem::LocalBAProblem(LocalBAProblem&&) noexcept = default;
+LocalBAProblem& LocalBAProblem::operator=(LocalBAProblem&&) noexcept = default;
+
+LocalBAProblem LocalBAProblem::build(long keyframe, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2) {
+  LocalBAProblem out;
+  Impl& b = *out.impl_;
+  b.K = intrinsics(cam);
+  b.local.insert(keyframe);
+  for (long k : map.bestCovisible(keyframe, 20)) b.local.insert(k);
+  for (long k : b.local)
+    for (long pid : map.keyframe(k).map_points)
+      if (pid >= 0 && map.pointIsGood(pid)) b.points.insert(pid);
+  for (long pid : b.points)
+    for (const auto& [k, idx] : map.point(pid).observations)
+      if (!b.local.count(k)) b.fixed.insert(k);
+  // The first keyframe anchors the map.
+  b.first = map.keyframes().begin()->first;
+  for (long k : b.local) poseToParams(map.keyframe(k).T_cw, b.poses[k].data());
+  for (long k : b.fixed) poseToParams(map.keyframe(k).T_cw, b.poses[k].data());
+  for (long pid : b.points) {
+    const auto& p = map.point(pid).position;
+    b.xyz[pid] = {p.x(), p.y(), p.z()};
+  }
+  for (long pid : b.points)
     for (const auto& [k, idx] : map.point(pid).observations) {
       const auto& kf = map.keyframe(k);
       const auto& kp = kf.features.keypoints[static_cast<size_t>(idx)];
-      const double w = std::sqrt(inv_sigma2[static_cast<size_t>(kp.octave)]);
+      const double info = inv_sigma2[static_cast<size_t>(kp.octave)];
+      const double w = std::sqrt(info);
       const bool stereo = kf.u_right[static_cast<size_t>(idx)] >= 0;
+      const Eigen::Vector3d m(kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(idx)]);
       ceres::LossFunction* loss = new ceres::HuberLoss(std::sqrt(stereo ? kChi2Stereo : kChi2Mono));
       if (stereo)
-        problem.AddResidualBlock(StereoFactor::create({kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(idx)]}, K, w), loss,
-                                 poses[k].data(), xyz[pid].data());
+        b.problem.AddResidualBlock(StereoFactor::create(m, b.K, w), loss, b.poses[k].data(), b.xyz[pid].data());
       else
-        problem.AddResidualBlock(MonoFactor::create({kp.pt.x, kp.pt.y}, K, w), loss, poses[k].data(), xyz[pid].data());
-      observations.push_back({pid, k, idx, stereo});
+        b.problem.AddResidualBlock(MonoFactor::create(m.head<2>(), b.K, w), loss, b.poses[k].data(), b.xyz[pid].data());
+      b.observations.push_back({pid, k, idx, stereo, m, info});
     }
-  for (auto& [k, p] : poses)
-    if (fixed.count(k) || k == first) problem.SetParameterBlockConstant(p.data());
+  for (auto& [k, p] : b.poses)
+    if (b.fixed.count(k) || k == b.first) b.problem.SetParameterBlockConstant(p.data());
+  return out;
+}
+
+namespace {
+/** Ends a solve early (keeping the current iterate) when `stop()` says so. */
+class StopCallback : public ceres::IterationCallback {
+ public:
+  explicit StopCallback(std::function<bool()> stop) : stop_(std::move(stop)) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return stop_ && stop_() ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  std::function<bool()> stop_;
+};
+}  // namespace
+
+void LocalBAProblem::solve(int iterations, const std::function<bool()>& stop) {
+  if (impl_->observations.empty()) return;
+  StopCallback callback(stop);
   ceres::Solver::Options opt;
+  if (stop) opt.callbacks.push_back(&callback);
   opt.max_num_iterations = iterations;
   opt.linear_solver_type = ceres::DENSE_SCHUR;
   opt.num_threads = 1;
   opt.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
-  ceres::Solve(opt, &problem, &summary);
-  stats.keyframes = local.size();
-  stats.fixed_keyframes = fixed.size();
-  stats.points = points.size();
-  stats.observations = observations.size();
-  // Write back, then drop observations that are outliers at the solution.
-  for (long k : local)
-    if (k != first) map.keyframe(k).T_cw = paramsToPose(poses[k].data());
-  for (long pid : points) map.point(pid).position = Eigen::Vector3d(xyz[pid][0], xyz[pid][1], xyz[pid][2]);
-  for (const auto& o : observations) {
-    if (!map.pointIsGood(o.point)) continue;
-    const auto& kf = map.keyframe(o.kf);
-    const auto& kp = kf.features.keypoints[static_cast<size_t>(o.index)];
-    const Eigen::Vector3d obs(kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(o.index)]);
-    const double c = chi2(kf.T_cw, map.point(o.point).position, K, obs, o.stereo, inv_sigma2[static_cast<size_t>(kp.octave)]);
+  ceres::Solve(opt, &impl_->problem, &summary);
+}
+
+LocalBAStats LocalBAProblem::apply(Map& map, const features::OrbExtractor& orb) {
+  Impl& b = *impl_;
+  LocalBAStats stats;
+  stats.keyframes = b.local.size();
+  stats.fixed_keyframes = b.fixed.size();
+  stats.points = b.points.size();
+  stats.observations = b.observations.size();
+  // Write back what still exists (a concurrent tracker may have changed the map meanwhile),
+  // then drop observations that are outliers at the solution.
+  for (long k : b.local)
+    if (k != b.first && map.keyframes().count(k) && !map.keyframe(k).bad) map.keyframe(k).T_cw = paramsToPose(b.poses[k].data());
+  for (long pid : b.points)
+    if (map.pointIsGood(pid)) map.point(pid).position = Eigen::Vector3d(b.xyz[pid][0], b.xyz[pid][1], b.xyz[pid][2]);
+  for (const auto& o : b.observations) {
+    if (!map.pointIsGood(o.point) || map.keyframe(o.kf).bad) continue;
+    const auto obs = map.point(o.point).observations.find(o.kf);
+    if (obs == map.point(o.point).observations.end() || obs->second != o.index) continue;
+    const double c = chi2(map.keyframe(o.kf).T_cw, map.point(o.point).position, b.K, o.measurement, o.stereo, o.inv_sigma2);
     if (c > (o.stereo ? kChi2Stereo : kChi2Mono)) {
       map.eraseObservation(o.point, o.kf);
       ++stats.outliers_removed;
     }
   }
-  for (long pid : points)
+  for (long pid : b.points)
     if (map.pointIsGood(pid)) map.updatePoint(pid, orb);
   return stats;
+}
+
+LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
+                                   const features::OrbExtractor& orb, int iterations) {
+  auto problem = LocalBAProblem::build(keyframe, map, cam, inv_sigma2);
+  problem.solve(iterations);
+  return problem.apply(map, orb);
 }
 
 }  // namespace orbis::tracking

@@ -327,9 +327,56 @@ void Tracker::startNewMap() {
   mapper_.reset();
 }
 
+Tracker::~Tracker() { finishMapping(); }
+
+void Tracker::startConcurrentMapping(size_t capacity) {
+  queue_capacity_ = std::max<size_t>(1, capacity);
+  launchMapper();
+}
+
+void Tracker::launchMapper() {
+  kf_queue_ = std::make_unique<core::BoundedQueue<long>>(queue_capacity_);
+  Map* map = map_.get();
+  core::BoundedQueue<long>* queue = kf_queue_.get();
+  mapper_thread_ = std::thread([this, map, queue] {
+    while (auto kf = queue->pop())
+      mapper_.processConcurrently(*map, *kf, map->mutex(), [queue] { return queue->size() > 0; });
+  });
+}
+
+void Tracker::finishMapping() {
+  if (!kf_queue_) return;
+  kf_queue_->close();  // pop() drains what is queued, then ends
+  if (mapper_thread_.joinable()) mapper_thread_.join();
+  kf_queue_.reset();
+}
+
 TrackResult Tracker::track(Frame f, const FramePrior& prior) {
-  TrackResult r;
   prior_ = prior;
+  if (!kf_queue_) return trackLocked(std::move(f));
+  TrackResult r;
+  {
+    std::lock_guard<std::mutex> lock(map_->mutex());
+    r = trackLocked(std::move(f));
+  }
+  if (pending_push_ >= 0) {
+    kf_queue_->push(pending_push_);  // may wait for the mapper (it needs the lock we released)
+    pending_push_ = -1;
+  }
+  if (new_map_requested_) {  // outside the lock: the mapper finishes the old map first
+    new_map_requested_ = false;
+    finishMapping();
+    startNewMap();
+    launchMapper();
+  }
+  return r;
+}
+
+TrackResult Tracker::trackLocked(Frame f) {
+  TrackResult r;
+  // A concurrent mapper may have culled the reference keyframe since the last frame.
+  if (reference_kf_ >= 0 && map_->keyframe(reference_kf_).bad && last_kf_ >= 0 && !map_->keyframe(last_kf_).bad)
+    reference_kf_ = last_kf_;
   using clock = std::chrono::steady_clock;
   if (state_ == TrackingState::NotInitialized) {
     if (initialise(f)) {
@@ -447,10 +494,16 @@ TrackResult Tracker::track(Frame f, const FramePrior& prior) {
     } else {
       have_velocity_ = false;
     }
-    if (needKeyFrame(f, inliers)) {
+    // Real-time mode: no keyframe while the mapper's queue is full, unless tracking is weak; then
+    // the keyframe is inserted and the tracker waits for room in the queue (back pressure).
+    const bool room = !kf_queue_ || kf_queue_->size() < kf_queue_->capacity();
+    if (needKeyFrame(f, inliers) && (room || inliers < params_.weak_tracking_inliers)) {
       auto tm = clock::now();
       insertKeyFrame(f);
-      r.mapping = mapper_.process(*map_, last_kf_);
+      if (kf_queue_)
+        pending_push_ = last_kf_;  // pushed by track() once the map's lock is released
+      else
+        r.mapping = mapper_.process(*map_, last_kf_);
       r.keyframe = true;
       r.ms_mapping = msSince(tm);
     }
@@ -466,9 +519,14 @@ TrackResult Tracker::track(Frame f, const FramePrior& prior) {
     }
     have_velocity_ = false;
     if (lost_since_ >= 0 && f.time_s - lost_since_ > params_.lost_new_map_s) {
-      startNewMap();
       r.state = TrackingState::Lost;
-      r.map_index = map_index_;
+      if (kf_queue_) {
+        new_map_requested_ = true;
+        r.map_index = map_index_ + 1;
+      } else {
+        startNewMap();
+        r.map_index = map_index_;
+      }
       return r;
     }
   }

@@ -24,6 +24,18 @@ class BoundedQueue {
     not_empty_.notify_one();
     return true;
   }
+  /** Never waits: false when full or closed. */
+  bool tryPush(T item) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (closed_ || items_.size() >= capacity_) return false;
+    items_.push_back(std::move(item));
+    not_empty_.notify_one();
+    return true;
+  }
+  size_t size() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return items_.size();
+  }
   /** nullopt once the queue is closed and drained. */
   std::optional<T> pop() {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -46,7 +58,7 @@ class BoundedQueue {
   size_t capacity_;
   std::deque<T> items_;
   bool closed_ = false;
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   std::condition_variable not_full_, not_empty_;
 };
 

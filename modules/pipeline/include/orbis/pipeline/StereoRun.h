@@ -52,9 +52,10 @@ struct RunSummary {
 };
 
 /** Runs the log; `stop` is polled between frames (Ctrl-C); outputs are written either way.
- * `progress(done, total)` is called after every frame. `threads` > 0: reading, decoding and
+ * `progress(done, total)` is called after every frame. `threads` >= 1: reading, decoding and
  * feature extraction run on their own thread ahead of tracking, through a bounded queue of
- * 2 x threads frames (same results as sequential; the local mapper still runs inside tracking). */
+ * 2 x threads frames (same results as sequential). `threads` >= 2: also local mapping on its own
+ * thread (real-time mode: keyframes are skipped while the mapper is busy; not deterministic). */
 RunSummary runStereo(const RunConfig& config, const std::string& rawlog, const std::string& out_dir,
                      const std::atomic<bool>* stop = nullptr,
                      const std::function<void(size_t, size_t)>& progress = {}, int threads = 0);

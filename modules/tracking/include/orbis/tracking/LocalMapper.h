@@ -10,6 +10,8 @@
  */
 #pragma once
 
+#include <functional>
+#include <mutex>
 #include <vector>
 
 #include "orbis/core/Params.h"
@@ -48,6 +50,10 @@ class LocalMapper {
   /** Points created with the keyframe that the next keyframes will check. */
   void addRecentPoint(long point) { recent_.push_back(point); }
   LocalMappingStats process(Map& map, long keyframe);
+  /** The same steps for a mapper thread: holds `lock` for everything but the BA solve, so the
+   * tracker can run meanwhile. */
+  LocalMappingStats processConcurrently(Map& map, long keyframe, std::mutex& lock,
+                                        const std::function<bool()>& interrupt_ba = {});
   void reset() { recent_.clear(); }
 
  private:

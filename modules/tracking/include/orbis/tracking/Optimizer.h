@@ -5,6 +5,9 @@
  */
 #pragma once
 
+#include <functional>
+#include <memory>
+
 #include "orbis/tracking/Frame.h"
 #include "orbis/tracking/Map.h"
 
@@ -15,6 +18,26 @@ int optimizePose(Frame& frame, const Map& map, const StereoCamera& cam, const st
 
 struct LocalBAStats {
   size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0;
+};
+
+/** Local BA in three steps, so that a concurrent mapper holds the map's lock only to build and
+ * to apply: build() copies poses, points and observations out of the map; solve() needs no
+ * lock; apply() writes back what still exists and removes outlier observations. */
+class LocalBAProblem {
+ public:
+  static LocalBAProblem build(long keyframe, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2);
+  /** `stop` (optional) is asked after every iteration; true ends the solve with the current
+   * iterate (ORB-SLAM interrupts local BA when a new keyframe arrives). */
+  void solve(int iterations, const std::function<bool()>& stop = {});
+  LocalBAStats apply(Map& map, const features::OrbExtractor& orb);
+  ~LocalBAProblem();
+  LocalBAProblem(LocalBAProblem&&) noexcept;
+  LocalBAProblem& operator=(LocalBAProblem&&) noexcept;
+
+ private:
+  LocalBAProblem();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 /** Bundle adjustment of `keyframe` and its covisible keyframes and their points; keyframes that

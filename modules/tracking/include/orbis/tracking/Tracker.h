@@ -15,9 +15,11 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <thread>
 #include <string>
 #include <vector>
 
+#include "orbis/core/BoundedQueue.h"
 #include "orbis/core/Params.h"
 #include "orbis/features/Vocabulary.h"
 #include "orbis/tracking/Frame.h"
@@ -83,6 +85,13 @@ class Tracker {
   Tracker(const TrackingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb,
           const features::Vocabulary* vocabulary = nullptr, const LocalMappingParams& mapping = {});
   TrackResult track(Frame frame, const FramePrior& prior = {});
+  /** Real-time mode: local mapping on its own thread, fed through a bounded queue of keyframes;
+   * a keyframe is not inserted while the queue is full (ORB-SLAM's AcceptKeyFrames). The map's
+   * mutex guards it; results are no longer deterministic. Call before the first frame. */
+  void startConcurrentMapping(size_t queue_capacity = 3);
+  /** Waits for the mapper thread to process its queue and stops it (before reading the map). */
+  void finishMapping();
+  ~Tracker();
   Map& map() { return *map_; }
   const Map& map() const { return *map_; }
   /** Maps abandoned after long losses, oldest first. */
@@ -90,6 +99,7 @@ class Tracker {
   TrackingState state() const { return state_; }
 
  private:
+  TrackResult trackLocked(Frame frame);
   bool initialise(Frame& f);
   bool trackMotionModel(Frame& f, int& matches);
   bool trackFromPrior(Frame& f, int& matches);
@@ -110,6 +120,12 @@ class Tracker {
   std::vector<std::unique_ptr<Map>> previous_;
   TrackingState state_ = TrackingState::NotInitialized;
   FramePrior prior_;  ///< of the frame being tracked
+  std::unique_ptr<core::BoundedQueue<long>> kf_queue_;
+  std::thread mapper_thread_;
+  size_t queue_capacity_ = 0;
+  bool new_map_requested_ = false;
+  long pending_push_ = -1;
+  void launchMapper();
   Frame last_;
   bool have_last_ = false, have_velocity_ = false;
   Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();
