@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <exception>
 #include <thread>
 
 #include "GnssAssist.h"
@@ -305,15 +306,29 @@ RunSummary runStereo(const RunConfig& cfg, const std::string& rawlog, const std:
     produce(consume);
   } else {
     core::BoundedQueue<Prepared> queue(static_cast<size_t>(2 * threads));
+    std::exception_ptr producer_error;
     std::thread producer([&] {
-      produce([&](Prepared&& p) { return queue.push(std::move(p)); });
+      try {
+        produce([&](Prepared&& p) { return queue.push(std::move(p)); });
+      } catch (...) {  // not an InputError: rethrown below, after the thread has ended
+        producer_error = std::current_exception();
+      }
       queue.close();
     });
-    while (auto p = queue.pop())
-      if (!consume(std::move(*p))) break;
-    cancel = true;
-    queue.close();
-    producer.join();
+    auto stopProducer = [&] {
+      cancel = true;
+      queue.close();
+      producer.join();
+    };
+    try {
+      while (auto p = queue.pop())
+        if (!consume(std::move(*p))) break;
+    } catch (...) {
+      stopProducer();
+      throw;
+    }
+    stopProducer();
+    if (producer_error) std::rethrow_exception(producer_error);
   }
   if (tracker) tracker->finishMapping();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

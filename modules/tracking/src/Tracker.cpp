@@ -339,8 +339,14 @@ void Tracker::launchMapper() {
   Map* map = map_.get();
   core::BoundedQueue<long>* queue = kf_queue_.get();
   mapper_thread_ = std::thread([this, map, queue] {
-    while (auto kf = queue->pop())
-      mapper_.processConcurrently(*map, *kf, map->mutex(), [queue] { return queue->size() > 0; });
+    try {
+      while (auto kf = queue->pop())
+        mapper_.processConcurrently(*map, *kf, map->mutex(), [queue] { return queue->size() > 0; });
+    } catch (...) {  // reported by the next track() call rather than terminating the program
+      mapper_error_ = std::current_exception();
+      mapper_failed_.store(true, std::memory_order_release);
+      queue->close();
+    }
   });
 }
 
@@ -354,13 +360,18 @@ void Tracker::finishMapping() {
 TrackResult Tracker::track(Frame f, const FramePrior& prior) {
   prior_ = prior;
   if (!kf_queue_) return trackLocked(std::move(f));
+  if (mapper_failed_.load(std::memory_order_acquire)) {
+    finishMapping();  // joins the thread: mapper_error_ is safe to read
+    mapper_failed_ = false;
+    std::rethrow_exception(mapper_error_);
+  }
   TrackResult r;
   {
     std::lock_guard<std::mutex> lock(map_->mutex());
     r = trackLocked(std::move(f));
   }
   if (pending_push_ >= 0) {
-    kf_queue_->push(pending_push_);  // may wait for the mapper (it needs the lock we released)
+    kf_queue_->push(pending_push_);  // false if the mapper failed: reported next frame  // may wait for the mapper (it needs the lock we released)
     pending_push_ = -1;
   }
   if (new_map_requested_) {  // outside the lock: the mapper finishes the old map first

@@ -12,6 +12,8 @@
  */
 #pragma once
 
+#include <atomic>
+#include <exception>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -125,6 +127,8 @@ class Tracker {
   size_t queue_capacity_ = 0;
   bool new_map_requested_ = false;
   long pending_push_ = -1;
+  std::exception_ptr mapper_error_;
+  std::atomic<bool> mapper_failed_{false};
   void launchMapper();
   Frame last_;
   bool have_last_ = false, have_velocity_ = false;
