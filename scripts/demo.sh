@@ -22,5 +22,5 @@ echo
 echo "Results:"
 echo "  $OUT/car/car.rawlog (+ car_Images/, car_gt_camera.tum, car_gt_body.tum, car_gps_truth.csv, car_grid.pgm)"
 echo "  $OUT/car/inspect/          summary, GPS track (KML/GeoJSON/CSV), timeline, contact sheet"
-echo "  $OUT/car/run/              trajectory (TUM, KITTI), keyframes, frames.csv, summary.json, eval.txt, trajectory.png"
+echo "  $OUT/car/run/              trajectory (TUM, KITTI, lat/lon CSV, KML, GeoJSON), keyframes, frames.csv, summary.json, eval.txt, trajectory.png"
 echo "  $OUT/sample_gps_imu/       summary, GPS track, timeline of the GPS+IMU sample"
