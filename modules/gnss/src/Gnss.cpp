@@ -30,11 +30,15 @@ void GnssParams::describe(core::ParamTable& t) {
   t.add("align_every_keyframes", align_every_keyframes, "re-estimate the alignment after this many new keyframes").min(1);
 }
 
-void GnssParams::checkConsistency(std::vector<std::string>& problems) const {
-  if (origin.empty()) return;
+std::optional<Eigen::Vector3d> GnssParams::originLatLonAlt() const {
   std::istringstream in(origin);
   double lat, lon, alt;
-  if (!(in >> lat >> lon >> alt) || std::abs(lat) > 90 || std::abs(lon) > 180)
+  if (!(in >> lat >> lon >> alt) || std::abs(lat) > 90 || std::abs(lon) > 180) return std::nullopt;
+  return Eigen::Vector3d(lat, lon, alt);
+}
+
+void GnssParams::checkConsistency(std::vector<std::string>& problems) const {
+  if (!origin.empty() && !originLatLonAlt())
     problems.push_back("[gnss] origin must be \"lat_deg lon_deg alt_m\" with |lat| <= 90 and |lon| <= 180, got \"" + origin + "\"");
 }
 
@@ -53,19 +57,14 @@ std::string toString(Rejection r) {
 
 FixFilter::FixFilter(const GnssParams& p) : params_(p) {
   params_.validate();
-  if (!params_.origin.empty()) {
-    std::istringstream in(params_.origin);
-    double lat, lon, alt;
-    in >> lat >> lon >> alt;
-    frame_.emplace(lat, lon, alt);
-  }
+  if (const auto o = params_.origin.empty() ? std::nullopt : params_.originLatLonAlt()) frame_.emplace(o->x(), o->y(), o->z());
 }
 
 std::optional<Rejection> FixFilter::check(const io::GpsFix& f, double sigma) const {
   if (!f.hasPosition() || !std::isfinite(f.time_s)) return Rejection::NoPosition;
   if (std::abs(f.latitude_deg) < 1e-9 && std::abs(f.longitude_deg) < 1e-9) return Rejection::ZeroCoordinates;
   if (std::abs(f.latitude_deg) > 90 || std::abs(f.longitude_deg) > 180) return Rejection::NoPosition;
-  if (f.fix_quality < params_.min_fix_quality || f.fix_quality == io::kFixInvalid) return Rejection::FixQuality;
+  if (f.fix_quality < params_.min_fix_quality) return Rejection::FixQuality;  // min_fix_quality >= 1 rejects kFixInvalid
   if (std::isfinite(f.hdop) && f.hdop > params_.max_hdop) return Rejection::Hdop;
   if (sigma > params_.max_sigma_m) return Rejection::Sigma;
   if (last_ && f.time_s <= last_->time_s) return Rejection::StaleTime;

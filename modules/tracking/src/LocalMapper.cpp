@@ -31,42 +31,36 @@ LocalMapper::LocalMapper(const LocalMappingParams& p, const StereoCamera& cam, c
 }
 
 LocalMappingStats LocalMapper::process(Map& map, long kf) {
-  LocalMappingStats s;
-  using clock = std::chrono::steady_clock;
-  auto ms = [](clock::time_point t0) { return std::chrono::duration<double, std::milli>(clock::now() - t0).count(); };
-  s.culled_points = cullPoints(map, kf);
-  auto t = clock::now();
-  if (params_.triangulation && !map.keyframe(kf).fv.empty()) s.triangulated = triangulate(map, kf);
-  s.ms_triangulation = ms(t);
-  t = clock::now();
-  if (params_.fuse) s.fused = fuseNeighbours(map, kf);
-  s.ms_fuse = ms(t);
-  t = clock::now();
-  if (params_.local_bundle_adjustment && map.keyframes().size() > 2) s.ba = localBundleAdjustment(kf, map, cam_, inv_sigma2_, orb_, params_.ba_iterations);
-  s.ms_bundle_adjustment = ms(t);
-  t = clock::now();
-  if (params_.keyframe_culling) s.culled_keyframes = cullKeyFrames(map, kf);
-  s.ms_keyframe_culling = ms(t);
-  for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
-  map.updateConnections(kf);
-  return s;
+  std::mutex unshared;  // sequential mode: nobody else touches the map
+  return processConcurrently(map, kf, unshared);
 }
 
 LocalMappingStats LocalMapper::processConcurrently(Map& map, long kf, std::mutex& mutex, const std::function<bool()>& interrupt) {
   LocalMappingStats s;
+  using clock = std::chrono::steady_clock;
+  auto ms = [](clock::time_point t0) { return std::chrono::duration<double, std::milli>(clock::now() - t0).count(); };
   std::optional<LocalBAProblem> problem;
+  clock::time_point t_ba;
   {
     std::lock_guard<std::mutex> lock(mutex);
     if (!map.keyframes().count(kf) || map.keyframe(kf).bad) return s;
     s.culled_points = cullPoints(map, kf);
+    auto t = clock::now();
     if (params_.triangulation && !map.keyframe(kf).fv.empty()) s.triangulated = triangulate(map, kf);
+    s.ms_triangulation = ms(t);
+    t = clock::now();
     if (params_.fuse) s.fused = fuseNeighbours(map, kf);
+    s.ms_fuse = ms(t);
+    t_ba = clock::now();
     if (params_.local_bundle_adjustment && map.keyframes().size() > 2) problem = LocalBAProblem::build(kf, map, cam_, inv_sigma2_);
   }
   if (problem) problem->solve(params_.ba_iterations, interrupt);  // the expensive part, without the lock
   std::lock_guard<std::mutex> lock(mutex);
   if (problem) s.ba = problem->apply(map, orb_);
+  s.ms_bundle_adjustment = ms(t_ba);
+  const auto t = clock::now();
   if (params_.keyframe_culling && !map.keyframe(kf).bad) s.culled_keyframes = cullKeyFrames(map, kf);
+  s.ms_keyframe_culling = ms(t);
   if (!map.keyframe(kf).bad) {
     for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
     map.updateConnections(kf);

@@ -141,62 +141,39 @@ int searchByProjection(Frame& f, const std::vector<long>& points, Map& map, cons
   return found;
 }
 
-int searchKeyFrame(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
-  std::fill(f.map_points.begin(), f.map_points.end(), -1);
-  std::vector<int> best_for_frame(f.size(), 257), source(f.size(), -1);
-  int found = 0;
-  for (size_t i = 0; i < kf.map_points.size(); ++i) {
-    const long pid = kf.map_points[i];
-    if (pid < 0 || !map.pointIsGood(pid)) continue;
-    const cv::Mat d0 = kf.features.descriptors.row(static_cast<int>(i));
-    int best = 256, second = 256, best_j = -1;
-    for (int j = 0; j < static_cast<int>(f.size()); ++j) {
-      const int d = features::descriptorDistance(d0, f.features.descriptors.row(j));
-      if (d < best) {
-        second = best;
-        best = d;
-        best_j = j;
-      } else if (d < second) {
-        second = d;
-      }
+namespace {
+/** Calls fn(kf1 indices, kf2 indices) for every vocabulary node both feature vectors share. */
+template <class Fn>
+void forEachSharedNode(const features::FeatureVector& a, const features::FeatureVector& b, Fn fn) {
+  auto ia = a.begin();
+  auto ib = b.begin();
+  while (ia != a.end() && ib != b.end()) {
+    if (ia->first < ib->first) {
+      ++ia;
+    } else if (ib->first < ia->first) {
+      ++ib;
+    } else {
+      fn(ia->second, ib->second);
+      ++ia;
+      ++ib;
     }
-    if (best_j < 0 || best > kThLow || best > ratio * second) continue;
-    if (best >= best_for_frame[static_cast<size_t>(best_j)]) continue;
-    best_for_frame[static_cast<size_t>(best_j)] = best;
-    f.map_points[static_cast<size_t>(best_j)] = pid;
-    source[static_cast<size_t>(best_j)] = static_cast<int>(i);
   }
-  RotationConsistency rotation;
-  for (int j = 0; j < static_cast<int>(f.size()); ++j)
-    if (f.map_points[static_cast<size_t>(j)] >= 0)
-      rotation.add(kf.features.keypoints[static_cast<size_t>(source[static_cast<size_t>(j)])].angle,
-                   f.features.keypoints[static_cast<size_t>(j)].angle, j);
-  for (int j : rotation.rejected()) f.map_points[static_cast<size_t>(j)] = -1;
-  for (long pid : f.map_points) found += pid >= 0 ? 1 : 0;
-  return found;
 }
 
-int searchByBoW(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
-  if (f.fv.empty() || kf.fv.empty()) return searchKeyFrame(f, kf, map, ratio);
+/** Keyframe map points to frame keypoints, comparing each keyframe feature of a group only with
+ * the frame features of the same group (ratio test, distance <= kThLow, one match per frame
+ * keypoint, rotation check). `for_each_group(fn)` calls fn(keyframe indices, frame indices). */
+template <class Groups>
+int matchKeyFrameGroups(Frame& f, const KeyFrame& kf, const Map& map, double ratio, Groups for_each_group) {
   std::fill(f.map_points.begin(), f.map_points.end(), -1);
   std::vector<int> best_for_frame(f.size(), 257), source(f.size(), -1);
-  auto kit = kf.fv.begin();
-  auto fit = f.fv.begin();
-  while (kit != kf.fv.end() && fit != f.fv.end()) {
-    if (kit->first < fit->first) {
-      ++kit;
-      continue;
-    }
-    if (fit->first < kit->first) {
-      ++fit;
-      continue;
-    }
-    for (int i : kit->second) {
+  for_each_group([&](const std::vector<int>& kf_indices, const std::vector<int>& frame_indices) {
+    for (int i : kf_indices) {
       const long pid = kf.map_points[static_cast<size_t>(i)];
       if (pid < 0 || !map.pointIsGood(pid)) continue;
       const cv::Mat d0 = kf.features.descriptors.row(i);
       int best = 256, second = 256, best_j = -1;
-      for (int j : fit->second) {
+      for (int j : frame_indices) {
         const int d = features::descriptorDistance(d0, f.features.descriptors.row(j));
         if (d < best) {
           second = best;
@@ -212,9 +189,7 @@ int searchByBoW(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
       f.map_points[static_cast<size_t>(best_j)] = pid;
       source[static_cast<size_t>(best_j)] = i;
     }
-    ++kit;
-    ++fit;
-  }
+  });
   RotationConsistency rotation;
   for (int j = 0; j < static_cast<int>(f.size()); ++j)
     if (f.map_points[static_cast<size_t>(j)] >= 0)
@@ -226,6 +201,23 @@ int searchByBoW(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
   return found;
 }
 
+std::vector<int> allIndices(size_t n) {
+  std::vector<int> v(n);
+  for (size_t i = 0; i < n; ++i) v[i] = static_cast<int>(i);
+  return v;
+}
+}  // namespace
+
+int searchKeyFrame(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
+  const std::vector<int> kf_all = allIndices(kf.map_points.size()), frame_all = allIndices(f.size());
+  return matchKeyFrameGroups(f, kf, map, ratio, [&](auto fn) { fn(kf_all, frame_all); });
+}
+
+int searchByBoW(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
+  if (f.fv.empty() || kf.fv.empty()) return searchKeyFrame(f, kf, map, ratio);
+  return matchKeyFrameGroups(f, kf, map, ratio, [&](auto fn) { forEachSharedNode(kf.fv, f.fv, fn); });
+}
+
 std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, const KeyFrame& kf2, const Eigen::Matrix3d& F12,
                                                         const features::OrbExtractor& orb, const StereoCamera& cam) {
   // Epipole of camera 1 in image 2: monocular pairs too close to it have no parallax.
@@ -233,18 +225,8 @@ std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, con
   const double ex = cam.fx * c1_in_2.x() / c1_in_2.z() + cam.cx, ey = cam.fy * c1_in_2.y() / c1_in_2.z() + cam.cy;
   std::vector<int> match12(kf1.features.keypoints.size(), -1), best_dist2(kf2.features.keypoints.size(), 257);
   std::vector<int> owner2(kf2.features.keypoints.size(), -1);
-  auto it1 = kf1.fv.begin();
-  auto it2 = kf2.fv.begin();
-  while (it1 != kf1.fv.end() && it2 != kf2.fv.end()) {
-    if (it1->first < it2->first) {
-      ++it1;
-      continue;
-    }
-    if (it2->first < it1->first) {
-      ++it2;
-      continue;
-    }
-    for (int i1 : it1->second) {
+  forEachSharedNode(kf1.fv, kf2.fv, [&](const std::vector<int>& nodes1, const std::vector<int>& nodes2) {
+    for (int i1 : nodes1) {
       if (kf1.map_points[static_cast<size_t>(i1)] >= 0) continue;
       const auto& k1 = kf1.features.keypoints[static_cast<size_t>(i1)];
       const bool stereo1 = kf1.stereo(i1);
@@ -253,7 +235,7 @@ std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, con
       if (line_norm2 <= 0) continue;
       const cv::Mat d1 = kf1.features.descriptors.row(i1);
       int best = kThLow + 1, best_i2 = -1;
-      for (int i2 : it2->second) {
+      for (int i2 : nodes2) {
         if (kf2.map_points[static_cast<size_t>(i2)] >= 0) continue;
         const int d = features::descriptorDistance(d1, kf2.features.descriptors.row(i2));
         if (d > kThLow || d >= best) continue;
@@ -274,9 +256,7 @@ std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, con
       owner2[static_cast<size_t>(best_i2)] = i1;
       match12[static_cast<size_t>(i1)] = best_i2;
     }
-    ++it1;
-    ++it2;
-  }
+  });
   RotationConsistency rotation;
   for (int i1 = 0; i1 < static_cast<int>(match12.size()); ++i1)
     if (match12[static_cast<size_t>(i1)] >= 0)

@@ -218,11 +218,4 @@ LocalBAStats LocalBAProblem::apply(Map& map, const features::OrbExtractor& orb) 
   return stats;
 }
 
-LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
-                                   const features::OrbExtractor& orb, int iterations) {
-  auto problem = LocalBAProblem::build(keyframe, map, cam, inv_sigma2);
-  problem.solve(iterations);
-  return problem.apply(map, orb);
-}
-
 }  // namespace orbis::tracking

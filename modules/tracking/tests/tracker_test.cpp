@@ -8,46 +8,61 @@
 
 using namespace orbis;
 
-TEST(Tracker, FollowsASimulatedCarWithinBounds) {
+namespace {
+/** The default simulated city seen by the default stereo rig, rendered frame by frame. */
+struct SimRig {
   sim::SimConfig c;
-  const sim::World world = sim::buildWorld(c);
-  const sim::Route route = sim::buildRoute(c);
-  const auto cam_model = sim::cameraModel(c.camera);
-  const sim::Renderer renderer(world, cam_model);
-  const auto light = sim::lighting(c.photometry);
-  const Eigen::Isometry3d T_bl = sim::cameraMount(c.camera);
-  Eigen::Isometry3d T_lr = Eigen::Isometry3d::Identity();
-  T_lr.translation().x() = c.camera.baseline_m;
+  sim::World world = sim::buildWorld(c);
+  sim::Route route = sim::buildRoute(c);
+  sim::CameraModel cam_model = sim::cameraModel(c.camera);
+  sim::Renderer renderer{world, cam_model};
+  sim::Lighting light = sim::lighting(c.photometry);
+  Eigen::Isometry3d T_bl = sim::cameraMount(c.camera);
   tracking::StereoCamera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, c.camera.baseline_m, cam_model.width, cam_model.height};
-  features::OrbParams op;
-  op.features = 1200;
-  features::OrbExtractor orb(op);
-  features::StereoMatcher stereo(features::StereoParams{}, orb);
-  tracking::Tracker tracker(tracking::TrackingParams{}, cam, orb);
-  const Eigen::Isometry3d T_w0 = route.at(0).pose() * T_bl;  // estimate starts at identity
+  features::OrbExtractor orb{[] {
+    features::OrbParams op;
+    op.features = 1200;
+    return op;
+  }()};
+  features::StereoMatcher stereo{features::StereoParams{}, orb};
+  Eigen::Isometry3d T_w0 = route.at(0).pose() * T_bl;  // the estimate starts at identity
+
+  /** Frame `id` stamped `stamp`, rendered at the route pose of time `pose_time`. */
+  tracking::Frame frame(long id, double stamp, double pose_time) const {
+    const Eigen::Isometry3d T_wl = route.at(pose_time).pose() * T_bl;
+    Eigen::Isometry3d T_lr = Eigen::Isometry3d::Identity();
+    T_lr.translation().x() = c.camera.baseline_m;
+    sim::RenderResult L, R;
+    renderer.render(T_wl, light, L);
+    renderer.render(T_wl * T_lr, light, R);
+    sim::Random rng = sim::Random::derived(1, 9, static_cast<uint64_t>(id));
+    const cv::Mat left = sim::exposeImage(L.radiance, 1.0, 1.0, 2.0, rng), right = sim::exposeImage(R.radiance, 1.0, 1.0, 2.0, rng);
+    return tracking::makeStereoFrame(id, stamp, left, right, cam, orb, stereo);
+  }
+  /** The true left-camera pose at `t` in the estimate's frame. */
+  Eigen::Isometry3d truth(double t) const { return T_w0.inverse() * route.at(t).pose() * T_bl; }
+};
+}  // namespace
+
+TEST(Tracker, FollowsASimulatedCarWithinBounds) {
+  const SimRig rig;
+  tracking::Tracker tracker(tracking::TrackingParams{}, rig.cam, rig.orb);
   double worst = 0, last_err = 0;
   int keyframes = 0, ok = 0;
   std::vector<int> inliers;
   const int frames = 120;  // 12 s at 10 Hz, through the first corner
   for (int i = 0; i < frames; ++i) {
-    const double t = i / c.camera.rate_hz;
-    const Eigen::Isometry3d T_wl = route.at(t).pose() * T_bl;
-    sim::RenderResult L, R;
-    renderer.render(T_wl, light, L);
-    renderer.render(T_wl * T_lr, light, R);
-    sim::Random rng = sim::Random::derived(1, 9, static_cast<uint64_t>(i));
-    const cv::Mat left = sim::exposeImage(L.radiance, 1.0, 1.0, 2.0, rng), right = sim::exposeImage(R.radiance, 1.0, 1.0, 2.0, rng);
-    auto frame = tracking::makeStereoFrame(i, t, left, right, cam, orb, stereo);
-    const auto res = tracker.track(std::move(frame));
+    const double t = i / rig.c.camera.rate_hz;
+    const auto res = tracker.track(rig.frame(i, t, t));
     if (res.state == tracking::TrackingState::Ok) ++ok;
     if (res.keyframe) ++keyframes;
     inliers.push_back(res.inliers);
-    const Eigen::Isometry3d gt = T_w0.inverse() * T_wl;  // ground truth in the first camera's frame
+    const Eigen::Isometry3d gt = rig.truth(t);  // ground truth in the first camera's frame
     const double err = (res.T_wc.translation() - gt.translation()).norm();
     worst = std::max(worst, err);
     last_err = err;
   }
-  const double travelled = route.at((frames - 1) / c.camera.rate_hz).s;
+  const double travelled = rig.route.at((frames - 1) / rig.c.camera.rate_hz).s;
   std::sort(inliers.begin(), inliers.end());
   std::printf("tracker: median inliers %d\n", inliers[inliers.size() / 2]);
   std::printf("tracker: %d/%d frames OK, %d keyframes, %zu map points, worst position error %.3f m, final %.3f m over %.1f m\n",
@@ -57,50 +72,26 @@ TEST(Tracker, FollowsASimulatedCarWithinBounds) {
 }
 
 TEST(Tracker, GpsPriorBridgesAGapAndPicksRelocalisationCandidatesNearIt) {
-  sim::SimConfig c;
-  const sim::World world = sim::buildWorld(c);
-  const sim::Route route = sim::buildRoute(c);
-  const auto cam_model = sim::cameraModel(c.camera);
-  const sim::Renderer renderer(world, cam_model);
-  const auto light = sim::lighting(c.photometry);
-  const Eigen::Isometry3d T_bl = sim::cameraMount(c.camera);
-  Eigen::Isometry3d T_lr = Eigen::Isometry3d::Identity();
-  T_lr.translation().x() = c.camera.baseline_m;
-  tracking::StereoCamera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, c.camera.baseline_m, cam_model.width, cam_model.height};
-  features::OrbParams op;
-  op.features = 1200;
-  features::OrbExtractor orb(op);
-  features::StereoMatcher stereo(features::StereoParams{}, orb);
+  const SimRig rig;
   const auto voc = features::Vocabulary::load(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/vocab/orbis_k10l4.voc");
-  tracking::Tracker tracker(tracking::TrackingParams{}, cam, orb, &voc);
-  const Eigen::Isometry3d T_w0 = route.at(0).pose() * T_bl;
-  auto frameAt = [&](long id, double stamp, double pose_time) {
-    const Eigen::Isometry3d T_wl = route.at(pose_time).pose() * T_bl;
-    sim::RenderResult L, R;
-    renderer.render(T_wl, light, L);
-    renderer.render(T_wl * T_lr, light, R);
-    sim::Random rng = sim::Random::derived(1, 9, static_cast<uint64_t>(id));
-    const cv::Mat left = sim::exposeImage(L.radiance, 1.0, 1.0, 2.0, rng), right = sim::exposeImage(R.radiance, 1.0, 1.0, 2.0, rng);
-    return tracking::makeStereoFrame(id, stamp, left, right, cam, orb, stereo);
-  };
-  auto truth = [&](double t) { return T_w0.inverse() * route.at(t).pose() * T_bl; };  // estimate frame
+  tracking::Tracker tracker(tracking::TrackingParams{}, rig.cam, rig.orb, &voc);
   long id = 0;
-  for (; id < 30; ++id) ASSERT_TRUE(tracker.track(frameAt(id, id * 0.1, id * 0.1)).has_pose);
+  for (; id < 30; ++id) ASSERT_TRUE(tracker.track(rig.frame(id, id * 0.1, id * 0.1)).has_pose);
   // 1.5 s of dropped frames: the motion model is invalid; the prior (here exact) seeds tracking.
   tracking::FramePrior prior;
-  prior.T_cw = truth(4.5).inverse();
-  const auto bridged = tracker.track(frameAt(id++, 4.5, 4.5), prior);
+  prior.T_cw = rig.truth(4.5).inverse();
+  const auto bridged = tracker.track(rig.frame(id++, 4.5, 4.5), prior);
   ASSERT_TRUE(bridged.has_pose);
   EXPECT_TRUE(bridged.used_prior_pose);
-  EXPECT_LT((bridged.T_wc.translation() - truth(4.5).translation()).norm(), 0.3);
+  EXPECT_LT((bridged.T_wc.translation() - rig.truth(4.5).translation()).norm(), 0.3);
   // Kidnapped back to the start of the route: relocalisation tries the keyframes near the
   // prior's position first and succeeds on one of them.
   tracking::FramePrior near;
-  near.centre = truth(0.5).translation();
+  near.centre = rig.truth(0.5).translation();
   near.radius_m = 5;
-  const auto back = tracker.track(frameAt(id++, 8.0, 0.5), near);  // a time gap: no motion model
+  const auto back = tracker.track(rig.frame(id++, 8.0, 0.5), near);  // a time gap: no motion model
   ASSERT_TRUE(back.has_pose);
   EXPECT_TRUE(back.relocalised);
   EXPECT_TRUE(back.prior_relocalisation);
-  EXPECT_LT((back.T_wc.translation() - truth(0.5).translation()).norm(), 0.3);
+  EXPECT_LT((back.T_wc.translation() - rig.truth(0.5).translation()).norm(), 0.3);
 }

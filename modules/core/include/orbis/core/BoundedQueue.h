@@ -24,14 +24,6 @@ class BoundedQueue {
     not_empty_.notify_one();
     return true;
   }
-  /** Never waits: false when full or closed. */
-  bool tryPush(T item) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (closed_ || items_.size() >= capacity_) return false;
-    items_.push_back(std::move(item));
-    not_empty_.notify_one();
-    return true;
-  }
   size_t size() const {
     std::lock_guard<std::mutex> lock(mutex_);
     return items_.size();

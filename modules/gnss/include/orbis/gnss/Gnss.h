@@ -46,6 +46,8 @@ struct GnssParams : core::ParamsBase<GnssParams> {
   std::string description() const override { return "GNSS: fix filter, ENU frame, SLAM-to-ENU alignment, GPS-assisted tracking (GPS-SLAM)"; }
   void describe(core::ParamTable& t) override;
   void checkConsistency(std::vector<std::string>& problems) const override;
+  /** `origin` as (lat_deg, lon_deg, alt_m); nullopt when empty or malformed. */
+  std::optional<Eigen::Vector3d> originLatLonAlt() const;
 };
 
 /** Why a fix was rejected; counted by the filter. */

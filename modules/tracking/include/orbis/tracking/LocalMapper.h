@@ -49,9 +49,10 @@ class LocalMapper {
   LocalMapper(const LocalMappingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb);
   /** Points created with the keyframe that the next keyframes will check. */
   void addRecentPoint(long point) { recent_.push_back(point); }
+  /** Sequential mode: processConcurrently() with a lock nobody else holds. */
   LocalMappingStats process(Map& map, long keyframe);
-  /** The same steps for a mapper thread: holds `lock` for everything but the BA solve, so the
-   * tracker can run meanwhile. */
+  /** All steps for a keyframe; holds `lock` for everything but the BA solve, so that a tracker
+   * on another thread can run meanwhile. `interrupt_ba` ends the solve early when true. */
   LocalMappingStats processConcurrently(Map& map, long keyframe, std::mutex& lock,
                                         const std::function<bool()>& interrupt_ba = {});
   void reset() { recent_.clear(); }

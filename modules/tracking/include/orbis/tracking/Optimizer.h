@@ -20,7 +20,9 @@ struct LocalBAStats {
   size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0;
 };
 
-/** Local BA in three steps, so that a concurrent mapper holds the map's lock only to build and
+/** Bundle adjustment of a keyframe and its covisible keyframes and their points; keyframes that
+ * see those points but are not covisible stay fixed; outlier observations are removed.
+ * In three steps, so that a concurrent mapper holds the map's lock only to build and
  * to apply: build() copies poses, points and observations out of the map; solve() needs no
  * lock; apply() writes back what still exists and removes outlier observations. */
 class LocalBAProblem {
@@ -39,10 +41,5 @@ class LocalBAProblem {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-/** Bundle adjustment of `keyframe` and its covisible keyframes and their points; keyframes that
- * see those points but are not covisible stay fixed. Removes outlier observations. */
-LocalBAStats localBundleAdjustment(long keyframe, Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2,
-                                   const features::OrbExtractor& orb, int iterations = 10);
 
 }  // namespace orbis::tracking
