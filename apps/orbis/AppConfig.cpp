@@ -10,7 +10,7 @@
 #include "orbis/io/Sensors.h"
 #include "orbis/sim/SimParams.h"
 #include "orbis/gnss/Gnss.h"
-#include "orbis/pipeline/StereoRun.h"
+#include "orbis/pipeline/Run.h"
 #include "orbis/features/Vocabulary.h"
 
 namespace orbis::app {

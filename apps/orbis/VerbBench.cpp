@@ -31,7 +31,7 @@
 #include <mrpt/obs/CObservationImage.h>
 #include <opencv2/imgproc.hpp>
 #include <optional>
-#include "orbis/pipeline/StereoRun.h"
+#include "orbis/pipeline/Run.h"
 #include "orbis/sim/Simulator.h"
 
 namespace fs = std::filesystem;
@@ -88,7 +88,7 @@ std::vector<Metric> gpsSlamCase(const fs::path& w, const std::string& sim_ini, c
   };
   auto runOne = [&](const std::string& ini, const std::string& name) {
     const fs::path dir = w / name;
-    const auto s = pipeline::runStereo(runConfig(ini), rawlog, dir.string());
+    const auto s = pipeline::run(runConfig(ini), rawlog, dir.string());
     Out o;
     o.lost = s.json["gps_slam_metrics"]["lost_frames"].get<double>();
     o.track_ms = s.json["gps_slam_metrics"]["tracking_ms"]["median"].get<double>();
@@ -125,7 +125,7 @@ double estimatePathLength(const io::Trajectory& t) {
 /** Runs the tracker on `rawlog` and evaluates against `gt`; common metrics with targets. */
 std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::string& rawlog, const std::string& gt,
                                      const fs::path& work, double ate_target, double drift_target, bool kitti_drift) {
-  const auto s = pipeline::runStereo(rc, rawlog, (work / "run").string());
+  const auto s = pipeline::run(rc, rawlog, (work / "run").string());
   eval::EvalParams ep;
   ep.align = "se3";
   const auto gt_traj = io::readTrajectory(gt);
@@ -241,7 +241,7 @@ std::vector<Case> cases() {
          io::ImportParams ip;
          ip.loadAndValidate(import_cfg.document());
          io::importImages(src.string(), (w / "uav.rawlog").string(), ip);
-         const auto s = pipeline::runStereo(runConfig("uav_photos_mono.ini"), (w / "uav.rawlog").string(), (w / "run").string());
+         const auto s = pipeline::run(runConfig("uav_photos_mono.ini"), (w / "uav.rawlog").string(), (w / "run").string());
          const auto& a = s.json["gnss"]["alignment"];
          const double frames = s.json["frames"].get<double>(), tracked = s.json["tracked_frames"].get<double>();
          // All keyframes of the final map against their EXIF fixes after a least-squares Sim3

@@ -16,7 +16,7 @@
 #include "orbis/eval/PaperMetrics.h"
 #include "orbis/sim/Simulator.h"
 #include "orbis/io/Trajectory.h"
-#include "orbis/pipeline/StereoRun.h"
+#include "orbis/pipeline/Run.h"
 
 namespace fs = std::filesystem;
 
@@ -71,7 +71,7 @@ Runner addCompareVerb(CLI::App& app, CommonOptions& common) {
       std::fprintf(stderr, "compare: %s = %s ...\n", name.c_str(), o->configs[k].c_str());
       Column c;
       try {
-        c.metrics = pipeline::runStereo(rc, o->input, dir.string()).json["gps_slam_metrics"];
+        c.metrics = pipeline::run(rc, o->input, dir.string()).json["gps_slam_metrics"];
       } catch (const core::InputError& e) {
         std::fprintf(stderr, "compare: %s: %s\n", name.c_str(), e.what());
         c.metrics = nlohmann::json::parse(std::ifstream(dir / "summary.json"))["gps_slam_metrics"];

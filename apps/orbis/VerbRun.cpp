@@ -10,7 +10,7 @@
 #include "AppConfig.h"
 #include "Verbs.h"
 #include "orbis/core/Error.h"
-#include "orbis/pipeline/StereoRun.h"
+#include "orbis/pipeline/Run.h"
 
 namespace orbis::app {
 namespace {
@@ -39,7 +39,7 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
     cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());
     std::signal(SIGINT, onInterrupt);
     const bool tty = ::isatty(STDERR_FILENO);
-    const auto s = pipeline::runStereo(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
+    const auto s = pipeline::run(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
       if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\rtracking: %zu / %zu frames", done, total);
     }, o->threads);
     if (tty) std::fprintf(stderr, "\n");

@@ -1,4 +1,4 @@
 orbis_add_module(NAME pipeline
-  SOURCES src/StereoRun.cpp src/GnssAssist.cpp
-  DEPENDS orbis::tracking orbis::gnss orbis::io nlohmann_json::nlohmann_json
+  SOURCES src/Run.cpp src/FrameSource.cpp src/SensorSync.cpp src/SlamSystem.cpp src/Outputs.cpp src/GnssAssist.cpp
+  DEPENDS orbis::tracking orbis::map orbis::gnss orbis::inertial orbis::io nlohmann_json::nlohmann_json
   PRIVATE_DEPENDS orbis::opencv)

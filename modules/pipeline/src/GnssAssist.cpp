@@ -13,42 +13,26 @@ namespace fs = std::filesystem;
 
 namespace orbis::pipeline {
 
-GnssAssist::GnssAssist(const gnss::GnssParams& p, bool stereo)
-    : params_(p), stereo_(stereo), filter_(p), track_(p.max_interpolation_gap_s) {}
+GnssAssist::GnssAssist(const gnss::GnssParams& p, bool stereo, bool has_receiver)
+    : params_(p), stereo_(stereo), has_receiver_(has_receiver), filter_(p), track_(p.max_interpolation_gap_s) {}
 
 void GnssAssist::addFix(const io::GpsFix& fix, const Eigen::Vector3d& antenna_in_vehicle) {
-  antenna_vehicle_ = antenna_in_vehicle;
+  if (antenna_in_vehicle != antenna_vehicle_) {
+    antenna_vehicle_ = antenna_in_vehicle;
+    if (camera_set_) setCamera(T_vehicle_left_, R_rect_left_);  // the lever arm follows the receiver's pose
+  }
   if (auto e = filter_.add(fix)) track_.add(*e);
 }
 
 void GnssAssist::setCamera(const Eigen::Isometry3d& T_vehicle_left, const Eigen::Matrix3d& R_rect_left) {
+  T_vehicle_left_ = T_vehicle_left;
+  R_rect_left_ = R_rect_left;
+  camera_set_ = true;
   antenna_cam_ = R_rect_left * (T_vehicle_left.inverse() * antenna_vehicle_);
   R_cam_vehicle_ = R_rect_left * T_vehicle_left.linear().transpose();
 }
 
-void GnssAssist::addGyro(double t, const Eigen::Vector3d& rate_imu, const Eigen::Matrix3d& R_vehicle_imu) {
-  if (!rate_imu.allFinite() || (!gyro_.empty() && t <= gyro_.back().time_s)) return;
-  gyro_.push_back({t, R_vehicle_imu * rate_imu});
-}
-
-std::optional<Eigen::Matrix3d> GnssAssist::gyroRotation(double t0, double t1) const {
-  if (gyro_.size() < 2 || t1 <= t0) return std::nullopt;
-  auto it = std::upper_bound(gyro_.begin(), gyro_.end(), t0, [](double v, const Gyro& g) { return v < g.time_s; });
-  if (it == gyro_.begin() || it == gyro_.end()) return std::nullopt;
-  constexpr double kMaxGap = 0.1;  // s between samples
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
-  double t = t0;
-  for (; it != gyro_.end() && t < t1; ++it) {
-    const double t_next = std::min(it->time_s, t1);
-    if (it->time_s - (it - 1)->time_s > kMaxGap) return std::nullopt;
-    const Eigen::Vector3d w = (it - 1)->rate;  // the rate holds until the next sample
-    const double angle = w.norm() * (t_next - t);
-    if (angle > 0) R = R * Eigen::AngleAxisd(angle, w.normalized()).toRotationMatrix();
-    t = t_next;
-  }
-  if (t < t1 - 1e-9) return std::nullopt;  // samples stop before t1
-  return R;
-}
+void GnssAssist::addImu(const inertial::ImuSample& sample) { gyro_.add(sample); }
 
 gnss::AlignmentOptions GnssAssist::options() const {
   gnss::AlignmentOptions o;
@@ -110,32 +94,31 @@ std::optional<GnssAssist::LineFit> GnssAssist::lineFit(const tracking::Map& map)
   return l;
 }
 
-bool GnssAssist::georeferenceMap(tracking::Tracker& tracker, const gnss::Alignment& a) {
+bool GnssAssist::georeferenceMap(map::Atlas& atlas, int map_id, const gnss::Alignment& a) {
   if (stereo_ || !options().with_scale) return false;
   constexpr double kScaleTolerance = 0.01;
+  auto move = [&](const core::Sim3& S) {
+    // A whole-map correction; the tracker's last frame follows it on the next frame.
+    const uint64_t generation = atlas.read(map_id)->generation();
+    atlas.apply(map::PoseCorrection::wholeMap(map_id, generation, S, "gnss"));
+    for (auto& l : last_) l.T_wc = S.applyToPose(l.T_wc);
+    ++map_transforms_;
+  };
   if (a.valid) {
     if (map_in_enu_ && std::abs(a.scale - 1.0) < kScaleTolerance) return false;
     // The whole similarity: the SLAM world becomes the ENU frame (GPS-SLAM's geo-referenced map).
-    tracker.transformWorld(a.scale, a.R, a.t);
-    for (auto& l : last_) {
-      const Eigen::Isometry3d T = l.T_wc;
-      l.T_wc.linear() = a.R * T.linear();
-      l.T_wc.translation() = a.toEnu(T.translation());
-    }
+    move(core::Sim3(a.scale, a.R, a.t));
     map_in_enu_ = true;
-    ++map_transforms_;
     return true;
   }
   if (map_in_enu_) return false;
   // A straight path leaves the rotation about it free, not the scale: fix the scale alone (about
   // the map's origin) from a least-squares similarity on all pairs, once the path is long enough.
-  const auto line = lineFit(tracker.map());
+  const auto line = lineFit(*atlas.read(map_id));
   if (!line) return false;
   const gnss::Alignment& fit = line->fit;
   if (!(fit.scale > 0) || std::abs(fit.scale - 1.0) < kScaleTolerance) return false;
-  tracker.transformWorld(fit.scale, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
-  for (auto& l : last_) l.T_wc.translation() *= fit.scale;
-  ++map_transforms_;
+  move(core::Sim3(fit.scale, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()));
   return true;
 }
 
@@ -171,7 +154,7 @@ tracking::FramePrior GnssAssist::prior(double t) const {
   // Attitude: from the gyro when the log has an IMU, else the last tracked rotation rate
   // carried forward (the motion model's).
   Eigen::Matrix3d R_wc = last.T_wc.linear();
-  if (const auto dR = gyroRotation(last.time_s, t)) {
+  if (const auto dR = gyro_.rotation(last.time_s, t)) {
     R_wc = R_wc * R_cam_vehicle_ * *dR * R_cam_vehicle_.transpose();
     ++frames_with_gyro_;
   } else if (last_.size() == 2 && last.time_s > last_[0].time_s) {
@@ -223,28 +206,36 @@ bool GnssAssist::bundleAdjustmentPriors() const {
   return params_.bundle_adjustment_prior == "on" || (params_.bundle_adjustment_prior == "auto" && !stereo_);
 }
 
-void GnssAssist::setPriors(tracking::Map& map, bool all) {
-  if (!alignment_.valid) return;
-  for (auto it = map.keyframes().rbegin(); it != map.keyframes().rend(); ++it) {
-    tracking::KeyFrame& kf = map.keyframe(it->first);
-    if (kf.bad) continue;
-    if (!all && kf.has_position_prior) break;  // the older ones have theirs
-    const auto fix = track_.at(kf.time_s);
-    if (!fix) {
-      kf.has_position_prior = false;
-      continue;
+void GnssAssist::setPriors(map::Atlas& atlas, int map_id, bool all) {
+  if (!alignment_.valid || !constraints_) return;
+  std::vector<map::PositionPrior> priors;
+  std::vector<long> without_fix;
+  {
+    auto map = atlas.read(map_id);
+    for (auto it = map->keyframes().rbegin(); it != map->keyframes().rend(); ++it) {
+      const tracking::KeyFrame& kf = it->second;
+      if (kf.bad) continue;
+      if (!all && kf.has_position_prior) break;  // the older ones have theirs
+      const auto fix = track_.at(kf.time_s);
+      if (!fix) {
+        if (kf.has_position_prior) without_fix.push_back(kf.id);
+        continue;
+      }
+      if (!kf.has_position_prior) ++keyframes_with_prior_;
+      map::PositionPrior p;
+      p.keyframe = kf.id;
+      p.position = alignment_.toSlam(fix->enu);
+      p.lever_camera = antenna_cam_ / alignment_.scale;
+      p.sigma = fix->sigma_m / alignment_.scale;
+      priors.push_back(p);
     }
-    if (!kf.has_position_prior) ++keyframes_with_prior_;
-    kf.has_position_prior = true;
-    kf.prior_position = alignment_.toSlam(fix->enu);
-    kf.prior_lever = antenna_cam_ / alignment_.scale;
-    kf.prior_sigma = fix->sigma_m / alignment_.scale;
   }
+  constraints_->removePositionPriors(map_id, without_fix);
+  constraints_->addPositionPriors(map_id, priors);
 }
 
-void GnssAssist::update(const tracking::TrackResult& r, double time_s, tracking::Tracker& tracker) {
+void GnssAssist::update(const tracking::TrackResult& r, double time_s, map::Atlas& atlas, int map_id) {
   if (!active()) return;
-  tracking::Map& map = tracker.map();
   if (r.map_index != map_index_) {  // a new map has a new world frame
     map_index_ = r.map_index;
     alignment_ = {};
@@ -255,17 +246,18 @@ void GnssAssist::update(const tracking::TrackResult& r, double time_s, tracking:
   if (!r.has_pose) return;
   last_.push_back({time_s, r.T_wc});
   if (last_.size() > 2) last_.erase(last_.begin());
+  gyro_.forgetBefore(last_.front().time_s);  // the prior integrates from the last tracked frame on
   if (r.keyframe && ++keyframes_since_align_ >= params_.align_every_keyframes) {
     keyframes_since_align_ = 0;
-    auto a = alignMap(map);
-    core::logDebug("GPS alignment of map " + std::to_string(map_index_) + " at " + std::to_string(map.keyframes().size()) +
+    auto a = alignMap(*atlas.read(map_id));
+    core::logDebug("GPS alignment of map " + std::to_string(map_index_) + " at " + std::to_string(atlas.read(map_id)->keyframes().size()) +
                    " keyframes: " + a.status + " (" + std::to_string(a.inliers) + "/" + std::to_string(a.pairs) +
                    " inliers, rmse " + std::to_string(a.rmse_m) + " m, scale " + std::to_string(a.scale) + ")");
-    if (georeferenceMap(tracker, a)) a = alignMap(map);  // now close to the identity
+    if (georeferenceMap(atlas, map_id, a)) a = alignMap(*atlas.read(map_id));  // now close to the identity
     provisional_ = {};
     if (!a.valid) {
       // Straight so far: the least-squares similarity still maps the line (and its scale).
-      if (const auto line = lineFit(map)) {
+      if (const auto line = lineFit(*atlas.read(map_id))) {
         provisional_ = line->fit;
         line_direction_enu_ = line->direction;
         provisional_line_point_ = line->mean;
@@ -274,12 +266,12 @@ void GnssAssist::update(const tracking::TrackResult& r, double time_s, tracking:
     if (a.valid) {
       alignment_ = a;
       ++alignments_;
-      if (bundleAdjustmentPriors()) setPriors(map, true);  // all of them, through the new alignment
+      if (bundleAdjustmentPriors()) setPriors(atlas, map_id, true);  // all of them, through the new alignment
     } else if (!alignment_.valid) {
       alignment_.status = a.status;
     }
   } else if (r.keyframe && bundleAdjustmentPriors()) {
-    setPriors(map, false);
+    setPriors(atlas, map_id, false);
   }
 }
 
@@ -316,7 +308,7 @@ nlohmann::json GnssAssist::json() const {
                       {"reanchored", filter_.reanchored()},
                       {"frames_with_prior", frames_with_prior_},
                       {"frames_with_gyro_attitude", frames_with_gyro_},
-                      {"gyro_samples", gyro_.size()},
+                      {"gyro_samples", gyro_.added()},
                       {"alignments", alignments_},
                       {"bundle_adjustment_prior", bundleAdjustmentPriors()},
                       {"keyframes_with_prior", keyframes_with_prior_},

@@ -26,25 +26,50 @@ void LocalMappingParams::describe(core::ParamTable& t) {
   t.add("redundant_observers", redundant_observers, "other keyframes that must see a point at the same or a finer scale").min(1);
 }
 
-LocalMapper::LocalMapper(const LocalMappingParams& p, const StereoCamera& cam, const features::OrbExtractor& orb)
+LocalMapper::LocalMapper(const LocalMappingParams& p, const Camera& cam, const features::OrbExtractor& orb)
     : params_(p), cam_(cam), orb_(orb) {
   params_.validate();
   for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
 }
 
-LocalMappingStats LocalMapper::process(Map& map, long kf) {
-  std::mutex unshared;  // sequential mode: nobody else touches the map
-  return processConcurrently(map, kf, unshared);
+namespace {
+/** Sequential mode: the caller holds the map. */
+struct Held {
+  Map& map;
+  Map& operator*() const { return map; }
+};
+struct HeldLock {
+  Map& map;
+  Held operator()() const { return {map}; }
+};
+/** Real-time mode: a write access for each step. */
+struct AtlasLock {
+  map::Atlas& atlas;
+  int map;
+  map::Atlas::Writer operator()() const { return atlas.write(map); }
+};
+}  // namespace
+
+LocalMappingStats LocalMapper::process(Map& map, long kf, const std::vector<long>& recent) {
+  return run(HeldLock{map}, kf, recent, {});
 }
 
-LocalMappingStats LocalMapper::processConcurrently(Map& map, long kf, std::mutex& mutex, const std::function<bool()>& interrupt) {
+LocalMappingStats LocalMapper::processConcurrently(map::Atlas& atlas, int map, long kf, const std::vector<long>& recent,
+                                                   const std::function<bool()>& interrupt) {
+  return run(AtlasLock{atlas, map}, kf, recent, interrupt);
+}
+
+template <class Lock>
+LocalMappingStats LocalMapper::run(const Lock& locked, long kf, const std::vector<long>& recent, const std::function<bool()>& interrupt) {
   LocalMappingStats s;
   using clock = std::chrono::steady_clock;
   auto ms = [](clock::time_point t0) { return std::chrono::duration<double, std::milli>(clock::now() - t0).count(); };
   std::optional<LocalBAProblem> problem;
   clock::time_point t_ba;
+  recent_.insert(recent_.end(), recent.begin(), recent.end());
   {
-    std::lock_guard<std::mutex> lock(mutex);
+    auto lock = locked();
+    Map& map = *lock;
     if (!map.keyframes().count(kf) || map.keyframe(kf).bad) return s;
     s.culled_points = cullPoints(map, kf);
     auto t = clock::now();
@@ -57,7 +82,8 @@ LocalMappingStats LocalMapper::processConcurrently(Map& map, long kf, std::mutex
     if (params_.local_bundle_adjustment && map.keyframes().size() > 2) problem = LocalBAProblem::build(kf, map, cam_, inv_sigma2_);
   }
   if (problem) problem->solve(params_.ba_iterations, interrupt);  // the expensive part, without the lock
-  std::lock_guard<std::mutex> lock(mutex);
+  auto lock = locked();
+  Map& map = *lock;
   if (problem) s.ba = problem->apply(map, orb_);
   s.ms_bundle_adjustment = ms(t_ba);
   const auto t = clock::now();
@@ -67,6 +93,7 @@ LocalMappingStats LocalMapper::processConcurrently(Map& map, long kf, std::mutex
     for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
     map.updateConnections(kf);
   }
+  map.announceKeyFrame(kf);  // delivered when the caller's (or our) lock is released
   return s;
 }
 
@@ -96,7 +123,7 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
 }
 
 /** Reprojection chi-square of X in a keyframe's keypoint i (with the right image when stereo). */
-double reprojectionChi2(const KeyFrame& kf, int i, const Eigen::Vector3d& X, const StereoCamera& cam, double inv_sigma2,
+double reprojectionChi2(const KeyFrame& kf, int i, const Eigen::Vector3d& X, const Camera& cam, double inv_sigma2,
                         bool& in_front) {
   const Eigen::Vector3d c = kf.T_cw * X;
   in_front = c.z() > 0;
@@ -198,11 +225,7 @@ int LocalMapper::fuseNeighbours(Map& map, long kf) {
     fused += fuse(t, points, map, cam_, orb_, inv_sigma2_);
   }
   // ...and the neighbours' points into the new keyframe.
-  std::vector<long> candidates;
-  std::set<long> unique;
-  for (long t : targets)
-    for (long pid : map.keyframe(t).map_points)
-      if (pid >= 0 && map.pointIsGood(pid) && unique.insert(pid).second) candidates.push_back(pid);
+  const std::vector<long> candidates = map.pointsOf(targets);
   fused += fuse(kf, candidates, map, cam_, orb_, inv_sigma2_);
   for (long pid : map.keyframe(kf).map_points)
     if (pid >= 0 && map.pointIsGood(pid)) map.updatePoint(pid, orb_);

@@ -9,7 +9,7 @@
 namespace orbis::tracking {
 
 namespace {
-Eigen::Vector3d project(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const StereoCamera& cam, bool& ok) {
+Eigen::Vector3d project(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const Camera& cam, bool& ok) {
   const Eigen::Vector3d c = T_cw * X;
   ok = c.z() > 0;
   if (!ok) return {};
@@ -19,7 +19,7 @@ Eigen::Vector3d project(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X,
 }
 }  // namespace
 
-int searchByProjection(Frame& cur, const Frame& last, const Map& map, const StereoCamera& cam,
+int searchByProjection(Frame& cur, const Frame& last, const Map& map, const Camera& cam,
                        const features::OrbExtractor& orb, double radius) {
   int found = 0;
   RotationConsistency rotation;
@@ -56,7 +56,7 @@ int searchByProjection(Frame& cur, const Frame& last, const Map& map, const Ster
   return found;
 }
 
-int searchByProjection(Frame& f, const std::vector<long>& points, Map& map, const StereoCamera& cam,
+int searchByProjection(Frame& f, const std::vector<long>& points, Map& map, const Camera& cam,
                        const features::OrbExtractor& orb, double radius_factor, bool count_visible) {
   std::set<long> in_frame;
   for (long pid : f.map_points)
@@ -182,7 +182,7 @@ int searchByBoW(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
 }
 
 std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, const KeyFrame& kf2, const Eigen::Matrix3d& F12,
-                                                        const features::OrbExtractor& orb, const StereoCamera& cam) {
+                                                        const features::OrbExtractor& orb, const Camera& cam) {
   // Epipole of camera 1 in image 2: monocular pairs too close to it have no parallax.
   const Eigen::Vector3d c1_in_2 = kf2.T_cw * kf1.centre();
   const double ex = cam.fx * c1_in_2.x() / c1_in_2.z() + cam.cx, ey = cam.fy * c1_in_2.y() / c1_in_2.z() + cam.cy;
@@ -232,7 +232,7 @@ std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, con
   return out;
 }
 
-int fuse(long target, const std::vector<long>& points, Map& map, const StereoCamera& cam, const features::OrbExtractor& orb,
+int fuse(long target, const std::vector<long>& points, Map& map, const Camera& cam, const features::OrbExtractor& orb,
          const std::vector<double>& inv_sigma2, double radius_px) {
   const double log_scale = std::log(orb.scaleFactor());
   int fused = 0;

@@ -28,7 +28,7 @@ Eigen::Isometry3d paramsToPose(const double* p) {
 namespace {
 constexpr double kChi2Mono = 5.991, kChi2Stereo = 7.815;
 
-Intrinsics intrinsics(const StereoCamera& c) { return {c.fx, c.fy, c.cx, c.cy, c.bf()}; }
+Intrinsics intrinsics(const Camera& c) { return {c.fx, c.fy, c.cx, c.cy, c.bf()}; }
 
 double chi2(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const Intrinsics& K, const Eigen::Vector3d& obs,
             bool stereo, double inv_sigma2) {
@@ -42,7 +42,7 @@ double chi2(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const Intri
 }
 }  // namespace
 
-int optimizePose(Frame& f, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2) {
+int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
   const Intrinsics K = intrinsics(cam);
   struct Edge {
     int index;
@@ -103,7 +103,7 @@ int optimizePose(Frame& f, const Map& map, const StereoCamera& cam, const std::v
 
 struct LocalBAProblem::Impl {
   long first = -1;
-  int map_transforms = 0;  ///< Map::transforms() at build: a moved map makes the solution stale
+  uint64_t generation = 0;  ///< Map::generation() at build: poses changed since make the solution stale
   Intrinsics K{};
   std::set<long> local, fixed, points;
   std::map<long, std::array<double, 6>> poses;
@@ -125,11 +125,11 @@ LocalBAProblem::~LocalBAProblem() = default;
 LocalBAProblem::LocalBAProblem(LocalBAProblem&&) noexcept = default;
 LocalBAProblem& LocalBAProblem::operator=(LocalBAProblem&&) noexcept = default;
 
-LocalBAProblem LocalBAProblem::build(long keyframe, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2) {
+LocalBAProblem LocalBAProblem::build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
   LocalBAProblem out;
   Impl& b = *out.impl_;
   b.K = intrinsics(cam);
-  b.map_transforms = map.transforms();
+  b.generation = map.generation();
   b.local.insert(keyframe);
   for (long k : map.bestCovisible(keyframe, 20)) b.local.insert(k);
   for (long k : b.local)
@@ -209,11 +209,21 @@ LocalBAStats LocalBAProblem::apply(Map& map, const features::OrbExtractor& orb) 
   stats.points = b.points.size();
   stats.observations = b.observations.size();
   stats.position_priors = b.priors;
-  if (map.transforms() != b.map_transforms) return stats;  // the map moved meanwhile (concurrent mapper)
+  // A correction moved the map meanwhile (concurrent mapper): the solution is for the old poses
+  // and is dropped rather than applied over the correction.
+  if (map.generation() != b.generation) {
+    stats.dropped_stale = true;
+    return stats;
+  }
   // Write back what still exists (a concurrent tracker may have changed the map meanwhile),
   // then drop observations that are outliers at the solution.
+  std::vector<long> moved;
   for (long k : b.local)
-    if (k != b.first && map.keyframes().count(k) && !map.keyframe(k).bad) map.keyframe(k).T_cw = paramsToPose(b.poses[k].data());
+    if (k != b.first && map.keyframes().count(k) && !map.keyframe(k).bad) {
+      map.setKeyFramePose(k, paramsToPose(b.poses[k].data()));
+      moved.push_back(k);
+    }
+  map.bumpGeneration();
   for (long pid : b.points)
     if (map.pointIsGood(pid)) map.point(pid).position = Eigen::Vector3d(b.xyz[pid][0], b.xyz[pid][1], b.xyz[pid][2]);
   for (const auto& o : b.observations) {
@@ -228,6 +238,7 @@ LocalBAStats LocalBAProblem::apply(Map& map, const features::OrbExtractor& orb) 
   }
   for (long pid : b.points)
     if (map.pointIsGood(pid)) map.updatePoint(pid, orb);
+  map.announceRefined(moved);
   return stats;
 }
 

@@ -6,7 +6,7 @@
 namespace orbis::tracking {
 
 PnpResult solvePnpRansac(const std::vector<Eigen::Vector3d>& world, const std::vector<cv::Point2f>& image,
-                         const StereoCamera& cam, int seed, double max_error_px, int iterations) {
+                         const Camera& cam, int seed, double max_error_px, int iterations) {
   PnpResult r;
   if (world.size() < 4 || world.size() != image.size()) return r;
   std::vector<cv::Point3f> object;

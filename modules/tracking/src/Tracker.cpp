@@ -67,12 +67,37 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-Tracker::Tracker(const TrackingParams& p, const StereoCamera& cam, const features::OrbExtractor& orb,
-                 const features::Vocabulary* voc, const LocalMappingParams& mapping)
-    : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb),
-      map_(std::make_unique<Map>()) {
+Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::OrbExtractor& orb,
+                 const features::Vocabulary* voc, const LocalMappingParams& mapping, Atlas* atlas)
+    : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb) {
   params_.validate();
   for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
+  if (!atlas) {
+    own_atlas_ = std::make_unique<Atlas>();
+    atlas = own_atlas_.get();
+  }
+  atlas_ = atlas;
+  openMap();
+}
+
+void Tracker::openMap() {
+  map_id_ = atlas_->createMap();
+  auto w = atlas_->write(map_id_);
+  w->setScaleFixed(!cam_.monocular());  // a stereo map's scale is metric
+  map_ = &*w;
+  seen_corrections_ = 0;
+}
+
+void Tracker::followCorrections() {
+  // Corrections applied since the last frame (a loop, a pose graph, GPS moving a monocular map
+  // into ENU): the last frame moves with its reference keyframe, so the motion model predicts in
+  // the corrected world; a relative motion only changes its length with a scale.
+  for (int i = seen_corrections_; i < map_->corrections(); ++i) {
+    const core::Sim3 W = map_->worldChange(i, reference_kf_);
+    if (have_last_) last_.T_cw = W.applyToCameraPose(last_.T_cw);
+    velocity_.translation() *= W.scale;
+  }
+  seen_corrections_ = map_->corrections();
 }
 
 bool Tracker::initialise(Frame& f) {
@@ -95,7 +120,7 @@ bool Tracker::initialise(Frame& f) {
   map_->updateConnections(kf);
   reference_kf_ = last_kf_ = kf;
   last_kf_frame_ = f.id;
-  map_->announce(kf);
+  map_->announceKeyFrame(kf);  // the first stereo keyframe does not go through local mapping
   Initialisation init;
   init.map_index = map_index_;
   init.frame1 = init.frame2 = f.id;
@@ -219,6 +244,7 @@ bool Tracker::initialiseMonocular(Frame& f) {
   map_->keyframe(kf2).T_cw.translation() *= scale;
   for (long pid : created)
     if (map_->pointIsGood(pid)) map_->point(pid).position *= scale;
+  map_->bumpGeneration();
   for (long pid : created)
     if (map_->pointIsGood(pid)) map_->updatePoint(pid, orb_);
   f.T_cw = map_->keyframe(kf2).T_cw;
@@ -227,15 +253,14 @@ bool Tracker::initialiseMonocular(Frame& f) {
     if (pid >= 0 && !map_->pointIsGood(pid)) pid = -1;
   map_->addToDatabase(kf1);
   map_->addToDatabase(kf2);
-  for (long pid : created) mapper_.addRecentPoint(pid);
+  pending_recent_.insert(pending_recent_.end(), created.begin(), created.end());
   reference_kf_ = last_kf_ = kf2;
   last_kf_frame_ = f.id;
   init.points = static_cast<int>(map_->goodPoints());
   initialisations_.push_back(init);
   init_ref_.reset();
   init_failure_.clear();
-  map_->announce(kf1);
-  map_->announce(kf2);
+  map_->announceKeyFrame(kf1);  // kf2 is announced after its local mapping
   return true;
 }
 
@@ -277,11 +302,7 @@ bool Tracker::trackFromPrior(Frame& f, int& matches) {
       kfs.push_back(reference_kf_);
       for (long c : map_->bestCovisible(reference_kf_, 10)) kfs.push_back(c);
     }
-    std::vector<long> points;
-    std::set<long> seen;
-    for (long kf : kfs)
-      for (long pid : map_->keyframe(kf).map_points)
-        if (pid >= 0 && map_->pointIsGood(pid) && seen.insert(pid).second) points.push_back(pid);
+    const std::vector<long> points = map_->pointsOf(kfs);
     matches += searchByProjection(f, points, *map_, cam_, orb_, std::max(4.0, window_px / 4.0), false);
   }
   {
@@ -326,11 +347,7 @@ int Tracker::trackLocalMap(Frame& f) {
     if (static_cast<int>(local.size()) >= params_.local_keyframes) break;
     for (long c : map_->bestCovisible(kf, 10)) local.insert(c);
   }
-  std::vector<long> points;
-  std::set<long> seen;
-  for (long kf : local)
-    for (long pid : map_->keyframe(kf).map_points)
-      if (pid >= 0 && map_->pointIsGood(pid) && seen.insert(pid).second) points.push_back(pid);
+  const std::vector<long> points = map_->pointsOf(std::vector<long>(local.begin(), local.end()));
   for (long pid : f.map_points)
     if (pid >= 0 && map_->pointIsGood(pid)) map_->point(pid).visible++;
   const double factor = params_.local_map_radius_factor * (f.id - last_reloc_frame_ < 2 ? 5.0 : 1.0);
@@ -496,39 +513,36 @@ void Tracker::insertKeyFrame(Frame& f) {
     const long pid = map_->addMapPoint(T_wc * f.unprojectCamera(i, cam_), kf, i);
     map_->updatePoint(pid, orb_);
     f.map_points[static_cast<size_t>(i)] = pid;
-    mapper_.addRecentPoint(pid);
+    pending_recent_.push_back(pid);
     ++created;
   }
   map_->updateConnections(kf);
   last_kf_ = kf;
   last_kf_frame_ = f.id;
   reference_kf_ = kf;
-  map_->announce(kf);
+}
+
+LocalMappingStats Tracker::mapKeyFrame() {
+  // Sequential: local mapping now, under the lock track() holds. Real-time: queued, pushed by
+  // track() once the lock is released.
+  KeyFrameJob job{last_kf_, std::move(pending_recent_)};
+  pending_recent_.clear();
+  if (kf_queue_) {
+    pending_push_ = std::move(job);
+    return {};
+  }
+  return mapper_.process(*map_, job.keyframe, job.recent_points);
 }
 
 void Tracker::startNewMap() {
-  previous_.push_back(std::move(map_));
-  map_ = std::make_unique<Map>();
+  openMap();
   ++map_index_;
   state_ = TrackingState::NotInitialized;
   have_velocity_ = have_last_ = false;
   reference_kf_ = last_kf_ = -1;
   init_ref_.reset();
   mapper_.reset();
-}
-
-void Tracker::transformWorld(double scale, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-  if (!cam_.monocular() && std::abs(scale - 1.0) > 1e-9)
-    throw core::Error("Tracker::transformWorld: a stereo map's scale is metric and cannot change (scale " + std::to_string(scale) + ")");
-  map_->transform(scale, R, t);
-  if (have_last_) {
-    const Eigen::Isometry3d T_wc = last_.T_wc();
-    Eigen::Isometry3d moved = Eigen::Isometry3d::Identity();
-    moved.linear() = R * T_wc.linear();
-    moved.translation() = scale * (R * T_wc.translation()) + t;
-    last_.T_cw = moved.inverse();
-  }
-  velocity_.translation() *= scale;  // a relative motion: only its length changes
+  pending_recent_.clear();
 }
 
 Tracker::~Tracker() { finishMapping(); }
@@ -539,13 +553,13 @@ void Tracker::startConcurrentMapping(size_t capacity) {
 }
 
 void Tracker::launchMapper() {
-  kf_queue_ = std::make_unique<core::BoundedQueue<long>>(queue_capacity_);
-  Map* map = map_.get();
-  core::BoundedQueue<long>* queue = kf_queue_.get();
+  kf_queue_ = std::make_unique<core::BoundedQueue<KeyFrameJob>>(queue_capacity_);
+  const int map = map_id_;
+  core::BoundedQueue<KeyFrameJob>* queue = kf_queue_.get();
   mapper_thread_ = std::thread([this, map, queue] {
     try {
-      while (auto kf = queue->pop())
-        mapper_.processConcurrently(*map, *kf, map->mutex(), [queue] { return queue->size() > 0; });
+      while (auto job = queue->pop())
+        mapper_.processConcurrently(*atlas_, map, job->keyframe, job->recent_points, [queue] { return queue->size() > 0; });
     } catch (...) {  // reported by the next track() call rather than terminating the program
       mapper_error_ = std::current_exception();
       mapper_failed_.store(true, std::memory_order_release);
@@ -563,20 +577,24 @@ void Tracker::finishMapping() {
 
 TrackResult Tracker::track(Frame f, const FramePrior& prior) {
   prior_ = prior;
-  if (!kf_queue_) return trackLocked(std::move(f));
-  if (mapper_failed_.load(std::memory_order_acquire)) {
+  if (kf_queue_ && mapper_failed_.load(std::memory_order_acquire)) {
     finishMapping();  // joins the thread: mapper_error_ is safe to read
     mapper_failed_ = false;
     std::rethrow_exception(mapper_error_);
   }
   TrackResult r;
   {
-    std::lock_guard<std::mutex> lock(map_->mutex());
+    // The whole frame under the map's write lock; the events it posted (a new keyframe after its
+    // local mapping in sequential mode) are delivered when the lock is released.
+    Atlas::Writer w = atlas_->write(map_id_);
+    followCorrections();
     r = trackLocked(std::move(f));
   }
-  if (pending_push_ >= 0) {
-    kf_queue_->push(pending_push_);  // false if the mapper failed: reported next frame  // may wait for the mapper (it needs the lock we released)
-    pending_push_ = -1;
+  if (pending_push_) {
+    // May wait for the mapper (it needs the lock just released); false if the mapper failed:
+    // reported with the next frame.
+    kf_queue_->push(std::move(*pending_push_));
+    pending_push_.reset();
   }
   if (new_map_requested_) {  // outside the lock: the mapper finishes the old map first
     new_map_requested_ = false;
@@ -602,17 +620,14 @@ TrackResult Tracker::trackLocked(Frame f) {
         // As ORB-SLAM, the initial keyframes go through local mapping: triangulation over all
         // pyramid levels densifies the two-view map before the next frame needs it.
         auto tm = clock::now();
-        if (kf_queue_)
-          pending_push_ = last_kf_;
-        else
-          r.mapping = mapper_.process(*map_, last_kf_);
+        r.mapping = mapKeyFrame();
         r.ms_mapping = msSince(tm);
       }
       r.inliers = static_cast<int>(map_->goodPoints());
     }
     r.state = state_;
     r.map_index = map_index_;
-    r.map_transforms = map_->transforms();
+    r.map_corrections = map_->corrections();
     r.T_wc = f.T_wc();
     if (r.has_pose) {
       last_ = f;
@@ -737,10 +752,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     if (needKeyFrame(f, inliers) && (room || inliers < params_.weak_tracking_inliers)) {
       auto tm = clock::now();
       insertKeyFrame(f);
-      if (kf_queue_)
-        pending_push_ = last_kf_;  // pushed by track() once the map's lock is released
-      else
-        r.mapping = mapper_.process(*map_, last_kf_);
+      r.mapping = mapKeyFrame();
       r.keyframe = true;
       r.ms_mapping = msSince(tm);
     }
@@ -769,7 +781,7 @@ TrackResult Tracker::trackLocked(Frame f) {
   }
   r.state = state_;
   r.map_index = map_index_;
-  r.map_transforms = map_->transforms();
+  r.map_corrections = map_->corrections();
   r.T_wc = f.T_wc();
   if (r.has_pose && reference_kf_ >= 0) {
     r.reference_keyframe = reference_kf_;

@@ -222,7 +222,7 @@ std::vector<std::pair<int, int>> matchForInitialisation(const Frame& f1, const F
 }
 
 TwoViewResult reconstructTwoView(const std::vector<cv::Point2f>& q1, const std::vector<cv::Point2f>& q2,
-                                 const StereoCamera& cam, const TwoViewOptions& o) {
+                                 const Camera& cam, const TwoViewOptions& o) {
   TwoViewResult r;
   const size_t n = q1.size();
   if (n < 8 || q2.size() != n) {

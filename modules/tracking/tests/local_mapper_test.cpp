@@ -11,7 +11,7 @@ using namespace orbis;
 using namespace orbis::tracking;
 
 namespace {
-const StereoCamera kCam{500, 500, 320, 240, 0.5, 640, 480};
+const Camera kCam{500, 500, 320, 240, 0.5, 640, 480};
 
 struct Scene {
   std::vector<Eigen::Vector3d> points;
@@ -148,7 +148,11 @@ TEST(LocalMapper, CullsRedundantKeyFramesAndKeepsTheirPoses) {
     shift.translation() = Eigen::Vector3d(1, 2, 3);
     const Eigen::Isometry3d parent_new = map.keyframe(kf.parent).T_cw * shift;
     const Eigen::Isometry3d expected = kf.T_c_parent * parent_new;
-    map.correctKeyFramePose(kf.parent, parent_new);
+    map::PoseCorrection c;
+    c.map = map.id();
+    c.base_generation = map.generation();
+    c.keyframes[kf.parent] = {map.keyframe(kf.parent).T_cw, parent_new, 1.0};
+    ASSERT_TRUE(map.applyCorrection(c).applied);
     EXPECT_LT((map.keyFramePose(ids[k]).matrix() - expected.matrix()).norm(), 1e-9);
     break;
   }

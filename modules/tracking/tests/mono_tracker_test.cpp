@@ -34,7 +34,7 @@ struct UavRig {
   sim::Renderer renderer{world, cam_model};
   sim::Lighting light = sim::lighting(c.photometry);
   Eigen::Isometry3d T_bc = sim::cameraMount(c.camera);
-  tracking::StereoCamera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, 0.0, cam_model.width, cam_model.height};
+  tracking::Camera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, 0.0, cam_model.width, cam_model.height};
   features::OrbExtractor orb{features::OrbParams{}};
 
   tracking::Frame frame(long id, double t) const {

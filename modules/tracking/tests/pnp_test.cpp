@@ -8,7 +8,7 @@
 using namespace orbis::tracking;
 
 TEST(Pnp, RecoversThePoseDespiteOutliers) {
-  const StereoCamera cam{700, 700, 600, 180, 0.5, 1200, 370};
+  const Camera cam{700, 700, 600, 180, 0.5, 1200, 370};
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-1, 1);
   std::normal_distribution<double> noise(0, 0.5);

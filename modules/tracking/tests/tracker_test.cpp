@@ -20,7 +20,7 @@ struct SimRig {
   sim::Renderer renderer{world, cam_model};
   sim::Lighting light = sim::lighting(c.photometry);
   Eigen::Isometry3d T_bl = sim::cameraMount(c.camera);
-  tracking::StereoCamera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, c.camera.baseline_m, cam_model.width, cam_model.height};
+  tracking::Camera cam{cam_model.fx, cam_model.fy, cam_model.cx, cam_model.cy, c.camera.baseline_m, cam_model.width, cam_model.height};
   features::OrbExtractor orb{[] {
     features::OrbParams op;
     op.features = 1200;
@@ -127,45 +127,67 @@ TEST(Tracker, PosesAndRelocalisationsFarFromThePriorPositionAreRefused) {
   EXPECT_LT((resumed.T_wc.translation() - rig.truth(t2).translation()).norm(), 0.3);
 }
 
-TEST(Tracker, TransformWorldMovesTheMapAndTrackingContinuesInTheNewFrame) {
+TEST(Tracker, CorrectionsMoveTheMapAndTrackingContinuesInTheNewFrame) {
   const SimRig rig;
   tracking::Tracker tracker(tracking::TrackingParams{}, rig.cam, rig.orb);
   long id = 0;
   for (; id < 15; ++id) ASSERT_TRUE(tracker.track(rig.frame(id, id * 0.1, id * 0.1)).has_pose);
-  auto& map = tracker.map();
+  map::Atlas& atlas = tracker.atlas();
+  const int m = tracker.currentMapId();
   std::map<long, Eigen::Vector3d> centres, points;
   auto snapshot = [&] {
     centres.clear();
     points.clear();
-    for (const auto& [k, kf] : map.keyframes()) centres[k] = kf.centre();
-    for (const auto& [p, mp] : map.points()) points[p] = mp.position;
+    auto map = atlas.read(m);
+    for (const auto& [k, kf] : map->keyframes()) centres[k] = kf.centre();
+    for (const auto& [p, mp] : map->points()) points[p] = mp.position;
   };
-  auto check = [&](double s, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-    for (const auto& [k, kf] : map.keyframes()) EXPECT_LT((kf.centre() - (s * R * centres[k] + t)).norm(), 1e-9) << k;
-    for (const auto& [p, mp] : map.points()) EXPECT_LT((mp.position - (s * R * points[p] + t)).norm(), 1e-9) << p;
+  auto check = [&](const core::Sim3& S) {
+    auto map = atlas.read(m);
+    for (const auto& [k, kf] : map->keyframes()) EXPECT_LT((kf.centre() - S.apply(centres[k])).norm(), 1e-9) << k;
+    for (const auto& [p, mp] : map->points())
+      if (!mp.bad) EXPECT_LT((mp.position - S.apply(points[p])).norm(), 1e-9) << p;
   };
-  // A rigid move (a stereo map's depth is metric: only its pose can change): a yaw of 30 degrees
-  // and a shift. The next frames are tracked in the new frame.
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 6, Eigen::Vector3d::UnitY()).toRotationMatrix();
-  const Eigen::Vector3d shift(10, -3, 4);
+  // A whole-map rigid move (a stereo map's depth is metric: only its pose can change): a yaw of
+  // 30 degrees and a shift. The next frames are tracked in the new frame: the tracker's last
+  // frame and motion model followed the correction.
+  const core::Sim3 S(1.0, Eigen::AngleAxisd(M_PI / 6, Eigen::Vector3d::UnitY()).toRotationMatrix(), {10, -3, 4});
   snapshot();
-  tracker.transformWorld(1.0, R, shift);
-  check(1.0, R, shift);
-  EXPECT_EQ(map.transforms(), 1);
+  const uint64_t before = atlas.read(m)->generation();
+  ASSERT_TRUE(atlas.apply(map::PoseCorrection::wholeMap(m, before, S, "test")).applied);
+  check(S);
+  EXPECT_GT(atlas.read(m)->generation(), before);
+  EXPECT_EQ(atlas.read(m)->corrections(), 1);
   for (; id < 25; ++id) {
     const double t = id * 0.1;
     const auto r = tracker.track(rig.frame(id, t, t));
     ASSERT_TRUE(r.has_pose) << id;
-    EXPECT_EQ(r.map_transforms, 1);
-    EXPECT_LT((r.T_wc.translation() - (R * rig.truth(t).translation() + shift)).norm(), 0.3) << id;
+    EXPECT_EQ(r.map_corrections, 1);
+    EXPECT_LT((r.T_wc.translation() - S.apply(rig.truth(t).translation())).norm(), 0.3) << id;
   }
-  // A similarity (a monocular map taking the GPS scale) moves points and keyframes alike and is
-  // remembered for rescaling poses reported before it; stereo maps refuse a scale.
+  // A keyframe batch (what a loop closure sends) moving every keyframe 5 m up: the points follow
+  // their reference keyframes, the last frame its reference keyframe.
+  Eigen::Isometry3d up = Eigen::Isometry3d::Identity();
+  up.translation() = Eigen::Vector3d(0, -5, 0);
+  map::PoseCorrection batch;
+  batch.map = m;
+  {
+    auto map = atlas.read(m);
+    batch.base_generation = map->generation();
+    for (const auto& [k, kf] : map->keyframes())
+      if (!kf.bad) batch.keyframes[k] = {kf.T_cw, (up * kf.T_cw.inverse()).inverse(), 1.0};
+  }
   snapshot();
-  map.transform(2.0, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
-  check(2.0, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
-  EXPECT_DOUBLE_EQ(map.scaleSince(0), 2.0);
-  EXPECT_DOUBLE_EQ(map.scaleSince(1), 2.0);
-  EXPECT_DOUBLE_EQ(map.scaleSince(2), 1.0);
-  EXPECT_THROW(tracker.transformWorld(2.0, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), core::Error);
+  ASSERT_TRUE(atlas.apply(batch).applied);
+  check(core::Sim3::fromIsometry(up));
+  for (; id < 35; ++id) {
+    const double t = id * 0.1;
+    const auto r = tracker.track(rig.frame(id, t, t));
+    ASSERT_TRUE(r.has_pose) << id;
+    EXPECT_EQ(r.map_corrections, 2);
+    EXPECT_LT((r.T_wc.translation() - up * S.apply(rig.truth(t).translation())).norm(), 0.3) << id;
+  }
+  // Stereo maps refuse a scale.
+  EXPECT_THROW(atlas.apply(map::PoseCorrection::wholeMap(m, 0, core::Sim3(2.0, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), "test")),
+               core::Error);
 }

@@ -10,7 +10,7 @@
 using namespace orbis;
 
 namespace {
-tracking::StereoCamera camera() { return {500, 500, 320, 240, 0, 640, 480}; }
+tracking::Camera camera() { return {500, 500, 320, 240, 0, 640, 480}; }
 
 struct Scene {
   std::vector<cv::Point2f> p1, p2;

@@ -16,7 +16,7 @@
 
 #include "orbis/core/Params.h"
 #include "orbis/features/OrbExtractor.h"
-#include "orbis/tracking/Map.h"
+#include "orbis/tracking/Types.h"
 #include "orbis/tracking/Optimizer.h"
 
 namespace orbis::tracking {
@@ -46,14 +46,16 @@ struct LocalMappingStats {
 
 class LocalMapper {
  public:
-  LocalMapper(const LocalMappingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb);
-  /** Points created with the keyframe that the next keyframes will check. */
-  void addRecentPoint(long point) { recent_.push_back(point); }
-  /** Sequential mode: processConcurrently() with a lock nobody else holds. */
-  LocalMappingStats process(Map& map, long keyframe);
-  /** All steps for a keyframe; holds `lock` for everything but the BA solve, so that a tracker
-   * on another thread can run meanwhile. `interrupt_ba` ends the solve early when true. */
-  LocalMappingStats processConcurrently(Map& map, long keyframe, std::mutex& lock,
+  LocalMapper(const LocalMappingParams& params, const Camera& camera, const features::OrbExtractor& orb);
+  /** Sequential mode: all steps for a keyframe on a map the caller has locked. `recent_points`
+   * are the points the tracker created with it, which the next keyframes check (culling). At
+   * the end the keyframe is announced (KeyFrameInserted) and the keyframes local BA moved are
+   * posted as KeyFramesRefined. */
+  LocalMappingStats process(Map& map, long keyframe, const std::vector<long>& recent_points = {});
+  /** Real-time mode: the same steps, each under its own write access to the map, with the BA
+   * solve in between without the lock, so that a tracker on another thread can run meanwhile.
+   * `interrupt_ba` ends the solve early when true. */
+  LocalMappingStats processConcurrently(map::Atlas& atlas, int map, long keyframe, const std::vector<long>& recent_points,
                                         const std::function<bool()>& interrupt_ba = {});
   void reset() { recent_.clear(); }
 
@@ -62,9 +64,13 @@ class LocalMapper {
   int triangulate(Map& map, long keyframe);
   int fuseNeighbours(Map& map, long keyframe);
   int cullKeyFrames(Map& map, long keyframe);
+  /** The step sequence; `lock()` returns an object dereferencing to the map, holding it locked. */
+  template <class Lock>
+  LocalMappingStats run(const Lock& lock, long keyframe, const std::vector<long>& recent_points,
+                        const std::function<bool()>& interrupt_ba);
 
   LocalMappingParams params_;
-  StereoCamera cam_;
+  Camera cam_;
   const features::OrbExtractor& orb_;
   std::vector<double> inv_sigma2_;
   std::vector<long> recent_;

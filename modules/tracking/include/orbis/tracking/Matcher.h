@@ -10,8 +10,7 @@
 
 #include <vector>
 
-#include "orbis/tracking/Frame.h"
-#include "orbis/tracking/Map.h"
+#include "orbis/tracking/Types.h"
 
 namespace orbis::tracking {
 
@@ -19,12 +18,12 @@ constexpr int kThHigh = 100, kThLow = 50;
 
 /** Projects the map points of `last` (with its pose) into `current` (with its predicted pose)
  * and associates them; returns the number of new associations. */
-int searchByProjection(Frame& current, const Frame& last, const Map& map, const StereoCamera& cam,
+int searchByProjection(Frame& current, const Frame& last, const Map& map, const Camera& cam,
                        const features::OrbExtractor& orb, double radius_px);
 
 /** Projects `points` into `frame` (not yet associated there); ratio test when two candidates
  * share a level. Updates `visible` counters when `count_visible`. Returns new associations. */
-int searchByProjection(Frame& frame, const std::vector<long>& points, Map& map, const StereoCamera& cam,
+int searchByProjection(Frame& frame, const std::vector<long>& points, Map& map, const Camera& cam,
                        const features::OrbExtractor& orb, double radius_factor, bool count_visible);
 
 /** Matches from the keyframe's map points to the frame's keypoints under the same vocabulary node
@@ -36,12 +35,12 @@ int searchByBoW(Frame& frame, const KeyFrame& keyframe, const Map& map, double r
  * same vocabulary node, with distance <= kThLow and within `epipolar_chi2` sigma^2 of
  * the epipolar line given by the fundamental matrix F12 (x1^T F12 x2 = 0). */
 std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, const KeyFrame& kf2, const Eigen::Matrix3d& F12,
-                                                        const features::OrbExtractor& orb, const StereoCamera& cam);
+                                                        const features::OrbExtractor& orb, const Camera& cam);
 
 /** Projects `points` into keyframe `target` and merges duplicates: where the matching keypoint
  * already has a point, the one with fewer observations is replaced; otherwise an observation is
  * added. Returns the number of fused points. */
-int fuse(long target, const std::vector<long>& points, Map& map, const StereoCamera& cam,
+int fuse(long target, const std::vector<long>& points, Map& map, const Camera& cam,
          const features::OrbExtractor& orb, const std::vector<double>& inv_sigma2, double radius_px = 3.0);
 
 /** Brute-force descriptor matches from the keyframe's map points to the frame's keypoints

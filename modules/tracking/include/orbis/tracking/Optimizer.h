@@ -9,16 +9,16 @@
 #include <functional>
 #include <memory>
 
-#include "orbis/tracking/Frame.h"
-#include "orbis/tracking/Map.h"
+#include "orbis/tracking/Types.h"
 
 namespace orbis::tracking {
 
 /** Optimises frame.T_cw; marks frame.outlier; returns the number of inliers. */
-int optimizePose(Frame& frame, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2);
+int optimizePose(Frame& frame, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
 
 struct LocalBAStats {
   size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0, position_priors = 0;
+  bool dropped_stale = false;  ///< not applied: a correction moved the map after build()
 };
 
 /** Bundle adjustment of a keyframe and its covisible keyframes and their points; keyframes that
@@ -28,7 +28,7 @@ struct LocalBAStats {
  * lock; apply() writes back what still exists and removes outlier observations. */
 class LocalBAProblem {
  public:
-  static LocalBAProblem build(long keyframe, const Map& map, const StereoCamera& cam, const std::vector<double>& inv_sigma2);
+  static LocalBAProblem build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
   /** `stop` (optional) is asked after every iteration; true ends the solve with the current
    * iterate (ORB-SLAM interrupts local BA when a new keyframe arrives). */
   void solve(int iterations, const std::function<bool()>& stop = {});

@@ -9,7 +9,7 @@
 
 #include <vector>
 
-#include "orbis/tracking/Frame.h"
+#include "orbis/tracking/Types.h"
 
 namespace orbis::tracking {
 
@@ -21,6 +21,6 @@ struct PnpResult {
 
 /** `world[i]` is seen at pixel `image[i]` by a pinhole camera `cam` (no distortion). */
 PnpResult solvePnpRansac(const std::vector<Eigen::Vector3d>& world, const std::vector<cv::Point2f>& image,
-                         const StereoCamera& cam, int seed, double max_error_px = 4.0, int iterations = 300);
+                         const Camera& cam, int seed, double max_error_px = 4.0, int iterations = 300);
 
 }  // namespace orbis::tracking

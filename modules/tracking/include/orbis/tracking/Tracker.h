@@ -30,9 +30,8 @@
 #include "orbis/core/BoundedQueue.h"
 #include "orbis/core/Params.h"
 #include "orbis/features/Vocabulary.h"
-#include "orbis/tracking/Frame.h"
+#include "orbis/tracking/Types.h"
 #include "orbis/tracking/LocalMapper.h"
-#include "orbis/tracking/Map.h"
 
 namespace orbis::tracking {
 
@@ -110,10 +109,10 @@ struct TrackResult {
   bool used_prior_pose = false;          ///< a FramePrior pose seeded tracking
   bool prior_relocalisation = false;     ///< relocalised on a candidate near the prior position
   bool prior_inconsistent = false;       ///< tracked, but too far from the prior position: rejected
-  int map_index = 0;                ///< increments when a new map is started
+  int map_index = 0;                ///< the Atlas id of the frame's map (increments when a new map is started)
   long reference_keyframe = -1;     ///< for re-expressing the pose after later map corrections
   Eigen::Isometry3d T_ref_c = Eigen::Isometry3d::Identity();  ///< camera in the reference keyframe
-  int map_transforms = 0;           ///< Map::transforms() when tracked: T_ref_c scales by scaleSince()
+  int map_corrections = 0;          ///< Map::corrections() when tracked: T_ref_c scales by Map::scaleSince()
   int matches = 0, inliers = 0;
   double ms_motion = 0, ms_local_map = 0, ms_mapping = 0, ms_relocalisation = 0;
   LocalMappingStats mapping;        ///< when a keyframe was inserted
@@ -121,9 +120,11 @@ struct TrackResult {
 
 class Tracker {
  public:
-  /** `vocabulary` may be null (brute-force matching); it must outlive the tracker. */
-  Tracker(const TrackingParams& params, const StereoCamera& camera, const features::OrbExtractor& orb,
-          const features::Vocabulary* vocabulary = nullptr, const LocalMappingParams& mapping = {});
+  /** `vocabulary` may be null (brute-force matching); it must outlive the tracker. The maps
+   * live in `atlas` (which must outlive the tracker); without one the tracker keeps its own. */
+  Tracker(const TrackingParams& params, const Camera& camera, const features::OrbExtractor& orb,
+          const features::Vocabulary* vocabulary = nullptr, const LocalMappingParams& mapping = {},
+          Atlas* atlas = nullptr);
   TrackResult track(Frame frame, const FramePrior& prior = {});
   /** Real-time mode: local mapping on its own thread, fed through a bounded queue of keyframes;
    * a keyframe is not inserted while the queue is full (ORB-SLAM's AcceptKeyFrames). The map's
@@ -132,17 +133,13 @@ class Tracker {
   /** Waits for the mapper thread to process its queue and stops it (before reading the map). */
   void finishMapping();
   ~Tracker();
-  Map& map() { return *map_; }
+  /** The map being tracked, without a lock: for sequential use (tests) or after finishMapping();
+   * everything else reads it through atlas().read(currentMapId()). */
   const Map& map() const { return *map_; }
-  /** Maps abandoned after long losses, oldest first. */
-  const std::vector<std::unique_ptr<Map>>& previousMaps() const { return previous_; }
+  int currentMapId() const { return map_id_; }
+  Atlas& atlas() { return *atlas_; }
   TrackingState state() const { return state_; }
   const std::vector<Initialisation>& initialisations() const { return initialisations_; }
-  /** Moves the current map and the tracker's state (last frame, motion model) by the similarity
-   * x' = scale R x + t (a monocular map taking the GPS frame's scale and orientation; a stereo
-   * map only moves rigidly, core::Error otherwise). Call between frames; in real-time mode with
-   * the map's mutex held. */
-  void transformWorld(double scale, const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
   /** Why the last monocular initialisation attempt failed ("" when none failed). */
   const std::string& lastInitialisationFailure() const { return init_failure_; }
   /** Relocalisations refused because the pose was outside the prior's radius. */
@@ -162,22 +159,37 @@ class Tracker {
   bool needKeyFrame(const Frame& f, int inliers) const;
   void insertKeyFrame(Frame& f);
   void startNewMap();
+  void openMap();
+  /** Re-anchors the last frame (and the motion model) after corrections of the map. */
+  void followCorrections();
+  /** Local mapping of the keyframe just inserted: now (sequential) or queued (real-time). */
+  LocalMappingStats mapKeyFrame();
 
   TrackingParams params_;
-  StereoCamera cam_;
+  Camera cam_;
   const features::OrbExtractor& orb_;
   const features::Vocabulary* voc_;
   LocalMapper mapper_;
   std::vector<double> inv_sigma2_;
-  std::unique_ptr<Map> map_;
-  std::vector<std::unique_ptr<Map>> previous_;
+  std::unique_ptr<Atlas> own_atlas_;
+  Atlas* atlas_ = nullptr;
+  int map_id_ = -1;
+  Map* map_ = nullptr;  ///< the current map's slot in the Atlas (locked by track())
+  int seen_corrections_ = 0;
   TrackingState state_ = TrackingState::NotInitialized;
   FramePrior prior_;  ///< of the frame being tracked
-  std::unique_ptr<core::BoundedQueue<long>> kf_queue_;
+  /** A keyframe for the mapper with the points the tracker created with it (the mapper's recent
+   * points: handed over with the keyframe, never shared between threads). */
+  struct KeyFrameJob {
+    long keyframe = -1;
+    std::vector<long> recent_points;
+  };
+  std::unique_ptr<core::BoundedQueue<KeyFrameJob>> kf_queue_;
+  std::vector<long> pending_recent_;
   std::thread mapper_thread_;
   size_t queue_capacity_ = 0;
   bool new_map_requested_ = false;
-  long pending_push_ = -1;
+  std::optional<KeyFrameJob> pending_push_;
   std::exception_ptr mapper_error_;
   std::atomic<bool> mapper_failed_{false};
   void launchMapper();

@@ -19,7 +19,7 @@
 #include <utility>
 #include <vector>
 
-#include "orbis/tracking/Frame.h"
+#include "orbis/tracking/Types.h"
 
 namespace orbis::tracking {
 
@@ -59,7 +59,7 @@ std::vector<std::pair<int, int>> matchForInitialisation(const Frame& f1, const F
 /** Reconstructs the relative motion and the points from pixel correspondences (undistorted,
  * pinhole `cam`). */
 TwoViewResult reconstructTwoView(const std::vector<cv::Point2f>& p1, const std::vector<cv::Point2f>& p2,
-                                 const StereoCamera& cam, const TwoViewOptions& options);
+                                 const Camera& cam, const TwoViewOptions& options);
 
 /** The two-view homography / fundamental estimates alone (tests, diagnostics). */
 Eigen::Matrix3d homographyDlt(const std::vector<Eigen::Vector2d>& p1, const std::vector<Eigen::Vector2d>& p2);

@@ -2,27 +2,37 @@
  * A stereo or monocular frame: ORB features of the left (or only) image, their stereo matches
  * (right x coordinate and depth; none in a monocular frame), the map points they are associated
  * with, and the pose. Also the rectified pinhole camera it was taken with (a monocular camera is
- * a StereoCamera with a zero baseline).
+ * a Camera with a zero baseline).
  */
 #pragma once
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include <optional>
 #include <vector>
 
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
 #include "orbis/features/Vocabulary.h"
+#include "orbis/gnss/Gnss.h"
+#include "orbis/inertial/Imu.h"
 
-namespace orbis::tracking {
+namespace orbis::map {
 
-struct StereoCamera {
+/** A rectified pinhole camera; a monocular one has a zero baseline. */
+struct Camera {
   double fx = 0, fy = 0, cx = 0, cy = 0, baseline_m = 0;
   int width = 0, height = 0;
   double bf() const { return fx * baseline_m; }
   bool monocular() const { return baseline_m <= 0; }
   bool inImage(double u, double v) const { return u >= 0 && v >= 0 && u < width && v < height; }
+};
+
+/** The GPS and IMU data that came with a frame (SensorSync in the pipeline). */
+struct FrameSensors {
+  std::optional<gnss::EnuFix> gps;        ///< the filtered GPS position at the frame time, when there is one
+  std::vector<inertial::ImuSample> imu;   ///< IMU samples since the previous frame
 };
 
 struct Frame {
@@ -42,6 +52,10 @@ struct Frame {
   static constexpr int kGridCols = 64, kGridRows = 48;
   std::vector<std::vector<int>> grid;
   double grid_cell_w = 1, grid_cell_h = 1;
+  /** The rectified images (right empty when monocular): they reach the keyframe event when the
+   * frame becomes a keyframe. cv::Mat headers: copies share the pixels. */
+  cv::Mat left, right;
+  FrameSensors sensors;
 
   size_t size() const { return features.keypoints.size(); }
   Eigen::Isometry3d T_wc() const { return T_cw.inverse(); }
@@ -49,8 +63,8 @@ struct Frame {
   /** Keypoints within `radius` px of (u, v) with octave in [min_level, max_level] (-1: any). */
   std::vector<int> featuresInArea(double u, double v, double radius, int min_level = -1, int max_level = -1) const;
   /** Back-projected 3D point (camera frame) of a keypoint with stereo depth. */
-  Eigen::Vector3d unprojectCamera(int i, const StereoCamera& cam) const;
-  void buildGrid(const StereoCamera& cam);
+  Eigen::Vector3d unprojectCamera(int i, const Camera& cam) const;
+  void buildGrid(const Camera& cam);
   /** Bag-of-words vector and feature vector (once; a no-op when already computed). */
   void computeBow(const features::Vocabulary& voc);
 };
@@ -61,13 +75,13 @@ std::vector<int> featuresInGrid(const std::vector<std::vector<int>>& grid, doubl
                                 int min_level, int max_level);
 
 /** Extracts left and right in parallel (deterministic: independent work) and matches them. */
-Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const StereoCamera& cam,
+Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const Camera& cam,
                       const features::OrbExtractor& orb, const features::StereoMatcher& stereo,
                       double* extract_ms = nullptr, double* stereo_ms = nullptr);
 
 /** A monocular frame: features only (no right image; u_right and depth are -1). `cam` has a zero
  * baseline. */
-Frame makeMonoFrame(long id, double time_s, const cv::Mat& image, const StereoCamera& cam,
+Frame makeMonoFrame(long id, double time_s, const cv::Mat& image, const Camera& cam,
                     const features::OrbExtractor& orb, double* extract_ms = nullptr);
 
-}  // namespace orbis::tracking
+}  // namespace orbis::map

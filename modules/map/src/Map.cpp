@@ -1,8 +1,12 @@
-#include "orbis/tracking/Map.h"
+#include "orbis/map/Map.h"
 
 #include <algorithm>
+#include <set>
 
-namespace orbis::tracking {
+#include "orbis/core/Error.h"
+#include "orbis/map/Events.h"
+
+namespace orbis::map {
 
 Frame KeyFrame::asFrame() const {
   Frame f;
@@ -23,7 +27,7 @@ Frame KeyFrame::asFrame() const {
 
 long Map::addKeyFrame(const Frame& f) {
   KeyFrame kf;
-  kf.id = next_kf_++;
+  kf.id = makeId(id_, next_kf_++);
   kf.frame_id = f.id;
   kf.time_s = f.time_s;
   kf.T_cw = f.T_cw;
@@ -37,19 +41,24 @@ long Map::addKeyFrame(const Frame& f) {
   kf.grid = f.grid;
   kf.grid_cell_w = f.grid_cell_w;
   kf.grid_cell_h = f.grid_cell_h;
-  keyframes_.emplace(kf.id, std::move(kf));
-  return next_kf_ - 1;
+  kf.image_left = f.left;
+  kf.image_right = f.right;
+  kf.sensors = f.sensors;
+  const long id = kf.id;
+  keyframes_.emplace(id, std::move(kf));
+  return id;
 }
 
 long Map::addMapPoint(const Eigen::Vector3d& position, long keyframe, int keypoint) {
   MapPoint p;
-  p.id = next_point_++;
+  p.id = makeId(id_, next_point_++);
   p.position = position;
   p.reference_keyframe = keyframe;
   p.first_keyframe = keyframe;
-  points_.emplace(p.id, std::move(p));
-  addObservation(next_point_ - 1, keyframe, keypoint);
-  return next_point_ - 1;
+  const long id = p.id;
+  points_.emplace(id, std::move(p));
+  addObservation(id, keyframe, keypoint);
+  return id;
 }
 
 void Map::addObservation(long point, long keyframe, int keypoint) {
@@ -153,38 +162,95 @@ std::vector<long> Map::bestCovisible(long keyframe, size_t n) const {
   return out;
 }
 
-void Map::correctKeyFramePose(long keyframe, const Eigen::Isometry3d& T_cw) {
-  auto& kf = keyframes_.at(keyframe);
-  if (kf.bad) return;  // culled keyframes follow their parent (keyFramePose)
-  const Eigen::Isometry3d correction = T_cw.inverse() * kf.T_cw;  // old camera -> new world
-  for (auto& [id, p] : points_)
-    if (!p.bad && p.reference_keyframe == keyframe) p.position = correction * p.position;
-  kf.T_cw = T_cw;
+CorrectionResult Map::applyCorrection(const PoseCorrection& c) {
+  CorrectionResult r;
+  r.rebased = c.base_generation != generation_;
+  CorrectionRecord rec;
+  if (c.kind == PoseCorrection::Kind::WholeMap) {
+    const core::Sim3& S = c.similarity;
+    if (scale_fixed_ && std::abs(S.scale - 1.0) > 1e-9)
+      throw core::Error("map " + std::to_string(id_) + ": a correction from '" + c.source +
+                        "' scales a map whose scale is metric (stereo) by " + std::to_string(S.scale));
+    for (auto& [id, kf] : keyframes_) {
+      // T_wc' = [R R_wc | s R C + t]; a culled keyframe's pose relative to its parent only scales.
+      kf.T_cw = S.applyToPose(kf.T_cw.inverse()).inverse();
+      kf.T_c_parent.translation() *= S.scale;
+      kf.has_position_prior = false;  // expressed in the old frame
+    }
+    for (auto& [id, p] : points_) {
+      p.position = S.apply(p.position);
+      p.normal = S.R * p.normal;
+      p.min_distance *= S.scale;
+      p.max_distance *= S.scale;
+    }
+    r.keyframes = keyframes_.size();
+    r.points = points_.size();
+    rec.whole_map = true;
+    rec.similarity = S;
+  } else {
+    // Each keyframe moves by its entry's world change; the points it is the reference of follow it.
+    std::map<long, core::Sim3> change;
+    for (const auto& [id, e] : c.keyframes) {
+      auto it = keyframes_.find(id);
+      if (it == keyframes_.end() || it->second.bad) {
+        ++r.skipped_keyframes;
+        continue;
+      }
+      change.emplace(id, PoseCorrection::worldChange(e));
+    }
+    for (auto& [id, p] : points_) {
+      if (p.bad) continue;
+      auto it = change.find(p.reference_keyframe);
+      if (it == change.end()) continue;
+      p.position = it->second.apply(p.position);
+      p.normal = it->second.R * p.normal;
+      p.min_distance *= it->second.scale;
+      p.max_distance *= it->second.scale;
+      ++r.points;
+    }
+    for (const auto& [id, W] : change) {
+      KeyFrame& kf = keyframes_.at(id);
+      kf.T_cw = W.applyToPose(kf.T_cw.inverse()).inverse();
+      ++r.keyframes;
+    }
+    // Culled keyframes follow their parent; their relative translation scales with it.
+    for (auto& [id, kf] : keyframes_)
+      if (kf.bad && kf.parent >= 0)
+        if (auto it = change.find(kf.parent); it != change.end()) kf.T_c_parent.translation() *= it->second.scale;
+    rec.per_keyframe = std::move(change);
+  }
+  ++generation_;
+  corrections_.push_back(std::move(rec));
+  r.applied = true;
+  r.generation = generation_;
+  Event e;
+  e.kind = EventKind::PosesCorrected;
+  e.map = id_;
+  e.generation = generation_;
+  e.source = c.source;
+  for (const auto& [id, kf] : keyframes_)
+    if (!kf.bad && kf.announced && (c.kind == PoseCorrection::Kind::WholeMap || corrections_.back().per_keyframe.count(id)))
+      e.keyframes.push_back({id, kf.frame_id, kf.time_s, kf.T_cw});
+  post(std::move(e));
+  return r;
 }
 
-void Map::transform(double scale, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-  for (auto& [id, kf] : keyframes_) {
-    // T_wc' = [R R_wc | s R C + t]; a culled keyframe's pose relative to its parent only scales.
-    const Eigen::Isometry3d T_wc = kf.T_cw.inverse();
-    Eigen::Isometry3d T_wc_new = Eigen::Isometry3d::Identity();
-    T_wc_new.linear() = R * T_wc.linear();
-    T_wc_new.translation() = scale * (R * T_wc.translation()) + t;
-    kf.T_cw = T_wc_new.inverse();
-    kf.T_c_parent.translation() *= scale;
-    kf.has_position_prior = false;
-  }
-  for (auto& [id, p] : points_) {
-    p.position = scale * (R * p.position) + t;
-    p.normal = R * p.normal;
-    p.min_distance *= scale;
-    p.max_distance *= scale;
-  }
-  transform_scales_.push_back(scale);
+core::Sim3 Map::worldChange(int index, long keyframe) const {
+  const CorrectionRecord& rec = corrections_.at(static_cast<size_t>(index));
+  if (rec.whole_map) return rec.similarity;
+  auto it = rec.per_keyframe.find(keyframe);
+  return it == rec.per_keyframe.end() ? core::Sim3() : it->second;
 }
 
-double Map::scaleSince(int from) const {
+double Map::scaleSince(int from, long keyframe) const {
   double s = 1.0;
-  for (size_t i = static_cast<size_t>(std::max(0, from)); i < transform_scales_.size(); ++i) s *= transform_scales_[i];
+  for (size_t i = static_cast<size_t>(std::max(0, from)); i < corrections_.size(); ++i) {
+    const CorrectionRecord& rec = corrections_[i];
+    if (rec.whole_map)
+      s *= rec.similarity.scale;
+    else if (auto it = rec.per_keyframe.find(keyframe); it != rec.per_keyframe.end())
+      s *= it->second.scale;
+  }
   return s;
 }
 
@@ -204,10 +270,18 @@ size_t Map::goodPoints() const {
 }
 
 void Map::clear() {
-  transform_scales_.clear();
   keyframes_.clear();
   points_.clear();
-  inverted_.clear();
+  database_.clear();
+}
+
+std::vector<long> Map::pointsOf(const std::vector<long>& keyframes) const {
+  std::vector<long> out;
+  std::set<long> seen;
+  for (long kf : keyframes)
+    for (long pid : keyframes_.at(kf).map_points)
+      if (pid >= 0 && pointIsGood(pid) && seen.insert(pid).second) out.push_back(pid);
+  return out;
 }
 
 Eigen::Vector3d KeyFrame::unprojectWorld(int i, double fx, double fy, double cx, double cy) const {
@@ -229,11 +303,7 @@ Eigen::Isometry3d Map::keyFramePose(long keyframe) const {
 void Map::setBadKeyFrame(long id) {
   auto& kf = keyframes_.at(id);
   if (kf.bad) return;
-  // Remove from the database first (it needs the bag of words).
-  for (const auto& [word, w] : kf.bow) {
-    auto& list = inverted_[word];
-    list.erase(std::remove(list.begin(), list.end(), id), list.end());
-  }
+  database_.erase(id, kf.bow);  // first: it needs the bag of words
   for (const auto& [other, n] : kf.covisibility) keyframes_.at(other).covisibility.erase(id);
   kf.covisibility.clear();
   for (size_t i = 0; i < kf.map_points.size(); ++i)
@@ -255,6 +325,18 @@ void Map::setBadKeyFrame(long id) {
   kf.bow.clear();
   kf.fv.clear();
   kf.grid.clear();
+  kf.image_left.release();
+  kf.image_right.release();
+  kf.sensors = {};
+  if (kf.announced) {
+    Event e;
+    e.kind = EventKind::KeyFrameCulled;
+    e.map = id_;
+    e.generation = generation_;
+    e.keyframes.push_back({id, kf.frame_id, kf.time_s, keyFramePose(id)});
+    e.parent = parent;
+    post(std::move(e));
+  }
 }
 
 void Map::replacePoint(long old_id, long new_id) {
@@ -277,48 +359,52 @@ void Map::replacePoint(long old_id, long new_id) {
   op.bad = true;
 }
 
-void Map::addToDatabase(long id) {
-  for (const auto& [word, w] : keyframes_.at(id).bow) inverted_[word].push_back(id);
+void Map::addToDatabase(long id) { database_.add(id, keyframes_.at(id).bow); }
+
+void Map::post(Event&& e) const {
+  if (sink_) sink_(std::move(e));
 }
 
-std::vector<long> Map::relocalisationCandidates(const features::BowVector& bow) const {
-  std::map<long, int> shared;
-  for (const auto& [word, w] : bow) {
-    auto it = inverted_.find(word);
-    if (it == inverted_.end()) continue;
-    for (long kf : it->second) shared[kf]++;
+void Map::postMapStarted() {
+  Event e;
+  e.kind = EventKind::MapStarted;
+  e.map = id_;
+  e.generation = generation_;
+  post(std::move(e));
+}
+
+void Map::announceKeyFrame(long id) {
+  KeyFrame& kf = keyframes_.at(id);
+  if (kf.announced || kf.bad) return;
+  kf.announced = true;
+  Event e;
+  e.kind = EventKind::KeyFrameInserted;
+  e.map = id_;
+  e.generation = generation_;
+  e.keyframes.push_back({id, kf.frame_id, kf.time_s, kf.T_cw});
+  e.left = std::move(kf.image_left);
+  e.right = std::move(kf.image_right);
+  e.sensors = std::move(kf.sensors);
+  kf.image_left = cv::Mat();
+  kf.image_right = cv::Mat();
+  kf.sensors = {};
+  e.parent = kf.parent;
+  e.covisible = bestCovisible(id, kf.covisibility.size());
+  for (long pid : kf.map_points) e.map_points += pid >= 0 && pointIsGood(pid) ? 1 : 0;
+  post(std::move(e));
+}
+
+void Map::announceRefined(const std::vector<long>& ids) {
+  Event e;
+  e.kind = EventKind::KeyFramesRefined;
+  e.map = id_;
+  e.generation = generation_;
+  for (long id : ids) {
+    auto it = keyframes_.find(id);
+    if (it != keyframes_.end() && !it->second.bad && it->second.announced)
+      e.keyframes.push_back({id, it->second.frame_id, it->second.time_s, it->second.T_cw});
   }
-  int max_shared = 0;
-  for (const auto& [kf, n] : shared) max_shared = std::max(max_shared, n);
-  const int min_shared = static_cast<int>(0.8 * max_shared);
-  std::map<long, double> score;
-  for (const auto& [kf, n] : shared)
-    if (n > min_shared && !keyframes_.at(kf).bad) score[kf] = features::Vocabulary::score(bow, keyframes_.at(kf).bow);
-  if (score.empty()) return {};
-  // Accumulate over covisible groups; each group is represented by its best keyframe.
-  std::vector<std::pair<double, long>> groups;
-  double best_acc = 0;
-  for (const auto& [kf, s] : score) {
-    double acc = s, best = s;
-    long best_kf = kf;
-    for (long c : bestCovisible(kf, 10)) {
-      auto it = score.find(c);
-      if (it == score.end()) continue;
-      acc += it->second;
-      if (it->second > best || (it->second == best && c < best_kf)) best = it->second, best_kf = c;
-    }
-    groups.emplace_back(acc, best_kf);
-    best_acc = std::max(best_acc, acc);
-  }
-  std::sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
-  std::vector<long> out;
-  for (const auto& [acc, kf] : groups)
-    if (acc > 0.75 * best_acc && std::find(out.begin(), out.end(), kf) == out.end()) out.push_back(kf);
-  return out;
+  if (!e.keyframes.empty()) post(std::move(e));
 }
 
-void Map::announce(long keyframe) const {
-  for (const auto& l : listeners_) l(keyframe);
-}
-
-}  // namespace orbis::tracking
+}  // namespace orbis::map

@@ -1,10 +1,10 @@
-#include "orbis/tracking/Frame.h"
+#include "orbis/map/Frame.h"
 
 #include <chrono>
 #include <cmath>
 #include <future>
 
-namespace orbis::tracking {
+namespace orbis::map {
 
 namespace {
 /** Per-keypoint vectors of a fresh frame: no stereo match, no map point. */
@@ -18,7 +18,7 @@ void clearPerKeypoint(Frame& frame) {
 }
 }  // namespace
 
-void Frame::buildGrid(const StereoCamera& cam) {
+void Frame::buildGrid(const Camera& cam) {
   grid.assign(kGridCols * kGridRows, {});
   grid_cell_w = static_cast<double>(cam.width) / kGridCols;
   grid_cell_h = static_cast<double>(cam.height) / kGridRows;
@@ -60,13 +60,13 @@ void Frame::computeBow(const features::Vocabulary& voc) {
   bow = voc.transform(features.descriptors, &fv, 2);
 }
 
-Eigen::Vector3d Frame::unprojectCamera(int i, const StereoCamera& cam) const {
+Eigen::Vector3d Frame::unprojectCamera(int i, const Camera& cam) const {
   const auto& p = features.keypoints[static_cast<size_t>(i)].pt;
   const double z = depth_m[static_cast<size_t>(i)];
   return {(p.x - cam.cx) * z / cam.fx, (p.y - cam.cy) * z / cam.fy, z};
 }
 
-Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const StereoCamera& cam,
+Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const Camera& cam,
                       const features::OrbExtractor& orb, const features::StereoMatcher& stereo, double* extract_ms,
                       double* stereo_ms) {
   using clock = std::chrono::steady_clock;
@@ -88,13 +88,15 @@ Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat
   }
   frame.buildGrid(cam);
   frame.features.pyramid.clear();  // not needed after stereo matching; frames are copied around
+  frame.left = left;
+  frame.right = right;
   const auto t2 = clock::now();
   if (extract_ms) *extract_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
   if (stereo_ms) *stereo_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
   return frame;
 }
 
-Frame makeMonoFrame(long id, double time_s, const cv::Mat& image, const StereoCamera& cam,
+Frame makeMonoFrame(long id, double time_s, const cv::Mat& image, const Camera& cam,
                     const features::OrbExtractor& orb, double* extract_ms) {
   const auto t0 = std::chrono::steady_clock::now();
   Frame frame;
@@ -102,10 +104,11 @@ Frame makeMonoFrame(long id, double time_s, const cv::Mat& image, const StereoCa
   frame.time_s = time_s;
   frame.features = orb.extract(image);
   frame.features.pyramid.clear();
+  frame.left = image;
   clearPerKeypoint(frame);
   frame.buildGrid(cam);
   if (extract_ms) *extract_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return frame;
 }
 
-}  // namespace orbis::tracking
+}  // namespace orbis::map

@@ -1,9 +1,10 @@
-/** \file StereoRun.h
- * `orbis run` for stereo logs: streams the rawlog, rectifies when the log carries unrectified
- * stereo (distortion or a rotated right camera), tracks every frame sequentially and writes
- * trajectory_tum.txt, keyframes_tum.txt, trajectory_kitti.txt, frames.csv and summary.json.
- * Frame poses are written relative to their reference keyframe's final pose, so corrections by
- * bundle adjustment reach every frame (as ORB-SLAM saves trajectories).
+/** \file Run.h
+ * `orbis run` on a stereo or monocular log, as a small composition of stages:
+ * FrameSource (read, decode, rectify, features) -> SensorSync (GPS and IMU paired with frames as
+ * the log streams) -> SlamSystem (tracker, local mapper, GPS assistance; the back-end and mapper
+ * plug in as Atlas subscribers) -> Outputs (trajectories, frames.csv, map points, geo files,
+ * summary.json). Frame poses are written relative to their reference keyframe's final pose, so
+ * corrections by bundle adjustment reach every frame (as ORB-SLAM saves trajectories).
  */
 #pragma once
 
@@ -18,6 +19,7 @@
 #include "orbis/features/StereoMatcher.h"
 #include "orbis/gnss/Gnss.h"
 #include "orbis/io/Sensors.h"
+#include "orbis/pipeline/SensorSync.h"
 #include "orbis/tracking/Tracker.h"
 
 namespace orbis::pipeline {
@@ -39,9 +41,10 @@ struct RunConfig {
   tracking::TrackingParams tracking;
   tracking::LocalMappingParams local_mapping;
   gnss::GnssParams gnss;
+  SyncParams sync;
   std::string vocabulary_path;  ///< resolved from run.vocabulary_file; empty = none
 
-  /** Every section runStereo() reads; `shipped_vocabulary` replaces an empty vocabulary_file. */
+  /** Every section run() reads; `shipped_vocabulary` replaces an empty vocabulary_file. */
   static RunConfig load(const core::IniDocument& doc, const std::string& shipped_vocabulary);
 };
 
@@ -58,8 +61,8 @@ struct RunSummary {
  * feature extraction run on their own thread ahead of tracking, through a bounded queue of
  * 2 x threads frames (same results as sequential). `threads` >= 2: also local mapping on its own
  * thread (real-time mode: keyframes are skipped while the mapper is busy; not deterministic). */
-RunSummary runStereo(const RunConfig& config, const std::string& rawlog, const std::string& out_dir,
-                     const std::atomic<bool>* stop = nullptr,
-                     const std::function<void(size_t, size_t)>& progress = {}, int threads = 0);
+RunSummary run(const RunConfig& config, const std::string& rawlog, const std::string& out_dir,
+               const std::atomic<bool>* stop = nullptr, const std::function<void(size_t, size_t)>& progress = {},
+               int threads = 0);
 
 }  // namespace orbis::pipeline

@@ -1,0 +1,33 @@
+/** \file KeyFrameDatabase.h
+ * The inverted file of a map (bag-of-words word -> keyframes), for relocalisation candidates
+ * as ORB-SLAM's KeyFrameDatabase and, next, for loop candidates.
+ */
+#pragma once
+
+#include <functional>
+#include <map>
+#include <vector>
+
+#include "orbis/features/Vocabulary.h"
+
+namespace orbis::map {
+
+class Map;
+
+class KeyFrameDatabase {
+ public:
+  void add(long keyframe, const features::BowVector& bow);
+  void erase(long keyframe, const features::BowVector& bow);
+  void clear() { inverted_.clear(); }
+  /** Keyframes sharing a word with `bow`, with the number of shared words. */
+  std::map<long, int> sharedWords(const features::BowVector& bow) const;
+  /** ORB-SLAM's DetectRelocalizationCandidates: keyframes sharing at least 80% of the most
+   * shared words, scores accumulated over covisible groups, groups within 75% of the best; best
+   * group first. */
+  std::vector<long> relocalisationCandidates(const features::BowVector& bow, const Map& map) const;
+
+ private:
+  std::map<int, std::vector<long>> inverted_;
+};
+
+}  // namespace orbis::map

@@ -1,0 +1,76 @@
+/** \file FrameSource.h
+ * The first stage of a run: streams a rawlog in log order (never loading it whole), and for each
+ * observation of the camera's label decodes the images, rectifies a stereo pair (or undistorts a
+ * monocular image) when the log's calibration needs it and extracts the frame's features; the
+ * GPS and IMU observations of their labels pass through as they come. Calibration is read from
+ * the first camera observation.
+ */
+#pragma once
+
+#include <mrpt/obs/CObservation.h>
+#include <opencv2/core.hpp>
+
+#include <atomic>
+#include <functional>
+#include <string>
+
+#include "orbis/features/OrbExtractor.h"
+#include "orbis/features/StereoMatcher.h"
+#include "orbis/inertial/Imu.h"
+#include "orbis/io/Gps.h"
+#include "orbis/map/Frame.h"
+
+namespace orbis::pipeline {
+
+/** Calibration of the camera as the tracker needs it, with rectification maps if needed. */
+struct Rectification {
+  map::Camera camera;
+  bool needed = false;
+  cv::Mat map_lx, map_ly, map_rx, map_ry;
+  Eigen::Matrix3d R_rect_left = Eigen::Matrix3d::Identity();  ///< X_rect = R X_left
+  Eigen::Isometry3d T_vehicle_left = Eigen::Isometry3d::Identity();  ///< the (left) camera on the vehicle
+};
+
+/** A camera frame ready for tracking. */
+struct PreparedFrame {
+  long index = -1;  ///< among the camera's observations
+  double time_s = 0;
+  map::Frame frame;
+  size_t features = 0, stereo = 0;
+  double ms_extract = 0, ms_stereo = 0;
+  bool first = false;  ///< the first frame: rectification() is valid from here on
+};
+
+struct SourceOptions {
+  std::string camera_label, gps_label, imu_label;
+  bool monocular = false;
+  int skip_frames = 0, max_frames = 0;  ///< max 0 = all
+};
+
+class FrameSource {
+ public:
+  struct Handlers {
+    std::function<bool(PreparedFrame&&)> frame;  ///< false: stop
+    std::function<void(const io::GpsFix&, const Eigen::Vector3d& antenna_in_vehicle)> gps;
+    std::function<void(const inertial::ImuSample&)> imu;
+    /** Every observation's time stamp (the log's clock, for the synchroniser). */
+    std::function<void(double time_s)> time;
+  };
+  FrameSource(std::string rawlog, SourceOptions options, const features::OrbExtractor& orb, const features::StereoMatcher& stereo);
+  /** Streams to the handlers until the end of the log, a handler's false or `stop`. Throws
+   * core::InputError (naming the object) on a corrupt log, a missing image or a bad calibration. */
+  void stream(const Handlers& handlers, const std::atomic<bool>* stop = nullptr);
+  /** Valid once the first frame was produced. */
+  const Rectification& rectification() const { return rect_; }
+
+ private:
+  PreparedFrame prepare(const mrpt::obs::CObservation::Ptr& obs, long index, const std::string& where);
+  std::string rawlog_;
+  SourceOptions options_;
+  const features::OrbExtractor& orb_;
+  const features::StereoMatcher& stereo_;
+  Rectification rect_;
+  bool calibrated_ = false;
+};
+
+}  // namespace orbis::pipeline

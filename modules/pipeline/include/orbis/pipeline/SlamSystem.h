@@ -1,0 +1,63 @@
+/** \file SlamSystem.h
+ * The SLAM core of a run, wired from the INI: the Atlas (owner of every map), the tracker with
+ * its local mapper, GPS assistance and the constraint sinks. Capabilities to come (the pose-graph
+ * back-end, the dense mapper, appearance maps) plug in as Atlas subscribers and constraint sinks
+ * here, not inside the tracker. Sequential (`threads` < 2: deterministic, events delivered
+ * directly) or real-time (local mapping on its own thread, events through the Atlas's
+ * dispatcher).
+ */
+#pragma once
+
+#include <memory>
+
+#include "orbis/features/Vocabulary.h"
+#include "orbis/map/Atlas.h"
+#include "orbis/map/Constraints.h"
+#include "orbis/pipeline/Run.h"
+#include "orbis/pipeline/SensorSync.h"
+#include "orbis/tracking/Tracker.h"
+
+namespace orbis::pipeline {
+
+class GnssAssist;
+
+/** One frame's outcome, as the outputs need it. */
+struct FrameRecord {
+  long index = -1;
+  double time_s = 0;
+  tracking::TrackResult result;
+  size_t features = 0, stereo = 0;
+  double ms_extract = 0, ms_stereo = 0, ms_total = 0;
+};
+
+class SlamSystem {
+ public:
+  /** `has_gps`: the log has a GPS receiver (from the label scan). */
+  SlamSystem(const RunConfig& config, const Rectification& rect, const features::OrbExtractor& orb,
+             const features::Vocabulary* vocabulary, bool has_gps, int threads);
+  ~SlamSystem();
+  /** Feeds the frame's GPS and IMU observations to GPS assistance, tracks the frame with its
+   * prior and lets GPS assistance re-align the map. */
+  FrameRecord process(SyncedFrame&& frame);
+  /** Ends local mapping and delivers every event (before reading the maps for outputs). */
+  void finish();
+
+  map::Atlas& atlas() { return atlas_; }
+  tracking::Tracker& tracker() { return *tracker_; }
+  const tracking::Tracker& tracker() const { return *tracker_; }
+  GnssAssist& gnss() { return *assist_; }
+  const Rectification& rectification() const { return rect_; }
+  /** Where constraints go: local BA's keyframe priors (the back-end adds itself here). */
+  map::ConstraintHub& constraints() { return hub_; }
+
+ private:
+  Rectification rect_;
+  map::Atlas atlas_;
+  std::unique_ptr<GnssAssist> assist_;
+  std::unique_ptr<tracking::Tracker> tracker_;
+  map::KeyFramePriors local_ba_priors_;
+  map::ConstraintHub hub_;
+  bool threaded_ = false, finished_ = false;
+};
+
+}  // namespace orbis::pipeline

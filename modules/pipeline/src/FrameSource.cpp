@@ -1,0 +1,213 @@
+#include "orbis/pipeline/FrameSource.h"
+
+#include <mrpt/obs/CObservationGPS.h>
+#include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CObservationImage.h>
+#include <mrpt/obs/CObservationStereoImages.h>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "orbis/core/Error.h"
+#include "orbis/io/PoseConversions.h"
+#include "orbis/io/Rawlog.h"
+#include "orbis/io/Time.h"
+
+namespace orbis::pipeline {
+
+namespace {
+
+cv::Mat distortionOf(const mrpt::img::TCamera& c) {
+  cv::Mat d(1, 5, CV_64F);
+  d.at<double>(0) = c.k1();
+  d.at<double>(1) = c.k2();
+  d.at<double>(2) = c.p1();
+  d.at<double>(3) = c.p2();
+  d.at<double>(4) = c.k3();
+  return d;
+}
+
+Rectification calibrate(const mrpt::obs::CObservationStereoImages& obs, const std::string& where) {
+  Rectification r;
+  const auto& L = obs.leftCamera;
+  const auto& R = obs.rightCamera;
+  const mrpt::poses::CPose3D T_lr(obs.rightCameraPose);
+  const bool distorted = L.distortion != mrpt::img::DistortionModel::none &&
+                         (L.k1() != 0 || L.k2() != 0 || L.p1() != 0 || L.p2() != 0 || R.k1() != 0 || R.k2() != 0);
+  const bool rotated = std::abs(T_lr.yaw()) > 1e-9 || std::abs(T_lr.pitch()) > 1e-9 || std::abs(T_lr.roll()) > 1e-9 ||
+                       std::abs(T_lr.y()) > 1e-6 || std::abs(T_lr.z()) > 1e-6;
+  if (!obs.hasImageRight) throw core::InputError(where + ": stereo observation without a right image");
+  if (L.distortion == mrpt::img::DistortionModel::kannala_brandt)
+    throw core::InputError(where + ": fisheye (Kannala-Brandt) stereo is not supported yet");
+  r.camera.width = static_cast<int>(L.ncols);
+  r.camera.height = static_cast<int>(L.nrows);
+  if (!distorted && !rotated) {
+    r.camera.fx = L.fx();
+    r.camera.fy = L.fy();
+    r.camera.cx = L.cx();
+    r.camera.cy = L.cy();
+    r.camera.baseline_m = T_lr.x();
+    if (!(r.camera.baseline_m > 0)) throw core::InputError(where + ": right camera is not to the right of the left one");
+    return r;
+  }
+  // Unrectified pair: rectify (OpenCV convention: X_right = R X_left + T).
+  r.needed = true;
+  const cv::Matx33d K1(L.fx(), 0, L.cx(), 0, L.fy(), L.cy(), 0, 0, 1), K2(R.fx(), 0, R.cx(), 0, R.fy(), R.cy(), 0, 0, 1);
+  const mrpt::poses::CPose3D T_rl = -T_lr;
+  mrpt::math::CMatrixDouble33 rot = T_rl.getRotationMatrix();
+  cv::Matx33d Rm;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) Rm(i, j) = rot(i, j);
+  const cv::Vec3d T(T_rl.x(), T_rl.y(), T_rl.z());
+  cv::Mat R1, R2, P1, P2, Q;
+  const cv::Size size(static_cast<int>(L.ncols), static_cast<int>(L.nrows));
+  cv::stereoRectify(K1, distortionOf(L), K2, distortionOf(R), size, Rm, T, R1, R2, P1, P2, Q, cv::CALIB_ZERO_DISPARITY, 0);
+  cv::initUndistortRectifyMap(K1, distortionOf(L), R1, P1, size, CV_32FC1, r.map_lx, r.map_ly);
+  cv::initUndistortRectifyMap(K2, distortionOf(R), R2, P2, size, CV_32FC1, r.map_rx, r.map_ry);
+  r.camera.fx = P1.at<double>(0, 0);
+  r.camera.fy = P1.at<double>(1, 1);
+  r.camera.cx = P1.at<double>(0, 2);
+  r.camera.cy = P1.at<double>(1, 2);
+  r.camera.baseline_m = -P2.at<double>(0, 3) / P2.at<double>(0, 0);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.R_rect_left(i, j) = R1.at<double>(i, j);
+  return r;
+}
+
+/** A monocular camera: the pinhole model, with undistortion maps when the log has distortion. */
+Rectification calibrateMono(const mrpt::obs::CObservationImage& obs, const std::string& where) {
+  Rectification r;
+  const auto& C = obs.cameraParams;
+  if (C.distortion == mrpt::img::DistortionModel::kannala_brandt)
+    throw core::InputError(where + ": fisheye (Kannala-Brandt) cameras are not supported yet");
+  if (!(C.fx() > 0 && C.fy() > 0) || C.ncols == 0 || C.nrows == 0)
+    throw core::InputError(where + ": camera calibration has no focal length or image size");
+  r.camera.width = static_cast<int>(C.ncols);
+  r.camera.height = static_cast<int>(C.nrows);
+  r.camera.fx = C.fx();
+  r.camera.fy = C.fy();
+  r.camera.cx = C.cx();
+  r.camera.cy = C.cy();
+  r.camera.baseline_m = 0;
+  const bool distorted = C.distortion != mrpt::img::DistortionModel::none &&
+                         (C.k1() != 0 || C.k2() != 0 || C.p1() != 0 || C.p2() != 0 || C.k3() != 0);
+  if (distorted) {
+    r.needed = true;
+    const cv::Matx33d K(C.fx(), 0, C.cx(), 0, C.fy(), C.cy(), 0, 0, 1);
+    cv::initUndistortRectifyMap(K, distortionOf(C), cv::Matx33d::eye(), K, cv::Size(r.camera.width, r.camera.height), CV_32FC1,
+                                r.map_lx, r.map_ly);
+  }
+  return r;
+}
+
+cv::Mat grey(const mrpt::img::CImage& img, const std::string& where) {
+  cv::Mat m;
+  try {
+    m = img.asCvMat<cv::Mat>(mrpt::img::SHALLOW_COPY);
+  } catch (const std::exception& e) {
+    throw core::InputError(where + ": cannot load image: " + std::string(e.what()).substr(0, 200));
+  }
+  if (m.empty()) throw core::InputError(where + ": empty image (missing external image file?)");
+  cv::Mat g;
+  if (m.channels() == 3)
+    cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
+  else
+    g = m.clone();
+  return g;
+}
+}  // namespace
+
+FrameSource::FrameSource(std::string rawlog, SourceOptions options, const features::OrbExtractor& orb,
+                         const features::StereoMatcher& stereo)
+    : rawlog_(std::move(rawlog)), options_(std::move(options)), orb_(orb), stereo_(stereo) {}
+
+PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observation, long index, const std::string& where) {
+  const bool mono = options_.monocular;
+  auto obs = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(observation);
+  auto mono_obs = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(observation);
+  PreparedFrame p;
+  if (!calibrated_) {
+    rect_ = mono ? calibrateMono(*mono_obs, where) : calibrate(*obs, where);
+    rect_.T_vehicle_left = mono ? io::toEigen(mono_obs->cameraPose) : io::toEigen(mrpt::poses::CPose3D(obs->cameraPose));
+    calibrated_ = true;
+    p.first = true;
+  }
+  const Rectification& r = rect_;
+  cv::Mat left = grey(mono ? mono_obs->image : obs->imageLeft, where), right;
+  if (mono) {
+    mono_obs->image.unload();
+  } else {
+    right = grey(obs->imageRight, where);
+    obs->imageLeft.unload();
+    obs->imageRight.unload();
+  }
+  if (left.cols != r.camera.width || left.rows != r.camera.height)
+    throw core::InputError(where + ": image size " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
+                           " differs from the calibration's " + std::to_string(r.camera.width) + "x" +
+                           std::to_string(r.camera.height));
+  if (r.needed) {  // rectify a stereo pair, undistort a monocular image
+    cv::Mat l2, r2;
+    cv::remap(left, l2, r.map_lx, r.map_ly, cv::INTER_LINEAR);
+    left = l2;
+    if (!mono) {
+      cv::remap(right, r2, r.map_rx, r.map_ry, cv::INTER_LINEAR);
+      right = r2;
+    }
+  }
+  p.index = index;
+  p.time_s = io::toUnixSeconds(observation->timestamp);
+  p.frame = mono ? map::makeMonoFrame(index, p.time_s, left, r.camera, orb_, &p.ms_extract)
+                 : map::makeStereoFrame(index, p.time_s, left, right, r.camera, orb_, stereo_, &p.ms_extract, &p.ms_stereo);
+  p.features = p.frame.size();
+  for (double d : p.frame.depth_m) p.stereo += d > 0 ? 1 : 0;
+  return p;
+}
+
+void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
+  io::RawlogReader reader(rawlog_);
+  io::RawlogItem item;
+  long index = -1;
+  int produced = 0;
+  const bool mono = options_.monocular;
+  while (reader.next(item)) {
+    if (stop && stop->load()) return;
+    if (!item.observation) continue;
+    const auto& o = item.observation;
+    if (h.time) h.time(io::toUnixSeconds(o->timestamp));
+    const std::string& label = o->sensorLabel;
+    if (label != options_.camera_label) {
+      if (label == options_.gps_label && h.gps) {
+        if (auto gps = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(o)) {
+          io::GpsFix fix;
+          if (auto f = io::extractGpsFix(*gps)) fix = *f;
+          fix.time_s = io::toUnixSeconds(gps->timestamp);  // a message without position is counted too
+          h.gps(fix, Eigen::Vector3d(gps->sensorPose.x(), gps->sensorPose.y(), gps->sensorPose.z()));
+        }
+      } else if (label == options_.imu_label && h.imu) {
+        if (auto imu = std::dynamic_pointer_cast<mrpt::obs::CObservationIMU>(o)) {
+          using namespace mrpt::obs;
+          inertial::ImuSample s;
+          s.time_s = io::toUnixSeconds(imu->timestamp);
+          s.has_gyro = imu->has(IMU_WX) && imu->has(IMU_WY) && imu->has(IMU_WZ);
+          if (s.has_gyro) s.gyro_rad_s = Eigen::Vector3d(imu->get(IMU_WX), imu->get(IMU_WY), imu->get(IMU_WZ));
+          s.has_accel = imu->has(IMU_X_ACC) && imu->has(IMU_Y_ACC) && imu->has(IMU_Z_ACC);
+          if (s.has_accel) s.accel_m_s2 = Eigen::Vector3d(imu->get(IMU_X_ACC), imu->get(IMU_Y_ACC), imu->get(IMU_Z_ACC));
+          s.R_vehicle_imu = io::toEigen(imu->sensorPose).linear();
+          h.imu(s);
+        }
+      }
+      continue;
+    }
+    const bool is_camera = mono ? static_cast<bool>(std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(o))
+                                : static_cast<bool>(std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(o));
+    if (!is_camera) continue;
+    ++index;
+    if (index < options_.skip_frames) continue;
+    if (options_.max_frames > 0 && produced >= options_.max_frames) return;
+    PreparedFrame p = prepare(o, index, rawlog_ + ": object #" + std::to_string(item.object_index));
+    ++produced;
+    if (!h.frame(std::move(p))) return;
+  }
+}
+
+}  // namespace orbis::pipeline

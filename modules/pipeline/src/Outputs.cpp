@@ -1,0 +1,219 @@
+#include "orbis/pipeline/Outputs.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "GnssAssist.h"
+#include "orbis/core/Error.h"
+#include "orbis/io/Trajectory.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::pipeline {
+
+namespace {
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))];
+}
+
+/** The map's good points (world frame of the reported camera poses) with the time of their
+ * reference keyframe: what the false-map-point count needs (orbis compare with a simulated log).
+ * The world frame is that of the reported camera poses (T_w_left = T_w_rect T_rect_left). */
+void writeMapPoints(const std::string& path, const tracking::Map& map) {
+  std::ofstream out(path);
+  if (!out) throw core::Error(path + ": cannot write");
+  out << "# id,x,y,z,observations,reference_keyframe_time_s\n";
+  char line[256];
+  for (const auto& [id, p] : map.points()) {
+    if (p.bad || p.observations.empty()) continue;
+    long ref = p.reference_keyframe;
+    if (!map.keyframes().count(ref) || map.keyframe(ref).bad) ref = p.observations.begin()->first;
+    std::snprintf(line, sizeof(line), "%ld,%.6f,%.6f,%.6f,%zu,%.9f\n", id, p.position.x(), p.position.y(), p.position.z(),
+                  p.observations.size(), map.keyframe(ref).time_s);
+    out << line;
+  }
+}
+
+}  // namespace
+
+RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>& records, SlamSystem* system) {
+  const std::string& out_dir = ctx.out_dir;
+  const std::string& rawlog = ctx.rawlog;
+  const bool mono = ctx.monocular;
+  const std::string& label = ctx.camera_label;
+  const std::string& gps_label = ctx.gps_label;
+  const std::string& imu_label = ctx.imu_label;
+  const double wall = ctx.wall_s;
+  const int threads = ctx.threads;
+  const std::string& error = ctx.error;
+  tracking::Tracker* tracker = system ? &system->tracker() : nullptr;
+  const Rectification rect = system ? system->rectification() : Rectification{};
+  GnssAssist fallback(ctx.gnss, !mono, false);
+  GnssAssist& assist = system ? system->gnss() : fallback;
+  // Trajectories: each frame relative to its reference keyframe's final pose.
+  RunSummary s;
+  io::Trajectory traj, kfs, traj_current_map;
+  const Eigen::Isometry3d T_rect_left = [&] {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = rect.R_rect_left;
+    return T;
+  }();
+  const int current_map = tracker ? tracker->currentMapId() : 0;
+  // (the maps are read without a lock: local mapping and event delivery have finished)
+  for (const auto& r : records) {
+    ++s.frames;
+    if (r.result.keyframe) ++s.keyframes;
+    if (!r.result.has_pose) {
+      // Before the first pose the map is still starting (a monocular map needs two views):
+      // those frames are not lost, and are reported on their own.
+      if (s.tracked == 0)
+        ++s.frames_before_initialisation;
+      else
+        ++s.lost_frames;
+      continue;
+    }
+    ++s.tracked;
+    Eigen::Isometry3d T_wc = r.result.T_wc;
+    if (tracker && r.result.reference_keyframe >= 0 && tracker->atlas().hasMap(r.result.map_index)) {
+      auto map = tracker->atlas().read(r.result.map_index);
+      if (map->hasKeyFrame(r.result.reference_keyframe)) {
+        Eigen::Isometry3d T_ref_c = r.result.T_ref_c;
+        T_ref_c.translation() *= map->scaleSince(r.result.map_corrections, r.result.reference_keyframe);  // rescaled since
+        T_wc = map->keyFramePose(r.result.reference_keyframe).inverse() * T_ref_c;
+      }
+    }
+    // Report the original (unrectified) left camera: T_w_left = T_w_rect * T_rect_left.
+    traj.push_back({r.time_s, T_wc * T_rect_left});
+    if (r.result.map_index == current_map) traj_current_map.push_back(traj.back());
+  }
+  if (tracker)
+    for (const auto& [id, kf] : tracker->map().keyframes())
+      if (!kf.bad) kfs.push_back({kf.time_s, kf.T_cw.inverse() * T_rect_left});
+  for (size_t i = 1; i < records.size(); ++i)
+    if (records[i].result.state != tracking::TrackingState::Ok && records[i - 1].result.state == tracking::TrackingState::Ok) ++s.losses;
+  s.map_points = tracker ? tracker->map().goodPoints() : 0;
+  s.maps = tracker ? tracker->atlas().mapIds().size() : 0;
+  io::writeTum((fs::path(out_dir) / "trajectory_tum.txt").string(), traj);
+  io::writeTum((fs::path(out_dir) / "keyframes_tum.txt").string(), kfs);
+  io::writeKitti((fs::path(out_dir) / "trajectory_kitti.txt").string(), traj);
+  nlohmann::json gnss_json = assist.json();
+  gnss_json["label"] = gps_label;
+  gnss_json["imu_label"] = imu_label;
+  if (tracker && assist.hasFixes())
+    gnss_json["alignment"] = alignmentJson(assist.writeGeo(out_dir, traj_current_map, kfs, tracker->map()));
+  std::ofstream csv(fs::path(out_dir) / "frames.csv");
+  csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
+         "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"
+         "ms_triangulation,ms_fuse,ms_bundle_adjustment,ms_keyframe_culling,ms_relocalisation,ms_total\n";
+  std::vector<double> totals, tracking_ms;
+  for (const auto& r : records) {
+    char line[512];
+    std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", r.index,
+                  r.time_s, tracking::toString(r.result.state).c_str(), r.result.map_index, r.features, r.stereo,
+                  r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0,
+                  r.result.mapping.triangulated, r.result.mapping.fused, r.result.mapping.culled_keyframes, r.ms_extract,
+                  r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping,
+                  r.result.mapping.ms_triangulation, r.result.mapping.ms_fuse, r.result.mapping.ms_bundle_adjustment,
+                  r.result.mapping.ms_keyframe_culling, r.result.ms_relocalisation,
+                  r.ms_total);
+    csv << line;
+    totals.push_back(r.ms_total);
+    tracking_ms.push_back(r.ms_total - r.result.ms_mapping);
+  }
+  s.median_ms = percentile(totals, 0.5);
+  s.p95_ms = percentile(totals, 0.95);
+  double sum = 0;
+  for (double v : totals) sum += v;
+  s.mean_ms = totals.empty() ? 0 : sum / totals.size();
+  auto stage = [&](auto get) {
+    std::vector<double> v;
+    for (const auto& r : records) v.push_back(get(r));
+    return nlohmann::json{{"median", percentile(v, 0.5)}, {"p95", percentile(v, 0.95)}};
+  };
+  // The GPS-SLAM paper's robustness metrics (erroneous frames need ground truth: orbis compare).
+  nlohmann::json paper;
+  {
+    long last_tracked = -1;
+    int ref_calls = 0, prior_frames = 0, prior_relocs = 0;
+    std::vector<double> track_ms, reloc_ms;
+    for (const auto& r : records) {
+      if (r.result.has_pose) last_tracked = r.index;
+      ref_calls += r.result.used_reference_keyframe ? 1 : 0;
+      prior_frames += r.result.used_prior_pose ? 1 : 0;
+      prior_relocs += r.result.prior_relocalisation ? 1 : 0;
+      track_ms.push_back(r.ms_total - r.result.ms_mapping);
+      if (r.result.ms_relocalisation > 0) reloc_ms.push_back(r.result.ms_relocalisation);
+    }
+    double mean = 0, var = 0, reloc_mean = 0;
+    for (double v : track_ms) mean += v;
+    mean = track_ms.empty() ? 0 : mean / track_ms.size();
+    for (double v : track_ms) var += (v - mean) * (v - mean);
+    for (double v : reloc_ms) reloc_mean += v;
+    paper = {{"last_tracked_frame", last_tracked},
+             {"times_lost", s.losses},
+             {"lost_frames", s.lost_frames},
+             {"frames_before_initialisation", s.frames_before_initialisation},
+             {"lost_frames_per_loss", s.losses ? static_cast<double>(s.lost_frames) / s.losses : 0.0},
+             {"track_reference_keyframe_calls", ref_calls},
+             {"frames_seeded_by_prior", prior_frames},
+             {"relocalisations_near_prior", prior_relocs},
+             {"relocalisations_refused_by_prior", tracker ? tracker->rejectedRelocalisations() : 0},
+             {"poses_rejected_by_prior", tracker ? tracker->posesInconsistentWithPrior() : 0},
+             {"map_points", s.map_points},
+             {"tracking_ms", {{"mean", mean}, {"std", track_ms.size() > 1 ? std::sqrt(var / (track_ms.size() - 1)) : 0.0},
+                              {"median", percentile(track_ms, 0.5)}}},
+             {"relocalisation_ms_mean", reloc_ms.empty() ? 0.0 : reloc_mean / reloc_ms.size()},
+             {"relocalisation_attempts", reloc_ms.size()}};
+  }
+  nlohmann::json initialisations = nlohmann::json::array();
+  if (tracker)
+    for (const auto& i : tracker->initialisations())
+      initialisations.push_back({{"map", i.map_index}, {"frames", {i.frame1, i.frame2}}, {"time_s", i.time_s},
+                                 {"model", i.model}, {"points", i.points}, {"parallax_deg", i.parallax_deg},
+                                 {"homography_ratio", i.ratio_h}, {"scale_from", i.scale_from},
+                                 {"gps_baseline_m", i.gps_baseline_m}});
+  if (tracker && !tracker->lastInitialisationFailure().empty())
+    paper["last_initialisation_failure"] = tracker->lastInitialisationFailure();
+  if (tracker) writeMapPoints((fs::path(out_dir) / "map_points.csv").string(), tracker->map());
+  s.json = {{"rawlog", rawlog},
+            {"gnss", gnss_json},
+            {"gps_slam_metrics", paper},
+            {"mode", mono ? "monocular" : "stereo"},
+            {"stereo_label", mono ? std::string() : label},
+            {"camera_label", label},
+            {"initialisations", initialisations},
+            {"frames", s.frames},
+            {"tracked_frames", s.tracked},
+            {"lost_frames", s.lost_frames},
+            {"losses", s.losses},
+            {"keyframes_inserted", s.keyframes},
+            {"keyframes_in_map", tracker ? tracker->map().keyframes().size() : 0},
+            {"map_points", s.map_points},
+            {"maps", s.maps},
+            {"camera", {{"fx", rect.camera.fx}, {"fy", rect.camera.fy}, {"cx", rect.camera.cx}, {"cy", rect.camera.cy},
+                        {"baseline_m", rect.camera.baseline_m}, {"width", rect.camera.width}, {"height", rect.camera.height},
+                        {"rectified_here", rect.needed}}},
+            {"ms_per_frame", {{"median", s.median_ms}, {"p95", s.p95_ms}, {"mean", s.mean_ms}}},
+            {"ms_tracking_only", {{"median", percentile(tracking_ms, 0.5)}, {"p95", percentile(tracking_ms, 0.95)}}},
+            {"ms_per_stage",
+             {{"extract", stage([](const FrameRecord& r) { return r.ms_extract; })},
+              {"stereo", stage([](const FrameRecord& r) { return r.ms_stereo; })},
+              {"motion", stage([](const FrameRecord& r) { return r.result.ms_motion; })},
+              {"local_map", stage([](const FrameRecord& r) { return r.result.ms_local_map; })},
+              {"mapping", stage([](const FrameRecord& r) { return r.result.ms_mapping; })}}},
+            {"wall_s", wall},
+            {"threads", threads},
+            {"concurrent_mapping", threads >= 2},
+            {"frames_per_second", wall > 0 ? s.frames / wall : 0},
+            {"interrupted", ctx.interrupted},
+            {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};
+  std::ofstream(fs::path(out_dir) / "summary.json") << s.json.dump(2) << "\n";
+  return s;
+}
+
+}  // namespace orbis::pipeline

@@ -1,0 +1,214 @@
+#include "orbis/pipeline/Run.h"
+
+#include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CObservationImage.h>
+#include <mrpt/obs/CObservationStereoImages.h>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <exception>
+#include <thread>
+
+#include "orbis/core/Log.h"
+#include "orbis/pipeline/FrameSource.h"
+#include "orbis/pipeline/Outputs.h"
+#include "orbis/pipeline/SlamSystem.h"
+#include "orbis/core/BoundedQueue.h"
+#include "orbis/core/Error.h"
+#include "orbis/io/Gps.h"
+#include "orbis/io/PoseConversions.h"
+#include "orbis/io/Rawlog.h"
+#include "orbis/io/Time.h"
+#include "orbis/io/Trajectory.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::pipeline {
+
+void RunParams::describe(core::ParamTable& t) {
+  t.add("max_frames", max_frames, "stop after this many stereo frames (0 = all)").min(0);
+  t.add("skip_frames", skip_frames, "skip this many stereo frames at the start").min(0);
+  t.add("vocabulary_file", vocabulary_file, "bag-of-words vocabulary (empty: the shipped one; none: brute-force matching, no triangulation)");
+}
+
+RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipped_vocabulary) {
+  RunConfig c;
+  c.run.loadAndValidate(doc);
+  c.sensors.loadAndValidate(doc);
+  c.orb.loadAndValidate(doc);
+  c.stereo.loadAndValidate(doc);
+  c.tracking.loadAndValidate(doc);
+  c.local_mapping.loadAndValidate(doc);
+  c.gnss.loadAndValidate(doc);
+  c.sync.loadAndValidate(doc);
+  c.vocabulary_path = c.run.vocabulary_file.empty() ? shipped_vocabulary
+                      : c.run.vocabulary_file == "none" ? std::string()
+                                                        : c.run.vocabulary_file;
+  return c;
+}
+
+RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
+               const std::function<void(size_t, size_t)>& progress, int threads) {
+  // The label scan: sensor roles and the frame count for progress (no data is kept).
+  std::vector<io::LabelInfo> labels;
+  {
+    io::RawlogReader scan(rawlog);
+    io::RawlogItem item;
+    std::map<std::string, size_t> index;
+    try {
+      while (scan.next(item)) {
+        if (!item.observation) continue;
+        auto [it, inserted] = index.emplace(item.observation->sensorLabel, labels.size());
+        if (inserted) labels.push_back({item.observation->sensorLabel, item.observation->GetRuntimeClass()->className, 0});
+        labels[it->second].count++;
+      }
+    } catch (const io::RawlogError&) {
+      // Reported again by the main pass, after the frames before it are processed.
+    }
+  }
+  const auto roles = io::resolveRoles(cfg.sensors, labels);
+  // A stereo camera when the log has one (or [sensors] stereo names it); else a monocular one.
+  SourceOptions so;
+  so.camera_label = roles.labelFor("stereo");
+  so.monocular = so.camera_label.empty() && !roles.labelFor("camera").empty();
+  if (so.monocular) so.camera_label = roles.labelFor("camera");
+  if (so.camera_label.empty())
+    throw core::InputError(rawlog + ": no camera found: no stereo camera (CObservationStereoImages) or monocular camera "
+                           "(CObservationImage), or several of one kind: set [sensors] stereo or camera");
+  if (so.monocular && cfg.vocabulary_path.empty())
+    throw core::ConfigError("[run] vocabulary_file = none: monocular tracking needs the vocabulary (its only new points come "
+                            "from triangulation, which matches by bag of words)");
+  so.gps_label = roles.labelFor("gps");
+  so.imu_label = roles.labelFor("imu");
+  so.skip_frames = cfg.run.skip_frames;
+  so.max_frames = cfg.run.max_frames;
+  size_t total = 0;
+  for (const auto& l : labels)
+    if (l.label == so.camera_label) total = l.count;
+  const double gps_window_s = 0.5 * cfg.gnss.prior_smoothing_s + cfg.gnss.max_interpolation_gap_s;
+  if (!so.gps_label.empty() && cfg.gnss.enabled && cfg.sync.lookahead_s < gps_window_s)
+    core::logWarn("[sync] lookahead_s = " + std::to_string(cfg.sync.lookahead_s) + " s is shorter than the GPS window of " +
+                     std::to_string(gps_window_s) + " s ([gnss] prior_smoothing_s / 2 + max_interpolation_gap_s): GPS priors "
+                     "will see fewer fixes than an offline pass");
+
+  features::Vocabulary vocabulary;
+  if (!cfg.vocabulary_path.empty()) vocabulary = features::Vocabulary::load(cfg.vocabulary_path);
+  features::OrbExtractor orb(cfg.orb);
+  features::StereoMatcher stereo(cfg.stereo, orb);
+  fs::create_directories(out_dir);
+  std::unique_ptr<SlamSystem> system;
+  std::vector<FrameRecord> records;
+  std::string error;
+  const auto start = std::chrono::steady_clock::now();
+
+  // Producer: the frame source and the synchroniser (reading, decoding, rectifying, features, GPS
+  // and IMU pairing). Consumer: the SLAM system. Sequential mode runs them alternately on this
+  // thread; threaded mode runs the producer on its own thread with a bounded queue between them.
+  // Frames do not depend on tracking, so both modes give identical inputs to the tracker.
+  struct Item {
+    SyncedFrame frame;
+    Rectification rect;  ///< with the first frame
+    std::string error;   ///< the producer's InputError, reported after the frames before it
+  };
+  std::atomic<bool> cancel{false};
+  auto produce = [&](const std::function<bool(Item&&)>& emit) {
+    FrameSource source(rawlog, so, orb, stereo);
+    SensorSync sync(cfg.sync, cfg.gnss);
+    bool go_on = true;
+    auto flush = [&](bool end) {
+      for (auto& f : sync.release(end)) {
+        if (!go_on) return;
+        Item it;
+        if (f.frame.first) it.rect = source.rectification();
+        it.frame = std::move(f);
+        go_on = emit(std::move(it));
+      }
+    };
+    FrameSource::Handlers h;
+    h.time = [&](double t) { sync.addTime(t); };
+    h.gps = [&](const io::GpsFix& fix, const Eigen::Vector3d& antenna) { sync.addGps(fix, antenna); };
+    h.imu = [&](const inertial::ImuSample& s) { sync.addImu(s); };
+    h.frame = [&](PreparedFrame&& p) {
+      sync.addFrame(std::move(p));
+      flush(false);
+      return go_on && !cancel.load();
+    };
+    try {
+      source.stream(h, stop);
+      flush(true);
+    } catch (const core::InputError& e) {
+      // A corrupt log, a missing image or a calibration problem mid-log: track the frames read
+      // so far, then report the error after writing the outputs.
+      flush(true);
+      Item it;
+      it.error = e.what();
+      if (go_on) emit(std::move(it));
+    }
+  };
+  auto consume = [&](Item&& it) {
+    if (!it.error.empty()) {
+      error = it.error;
+      return false;
+    }
+    if (it.frame.frame.first)
+      system = std::make_unique<SlamSystem>(cfg, it.rect, orb, vocabulary.empty() ? nullptr : &vocabulary, !so.gps_label.empty(),
+                                            threads);
+    records.push_back(system->process(std::move(it.frame)));
+    if (progress) progress(records.size(), total);
+    return !(stop && stop->load());
+  };
+  if (threads <= 0) {
+    produce(consume);
+  } else {
+    core::BoundedQueue<Item> queue(static_cast<size_t>(2 * threads));
+    std::exception_ptr producer_error;
+    std::thread producer([&] {
+      try {
+        produce([&](Item&& p) { return queue.push(std::move(p)); });
+      } catch (...) {  // not an InputError: rethrown below, after the thread has ended
+        producer_error = std::current_exception();
+      }
+      queue.close();
+    });
+    auto stopProducer = [&] {
+      cancel = true;
+      queue.close();
+      producer.join();
+    };
+    try {
+      while (auto p = queue.pop())
+        if (!consume(std::move(*p))) break;
+    } catch (...) {
+      stopProducer();
+      throw;
+    }
+    stopProducer();
+    if (producer_error) std::rethrow_exception(producer_error);
+  }
+  if (system) system->finish();
+  OutputContext ctx;
+  ctx.rawlog = rawlog;
+  ctx.out_dir = out_dir;
+  ctx.monocular = so.monocular;
+  ctx.camera_label = so.camera_label;
+  ctx.gps_label = so.gps_label;
+  ctx.imu_label = so.imu_label;
+  ctx.gnss = cfg.gnss;
+  ctx.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ctx.threads = threads;
+  ctx.interrupted = stop && stop->load();
+  ctx.error = error;
+  RunSummary s = writeOutputs(ctx, records, system.get());
+  if (!error.empty())
+    throw core::InputError(error + " (results for the " + std::to_string(records.size()) + " frames before it were written)");
+  return s;
+}
+
+}  // namespace orbis::pipeline

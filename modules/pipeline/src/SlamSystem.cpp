@@ -1,0 +1,57 @@
+#include "orbis/pipeline/SlamSystem.h"
+
+#include <chrono>
+
+#include "GnssAssist.h"
+
+namespace orbis::pipeline {
+
+SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const features::OrbExtractor& orb,
+                       const features::Vocabulary* vocabulary, bool has_gps, int threads)
+    : rect_(rect), local_ba_priors_(atlas_) {
+  assist_ = std::make_unique<GnssAssist>(cfg.gnss, !rect.camera.monocular(), has_gps);
+  assist_->setCamera(rect.T_vehicle_left, rect.R_rect_left);
+  hub_.add(&local_ba_priors_);
+  assist_->setConstraintSink(&hub_);
+  tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_);
+  threaded_ = threads >= 2;
+  if (threaded_) {
+    atlas_.startDispatcher(64);
+    tracker_->startConcurrentMapping(3);
+  }
+}
+
+SlamSystem::~SlamSystem() {
+  try {
+    finish();
+  } catch (...) {  // reported by the caller's own finish(); a destructor must not throw
+  }
+}
+
+FrameRecord SlamSystem::process(SyncedFrame&& s) {
+  for (const auto& g : s.gps) assist_->addFix(g.fix, g.antenna_in_vehicle);
+  for (const auto& m : s.imu) assist_->addImu(m);
+  const auto t0 = std::chrono::steady_clock::now();
+  FrameRecord rec;
+  rec.index = s.frame.index;
+  rec.time_s = s.frame.time_s;
+  rec.features = s.frame.features;
+  rec.stereo = s.frame.stereo;
+  rec.ms_extract = s.frame.ms_extract;
+  rec.ms_stereo = s.frame.ms_stereo;
+  rec.result = tracker_->track(std::move(s.frame.frame), assist_->prior(rec.time_s));
+  assist_->update(rec.result, rec.time_s, atlas_, tracker_->currentMapId());
+  // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
+  rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return rec;
+}
+
+void SlamSystem::finish() {
+  if (finished_) return;
+  finished_ = true;
+  tracker_->finishMapping();
+  if (threaded_) atlas_.stopDispatcher();
+  atlas_.flush();
+}
+
+}  // namespace orbis::pipeline
