@@ -28,6 +28,7 @@ core::ConfigSchema makeSchema() {
   s.add<tracking::TrackingParams>();
   s.add<tracking::LocalMappingParams>();
   s.add<gnss::GnssParams>();
+  s.add<pipeline::SyncParams>();
   s.add<features::VocabularyParams>();
   s.add<eval::EvalParams>();
   s.add<sim::SimParams>();

@@ -15,344 +15,16 @@
 
 #include "AppConfig.h"
 #include "Verbs.h"
+#include "orbis/bench/Bench.h"
 #include "orbis/core/Error.h"
-#include "orbis/core/Ini.h"
-#include "orbis/eval/Metrics.h"
-#include "orbis/eval/PaperMetrics.h"
-#include "orbis/eval/MapPoints.h"
-#include "orbis/eval/Report.h"
-#include "orbis/features/Vocabulary.h"
-#include "orbis/io/Gps.h"
-#include "orbis/io/Importers.h"
-#include "orbis/io/LocalFrame.h"
-#include "orbis/io/Rawlog.h"
-
-#include <mrpt/obs/CObservationGPS.h>
-#include <mrpt/obs/CObservationImage.h>
-#include <opencv2/imgproc.hpp>
-#include <optional>
-#include "orbis/pipeline/Run.h"
-#include "orbis/sim/Simulator.h"
 
 namespace fs = std::filesystem;
 
 namespace orbis::app {
 namespace {
 
-struct Metric {
-  std::string name, unit;
-  double value = 0;
-  double target = 0;
-  std::string comparison;  ///< "<=", ">=" or "" (no target)
-  bool met() const { return comparison == "<=" ? value <= target : comparison == ">=" ? value >= target : true; }
-};
-
-struct Case {
-  std::string name, description;
-  std::function<std::vector<Metric>(const fs::path& work)> run;
-};
-
-std::vector<Metric> simulateCase(const std::string& ini_text, const fs::path& work, double target_s) {
-  sim::SimConfig c;
-  c.load(core::IniDocument::parse(ini_text, "bench"));
-  const auto start = std::chrono::steady_clock::now();
-  const auto r = sim::simulate(c, (work / "sim.rawlog").string());
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return {{"wall time", "s", wall, target_s, "<="},
-          {"camera frames", "", static_cast<double>(r.frames), 0, ""},
-          {"frames per second", "1/s", r.frames / wall, 0, ""},
-          {"ms per frame", "ms", 1000 * wall / std::max<size_t>(1, r.frames), 0, ""},
-          {"route length", "m", r.route_length_m, 0, ""}};
-}
-
-pipeline::RunConfig runConfig(const std::string& share_ini, const std::string& extra = "") {
-  auto doc = core::IniDocument::loadFile(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/" + share_ini);
-  if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
-  return pipeline::RunConfig::load(doc, shippedVocabulary());
-}
-
-/** The GPS-SLAM comparison on a simulated log: `sim_ini` (in rawlogs/) rendered as <stem>.rawlog,
- * run without and with GPS assistance; lost frames, erroneous frames (each map aligned on its own,
- * Sim3 for monocular runs), false map points against the simulated world, the geo-referenced
- * keyframes against the truth, and the tracking time. */
-std::vector<Metric> gpsSlamCase(const fs::path& w, const std::string& sim_ini, const std::string& stem,
-                                const std::string& without, const std::string& with, double error_m) {
-  sim::SimConfig c;
-  c.load(core::IniDocument::loadFile(std::string(ORBIS_SOURCE_DIR) + "/rawlogs/" + sim_ini));
-  const std::string rawlog = (w / (stem + ".rawlog")).string();
-  sim::simulate(c, rawlog);
-  const auto gt = io::readTrajectory((w / (stem + "_gt_camera.tum")).string());
-  const sim::World world = sim::buildWorld(c);
-  struct Out {
-    double lost = 0, erroneous = 0, track_ms = 0, geo_rmse = -1, false_pct = 0;
-  };
-  auto runOne = [&](const std::string& ini, const std::string& name) {
-    const fs::path dir = w / name;
-    const auto s = pipeline::run(runConfig(ini), rawlog, dir.string());
-    Out o;
-    o.lost = s.json["gps_slam_metrics"]["lost_frames"].get<double>();
-    o.track_ms = s.json["gps_slam_metrics"]["tracking_ms"]["median"].get<double>();
-    const bool mono = s.json.value("mode", "stereo") == "monocular";
-    o.erroneous = static_cast<double>(eval::erroneousFrames(gt, io::readTum((dir / "trajectory_tum.txt").string()),
-                                                            eval::readFrameMaps((dir / "frames.csv").string()), mono ? "sim3" : "se3", error_m));
-    o.false_pct = eval::falseMapPoints(eval::readMapPoints((dir / "map_points.csv").string()),
-                                       io::readTum((dir / "keyframes_tum.txt").string()), gt, world)
-                      .percent();
-    o.geo_rmse = eval::geoKeyframeRmse((dir / "keyframes_geo.csv").string(), (w / (stem + "_origin.txt")).string(), gt);
-    return o;
-  };
-  const Out a = runOne(without, "without_gps"), b = runOne(with, "with_gps");
-  const double reduction = a.lost > 0 ? 100.0 * (a.lost - b.lost) / a.lost : (b.lost == 0 ? 100.0 : 0.0);
-  const std::string err = "(> " + std::to_string(static_cast<int>(error_m)) + " m, per map)";
-  return {{"lost frames without GPS", "", a.lost, 0, ""},
-          {"lost frames with GPS", "", b.lost, 0, ""},
-          {"lost-frame reduction", "%", reduction, 70.0, ">="},
-          {"erroneous frames " + err + " without GPS", "", a.erroneous, 0, ""},
-          {"erroneous frames " + err + " with GPS", "", b.erroneous, a.erroneous, "<="},
-          {"false map points without GPS", "%", a.false_pct, 0, ""},
-          {"false map points with GPS", "%", b.false_pct, 0, ""},
-          {"geo keyframe RMSE (horizontal) / GPS sigma", "", b.geo_rmse / c.gps.sigma_horizontal_m, 1.5, "<="},
-          {"median tracking ms with / without GPS", "", b.track_ms / std::max(1e-9, a.track_ms), 1.10, "<="}};
-}
-
-
-double estimatePathLength(const io::Trajectory& t) {
-  double len = 0;
-  for (size_t i = 1; i < t.size(); ++i) len += (t[i].pose.translation() - t[i - 1].pose.translation()).norm();
-  return len;
-}
-
-/** Runs the tracker on `rawlog` and evaluates against `gt`; common metrics with targets. */
-std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::string& rawlog, const std::string& gt,
-                                     const fs::path& work, double ate_target, double drift_target, bool kitti_drift) {
-  const auto s = pipeline::run(rc, rawlog, (work / "run").string());
-  eval::EvalParams ep;
-  ep.align = "se3";
-  const auto gt_traj = io::readTrajectory(gt);
-  const auto est = io::readTum((work / "run" / "trajectory_tum.txt").string());
-  const auto report = eval::evaluate(gt_traj, est, ep);
-  std::vector<Metric> m;
-  m.push_back({"ATE RMSE (se3)", "m", report.ape.translation_m.rmse, ate_target, "<="});
-  if (drift_target > 0) {
-    const double drift = kitti_drift && report.kitti ? report.kitti->translation_percent : report.end_point_drift_percent;
-    m.push_back({kitti_drift && report.kitti ? "drift (KITTI t_rel)" : "end-point drift", "%", drift, drift_target, "<="});
-  }
-  m.push_back({"RPE 1 frame (trans)", "m", report.rpe_frames.translation_m.rmse, 0, ""});
-  m.push_back({"path length (ground truth)", "m", report.path_length_m, 0, ""});
-  m.push_back({"frames tracked", "", static_cast<double>(s.tracked), static_cast<double>(s.frames), ">="});
-  m.push_back({"losses", "", static_cast<double>(s.losses), 0, "<="});
-  m.push_back({"keyframes", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
-  m.push_back({"median ms per frame (all stages)", "ms", s.median_ms, 0, ""});
-  m.push_back({"p95 ms per frame", "ms", s.p95_ms, 0, ""});
-  m.push_back({"median ms tracking (no mapping)", "ms", s.json["ms_tracking_only"]["median"].get<double>(), 30.0, "<="});
-  m.push_back({"median ms ORB left+right", "ms", s.json["ms_per_stage"]["extract"]["median"].get<double>(), 0, ""});
-  m.push_back({"pipeline frames per second", "1/s", s.json["frames_per_second"].get<double>(), 12.0, ">="});
-  m.push_back({"estimated path length", "m", estimatePathLength(est), 0, ""});
-  return m;
-}
-
-fs::path datasetsDir() { return fs::path(ORBIS_SOURCE_DIR) / ".." / "shared" / "datasets"; }
-
-/** Top-1 place recognition: each query's best database match is correct within `radius_m`.
- * Returns precision at no threshold (= recall) and precision/recall at the median best score. */
-std::vector<Metric> placeRecognition(const std::string& name, const std::vector<features::BowVector>& db,
-                                     const std::vector<Eigen::Vector3d>& db_pos, const std::vector<features::BowVector>& queries,
-                                     const std::vector<Eigen::Vector3d>& q_pos, double radius_m,
-                                     const std::function<bool(size_t, size_t)>& allowed) {
-  std::vector<std::pair<double, bool>> best;
-  for (size_t q = 0; q < queries.size(); ++q) {
-    double s_best = -1;
-    size_t i_best = 0;
-    for (size_t i = 0; i < db.size(); ++i) {
-      if (!allowed(q, i)) continue;
-      const double sc = features::Vocabulary::score(queries[q], db[i]);
-      if (sc > s_best) s_best = sc, i_best = i;
-    }
-    if (s_best >= 0) best.emplace_back(s_best, (db_pos[i_best] - q_pos[q]).norm() < radius_m);
-  }
-  size_t correct = 0;
-  for (const auto& b : best) correct += b.second ? 1 : 0;
-  std::vector<double> scores;
-  for (const auto& b : best) scores.push_back(b.first);
-  std::sort(scores.begin(), scores.end());
-  const double th = scores.empty() ? 0 : scores[scores.size() / 2];
-  size_t accepted = 0, accepted_correct = 0;
-  for (const auto& b : best)
-    if (b.first >= th) ++accepted, accepted_correct += b.second ? 1 : 0;
-  return {{name + ": queries", "", static_cast<double>(best.size()), 0, ""},
-          {name + ": top-1 precision (= recall)", "%", best.empty() ? 0 : 100.0 * correct / best.size(), 0, ""},
-          {name + ": precision at median score", "%", accepted ? 100.0 * accepted_correct / accepted : 0, 0, ""},
-          {name + ": recall at median score", "%", best.empty() ? 0 : 100.0 * accepted_correct / best.size(), 0, ""}};
-}
-
-std::vector<Case> cases() {
-  return {
-      {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
-       [](const fs::path& w) {
-         const auto src = datasetsDir() / "kitti_odometry_snippet";
-         if (!fs::exists(src)) throw core::InputError(src.string() + " not found (../shared/datasets)");
-         io::importKitti(src.string(), (w / "kitti.rawlog").string(), (w / "gt.tum").string(), io::ImportParams{});
-         return trackAndEvaluate(runConfig("kitti_stereo.ini"), (w / "kitti.rawlog").string(), (w / "gt.tum").string(), w,
-                                 0.15, 1.0, false);
-       }},
-      {"euroc-micro", "EuRoC V1_01 first 95 frames (imported on the fly), stereo only; the MAV moves 1.7 cm",
-       [](const fs::path& w) {
-         const auto src = datasetsDir() / "euroc_V1_01_micro";
-         if (!fs::exists(src)) throw core::InputError(src.string() + " not found (../shared/datasets)");
-         io::importEuroc(src.string(), (w / "euroc.rawlog").string(), (w / "gt.tum").string(), "camera", io::ImportParams{});
-         auto m = trackAndEvaluate(runConfig("euroc_stereo.ini"), (w / "euroc.rawlog").string(), (w / "gt.tum").string(), w,
-                                   0.001, 0, false);
-         // No spurious motion: the estimate's path stays within a few centimetres.
-         for (auto& x : m)
-           if (x.name == "estimated path length") x.target = 0.05, x.comparison = "<=";
-         return m;
-       }},
-      {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
-       [](const fs::path& w) {
-         sim::SimConfig c;
-         c.load(core::IniDocument::loadFile(std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini"));
-         c.sim.duration_s = 0;
-         c.route.laps = 1;
-         sim::simulate(c, (w / "car.rawlog").string());
-         auto m = trackAndEvaluate(runConfig("sim_car_stereo.ini"), (w / "car.rawlog").string(), (w / "car_gt_camera.tum").string(),
-                                   w, 0, 1.0, true);
-         m.erase(m.begin());  // no ATE target on this case
-         return m;
-       }},
-      {"gps-slam-car",
-       "GPS-SLAM: 100 s simulated car with a fast turn, dropped frames, a low frame rate and a 30 s GPS outage, "
-       "without and with GPS assistance",
-       [](const fs::path& w) {
-         return gpsSlamCase(w, "car_gps_hard_short.ini", "car", "sim_car_stereo_nogps.ini", "sim_car_stereo.ini", 1.0);
-       }},
-      {"gps-slam-uav",
-       "GPS-SLAM, monocular: 120 s simulated nadir UAV survey with fast turns, dropped frames, a low frame rate and a "
-       "30 s GPS outage, without and with GPS",
-       [](const fs::path& w) {
-         return gpsSlamCase(w, "uav_gps_hard.ini", "uav", "sim_uav_mono_nogps.ini", "sim_uav_mono.ini", 5.0);
-       }},
-      {"uav-photos",
-       "monocular + EXIF GPS on the caliterra UAV photo survey (67 photos, imported on the fly): frames tracked and "
-       "keyframe-to-EXIF-GPS residual",
-       [](const fs::path& w) {
-         const auto src = datasetsDir() / "uav_caliterra" / "images";
-         if (!fs::exists(src)) throw core::InputError(src.string() + " not found (../shared/datasets)");
-         AppConfig import_cfg(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/import_uav_photos.ini", {});
-         io::ImportParams ip;
-         ip.loadAndValidate(import_cfg.document());
-         io::importImages(src.string(), (w / "uav.rawlog").string(), ip);
-         const auto s = pipeline::run(runConfig("uav_photos_mono.ini"), (w / "uav.rawlog").string(), (w / "run").string());
-         const auto& a = s.json["gnss"]["alignment"];
-         const double frames = s.json["frames"].get<double>(), tracked = s.json["tracked_frames"].get<double>();
-         // All keyframes of the final map against their EXIF fixes after a least-squares Sim3
-         // (not only the alignment's RANSAC inliers).
-         io::Trajectory exif;
-         {
-           io::RawlogReader reader((w / "uav.rawlog").string());
-           io::RawlogItem item;
-           std::optional<io::LocalEnuFrame> enu;
-           while (reader.next(item))
-             if (auto gps = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(item.observation))
-               if (auto fix = io::extractGpsFix(*gps); fix && std::isfinite(fix->latitude_deg)) {
-                 if (!enu) enu.emplace(fix->latitude_deg, fix->longitude_deg, std::isfinite(fix->altitude_m) ? fix->altitude_m : 0.0);
-                 Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-                 T.translation() = enu->toEnu(fix->latitude_deg, fix->longitude_deg, std::isfinite(fix->altitude_m) ? fix->altitude_m : 0.0);
-                 exif.push_back({fix->time_s, T});
-               }
-         }
-         const auto kfs = io::readTum((w / "run" / "keyframes_tum.txt").string());
-         const auto matches = eval::associate(exif, kfs, 0.01);
-         const double all_rmse = matches.size() >= 3 ? eval::computeApe(exif, kfs, matches, "sim3").translation_m.rmse : -1;
-         return std::vector<Metric>{{"frames tracked", "", tracked, frames - 5, ">="},
-                                    {"frames", "", frames, 0, ""},
-                                    {"maps", "", s.json["maps"].get<double>(), 1, "<="},
-                                    {"keyframes", "", s.json["keyframes_in_map"].get<double>(), 0, ""},
-                                    {"keyframe-to-EXIF-GPS RMSE, all keyframes after Sim3", "m", all_rmse, 0, ""},
-                                    {"keyframe-to-EXIF-GPS RMSE (horizontal, alignment inliers)", "m",
-                                     a.value("rmse_horizontal_m", -1.0), 0, ""},
-                                    {"alignment inliers / keyframe pairs", "", a.value("inliers", 0.0) / std::max(1.0, a.value("pairs", 0.0)), 0, ""}};
-       }},
-
-      {"vocab-place-recognition",
-       "shipped vocabulary: revisits of the simulated city (a world not used in training) and overlapping UAV survey lines (real)",
-       [](const fs::path&) {
-         const auto voc = features::Vocabulary::load(shippedVocabulary());
-         features::OrbParams op;
-         features::OrbExtractor orb(op);
-         std::vector<Metric> m{{"words", "", static_cast<double>(voc.words()), 0, ""}};
-         // Simulated: lap 2 queries against lap 1, correct within 10 m.
-         sim::SimConfig c;
-         const sim::World world = sim::buildWorld(c);
-         const sim::Route route = sim::buildRoute(c);
-         const sim::Renderer renderer(world, sim::cameraModel(c.camera));
-         const auto light = sim::lighting(c.photometry);
-         const double lap = route.duration() / c.route.laps;
-         std::vector<features::BowVector> db, qs;
-         std::vector<Eigen::Vector3d> dbp, qp;
-         for (double t = 2; t < 2 * lap - 2; t += 2.0) {
-           const Eigen::Isometry3d T = route.at(t).pose() * sim::cameraMount(c.camera);
-           sim::RenderResult r;
-           renderer.render(T, light, r);
-           sim::Random rng(static_cast<uint64_t>(t * 100));
-           const auto v = voc.transform(orb.extract(sim::exposeImage(r.radiance, 1.0, 1.0, 2.0, rng)).descriptors);
-           (t < lap ? db : qs).push_back(v);
-           (t < lap ? dbp : qp).push_back(T.translation());
-         }
-         for (auto& x : placeRecognition("sim city revisits", db, dbp, qs, qp, 10.0, [](size_t, size_t) { return true; })) m.push_back(x);
-         // Real: caliterra photos against photos at least 5 images away (other survey lines),
-         // correct when their EXIF GPS positions are within 20 m (the footprint is ~60 m).
-         const auto dir = datasetsDir() / "uav_caliterra" / "images";
-         if (fs::exists(dir)) {
-           const fs::path log = fs::temp_directory_path() / ("orbis_bench_caliterra_" + std::to_string(::getpid()) + ".rawlog");
-           io::importImages(dir.string(), log.string(), io::ImportParams{});
-           std::vector<features::BowVector> photos;
-           std::vector<Eigen::Vector3d> where;
-           std::optional<io::LocalEnuFrame> frame;
-           io::RawlogReader reader(log.string());
-           io::RawlogItem item;
-           Eigen::Vector3d last_gps = Eigen::Vector3d::Zero();
-           while (reader.next(item)) {
-             if (auto g = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(item.observation)) {
-               const auto fix = io::extractGpsFix(*g);
-               if (!frame) frame.emplace(fix->latitude_deg, fix->longitude_deg, 0.0);
-               last_gps = frame->toEnu(fix->latitude_deg, fix->longitude_deg, 0.0);
-             } else if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation)) {
-               cv::Mat g;
-               cv::cvtColor(im->image.asCvMat<cv::Mat>(mrpt::img::SHALLOW_COPY), g, cv::COLOR_BGR2GRAY);
-               photos.push_back(voc.transform(orb.extract(g).descriptors));
-               where.push_back(last_gps);
-               im->image.unload();
-             }
-           }
-           fs::remove(log);
-           fs::remove_all(io::defaultImagesDir(log.string()));
-           for (auto& x : placeRecognition("UAV photos, other survey lines", photos, where, photos, where, 20.0,
-                                           [](size_t q, size_t i) { return (q > i ? q - i : i - q) >= 5; }))
-             m.push_back(x);
-         }
-         return m;
-       }},
-      {"sim-car-5min", "orbis simulate: 5-minute car log, 3000 stereo pairs 640x480 at 10 Hz, IMU 200 Hz, GPS 5 Hz",
-       [](const fs::path& w) {
-         return simulateCase("[sim]\nscenario=car\nduration_s=300\n[sim_route]\nlaps=3\n", w, 300.0);
-       }},
-      {"sim-uav-1min", "orbis simulate: 1-minute UAV survey, mono 800x600 nadir at 2 Hz",
-       [](const fs::path& w) {
-         return simulateCase("[sim]\nscenario=uav\nduration_s=60\n[sim_route]\ntype=lawnmower\n[sim_camera]\nstereo=false\n"
-                             "nadir=true\nwidth_px=800\nheight_px=600\nfx_px=600\nfy_px=600\nrate_hz=2\n",
-                             w, 60.0);
-       }},
-      {"sim-orchard-1min", "orbis simulate: 1-minute orchard traversal, stereo 640x480 at 15 Hz",
-       [](const fs::path& w) {
-         return simulateCase("[sim]\nscenario=orchard\nduration_s=60\n[sim_route]\ntype=rows\nmax_speed_m_s=1.5\n"
-                             "[sim_camera]\nrate_hz=15\nbaseline_m=0.12\nmount_pitch_down_deg=10\n[sim_gps]\nenabled=false\n",
-                             w, 60.0);
-       }},
-  };
-}
-
 /** Runs one case in a child process; returns its metrics plus peak RSS. */
-nlohmann::json runIsolated(const Case& c, const fs::path& work) {
+nlohmann::json runIsolated(const bench::Case& c, const fs::path& work) {
   int fds[2];
   if (::pipe(fds) != 0) throw core::Error("bench: pipe failed");
   const pid_t pid = ::fork();
@@ -362,7 +34,9 @@ nlohmann::json runIsolated(const Case& c, const fs::path& work) {
     try {
       for (const auto& m : c.run(work))
         out["metrics"].push_back({{"name", m.name}, {"unit", m.unit}, {"value", m.value}, {"target", m.target},
-                                  {"comparison", m.comparison}, {"met", m.met()}});
+                                  {"comparison", m.comparison},
+                                  {"met", m.not_applicable || !m.hasTarget() ? nlohmann::json() : nlohmann::json(m.met())},
+                                  {"verdict", m.verdict()}});
     } catch (const std::exception& e) {
       out["error"] = e.what();
     }
@@ -395,15 +69,20 @@ Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
     std::string out = "bench";
     bool list = false;
     bool keep = false;
+    int repeats = 3;
   };
   auto o = std::make_shared<Options>();
   cmd->add_option("--case", o->only, "run only these cases (repeatable)");
   cmd->add_option("--out", o->out, "folder for results.md and results.json");
   cmd->add_flag("--list", o->list, "list the cases");
   cmd->add_flag("--keep", o->keep, "keep the generated data under <out>/work");
+  cmd->add_option("--repeats", o->repeats, "interleaved repeats (A, B, A, B, ...) for timing ratios")->check(CLI::PositiveNumber);
   addCommonOptions(cmd, common);
   return [o]() {
-    const auto all = cases();
+    bench::Options options = bench::defaultOptions();
+    options.vocabulary = shippedVocabulary();
+    options.repeats = o->repeats;
+    const auto all = bench::cases(options);
     if (o->list) {
       for (const auto& c : all) std::printf("%-20s %s\n", c.name.c_str(), c.description.c_str());
       return 0;
@@ -418,6 +97,7 @@ Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
     char host[256] = "";
     ::gethostname(host, sizeof(host) - 1);
     results["machine"] = {{"cores", ::sysconf(_SC_NPROCESSORS_ONLN)}, {"host", host}};
+    results["repeats"] = o->repeats;
     std::ofstream md(fs::path(o->out) / "results.md");
     md << "# orbis bench results\n\n| case | metric | value | target | met |\n|---|---|---|---|---|\n";
     bool all_met = true;
@@ -442,10 +122,9 @@ Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
         std::snprintf(line, sizeof(line), "| %s | %s%s | %.4g | %s | %s |\n", c.name.c_str(),
                       m["name"].get<std::string>().c_str(),
                       m["unit"].get<std::string>().empty() ? "" : (" [" + m["unit"].get<std::string>() + "]").c_str(),
-                      m["value"].get<double>(), target.c_str(),
-                      target.empty() ? "" : (m["met"].get<bool>() ? "yes" : "NO"));
+                      m["value"].get<double>(), target.c_str(), m["verdict"].get<std::string>().c_str());
         md << line;
-        all_met = all_met && m["met"].get<bool>();
+        all_met = all_met && m["verdict"].get<std::string>() != "NO";
       }
       char rss[160];
       std::snprintf(rss, sizeof(rss), "| %s | peak RSS [MB] | %.1f | | |\n", c.name.c_str(), r["peak_rss_mb"].get<double>());

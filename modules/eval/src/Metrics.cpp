@@ -46,23 +46,6 @@ Matches associate(const io::Trajectory& gt, const io::Trajectory& est, double ma
   return out;
 }
 
-Similarity umeyama(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst, bool with_scale) {
-  const Eigen::Index n = src.cols();
-  if (n < 2 || dst.cols() != n) throw core::Error("alignment needs at least 2 matched positions");
-  const Eigen::Vector3d mu_s = src.rowwise().mean(), mu_d = dst.rowwise().mean();
-  const Eigen::Matrix3Xd s = src.colwise() - mu_s, d = dst.colwise() - mu_d;
-  const double var_s = s.squaredNorm() / static_cast<double>(n);
-  const Eigen::Matrix3d cov = d * s.transpose() / static_cast<double>(n);
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d S = Eigen::Matrix3d::Identity();
-  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) S(2, 2) = -1;
-  Similarity out;
-  out.rotation = svd.matrixU() * S * svd.matrixV().transpose();
-  out.scale = with_scale && var_s > 0 ? (svd.singularValues().asDiagonal() * S).trace() / var_s : 1.0;
-  out.translation = mu_d - out.scale * out.rotation * mu_s;
-  return out;
-}
-
 ErrorStats computeStats(std::vector<double> v) {
   ErrorStats s;
   s.count = v.size();
@@ -117,7 +100,7 @@ ApeResult computeApe(const io::Trajectory& gt, const io::Trajectory& est, const 
   for (size_t k = 0; k < matches.size(); ++k) {
     const Eigen::Vector3d p = r.alignment.apply(src.col(k));
     terr.push_back((p - dst.col(k)).norm());
-    const Eigen::Matrix3d r_est = r.alignment.rotation * est[matches[k].second].pose.linear();
+    const Eigen::Matrix3d r_est = r.alignment.R * est[matches[k].second].pose.linear();
     rerr.push_back(rotationAngleDeg(gt[matches[k].first].pose.linear().transpose() * r_est));
     r.times_s.push_back(est[matches[k].second].time_s);
     r.gt_xyz.push_back(dst.col(k));

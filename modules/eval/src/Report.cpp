@@ -53,11 +53,11 @@ nlohmann::json toJson(const EvalReport& r) {
   j["align"] = r.align;
   const auto& a = r.ape.alignment;
   j["alignment"] = {{"scale", a.scale},
-                    {"translation", {a.translation.x(), a.translation.y(), a.translation.z()}},
+                    {"translation", {a.t.x(), a.t.y(), a.t.z()}},
                     {"rotation",
-                     {{a.rotation(0, 0), a.rotation(0, 1), a.rotation(0, 2)},
-                      {a.rotation(1, 0), a.rotation(1, 1), a.rotation(1, 2)},
-                      {a.rotation(2, 0), a.rotation(2, 1), a.rotation(2, 2)}}}};
+                     {{a.R(0, 0), a.R(0, 1), a.R(0, 2)},
+                      {a.R(1, 0), a.R(1, 1), a.R(1, 2)},
+                      {a.R(2, 0), a.R(2, 1), a.R(2, 2)}}}};
   j["ape"] = {{"translation_m", statsJson(r.ape.translation_m)},
               {"rotation_deg", statsJson(r.ape.rotation_deg)}};
   j["rpe_frames"] = rpeJson(r.rpe_frames);

@@ -76,10 +76,10 @@ TEST(Umeyama, RecoversKnownSimilarity) {
   }
   const auto sim = eval::umeyama(src, dst, true);
   EXPECT_NEAR(sim.scale, 2.5, 1e-12);
-  EXPECT_LT((sim.rotation - R).norm(), 1e-12);
-  EXPECT_LT((sim.translation - t).norm(), 1e-10);
+  EXPECT_LT((sim.R - R).norm(), 1e-12);
+  EXPECT_LT((sim.t - t).norm(), 1e-10);
   const auto rigid = eval::umeyama(src, src, false);
-  EXPECT_LT((rigid.rotation - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+  EXPECT_LT((rigid.R - Eigen::Matrix3d::Identity()).norm(), 1e-12);
 }
 
 TEST(Ape, ConstantOffsetWithoutAlignment) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "orbis/core/Sim3.h"
 #include "orbis/core/SplitMix.h"
 
 namespace orbis::gnss {
@@ -42,12 +43,11 @@ Alignment fit(const std::vector<Eigen::Vector3d>& slam, const std::vector<Eigen:
     src.col(static_cast<long>(k)) = slam[use[k]];
     dst.col(static_cast<long>(k)) = enu[use[k]];
   }
-  const Eigen::Matrix4d T = Eigen::umeyama(src, dst, with_scale);
+  const core::Sim3 S = core::umeyama(src, dst, with_scale);
   Alignment a;
-  const Eigen::Matrix3d sR = T.topLeftCorner<3, 3>();
-  a.scale = with_scale ? std::cbrt(sR.determinant()) : 1.0;
-  a.R = sR / a.scale;
-  a.t = T.topRightCorner<3, 1>();
+  a.scale = S.scale;
+  a.R = S.R;
+  a.t = S.t;
   a.valid = true;
   a.status = "ok";
   a.pairs = slam.size();

@@ -1,6 +1,7 @@
 // Every Ceres factor against central-difference derivatives.
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <random>
 
 #include "orbis/tracking/Factors.h"
@@ -70,4 +71,32 @@ TEST(Factors, ZeroResidualAtTheTruePose) {
   ASSERT_TRUE(f(pose, r));
   for (double v : r) EXPECT_NEAR(v, 0.0, 1e-9);
   EXPECT_LT((paramsToPose(pose).matrix() - T.matrix()).norm(), 1e-12);
+}
+
+TEST(Factors, PositionPriorJacobianMatchesNumericalDerivatives) {
+  // A GPS antenna 1.2 m above and 0.4 m behind the camera, at a few poses.
+  const Eigen::Vector3d lever(0.0, -1.2, -0.4), target(3.0, -1.0, 12.0);
+  for (const std::vector<double>& pose : {std::vector<double>{0.1, -0.2, 0.05, 0.3, -0.1, 2.0},
+                                          std::vector<double>{1.2, 0.4, -0.7, -5.0, 2.0, 1.0},
+                                          std::vector<double>{0.0, 0.0, 1e-9, 0.0, 0.0, 0.0}})
+    checkJacobians(PositionPriorFactor::create(lever, target, 0.5), {pose});
+}
+
+TEST(Factors, PositionPriorIsZeroWhereTheAntennaIsAtTheTarget) {
+  const Eigen::Vector3d lever(0.2, -1.0, 0.1);
+  const std::vector<double> pose{0.3, -0.1, 0.2, 1.0, 2.0, 3.0};  // angle-axis, then translation of T_cw
+  Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();
+  const Eigen::Vector3d aa(pose[0], pose[1], pose[2]);
+  T_cw.linear() = Eigen::AngleAxisd(aa.norm(), aa.normalized()).toRotationMatrix();
+  T_cw.translation() = Eigen::Vector3d(pose[3], pose[4], pose[5]);
+  const Eigen::Vector3d antenna_world = T_cw.inverse() * lever;
+  std::unique_ptr<ceres::CostFunction> cost(PositionPriorFactor::create(lever, antenna_world, 2.0));
+  double r[3];
+  const double* blocks[] = {pose.data()};
+  ASSERT_TRUE(cost->Evaluate(blocks, r, nullptr));
+  for (double v : r) EXPECT_NEAR(v, 0.0, 1e-12);
+  // 1 m off along x with sigma 0.5 m: a residual of 2 sigmas.
+  std::unique_ptr<ceres::CostFunction> off(PositionPriorFactor::create(lever, antenna_world + Eigen::Vector3d(1, 0, 0), 2.0));
+  ASSERT_TRUE(off->Evaluate(blocks, r, nullptr));
+  EXPECT_NEAR(r[0], -2.0, 1e-12);
 }

@@ -5,6 +5,8 @@
  */
 #pragma once
 
+#include "orbis/core/Sim3.h"
+
 #include <Eigen/Geometry>
 
 #include <string>
@@ -33,16 +35,13 @@ using Matches = std::vector<std::pair<size_t, size_t>>;
  * truth pose used once; ties go to the earlier one). Both inputs must be sorted by time. */
 Matches associate(const io::Trajectory& gt, const io::Trajectory& est, double max_dt);
 
-struct Similarity {
-  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  double scale = 1.0;
-  Eigen::Vector3d apply(const Eigen::Vector3d& p) const { return scale * rotation * p + translation; }
-};
+/** The alignment of a trajectory: the project's one similarity type. */
+using Similarity = core::Sim3;
 
-/** Least-squares similarity dst ~ s R src + t (Umeyama 1991). Needs >= 3 non-collinear points
- * for a unique rotation; throws core::Error with fewer than 2 points. */
-Similarity umeyama(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst, bool with_scale);
+/** Least-squares similarity dst ~ s R src + t (Umeyama 1991): core::umeyama, the one the SLAM-to-
+ * ENU alignment uses too. Needs >= 3 non-collinear points for a unique rotation; throws
+ * core::Error with fewer than 2 points. */
+using core::umeyama;
 
 struct ErrorStats {
   size_t count = 0;
