@@ -19,7 +19,7 @@ extern "C" void onInterrupt(int) { g_stop = true; }
 }  // namespace
 
 Runner addRunVerb(CLI::App& app, CommonOptions& common) {
-  auto* cmd = app.add_subcommand("run", "Track a stereo rawlog and write the trajectory, keyframes and per-frame statistics");
+  auto* cmd = app.add_subcommand("run", "Track a stereo or monocular rawlog (GPS-assisted when it has GPS) and write the trajectory, keyframes, map points and per-frame statistics");
   struct Options {
     std::string input, output;
     int threads = 0;
