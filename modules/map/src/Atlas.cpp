@@ -1,8 +1,29 @@
 #include "orbis/map/Atlas.h"
 
+#include <vector>
+
 #include "orbis/core/Error.h"
 
 namespace orbis::map {
+
+namespace {
+thread_local int t_writers_held = 0;
+/** The map locks this thread holds (read or write): taking one of them again would deadlock. */
+thread_local std::vector<const std::shared_mutex*> t_locks_held;
+void checkNotHeld(const std::shared_mutex& m, int map, const char* what) {
+  for (const auto* h : t_locks_held)
+    if (h == &m)
+      throw core::Error(std::string("Atlas::") + what + "(" + std::to_string(map) +
+                        "): this thread already holds an access to that map (it would deadlock); release it first");
+}
+void forget(const std::shared_mutex* m) {
+  for (auto it = t_locks_held.rbegin(); it != t_locks_held.rend(); ++it)
+    if (*it == m) {
+      t_locks_held.erase(std::next(it).base());
+      return;
+    }
+}
+}  // namespace
 
 std::string toString(EventKind k) {
   switch (k) {
@@ -77,25 +98,36 @@ Atlas::Slot& Atlas::slot(int map) const {
 
 Atlas::Reader Atlas::read(int map) const {
   Slot& s = slot(map);
+  checkNotHeld(s.mutex, map, "read");
   return Reader(&s.map, s.mutex);
 }
 
 Atlas::Writer Atlas::write(int map) {
   Slot& s = slot(map);
+  checkNotHeld(s.mutex, map, "write");
   return Writer(this, &s.map, s.mutex);
 }
 
-namespace {
-thread_local int t_writers_held = 0;
-}  // namespace
 
-Atlas::Writer::Writer(Atlas* atlas, Map* map, std::shared_mutex& m) : atlas_(atlas), map_(map), lock_(m) { ++t_writers_held; }
+Atlas::Reader::Reader(const Map* map, std::shared_mutex& m) : map_(map), lock_(m) { t_locks_held.push_back(&m); }
+Atlas::Reader::Reader(Reader&& o) noexcept : map_(o.map_), lock_(std::move(o.lock_)) {}
+Atlas::Reader::~Reader() {
+  if (lock_.owns_lock()) forget(lock_.mutex());
+}
+
+Atlas::Writer::Writer(Atlas* atlas, Map* map, std::shared_mutex& m) : atlas_(atlas), map_(map), lock_(m) {
+  ++t_writers_held;
+  t_locks_held.push_back(&m);
+}
 
 int Atlas::Writer::heldByThisThread() { return t_writers_held; }
 
 void Atlas::Writer::release() {
   if (!atlas_) return;
-  if (lock_.owns_lock()) lock_.unlock();
+  if (lock_.owns_lock()) {
+    forget(lock_.mutex());
+    lock_.unlock();
+  }
   --t_writers_held;
   Atlas* a = atlas_;
   atlas_ = nullptr;

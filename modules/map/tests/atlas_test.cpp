@@ -147,3 +147,21 @@ TEST(Atlas, SubscriberErrorsReachTheCaller) {
     EXPECT_NO_THROW(atlas.stopDispatcher());
   }
 }
+
+TEST(Atlas, AnAccessThatWouldDeadlockIsAnError) {
+  Atlas atlas;
+  const int m = atlas.createMap(), other = atlas.createMap();
+  {
+    auto r = atlas.read(m);
+    EXPECT_THROW(atlas.write(m), orbis::core::Error);  // a writer behind our own reader
+    EXPECT_THROW(atlas.read(m), orbis::core::Error);   // a second shared lock may wait behind a queued writer
+    EXPECT_NO_THROW(atlas.write(other));               // another map is fine
+  }
+  {
+    auto w = atlas.write(m);
+    EXPECT_THROW(atlas.apply(PoseCorrection::wholeMap(m, 0, orbis::core::Sim3(), "test")), orbis::core::Error);
+  }
+  EXPECT_TRUE(atlas.apply(PoseCorrection::wholeMap(m, 0, orbis::core::Sim3(), "test")).applied);  // once released
+  auto moved = atlas.read(m);  // a moved-from reader leaves nothing behind
+  EXPECT_NO_THROW(atlas.read(other));
+}

@@ -81,9 +81,9 @@ TEST(PoseCorrection, KeyFrameBatchMovesItsKeyFramesAndTheirPointsOnly) {
   EXPECT_EQ(r.keyframes, 1u);
   EXPECT_EQ(r.skipped_keyframes, 1u);
   EXPECT_EQ(r.points, 2u);
+  EXPECT_TRUE(s.inCamera(s.kfs[2], s.points[4]).isApprox(seen_before, 1e-12));
   auto map = s.atlas.read(s.map);
   EXPECT_TRUE(map->keyframe(s.kfs[2]).T_cw.isApprox(e.T_cw, 1e-12));
-  EXPECT_TRUE(s.inCamera(s.kfs[2], s.points[4]).isApprox(seen_before, 1e-12));
   EXPECT_TRUE(map->point(s.points[0]).position.isApprox(untouched, 0));
   EXPECT_TRUE(map->worldChange(0, s.kfs[0]).isIdentity());
   EXPECT_FALSE(map->worldChange(0, s.kfs[2]).isIdentity());

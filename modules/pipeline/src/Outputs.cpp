@@ -8,6 +8,7 @@
 
 #include "GnssAssist.h"
 #include "orbis/core/Error.h"
+#include "orbis/io/GeoWriters.h"
 #include "orbis/io/Trajectory.h"
 
 namespace fs = std::filesystem;
@@ -15,6 +16,35 @@ namespace fs = std::filesystem;
 namespace orbis::pipeline {
 
 namespace {
+
+/** Writes <dir>/trajectory_geo.csv|kml|geojson and keyframes_geo.csv through the final
+ * alignment of `map` (rectified camera poses `traj`); returns the alignment used. */
+gnss::Alignment writeGeo(const std::string& dir, const io::Trajectory& traj, const io::Trajectory& keyframes,
+                         const tracking::Map& map, const GnssAssist& assist) {
+  const gnss::Alignment a = assist.alignMap(map);
+  const gnss::FixFilter& filter_ = assist.policy().filter();
+  if (!a.valid || !filter_.hasOrigin()) return a;
+  auto convert = [&](const io::Trajectory& t) {
+    std::vector<io::GeoPoint> out;
+    for (const auto& s : t) {
+      const Eigen::Vector3d llh = filter_.frame().toGeodetic(a.toEnu(s.pose.translation()));
+      io::GeoPoint g;
+      g.time_s = s.time_s;
+      g.latitude_deg = llh.x();
+      g.longitude_deg = llh.y();
+      g.altitude_m = llh.z();
+      out.push_back(g);
+    }
+    return out;
+  };
+  const auto frames = convert(traj), kfs = convert(keyframes);
+  io::writeGeoCsv((fs::path(dir) / "trajectory_geo.csv").string(), frames);
+  io::writeKml((fs::path(dir) / "trajectory.kml").string(), "orbis trajectory", frames);
+  io::writeGeoJson((fs::path(dir) / "trajectory.geojson").string(), "orbis trajectory", frames);
+  io::writeGeoCsv((fs::path(dir) / "keyframes_geo.csv").string(), kfs);
+  return a;
+}
+
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -105,7 +135,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   gnss_json["label"] = gps_label;
   gnss_json["imu_label"] = imu_label;
   if (tracker && assist.hasFixes())
-    gnss_json["alignment"] = alignmentJson(assist.writeGeo(out_dir, traj_current_map, kfs, tracker->map()));
+    gnss_json["alignment"] = alignmentJson(writeGeo(out_dir, traj_current_map, kfs, tracker->map(), assist));
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
   csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
          "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"

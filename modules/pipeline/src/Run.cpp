@@ -55,7 +55,7 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
 }
 
 RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
-               const std::function<void(size_t, size_t)>& progress, int threads) {
+               const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach) {
   // The label scan: sensor roles and the frame count for progress (no data is kept).
   std::vector<io::LabelInfo> labels;
   {
@@ -157,9 +157,10 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
       error = it.error;
       return false;
     }
-    if (it.frame.frame.first)
+    if (it.frame.frame.first) {
       system = std::make_unique<SlamSystem>(cfg, it.rect, orb, vocabulary.empty() ? nullptr : &vocabulary, !so.gps_label.empty(),
-                                            threads);
+                                            threads, attach);
+    }
     records.push_back(system->process(std::move(it.frame)));
     if (progress) progress(records.size(), total);
     return !(stop && stop->load());

@@ -7,12 +7,14 @@
 namespace orbis::pipeline {
 
 SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const features::OrbExtractor& orb,
-                       const features::Vocabulary* vocabulary, bool has_gps, int threads)
+                       const features::Vocabulary* vocabulary, bool has_gps, int threads,
+                       const std::function<void(SlamSystem&)>& attach)
     : rect_(rect), local_ba_priors_(atlas_) {
   assist_ = std::make_unique<GnssAssist>(cfg.gnss, !rect.camera.monocular(), has_gps);
   assist_->setCamera(rect.T_vehicle_left, rect.R_rect_left);
   hub_.add(&local_ba_priors_);
   assist_->setConstraintSink(&hub_);
+  if (attach) attach(*this);
   tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_);
   threaded_ = threads >= 2;
   if (threaded_) {

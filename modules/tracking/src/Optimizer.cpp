@@ -1,5 +1,7 @@
 #include "orbis/tracking/Optimizer.h"
 
+#include "orbis/core/Sim3.h"
+
 #include <array>
 #include <functional>
 #include <memory>
@@ -26,7 +28,7 @@ Eigen::Isometry3d paramsToPose(const double* p) {
 }
 
 namespace {
-constexpr double kChi2Mono = 5.991, kChi2Stereo = 7.815;
+constexpr double kChi2Mono = core::kChi2Mono95, kChi2Stereo = core::kChi2Stereo95;
 
 Intrinsics intrinsics(const Camera& c) { return {c.fx, c.fy, c.cx, c.cy, c.bf()}; }
 

@@ -1,5 +1,7 @@
 #include "orbis/tracking/TwoView.h"
 
+#include "orbis/core/Sim3.h"
+
 #include "MatchGeometry.h"
 
 #include <opencv2/calib3d.hpp>
@@ -89,7 +91,7 @@ MotionCheck checkMotion(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, cons
 double scoreHomography(const Eigen::Matrix3d& H21, const std::vector<Eigen::Vector2d>& p1,
                        const std::vector<Eigen::Vector2d>& p2, double sigma, std::vector<bool>& inlier) {
   const Eigen::Matrix3d H12 = H21.inverse();
-  const double th = 5.991, inv_s2 = 1.0 / (sigma * sigma);
+  const double th = core::kChi2Mono95, inv_s2 = 1.0 / (sigma * sigma);
   double score = 0;
   inlier.assign(p1.size(), false);
   for (size_t i = 0; i < p1.size(); ++i) {
@@ -109,7 +111,7 @@ double scoreHomography(const Eigen::Matrix3d& H21, const std::vector<Eigen::Vect
 
 double scoreFundamental(const Eigen::Matrix3d& F21, const std::vector<Eigen::Vector2d>& p1,
                         const std::vector<Eigen::Vector2d>& p2, double sigma, std::vector<bool>& inlier) {
-  const double th = 3.841, th_score = 5.991, inv_s2 = 1.0 / (sigma * sigma);
+  const double th = core::kChi2Epipolar95, th_score = core::kChi2Mono95, inv_s2 = 1.0 / (sigma * sigma);
   double score = 0;
   inlier.assign(p1.size(), false);
   for (size_t i = 0; i < p1.size(); ++i) {

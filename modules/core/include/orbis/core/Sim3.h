@@ -68,5 +68,7 @@ Sim3 umeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::V
  * observation) and 3 (a stereo one, with the right image's x). ORB-SLAM's thresholds. */
 constexpr double kChi2Mono95 = 5.991;
 constexpr double kChi2Stereo95 = 7.815;
+/** 1 degree of freedom: a point's distance to its epipolar line (two-view initialisation). */
+constexpr double kChi2Epipolar95 = 3.841;
 
 }  // namespace orbis::core

@@ -57,10 +57,14 @@ class Atlas {
    public:
     const Map& operator*() const { return *map_; }
     const Map* operator->() const { return map_; }
+    Reader(Reader&& o) noexcept;
+    Reader& operator=(Reader&&) = delete;
+    Reader(const Reader&) = delete;
+    ~Reader();
 
    private:
     friend class Atlas;
-    Reader(const Map* map, std::shared_mutex& m) : map_(map), lock_(m) {}
+    Reader(const Map* map, std::shared_mutex& m);
     const Map* map_;
     std::shared_lock<std::shared_mutex> lock_;
   };
@@ -86,7 +90,8 @@ class Atlas {
     Map* map_;
     std::unique_lock<std::shared_mutex> lock_;
   };
-  /** core::Error for an unknown map id. */
+  /** core::Error for an unknown map id, and for an access that would deadlock: write() (or read())
+   * while this thread already holds an access to the same map. Release it first. */
   Reader read(int map) const;
   Writer write(int map);
 

@@ -24,6 +24,8 @@
 
 namespace orbis::pipeline {
 
+class SlamSystem;
+
 struct RunParams : core::ParamsBase<RunParams> {
   int max_frames = 0;        ///< 0 = all
   int skip_frames = 0;
@@ -60,9 +62,11 @@ struct RunSummary {
  * `progress(done, total)` is called after every frame. `threads` >= 1: reading, decoding and
  * feature extraction run on their own thread ahead of tracking, through a bounded queue of
  * 2 x threads frames (same results as sequential). `threads` >= 2: also local mapping on its own
- * thread (real-time mode: keyframes are skipped while the mapper is busy; not deterministic). */
+ * thread (real-time mode: keyframes are skipped while the mapper is busy; not deterministic).
+ * `attach(system)` runs once the SLAM system exists, before its first frame: where a back-end, a
+ * mapper or a test subscribes to the Atlas's events or adds a constraint sink. */
 RunSummary run(const RunConfig& config, const std::string& rawlog, const std::string& out_dir,
                const std::atomic<bool>* stop = nullptr, const std::function<void(size_t, size_t)>& progress = {},
-               int threads = 0);
+               int threads = 0, const std::function<void(SlamSystem&)>& attach = {});
 
 }  // namespace orbis::pipeline

@@ -8,6 +8,7 @@
  */
 #pragma once
 
+#include <functional>
 #include <memory>
 
 #include "orbis/features/Vocabulary.h"
@@ -32,9 +33,12 @@ struct FrameRecord {
 
 class SlamSystem {
  public:
-  /** `has_gps`: the log has a GPS receiver (from the label scan). */
+  /** `has_gps`: the log has a GPS receiver (from the label scan). `attach(*this)` runs before
+   * the tracker opens its first map (so subscribers see its MapStarted): there the back-end,
+   * the mapper or a test subscribes to atlas() and adds itself to constraints(). */
   SlamSystem(const RunConfig& config, const Rectification& rect, const features::OrbExtractor& orb,
-             const features::Vocabulary* vocabulary, bool has_gps, int threads);
+             const features::Vocabulary* vocabulary, bool has_gps, int threads,
+             const std::function<void(SlamSystem&)>& attach = {});
   ~SlamSystem();
   /** Feeds the frame's GPS and IMU observations to GPS assistance, tracks the frame with its
    * prior and lets GPS assistance re-align the map. */
