@@ -177,3 +177,53 @@ TEST(KeyFrameDatabase, RanksTheKeyFrameWithTheSameWordsFirst) {
   map.setBadKeyFrame(3);
   for (long c : map.relocalisationCandidates(query)) EXPECT_NE(c, 3);
 }
+
+TEST(LocalBAProblem, ASolutionBuiltBeforeACorrectionIsDroppedNotApplied) {
+  const Scene scene = makeScene(200, 5, 15, 5);
+  Map map;
+  std::vector<long> ids;
+  std::vector<std::vector<int>> index;
+  for (int k = 0; k < 4; ++k) {
+    std::vector<int> idx;
+    // Poses off the truth by a few centimetres: local BA would move them.
+    Eigen::Isometry3d T = pose(0.3 * k, 0.1 * k, 1.0 * k);
+    ids.push_back(map.addKeyFrame(view(scene, T, true, k, &idx)));
+    if (k > 0) {
+      Eigen::Isometry3d off = Eigen::Isometry3d::Identity();
+      off.translation() = Eigen::Vector3d(0.03, -0.02, 0.04);
+      map.setKeyFramePose(ids.back(), off * T);
+    }
+    index.push_back(idx);
+  }
+  for (size_t i = 0; i < scene.points.size(); ++i) {
+    if (index[0][i] < 0) continue;
+    const long pid = map.addMapPoint(scene.points[i], ids[0], index[0][i]);
+    for (size_t k = 1; k < ids.size(); ++k)
+      if (index[k][i] >= 0) map.addObservation(pid, ids[k], index[k][i]);
+  }
+  for (long id : ids) map.updateConnections(id);
+  const auto extractor = orb();
+  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+  std::vector<double> inv_sigma2;
+  for (double s2 : extractor.sigma2()) inv_sigma2.push_back(1.0 / s2);
+
+  // Solved without the lock while a correction (a loop closure) moves the whole map by 1 m.
+  LocalBAProblem stale = LocalBAProblem::build(ids.back(), map, kCam, inv_sigma2);
+  stale.solve(10);
+  const core::Sim3 shift(1.0, Eigen::Matrix3d::Identity(), Eigen::Vector3d(1, 0, 0));
+  ASSERT_TRUE(map.applyCorrection(map::PoseCorrection::wholeMap(map.id(), map.generation(), shift, "test")).applied);
+  std::vector<Eigen::Isometry3d> corrected;
+  for (long id : ids) corrected.push_back(map.keyframe(id).T_cw);
+  const LocalBAStats dropped = stale.apply(map, extractor);
+  EXPECT_TRUE(dropped.dropped_stale);
+  for (size_t k = 0; k < ids.size(); ++k) EXPECT_TRUE(map.keyframe(ids[k]).T_cw.isApprox(corrected[k], 0)) << k;
+
+  // Built on the corrected map, the same problem applies and moves the keyframes.
+  const uint64_t before = map.generation();
+  LocalBAProblem fresh = LocalBAProblem::build(ids.back(), map, kCam, inv_sigma2);
+  fresh.solve(10);
+  const LocalBAStats applied = fresh.apply(map, extractor);
+  EXPECT_FALSE(applied.dropped_stale);
+  EXPECT_GT(map.generation(), before);
+  EXPECT_FALSE(map.keyframe(ids.back()).T_cw.isApprox(corrected.back(), 1e-9));
+}

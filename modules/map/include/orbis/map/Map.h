@@ -109,8 +109,8 @@ class Map {
   void updateConnections(long keyframe);
   /** Up to `n` covisible keyframes, strongest first (ties by id). */
   std::vector<long> bestCovisible(long keyframe, size_t n) const;
-  /** Sets a keyframe's pose (local BA, initialisation); bumps generation() once per call of
-   * bumpGeneration() by the caller, so a batch of changes counts as one. */
+  /** Sets a keyframe's pose (local BA, initialisation). The caller bumps generation() once for a
+   * batch of such changes (bumpGeneration()). */
   void setKeyFramePose(long keyframe, const Eigen::Isometry3d& T_cw) { keyframes_.at(keyframe).T_cw = T_cw; }
   void bumpGeneration() { ++generation_; }
   uint64_t generation() const { return generation_; }

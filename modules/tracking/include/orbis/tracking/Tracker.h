@@ -127,8 +127,9 @@ class Tracker {
           Atlas* atlas = nullptr);
   TrackResult track(Frame frame, const FramePrior& prior = {});
   /** Real-time mode: local mapping on its own thread, fed through a bounded queue of keyframes;
-   * a keyframe is not inserted while the queue is full (ORB-SLAM's AcceptKeyFrames). The map's
-   * mutex guards it; results are no longer deterministic. Call before the first frame. */
+   * a keyframe is not inserted while the queue is full (ORB-SLAM's AcceptKeyFrames). The mapper
+   * takes its own write accesses to the map through the Atlas; results are no longer
+   * deterministic. Call before the first frame. */
   void startConcurrentMapping(size_t queue_capacity = 3);
   /** Waits for the mapper thread to process its queue and stops it (before reading the map). */
   void finishMapping();
