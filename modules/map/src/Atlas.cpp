@@ -178,6 +178,9 @@ void Atlas::afterRelease() {
   // Still inside another write access of this thread (a new map created while tracking the old
   // one): its release delivers.
   if (t_writers_held > 0) return;
+  // A subscriber that writes (a correction from inside its callback) runs on the dispatcher:
+  // waiting there for the queue to drain would wait for itself.
+  if (dispatcher_thread_.load() == std::this_thread::get_id()) return;
   std::unique_lock<std::mutex> lock(events_mutex_);
   if (dispatching_) {
     // Back pressure, with no map lock held: wait while the dispatcher is behind.
@@ -192,12 +195,12 @@ void Atlas::deliverPending() {
   // Sequential delivery on the releasing thread. A subscriber that writes to the map (a
   // correction) releases a Writer from inside its callback: its events join the queue and are
   // delivered by this loop, in order, not recursively.
-  if (delivering_thread_ == std::this_thread::get_id()) return;
+  if (delivering_thread_.load() == std::this_thread::get_id()) return;
   std::lock_guard<std::mutex> delivery(delivery_mutex_);
-  delivering_thread_ = std::this_thread::get_id();
+  delivering_thread_.store(std::this_thread::get_id());
   struct Reset {
-    std::thread::id& id;
-    ~Reset() { id = std::thread::id(); }
+    std::atomic<std::thread::id>& id;
+    ~Reset() { id.store(std::thread::id()); }
   } reset{delivering_thread_};
   for (;;) {
     Event e;
@@ -231,6 +234,7 @@ void Atlas::startDispatcher(size_t capacity) {
 }
 
 void Atlas::dispatcherLoop() {
+  dispatcher_thread_.store(std::this_thread::get_id());
   std::unique_lock<std::mutex> lock(events_mutex_);
   for (;;) {
     events_cv_.wait(lock, [&] { return stopping_ || !pending_.empty(); });
@@ -268,6 +272,7 @@ void Atlas::stopDispatcher() {
     events_cv_.notify_all();
   }
   dispatcher_.join();
+  dispatcher_thread_.store(std::thread::id());
   std::lock_guard<std::mutex> lock(events_mutex_);
   dispatching_ = false;
   stopping_ = false;
@@ -276,6 +281,7 @@ void Atlas::stopDispatcher() {
 }
 
 void Atlas::flush() {
+  if (dispatcher_thread_.load() == std::this_thread::get_id()) return;  // a subscriber: it would wait for itself
   bool threaded;
   {
     std::unique_lock<std::mutex> lock(events_mutex_);

@@ -165,3 +165,25 @@ TEST(Atlas, AnAccessThatWouldDeadlockIsAnError) {
   auto moved = atlas.read(m);  // a moved-from reader leaves nothing behind
   EXPECT_NO_THROW(atlas.read(other));
 }
+
+TEST(Atlas, ASubscriberMayCorrectTheMapFromTheDispatcher) {
+  // A back-end applying a correction from inside its callback, with a queue of one event: the
+  // dispatcher must not wait for itself.
+  Atlas atlas;
+  int corrected = 0;
+  atlas.subscribe([&](const Event& e) {
+    if (e.kind != EventKind::KeyFrameInserted) return;
+    const uint64_t generation = atlas.read(e.map)->generation();
+    if (atlas.apply(PoseCorrection::wholeMap(e.map, generation, orbis::core::Sim3(), "backend")).applied) ++corrected;
+  });
+  atlas.startDispatcher(1);
+  const int m = atlas.createMap();
+  for (int k = 0; k < 20; ++k) {
+    auto w = atlas.write(m);
+    w->announceKeyFrame(w->addKeyFrame(test::frame(k, Eigen::Vector3d(k, 0, 0))));
+  }
+  atlas.flush();
+  atlas.stopDispatcher();
+  EXPECT_EQ(corrected, 20);
+  EXPECT_EQ(atlas.read(m)->corrections(), 20);
+}

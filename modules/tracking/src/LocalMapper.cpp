@@ -6,6 +6,7 @@
 #include <optional>
 #include <set>
 
+#include "orbis/core/Sim3.h"
 #include "orbis/tracking/Matcher.h"
 
 #include "MatchGeometry.h"
@@ -190,9 +191,9 @@ int LocalMapper::triangulate(Map& map, long kfid) {
       }
       bool front1, front2;
       const double e1 = reprojectionChi2(kf1, i1, X, cam_, inv_sigma2_[static_cast<size_t>(k1.octave)], front1);
-      if (!front1 || e1 > (s1 ? 7.8 : 5.991)) continue;
+      if (!front1 || e1 > (s1 ? core::kChi2StereoRounded : core::kChi2Mono95)) continue;
       const double e2 = reprojectionChi2(kf2, i2, X, cam_, inv_sigma2_[static_cast<size_t>(k2.octave)], front2);
-      if (!front2 || e2 > (s2 ? 7.8 : 5.991)) continue;
+      if (!front2 || e2 > (s2 ? core::kChi2StereoRounded : core::kChi2Mono95)) continue;
       const double dist1 = (X - O1).norm(), dist2 = (X - O2).norm();
       if (dist1 <= 0 || dist2 <= 0) continue;
       const double ratio_dist = dist2 / dist1;

@@ -1,5 +1,7 @@
 #include "orbis/tracking/Matcher.h"
 
+#include "orbis/core/Sim3.h"
+
 #include "MatchGeometry.h"
 
 #include <array>
@@ -255,11 +257,11 @@ int fuse(long target, const std::vector<long>& points, Map& map, const Camera& c
       const auto& k = kf.features.keypoints[static_cast<size_t>(j)];
       if (k.octave < level - 1 || k.octave > level) continue;
       const double du = uvr.x() - k.pt.x, dv = uvr.y() - k.pt.y;
-      double e2 = du * du + dv * dv, th = 5.99;
+      double e2 = du * du + dv * dv, th = core::kChi2MonoRounded;
       if (kf.stereo(j)) {
         const double dr = uvr.z() - kf.u_right[static_cast<size_t>(j)];
         e2 += dr * dr;
-        th = 7.8;
+        th = core::kChi2StereoRounded;
       }
       if (e2 * inv_sigma2[static_cast<size_t>(k.octave)] > th) continue;
       const int d = features::descriptorDistance(mp.descriptor, kf.features.descriptors.row(j));

@@ -44,6 +44,11 @@ double chi2(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const Intri
 }
 }  // namespace
 
+void dropOutliers(Frame& f) {
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
+}
+
 int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
   const Intrinsics K = intrinsics(cam);
   struct Edge {

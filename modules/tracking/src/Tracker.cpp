@@ -56,12 +56,6 @@ std::string toString(TrackingState s) {
 }
 
 namespace {
-/** Forgets the associations the last pose optimisation classified as outliers. */
-void dropOutliers(Frame& f) {
-  for (size_t i = 0; i < f.size(); ++i)
-    if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
-}
-
 double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -69,7 +63,8 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 
 Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::OrbExtractor& orb,
                  const features::Vocabulary* voc, const LocalMappingParams& mapping, Atlas* atlas)
-    : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb) {
+    : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb),
+      initialiser_(p, cam, orb, voc_), relocaliser_(p, cam, orb, voc_) {
   params_.validate();
   for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
   if (!atlas) {
@@ -101,166 +96,12 @@ void Tracker::followCorrections() {
 }
 
 bool Tracker::initialise(Frame& f) {
-  if (cam_.monocular()) return initialiseMonocular(f);
-  int stereo = 0;
-  for (double d : f.depth_m) stereo += d > 0 ? 1 : 0;
-  if (stereo < params_.init_min_stereo_points) return false;
-  if (!f.has_pose) f.T_cw = Eigen::Isometry3d::Identity();
-  f.has_pose = true;
-  if (voc_) f.computeBow(*voc_);
-  const long kf = map_->addKeyFrame(f);
-  map_->addToDatabase(kf);
-  const Eigen::Isometry3d T_wc = f.T_wc();
-  for (int i = 0; i < static_cast<int>(f.size()); ++i) {
-    if (f.depth_m[static_cast<size_t>(i)] <= 0) continue;
-    const long pid = map_->addMapPoint(T_wc * f.unprojectCamera(i, cam_), kf, i);
-    map_->updatePoint(pid, orb_);
-    f.map_points[static_cast<size_t>(i)] = pid;
-  }
-  map_->updateConnections(kf);
-  reference_kf_ = last_kf_ = kf;
+  InitialisationResult r = initialiser_.initialise(f, *map_, prior_, map_index_);
+  if (!r.ok) return false;
+  reference_kf_ = last_kf_ = r.last_keyframe;
   last_kf_frame_ = f.id;
-  map_->announceKeyFrame(kf);  // the first stereo keyframe does not go through local mapping
-  Initialisation init;
-  init.map_index = map_index_;
-  init.frame1 = init.frame2 = f.id;
-  init.time_s = f.time_s;
-  init.points = static_cast<int>(map_->goodPoints());
-  initialisations_.push_back(init);
-  return true;
-}
-
-bool Tracker::initialiseMonocular(Frame& f) {
-  if (static_cast<int>(f.size()) <= params_.init_min_matches) return false;  // too few features to start from
-  auto restart = [&] {
-    init_ref_ = f;
-    init_ref_prior_ = prior_;
-  };
-  if (!init_ref_) {
-    restart();
-    return false;
-  }
-  const auto pairs = matchForInitialisation(*init_ref_, f, params_.init_search_radius_px);
-  if (static_cast<int>(pairs.size()) < params_.init_min_matches) {
-    init_failure_ = std::to_string(pairs.size()) + " matches with the first view (need " + std::to_string(params_.init_min_matches) + ")";
-    core::logDebug("monocular initialisation, frame " + std::to_string(f.id) + ": " + init_failure_);
-    restart();
-    return false;
-  }
-  std::vector<cv::Point2f> p1, p2;
-  for (const auto& [i1, i2] : pairs) {
-    p1.push_back(init_ref_->features.keypoints[static_cast<size_t>(i1)].pt);
-    p2.push_back(f.features.keypoints[static_cast<size_t>(i2)].pt);
-  }
-  // GPS-SLAM: the GPS baseline between the views becomes the map's scale, but only once it stands
-  // out of the fixes' noise; until then (up to init_max_frames) wait for a longer baseline.
-  double gps_baseline = 0, gps_required = 0;
-  const bool gps_scale = init_ref_prior_.position_m && prior_.position_m;
-  if (gps_scale) {
-    gps_baseline = (*prior_.position_m - *init_ref_prior_.position_m).norm();
-    gps_required = std::max(params_.init_min_gps_baseline_m,
-                            params_.init_gps_baseline_sigmas * std::hypot(prior_.position_sigma_m, init_ref_prior_.position_sigma_m));
-    if (gps_baseline < gps_required && f.id - init_ref_->id < params_.init_max_frames) {
-      init_failure_ = "GPS baseline " + std::to_string(gps_baseline) + " m, waiting for " + std::to_string(gps_required) + " m";
-      core::logDebug("monocular initialisation, frame " + std::to_string(f.id) + ": " + init_failure_);
-      return false;
-    }
-  }
-  TwoViewOptions o;
-  o.min_parallax_deg = params_.init_min_parallax_deg;
-  o.min_triangulated = params_.init_min_triangulated;
-  o.seed = static_cast<uint64_t>(params_.ransac_seed);
-  o.prefer_fronto_parallel_plane = params_.init_nadir_plane;
-  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, o);
-  if (!tv.ok) {
-    init_failure_ = tv.reason;
-    core::logDebug("monocular initialisation, frames " + std::to_string(init_ref_->id) + "-" + std::to_string(f.id) + ": " +
-                   std::to_string(pairs.size()) + " matches, R_H " + std::to_string(tv.ratio_h) + ": " + tv.reason);
-    if (f.id - init_ref_->id >= params_.init_max_frames) restart();
-    return false;
-  }
-  // The initial map: the first view at the origin, both keyframes, the triangulated points.
-  Frame& f1 = *init_ref_;
-  f1.T_cw = Eigen::Isometry3d::Identity();
-  f1.has_pose = true;
-  f.T_cw = tv.T_21;
-  f.has_pose = true;
-  if (voc_) f1.computeBow(*voc_), f.computeBow(*voc_);
-  std::fill(f.map_points.begin(), f.map_points.end(), -1);
-  const long kf1 = map_->addKeyFrame(f1), kf2 = map_->addKeyFrame(f);
-  std::vector<long> created;
-  for (size_t k = 0; k < pairs.size(); ++k) {
-    if (!tv.good[k]) continue;
-    const long pid = map_->addMapPoint(tv.points[k], kf1, pairs[k].first);
-    map_->addObservation(pid, kf2, pairs[k].second);
-    map_->updatePoint(pid, orb_);
-    created.push_back(pid);
-  }
-  map_->updateConnections(kf1);
-  map_->updateConnections(kf2);
-  // Two-view bundle adjustment (the first keyframe anchors it), then the scale.
-  LocalBAProblem ba = LocalBAProblem::build(kf2, *map_, cam_, inv_sigma2_);
-  ba.solve(20);
-  ba.apply(*map_, orb_);
-  std::vector<double> depths;
-  for (long pid : map_->keyframe(kf1).map_points)
-    if (pid >= 0 && map_->pointIsGood(pid) && map_->point(pid).observations.size() >= 2)
-      depths.push_back((map_->keyframe(kf1).T_cw * map_->point(pid).position).z());
-  int tracked = 0;
-  for (long pid : map_->keyframe(kf2).map_points) tracked += pid >= 0 && map_->pointIsGood(pid) ? 1 : 0;
-  if (depths.size() < static_cast<size_t>(params_.init_min_triangulated) || tracked < params_.init_min_triangulated) {
-    init_failure_ = "two-view bundle adjustment kept " + std::to_string(tracked) + " points";
-    map_->clear();
-    restart();
-    return false;
-  }
-  std::nth_element(depths.begin(), depths.begin() + static_cast<long>(depths.size() / 2), depths.end());
-  const double median_depth = depths[depths.size() / 2];
-  if (!(median_depth > 0)) {
-    init_failure_ = "non-positive median depth after bundle adjustment";
-    map_->clear();
-    restart();
-    return false;
-  }
-  Initialisation init;
-  init.map_index = map_index_;
-  init.frame1 = f1.id;
-  init.frame2 = f.id;
-  init.time_s = f.time_s;
-  init.model = tv.model;
-  init.parallax_deg = tv.parallax_deg;
-  init.ratio_h = tv.ratio_h;
-  double scale = 1.0 / median_depth;
-  init.scale_from = "median_depth";
-  const double slam_baseline = (map_->keyframe(kf2).centre() - map_->keyframe(kf1).centre()).norm();
-  if (gps_scale && slam_baseline > 0) {
-    // GPS-SLAM: the map takes the GPS distance between the two views as its baseline.
-    init.gps_baseline_m = gps_baseline;
-    if (gps_baseline >= gps_required) {
-      scale = init.gps_baseline_m / slam_baseline;
-      init.scale_from = "gps";
-    }
-  }
-  map_->keyframe(kf2).T_cw.translation() *= scale;
-  for (long pid : created)
-    if (map_->pointIsGood(pid)) map_->point(pid).position *= scale;
-  map_->bumpGeneration();
-  for (long pid : created)
-    if (map_->pointIsGood(pid)) map_->updatePoint(pid, orb_);
-  f.T_cw = map_->keyframe(kf2).T_cw;
-  f.map_points = map_->keyframe(kf2).map_points;
-  for (long& pid : f.map_points)
-    if (pid >= 0 && !map_->pointIsGood(pid)) pid = -1;
-  map_->addToDatabase(kf1);
-  map_->addToDatabase(kf2);
-  pending_recent_.insert(pending_recent_.end(), created.begin(), created.end());
-  reference_kf_ = last_kf_ = kf2;
-  last_kf_frame_ = f.id;
-  init.points = static_cast<int>(map_->goodPoints());
-  initialisations_.push_back(init);
-  init_ref_.reset();
-  init_failure_.clear();
-  map_->announceKeyFrame(kf1);  // kf2 is announced after its local mapping
+  pending_recent_.insert(pending_recent_.end(), r.created_points.begin(), r.created_points.end());
+  initialisations_.push_back(r.record);
   return true;
 }
 
@@ -371,98 +212,12 @@ int Tracker::trackLocalMap(Frame& f) {
 }
 
 bool Tracker::relocalise(Frame& f, bool& near_prior) {
-  std::vector<long> candidates;
-  std::set<long> added;
-  // Keyframes near the prior get their own budget: they come before, not instead of, the
-  // database's candidates.
-  size_t budget = static_cast<size_t>(params_.relocalisation_candidates);
-  auto add = [&](long kf) {
-    if (candidates.size() < budget && !map_->keyframe(kf).bad && added.insert(kf).second) candidates.push_back(kf);
-  };
-  if (voc_) f.computeBow(*voc_);
-  size_t n_near = 0;
-  if (prior_.centre) {
-    // GPS-SLAM: keyframes within the radius of the predicted position first, best BoW score
-    // first (nearest first without a vocabulary).
-    std::vector<std::pair<double, long>> near;
-    for (const auto& [id, kf] : map_->keyframes()) {
-      if (kf.bad) continue;
-      const double d = (kf.centre() - *prior_.centre).norm();
-      if (d > prior_.radius_m) continue;
-      near.emplace_back(voc_ ? -features::Vocabulary::score(f.bow, kf.bow) : d, id);
-    }
-    std::sort(near.begin(), near.end());
-    for (const auto& [key, id] : near) add(id);
-    n_near = candidates.size();
-    budget += n_near;
-  }
-  if (voc_) {
-    for (long kf : map_->relocalisationCandidates(f.bow)) add(kf);
-  } else {
-    if (reference_kf_ >= 0) {
-      add(reference_kf_);
-      for (long c : map_->bestCovisible(reference_kf_, 5)) add(c);
-    }
-    for (auto it = map_->keyframes().rbegin(); it != map_->keyframes().rend(); ++it) add(it->first);
-  }
-  for (size_t c = 0; c < candidates.size(); ++c) {
-    const long kf = candidates[c];
-    Frame trial = f;
-    if (searchByBoW(trial, map_->keyframe(kf), *map_, 0.75) < 15) continue;
-    std::vector<Eigen::Vector3d> object;
-    std::vector<cv::Point2f> image;
-    std::vector<int> index;
-    for (int i = 0; i < static_cast<int>(trial.size()); ++i) {
-      const long pid = trial.map_points[static_cast<size_t>(i)];
-      if (pid < 0) continue;
-      object.push_back(map_->point(pid).position);
-      image.push_back(trial.features.keypoints[static_cast<size_t>(i)].pt);
-      index.push_back(i);
-    }
-    const PnpResult pnp = solvePnpRansac(object, image, cam_, params_.ransac_seed);
-    if (!pnp.ok || pnp.inliers.size() < 10) continue;
-    const std::vector<int>& inliers = pnp.inliers;
-    trial.T_cw = pnp.T_cw;
-    std::vector<long> keep(trial.size(), -1);
-    for (int k : inliers) keep[static_cast<size_t>(index[static_cast<size_t>(k)])] = trial.map_points[static_cast<size_t>(index[static_cast<size_t>(k)])];
-    trial.map_points = keep;
-    int good = optimizePose(trial, *map_, cam_, inv_sigma2_);
-    if (good < params_.min_inliers_after_relocalisation) {
-      dropOutliers(trial);
-      std::vector<long> pts;
-      for (long pid : map_->keyframe(kf).map_points)
-        if (pid >= 0) pts.push_back(pid);
-      searchByProjection(trial, pts, *map_, cam_, orb_, 3.0, false);
-      good = optimizePose(trial, *map_, cam_, inv_sigma2_);
-    }
-    // GPS-SLAM: a pose far from the predicted position is a false relocalisation (repeated
-    // texture, a similar place elsewhere), however many inliers it has.
-    if (good >= params_.min_inliers_after_relocalisation && prior_.centre && prior_.radius_m > 0 &&
-        (trial.centre() - *prior_.centre).norm() > prior_.radius_m) {
-      ++rejected_relocalisations_;
-      const Eigen::Vector3d c = trial.centre();
-      core::logDebug("frame " + std::to_string(f.id) + ": relocalisation on keyframe " + std::to_string(kf) + " (" +
-                     std::to_string(good) + " inliers) at " + std::to_string(c.x()) + " " + std::to_string(c.y()) + " " +
-                     std::to_string(c.z()) + " is " + std::to_string((c - *prior_.centre).norm()) +
-                     " m from the prior (radius " + std::to_string(prior_.radius_m) + " m): refused");
-      continue;
-    }
-    if (good >= params_.min_inliers_after_relocalisation) {
-      {
-        const Eigen::Vector3d c = trial.centre();
-        core::logDebug("frame " + std::to_string(f.id) + ": relocalised on keyframe " + std::to_string(kf) + " (" +
-                       std::to_string(good) + " inliers) at " + std::to_string(c.x()) + " " + std::to_string(c.y()) + " " +
-                       std::to_string(c.z()) + (prior_.centre ? ", " + std::to_string((c - *prior_.centre).norm()) + " m from the prior" : ""));
-      }
-      dropOutliers(trial);
-      f = std::move(trial);
-      reference_kf_ = kf;
-      last_reloc_frame_ = f.id;
-      near_prior = c < n_near;
-      return true;
-    }
-  }
-  return false;
+  const Relocalisation r = relocaliser_.relocalise(f, *map_, prior_, reference_kf_);
+  if (!r.ok) return false;
+  reference_kf_ = r.keyframe;
+  last_reloc_frame_ = f.id;
+  near_prior = r.near_prior;
+  return true;
 }
 
 bool Tracker::needKeyFrame(const Frame& f, int inliers) const {
@@ -540,7 +295,7 @@ void Tracker::startNewMap() {
   state_ = TrackingState::NotInitialized;
   have_velocity_ = have_last_ = false;
   reference_kf_ = last_kf_ = -1;
-  init_ref_.reset();
+  initialiser_.reset();
   mapper_.reset();
   pending_recent_.clear();
 }

@@ -146,7 +146,9 @@ TEST(Tracker, CorrectionsMoveTheMapAndTrackingContinuesInTheNewFrame) {
     auto map = atlas.read(m);
     for (const auto& [k, kf] : map->keyframes()) EXPECT_LT((kf.centre() - S.apply(centres[k])).norm(), 1e-9) << k;
     for (const auto& [p, mp] : map->points())
-      if (!mp.bad) EXPECT_LT((mp.position - S.apply(points[p])).norm(), 1e-9) << p;
+      if (!mp.bad) {
+        EXPECT_LT((mp.position - S.apply(points[p])).norm(), 1e-9) << p;
+      }
   };
   // A whole-map rigid move (a stereo map's depth is metric: only its pose can change): a yaw of
   // 30 degrees and a shift. The next frames are tracked in the new frame: the tracker's last

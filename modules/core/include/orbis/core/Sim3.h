@@ -70,5 +70,12 @@ constexpr double kChi2Mono95 = 5.991;
 constexpr double kChi2Stereo95 = 7.815;
 /** 1 degree of freedom: a point's distance to its epipolar line (two-view initialisation). */
 constexpr double kChi2Epipolar95 = 3.841;
+/** The same two quantiles as ORB-SLAM2's triangulation and fusion checks write them (rounded to
+ * 5.99 and 7.8), used there. Replacing them by the exact ones changes trajectories: on the 1 km
+ * simulated car KITTI t_rel went 0.177% -> 0.190%, on the hard car with the GPS outage ATE
+ * 0.27 m -> 0.69 m, KITTI snippet unchanged (bench/identity.sh + orbis eval); one sample each, so
+ * noise rather than a trend, but no reason to change either. */
+constexpr double kChi2MonoRounded = 5.99;
+constexpr double kChi2StereoRounded = 7.8;
 
 }  // namespace orbis::core

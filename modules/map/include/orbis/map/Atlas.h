@@ -16,6 +16,7 @@
  */
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <exception>
@@ -136,7 +137,8 @@ class Atlas {
   std::vector<std::pair<int, Listener>> listeners_;
   int next_listener_ = 0;
   std::mutex delivery_mutex_;
-  std::thread::id delivering_thread_;
+  std::atomic<std::thread::id> delivering_thread_{};
+  std::atomic<std::thread::id> dispatcher_thread_{};
   std::exception_ptr listener_error_;
   std::thread dispatcher_;
   bool dispatching_ = false, stopping_ = false;

@@ -13,6 +13,9 @@
 
 namespace orbis::tracking {
 
+/** Forgets the associations the last pose optimisation classified as outliers. */
+void dropOutliers(Frame& frame);
+
 /** Optimises frame.T_cw; marks frame.outlier; returns the number of inliers. */
 int optimizePose(Frame& frame, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
 

@@ -31,70 +31,12 @@
 #include "orbis/core/Params.h"
 #include "orbis/features/Vocabulary.h"
 #include "orbis/tracking/Types.h"
+#include "orbis/tracking/Initialiser.h"
 #include "orbis/tracking/LocalMapper.h"
+#include "orbis/tracking/Relocaliser.h"
+#include "orbis/tracking/TrackingParams.h"
 
 namespace orbis::tracking {
-
-struct TrackingParams : core::ParamsBase<TrackingParams> {
-  int init_min_stereo_points = 500;
-  int min_frames_between_keyframes = 0;
-  int max_frames_between_keyframes = 10;   ///< ORB-SLAM: the frame rate
-  int close_tracked_min = 100, close_untracked_min = 70;
-  double keyframe_inlier_ratio = 0.75;
-  int motion_min_matches = 20;
-  double motion_search_radius_px = 7;
-  int min_inliers_motion = 10;
-  int min_inliers_local_map = 30;
-  int weak_tracking_inliers = 100;
-  int min_inliers_after_relocalisation = 50;
-  double local_map_radius_factor = 1.0;
-  int local_keyframes = 80;
-  double lost_new_map_s = 5.0;   ///< lost this long: start a new map
-  int relocalisation_candidates = 10;
-  int ransac_seed = 42;
-  double prior_consistency_factor = 2.0;    ///< tracked poses beyond this many prior radii are failures (0 = off)
-  // Monocular
-  double mono_keyframe_inlier_ratio = 0.9;  ///< ORB-SLAM2's thRefRatio for monocular
-  int init_min_matches = 100;
-  double init_search_radius_px = 100;       ///< 0 = the whole image (wide baselines: UAV photos)
-  double init_min_parallax_deg = 1.0;
-  int init_min_triangulated = 50;
-  bool init_nadir_plane = false;            ///< resolve the planar two-view ambiguity for a camera facing the ground
-  int init_max_frames = 30;                 ///< a reference that has not initialised after this many frames is replaced
-  double init_min_gps_baseline_m = 1.0;     ///< shorter GPS baselines leave the scale to the median depth
-  double init_gps_baseline_sigmas = 3.0;    ///< ...and so do baselines under this many combined fix sigmas
-  std::string section() const override { return "tracking"; }
-  std::string description() const override { return "Stereo / monocular tracker and keyframe rules (ORB-SLAM2 defaults)"; }
-  void describe(core::ParamTable& t) override;
-};
-
-/** Outside knowledge about one frame (GPS-SLAM): a predicted pose for reference-keyframe tracking
- * and as a back-up when the motion model fails, and a predicted position with a radius for
- * choosing relocalisation candidates and for refusing relocalised poses outside it. All optional. */
-struct FramePrior {
-  std::optional<Eigen::Isometry3d> T_cw;
-  std::optional<Eigen::Vector3d> centre;  ///< camera centre, SLAM world frame
-  double radius_m = 0;
-  /** The frame's position in a metric frame of the outside source (GPS: ENU), without any SLAM
-   * alignment: fixes the scale of a monocular map at initialisation. */
-  std::optional<Eigen::Vector3d> position_m;
-  /** Standard deviation of the outside position in metres (also the prior pose's: SLAM units are
-   * metres for stereo and GPS-scaled monocular maps); widens the search window when tracking from
-   * the prior pose. */
-  double position_sigma_m = 0;
-};
-
-/** How a map was started (one per map; monocular maps report the two-view model). */
-struct Initialisation {
-  int map_index = 0;
-  long frame1 = -1, frame2 = -1;
-  double time_s = 0;
-  std::string model = "stereo";  ///< stereo | homography | fundamental
-  int points = 0;
-  double parallax_deg = 0, ratio_h = 0;
-  std::string scale_from = "stereo";  ///< stereo | gps | median_depth
-  double gps_baseline_m = 0;
-};
 
 enum class TrackingState { NotInitialized, Ok, RecentlyLost, Lost };
 std::string toString(TrackingState s);
@@ -142,16 +84,15 @@ class Tracker {
   TrackingState state() const { return state_; }
   const std::vector<Initialisation>& initialisations() const { return initialisations_; }
   /** Why the last monocular initialisation attempt failed ("" when none failed). */
-  const std::string& lastInitialisationFailure() const { return init_failure_; }
+  const std::string& lastInitialisationFailure() const { return initialiser_.lastFailure(); }
   /** Relocalisations refused because the pose was outside the prior's radius. */
-  int rejectedRelocalisations() const { return rejected_relocalisations_; }
+  int rejectedRelocalisations() const { return relocaliser_.refusedByPrior(); }
   /** Tracked poses rejected for lying too far from the prior position. */
   int posesInconsistentWithPrior() const { return inconsistent_with_prior_; }
 
  private:
   TrackResult trackLocked(Frame frame);
   bool initialise(Frame& f);
-  bool initialiseMonocular(Frame& f);
   bool trackMotionModel(Frame& f, int& matches);
   bool trackFromPrior(Frame& f, int& matches);
   bool trackReferenceKeyFrame(Frame& f, int& matches);
@@ -171,6 +112,8 @@ class Tracker {
   const features::OrbExtractor& orb_;
   const features::Vocabulary* voc_;
   LocalMapper mapper_;
+  Initialiser initialiser_;
+  Relocaliser relocaliser_;
   std::vector<double> inv_sigma2_;
   std::unique_ptr<Atlas> own_atlas_;
   Atlas* atlas_ = nullptr;
@@ -201,11 +144,8 @@ class Tracker {
   long reference_kf_ = -1, last_kf_ = -1, last_kf_frame_ = -1, last_reloc_frame_ = -1000;
   double lost_since_ = -1;
   int map_index_ = 0;
-  std::optional<Frame> init_ref_;  ///< monocular: the first view of the two-view initialisation
-  FramePrior init_ref_prior_;
-  std::string init_failure_;
   std::vector<Initialisation> initialisations_;
-  int rejected_relocalisations_ = 0, inconsistent_with_prior_ = 0;
+  int inconsistent_with_prior_ = 0;
 };
 
 }  // namespace orbis::tracking

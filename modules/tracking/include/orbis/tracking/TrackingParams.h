@@ -1,0 +1,65 @@
+/** \file TrackingParams.h
+ * The tracker's parameters ([tracking], ORB-SLAM2 defaults) and what it may be told about a frame
+ * from outside (FramePrior), shared by the tracker and its relocaliser.
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+
+#include <optional>
+#include <string>
+
+#include "orbis/core/Params.h"
+
+namespace orbis::tracking {
+
+struct TrackingParams : core::ParamsBase<TrackingParams> {
+  int init_min_stereo_points = 500;
+  int min_frames_between_keyframes = 0;
+  int max_frames_between_keyframes = 10;   ///< ORB-SLAM: the frame rate
+  int close_tracked_min = 100, close_untracked_min = 70;
+  double keyframe_inlier_ratio = 0.75;
+  int motion_min_matches = 20;
+  double motion_search_radius_px = 7;
+  int min_inliers_motion = 10;
+  int min_inliers_local_map = 30;
+  int weak_tracking_inliers = 100;
+  int min_inliers_after_relocalisation = 50;
+  double local_map_radius_factor = 1.0;
+  int local_keyframes = 80;
+  double lost_new_map_s = 5.0;   ///< lost this long: start a new map
+  int relocalisation_candidates = 10;
+  int ransac_seed = 42;
+  double prior_consistency_factor = 2.0;    ///< tracked poses beyond this many prior radii are failures (0 = off)
+  // Monocular
+  double mono_keyframe_inlier_ratio = 0.9;  ///< ORB-SLAM2's thRefRatio for monocular
+  int init_min_matches = 100;
+  double init_search_radius_px = 100;       ///< 0 = the whole image (wide baselines: UAV photos)
+  double init_min_parallax_deg = 1.0;
+  int init_min_triangulated = 50;
+  bool init_nadir_plane = false;            ///< resolve the planar two-view ambiguity for a camera facing the ground
+  int init_max_frames = 30;                 ///< a reference that has not initialised after this many frames is replaced
+  double init_min_gps_baseline_m = 1.0;     ///< shorter GPS baselines leave the scale to the median depth
+  double init_gps_baseline_sigmas = 3.0;    ///< ...and so do baselines under this many combined fix sigmas
+  std::string section() const override { return "tracking"; }
+  std::string description() const override { return "Stereo / monocular tracker and keyframe rules (ORB-SLAM2 defaults)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+/** Outside knowledge about one frame (GPS-SLAM): a predicted pose for reference-keyframe tracking
+ * and as a back-up when the motion model fails, and a predicted position with a radius for
+ * choosing relocalisation candidates and for refusing relocalised poses outside it. All optional. */
+struct FramePrior {
+  std::optional<Eigen::Isometry3d> T_cw;
+  std::optional<Eigen::Vector3d> centre;  ///< camera centre, SLAM world frame
+  double radius_m = 0;
+  /** The frame's position in a metric frame of the outside source (GPS: ENU), without any SLAM
+   * alignment: fixes the scale of a monocular map at initialisation. */
+  std::optional<Eigen::Vector3d> position_m;
+  /** Standard deviation of the outside position in metres (also the prior pose's: SLAM units are
+   * metres for stereo and GPS-scaled monocular maps); widens the search window when tracking from
+   * the prior pose. */
+  double position_sigma_m = 0;
+};
+
+}  // namespace orbis::tracking
