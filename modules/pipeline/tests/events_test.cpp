@@ -7,6 +7,7 @@
 #include <set>
 
 #include "orbis/core/Ini.h"
+#include "orbis/pipeline/FrameSource.h"
 #include "orbis/pipeline/Run.h"
 #include "orbis/pipeline/SlamSystem.h"
 #include "orbis/sim/Simulator.h"
@@ -105,3 +106,46 @@ TEST_P(Events, EveryKeyFrameIsAnnouncedOnceAfterLocalMappingWithItsImagesAndSens
 }
 
 INSTANTIATE_TEST_SUITE_P(SequentialAndRealTime, Events, ::testing::Values(0, 2));
+
+TEST(FrameSource, StreamsFramesGpsAndImuInLogOrderWithSkipAndMax) {
+  const features::OrbExtractor orb(features::OrbParams{});
+  const features::StereoMatcher stereo(features::StereoParams{}, orb);
+  pipeline::SourceOptions so;
+  so.camera_label = "STEREO";
+  so.gps_label = "GPS";
+  so.imu_label = "IMU";
+  auto count = [&](int skip, int max) {
+    so.skip_frames = skip;
+    so.max_frames = max;
+    pipeline::FrameSource source(log().rawlog, so, orb, stereo);
+    std::vector<long> indices;
+    size_t gps = 0, imu = 0;
+    double last_time = -1;
+    bool ordered = true, calibrated = false;
+    pipeline::FrameSource::Handlers h;
+    h.gps = [&](const io::GpsFix&, const Eigen::Vector3d&) { ++gps; };
+    h.imu = [&](const inertial::ImuSample& s) { imu += s.has_gyro && s.has_accel ? 1 : 0; };
+    h.frame = [&](pipeline::PreparedFrame&& p) {
+      ordered = ordered && p.time_s > last_time;
+      last_time = p.time_s;
+      if (p.first) calibrated = source.rectification().camera.baseline_m > 0;
+      EXPECT_FALSE(p.frame.left.empty());
+      EXPECT_FALSE(p.frame.right.empty());
+      EXPECT_GT(p.stereo, 0u);
+      indices.push_back(p.index);
+      return true;
+    };
+    source.stream(h);
+    EXPECT_TRUE(ordered);
+    EXPECT_TRUE(calibrated);
+    EXPECT_GT(gps, 0u);
+    EXPECT_GT(imu, 100u);
+    return indices;
+  };
+  const auto all = count(0, 0);
+  EXPECT_EQ(all.size(), 61u);  // 0 to 6 s at 10 Hz
+  const auto some = count(10, 5);
+  ASSERT_EQ(some.size(), 5u);
+  EXPECT_EQ(some.front(), 10);
+  EXPECT_EQ(some.back(), 14);
+}
