@@ -220,9 +220,7 @@ int LocalMapper::fuseNeighbours(Map& map, long kf) {
   int fused = 0;
   // The new keyframe's points into the neighbours...
   for (long t : targets) {
-    std::vector<long> points;
-    for (long pid : map.keyframe(kf).map_points)
-      if (pid >= 0 && map.pointIsGood(pid)) points.push_back(pid);
+    const std::vector<long> points = map.pointsOf({kf});
     fused += fuse(t, points, map, cam_, orb_, inv_sigma2_);
   }
   // ...and the neighbours' points into the new keyframe.
