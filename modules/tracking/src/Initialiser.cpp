@@ -13,7 +13,7 @@ namespace orbis::tracking {
 Initialiser::Initialiser(const TrackingParams& p, const Camera& cam, const features::OrbExtractor& orb,
                          const features::Vocabulary* voc)
     : params_(p), cam_(cam), orb_(orb), voc_(voc) {
-  for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
+  inv_sigma2_ = inverseLevelSigma2(orb);
 }
 
 InitialisationResult Initialiser::initialise(Frame& f, Map& map, const FramePrior& prior, int map_index) {

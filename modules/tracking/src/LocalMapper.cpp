@@ -30,7 +30,7 @@ void LocalMappingParams::describe(core::ParamTable& t) {
 LocalMapper::LocalMapper(const LocalMappingParams& p, const Camera& cam, const features::OrbExtractor& orb)
     : params_(p), cam_(cam), orb_(orb) {
   params_.validate();
-  for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
+  inv_sigma2_ = inverseLevelSigma2(orb);
 }
 
 namespace {

@@ -44,6 +44,12 @@ double chi2(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const Intri
 }
 }  // namespace
 
+std::vector<double> inverseLevelSigma2(const features::OrbExtractor& orb) {
+  std::vector<double> out;
+  for (double s2 : orb.sigma2()) out.push_back(1.0 / s2);
+  return out;
+}
+
 void dropOutliers(Frame& f) {
   for (size_t i = 0; i < f.size(); ++i)
     if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;

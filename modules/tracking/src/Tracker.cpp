@@ -66,7 +66,7 @@ Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::Orb
     : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb),
       initialiser_(p, cam, orb, voc_), relocaliser_(p, cam, orb, voc_) {
   params_.validate();
-  for (double s2 : orb.sigma2()) inv_sigma2_.push_back(1.0 / s2);
+  inv_sigma2_ = inverseLevelSigma2(orb);
   if (!atlas) {
     own_atlas_ = std::make_unique<Atlas>();
     atlas = own_atlas_.get();

@@ -69,6 +69,20 @@ Eigen::Isometry3d pose(double x, double z, double yaw_deg) {
 }
 
 features::OrbExtractor orb() { return features::OrbExtractor(features::OrbParams{}); }
+
+/** The scene points the first keyframe sees, observed by every keyframe that sees them; then
+ * covisibility and point descriptors. */
+void addScenePoints(Map& map, const Scene& scene, const std::vector<long>& ids, const std::vector<std::vector<int>>& index,
+                    const features::OrbExtractor& extractor) {
+  for (size_t i = 0; i < scene.points.size(); ++i) {
+    if (index[0][i] < 0) continue;
+    const long pid = map.addMapPoint(scene.points[i], ids[0], index[0][i]);
+    for (size_t k = 1; k < ids.size(); ++k)
+      if (index[k][i] >= 0) map.addObservation(pid, ids[k], index[k][i]);
+  }
+  for (long id : ids) map.updateConnections(id);
+  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+}
 }  // namespace
 
 TEST(LocalMapper, TriangulatesMonocularMatchesExactly) {
@@ -118,15 +132,8 @@ TEST(LocalMapper, CullsRedundantKeyFramesAndKeepsTheirPoses) {
     ids.push_back(map.addKeyFrame(view(scene, pose(0.05 * k, 0.05 * k, 0.2 * k), true, k, &idx)));
     index.push_back(idx);
   }
-  for (size_t i = 0; i < scene.points.size(); ++i) {
-    if (index[0][i] < 0) continue;
-    const long pid = map.addMapPoint(scene.points[i], ids[0], index[0][i]);
-    for (size_t k = 1; k < ids.size(); ++k)
-      if (index[k][i] >= 0) map.addObservation(pid, ids[k], index[k][i]);
-  }
-  for (long id : ids) map.updateConnections(id);
   const auto extractor = orb();
-  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+  addScenePoints(map, scene, ids, index, extractor);
   std::vector<Eigen::Isometry3d> before;
   for (long id : ids) before.push_back(map.keyframe(id).T_cw);
   LocalMappingParams lp;
@@ -195,17 +202,9 @@ TEST(LocalBAProblem, ASolutionBuiltBeforeACorrectionIsDroppedNotApplied) {
     }
     index.push_back(idx);
   }
-  for (size_t i = 0; i < scene.points.size(); ++i) {
-    if (index[0][i] < 0) continue;
-    const long pid = map.addMapPoint(scene.points[i], ids[0], index[0][i]);
-    for (size_t k = 1; k < ids.size(); ++k)
-      if (index[k][i] >= 0) map.addObservation(pid, ids[k], index[k][i]);
-  }
-  for (long id : ids) map.updateConnections(id);
   const auto extractor = orb();
-  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
-  std::vector<double> inv_sigma2;
-  for (double s2 : extractor.sigma2()) inv_sigma2.push_back(1.0 / s2);
+  addScenePoints(map, scene, ids, index, extractor);
+  const std::vector<double> inv_sigma2 = inverseLevelSigma2(extractor);
 
   // Solved without the lock while a correction (a loop closure) moves the whole map by 1 m.
   LocalBAProblem stale = LocalBAProblem::build(ids.back(), map, kCam, inv_sigma2);

@@ -8,10 +8,14 @@
 
 #include <functional>
 #include <memory>
+#include <vector>
 
 #include "orbis/tracking/Types.h"
 
 namespace orbis::tracking {
+
+/** 1 / sigma^2 of each pyramid level: the information of a keypoint's reprojection error. */
+std::vector<double> inverseLevelSigma2(const features::OrbExtractor& orb);
 
 /** Forgets the associations the last pose optimisation classified as outliers. */
 void dropOutliers(Frame& frame);
