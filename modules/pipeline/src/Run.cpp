@@ -120,7 +120,12 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   std::atomic<bool> cancel{false};
   auto produce = [&](const std::function<bool(Item&&)>& emit) {
     FrameSource source(rawlog, so, orb, stereo);
-    SensorSync sync(cfg.sync, cfg.gnss);
+    // Without GPS assistance nothing needs the fixes after a frame: hold frames only for the
+    // log's disorder (IMU samples up to the frame), not for the GPS lookahead (memory: frames
+    // carry their images).
+    SyncParams sync_params = cfg.sync;
+    if (so.gps_label.empty() || !cfg.gnss.enabled) sync_params.lookahead_s = 0;
+    SensorSync sync(sync_params, cfg.gnss);
     bool go_on = true;
     auto flush = [&](bool end) {
       for (auto& f : sync.release(end)) {
