@@ -43,6 +43,9 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   rec.ms_stereo = s.frame.ms_stereo;
   rec.result = tracker_->track(std::move(s.frame.frame), assist_->prior(rec.time_s));
   assist_->update(rec.result, rec.time_s, atlas_, tracker_->currentMapId());
+  // Sequential: every event of the frame has been delivered; a subscriber's error ends the run
+  // here, at its frame (real-time: when the dispatcher stops).
+  if (!threaded_) atlas_.flush();
   // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
   rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return rec;

@@ -149,3 +149,17 @@ TEST(FrameSource, StreamsFramesGpsAndImuInLogOrderWithSkipAndMax) {
   EXPECT_EQ(some.front(), 10);
   EXPECT_EQ(some.back(), 14);
 }
+
+TEST(Events, ASubscribersErrorEndsTheRunAtItsFrame) {
+  int frames_seen = 0;
+  EXPECT_THROW(pipeline::run(config(), log().rawlog, (log().dir / "failing").string(),
+                             nullptr, [&](size_t done, size_t) { frames_seen = static_cast<int>(done); }, 0,
+                             [](pipeline::SlamSystem& system) {
+                               system.atlas().subscribe([](const map::Event& e) {
+                                 if (e.kind == map::EventKind::KeyFrameInserted && e.keyframes.at(0).frame_id >= 3)
+                                   throw std::runtime_error("back-end failed");
+                               });
+                             }),
+               std::runtime_error);
+  EXPECT_LT(frames_seen, 20);  // stopped at the keyframe, not at the end of the log
+}
