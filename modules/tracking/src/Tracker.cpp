@@ -1,17 +1,13 @@
 #include "orbis/tracking/Tracker.h"
 
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <set>
 
-#include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
 #include "orbis/tracking/Matcher.h"
 #include "orbis/tracking/Optimizer.h"
-#include "orbis/tracking/Pnp.h"
-#include "orbis/tracking/TwoView.h"
 
 namespace orbis::tracking {
 
