@@ -77,6 +77,11 @@ int Atlas::currentMap() const {
   return current_;
 }
 
+int Atlas::nextMapId() const {
+  std::lock_guard<std::mutex> lock(maps_mutex_);
+  return next_map_id_;
+}
+
 std::vector<int> Atlas::mapIds() const {
   std::lock_guard<std::mutex> lock(maps_mutex_);
   std::vector<int> out;

@@ -8,6 +8,25 @@
 
 namespace orbis::map {
 
+namespace {
+/** A point moved with the world (position, viewing direction, scale-invariance range). */
+void movePoint(MapPoint& p, const core::Sim3& S) {
+  p.position = S.apply(p.position);
+  p.normal = S.R * p.normal;
+  p.min_distance *= S.scale;
+  p.max_distance *= S.scale;
+}
+KeyFramePose poseOf(const KeyFrame& kf, const Eigen::Isometry3d& T_cw) { return {kf.id, kf.frame_id, kf.time_s, T_cw}; }
+}  // namespace
+
+Event Map::event(EventKind kind) const {
+  Event e;
+  e.kind = kind;
+  e.map = id_;
+  e.generation = generation_;
+  return e;
+}
+
 Frame KeyFrame::asFrame() const {
   Frame f;
   f.id = frame_id;
@@ -173,16 +192,11 @@ CorrectionResult Map::applyCorrection(const PoseCorrection& c) {
                         "' scales a map whose scale is metric (stereo) by " + std::to_string(S.scale));
     for (auto& [id, kf] : keyframes_) {
       // T_wc' = [R R_wc | s R C + t]; a culled keyframe's pose relative to its parent only scales.
-      kf.T_cw = S.applyToPose(kf.T_cw.inverse()).inverse();
+      kf.T_cw = S.applyToCameraPose(kf.T_cw);
       kf.T_c_parent.translation() *= S.scale;
       kf.has_position_prior = false;  // expressed in the old frame
     }
-    for (auto& [id, p] : points_) {
-      p.position = S.apply(p.position);
-      p.normal = S.R * p.normal;
-      p.min_distance *= S.scale;
-      p.max_distance *= S.scale;
-    }
+    for (auto& [id, p] : points_) movePoint(p, S);
     r.keyframes = keyframes_.size();
     r.points = points_.size();
     rec.whole_map = true;
@@ -202,15 +216,12 @@ CorrectionResult Map::applyCorrection(const PoseCorrection& c) {
       if (p.bad) continue;
       auto it = change.find(p.reference_keyframe);
       if (it == change.end()) continue;
-      p.position = it->second.apply(p.position);
-      p.normal = it->second.R * p.normal;
-      p.min_distance *= it->second.scale;
-      p.max_distance *= it->second.scale;
+      movePoint(p, it->second);
       ++r.points;
     }
     for (const auto& [id, W] : change) {
       KeyFrame& kf = keyframes_.at(id);
-      kf.T_cw = W.applyToPose(kf.T_cw.inverse()).inverse();
+      kf.T_cw = W.applyToCameraPose(kf.T_cw);
       ++r.keyframes;
     }
     // Culled keyframes follow their parent; their relative translation scales with it.
@@ -223,14 +234,11 @@ CorrectionResult Map::applyCorrection(const PoseCorrection& c) {
   corrections_.push_back(std::move(rec));
   r.applied = true;
   r.generation = generation_;
-  Event e;
-  e.kind = EventKind::PosesCorrected;
-  e.map = id_;
-  e.generation = generation_;
+  Event e = event(EventKind::PosesCorrected);
   e.source = c.source;
   for (const auto& [id, kf] : keyframes_)
     if (!kf.bad && kf.announced && (c.kind == PoseCorrection::Kind::WholeMap || corrections_.back().per_keyframe.count(id)))
-      e.keyframes.push_back({id, kf.frame_id, kf.time_s, kf.T_cw});
+      e.keyframes.push_back(poseOf(kf, kf.T_cw));
   post(std::move(e));
   return r;
 }
@@ -244,13 +252,7 @@ core::Sim3 Map::worldChange(int index, long keyframe) const {
 
 double Map::scaleSince(int from, long keyframe) const {
   double s = 1.0;
-  for (size_t i = static_cast<size_t>(std::max(0, from)); i < corrections_.size(); ++i) {
-    const CorrectionRecord& rec = corrections_[i];
-    if (rec.whole_map)
-      s *= rec.similarity.scale;
-    else if (auto it = rec.per_keyframe.find(keyframe); it != rec.per_keyframe.end())
-      s *= it->second.scale;
-  }
+  for (int i = std::max(0, from); i < corrections(); ++i) s *= worldChange(i, keyframe).scale;
   return s;
 }
 
@@ -329,11 +331,8 @@ void Map::setBadKeyFrame(long id) {
   kf.image_right.release();
   kf.sensors = {};
   if (kf.announced) {
-    Event e;
-    e.kind = EventKind::KeyFrameCulled;
-    e.map = id_;
-    e.generation = generation_;
-    e.keyframes.push_back({id, kf.frame_id, kf.time_s, keyFramePose(id)});
+    Event e = event(EventKind::KeyFrameCulled);
+    e.keyframes.push_back(poseOf(kf, keyFramePose(id)));
     e.parent = parent;
     post(std::move(e));
   }
@@ -365,28 +364,17 @@ void Map::post(Event&& e) const {
   if (sink_) sink_(std::move(e));
 }
 
-void Map::postMapStarted() {
-  Event e;
-  e.kind = EventKind::MapStarted;
-  e.map = id_;
-  e.generation = generation_;
-  post(std::move(e));
-}
+void Map::postMapStarted() { post(event(EventKind::MapStarted)); }
 
 void Map::announceKeyFrame(long id) {
   KeyFrame& kf = keyframes_.at(id);
   if (kf.announced || kf.bad) return;
   kf.announced = true;
-  Event e;
-  e.kind = EventKind::KeyFrameInserted;
-  e.map = id_;
-  e.generation = generation_;
-  e.keyframes.push_back({id, kf.frame_id, kf.time_s, kf.T_cw});
-  e.left = std::move(kf.image_left);
+  Event e = event(EventKind::KeyFrameInserted);
+  e.keyframes.push_back(poseOf(kf, kf.T_cw));
+  e.left = std::move(kf.image_left);  // a moved-from cv::Mat is empty: the keyframe keeps no image
   e.right = std::move(kf.image_right);
   e.sensors = std::move(kf.sensors);
-  kf.image_left = cv::Mat();
-  kf.image_right = cv::Mat();
   kf.sensors = {};
   e.parent = kf.parent;
   e.covisible = bestCovisible(id, kf.covisibility.size());
@@ -395,14 +383,10 @@ void Map::announceKeyFrame(long id) {
 }
 
 void Map::announceRefined(const std::vector<long>& ids) {
-  Event e;
-  e.kind = EventKind::KeyFramesRefined;
-  e.map = id_;
-  e.generation = generation_;
+  Event e = event(EventKind::KeyFramesRefined);
   for (long id : ids) {
     auto it = keyframes_.find(id);
-    if (it != keyframes_.end() && !it->second.bad && it->second.announced)
-      e.keyframes.push_back({id, it->second.frame_id, it->second.time_s, it->second.T_cw});
+    if (it != keyframes_.end() && !it->second.bad && it->second.announced) e.keyframes.push_back(poseOf(it->second, it->second.T_cw));
   }
   if (!e.keyframes.empty()) post(std::move(e));
 }

@@ -92,8 +92,9 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   size_t total = 0;
   for (const auto& l : labels)
     if (l.label == so.camera_label) total = l.count;
+  const bool gps_assisted = !so.gps_label.empty() && cfg.gnss.enabled;
   const double gps_window_s = 0.5 * cfg.gnss.prior_smoothing_s + cfg.gnss.max_interpolation_gap_s;
-  if (!so.gps_label.empty() && cfg.gnss.enabled && cfg.sync.lookahead_s < gps_window_s)
+  if (gps_assisted && cfg.sync.lookahead_s < gps_window_s)
     core::logWarn("[sync] lookahead_s = " + std::to_string(cfg.sync.lookahead_s) + " s is shorter than the GPS window of " +
                      std::to_string(gps_window_s) + " s ([gnss] prior_smoothing_s / 2 + max_interpolation_gap_s): GPS priors "
                      "will see fewer fixes than an offline pass");
@@ -124,7 +125,7 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
     // log's disorder (IMU samples up to the frame), not for the GPS lookahead (memory: frames
     // carry their images).
     SyncParams sync_params = cfg.sync;
-    if (so.gps_label.empty() || !cfg.gnss.enabled) sync_params.lookahead_s = 0;
+    if (!gps_assisted) sync_params.lookahead_s = 0;
     SensorSync sync(sync_params, cfg.gnss);
     bool go_on = true;
     auto flush = [&](bool end) {

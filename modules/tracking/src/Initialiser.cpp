@@ -16,8 +16,8 @@ Initialiser::Initialiser(const TrackingParams& p, const Camera& cam, const featu
   inv_sigma2_ = inverseLevelSigma2(orb);
 }
 
-InitialisationResult Initialiser::initialise(Frame& f, Map& map, const FramePrior& prior, int map_index) {
-  if (cam_.monocular()) return initialiseMonocular(f, map, prior, map_index);
+InitialisationResult Initialiser::initialise(Frame& f, Map& map, const FramePrior& prior) {
+  if (cam_.monocular()) return initialiseMonocular(f, map, prior);
   InitialisationResult result;
   int stereo = 0;
   for (double d : f.depth_m) stereo += d > 0 ? 1 : 0;
@@ -38,7 +38,7 @@ InitialisationResult Initialiser::initialise(Frame& f, Map& map, const FramePrio
   result.first_keyframe = result.last_keyframe = kf;
   map.announceKeyFrame(kf);  // the first stereo keyframe does not go through local mapping
   Initialisation init;
-  init.map_index = map_index;
+  init.map_index = map.id();
   init.frame1 = init.frame2 = f.id;
   init.time_s = f.time_s;
   init.points = static_cast<int>(map.goodPoints());
@@ -47,7 +47,7 @@ InitialisationResult Initialiser::initialise(Frame& f, Map& map, const FramePrio
   return result;
 }
 
-InitialisationResult Initialiser::initialiseMonocular(Frame& f, Map& map, const FramePrior& prior, int map_index) {
+InitialisationResult Initialiser::initialiseMonocular(Frame& f, Map& map, const FramePrior& prior) {
   InitialisationResult result;
   if (static_cast<int>(f.size()) <= params_.init_min_matches) return result;  // too few features to start from
   auto restart = [&] {
@@ -141,7 +141,7 @@ InitialisationResult Initialiser::initialiseMonocular(Frame& f, Map& map, const 
     return result;
   }
   Initialisation init;
-  init.map_index = map_index;
+  init.map_index = map.id();
   init.frame1 = f1.id;
   init.frame2 = f.id;
   init.time_s = f.time_s;

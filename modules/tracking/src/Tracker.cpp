@@ -92,7 +92,7 @@ void Tracker::followCorrections() {
 }
 
 bool Tracker::initialise(Frame& f) {
-  InitialisationResult r = initialiser_.initialise(f, *map_, prior_, map_index_);
+  InitialisationResult r = initialiser_.initialise(f, *map_, prior_);
   if (!r.ok) return false;
   reference_kf_ = last_kf_ = r.last_keyframe;
   last_kf_frame_ = f.id;
@@ -287,7 +287,6 @@ LocalMappingStats Tracker::mapKeyFrame() {
 
 void Tracker::startNewMap() {
   openMap();
-  ++map_index_;
   state_ = TrackingState::NotInitialized;
   have_velocity_ = have_last_ = false;
   reference_kf_ = last_kf_ = -1;
@@ -377,7 +376,7 @@ TrackResult Tracker::trackLocked(Frame f) {
       r.inliers = static_cast<int>(map_->goodPoints());
     }
     r.state = state_;
-    r.map_index = map_index_;
+    r.map_index = map_id_;
     r.map_corrections = map_->corrections();
     r.T_wc = f.T_wc();
     if (r.has_pose) {
@@ -522,16 +521,16 @@ TrackResult Tracker::trackLocked(Frame f) {
       r.state = TrackingState::Lost;
       if (kf_queue_) {
         new_map_requested_ = true;
-        r.map_index = map_index_ + 1;
+        r.map_index = atlas_->nextMapId();  // the map it is about to start
       } else {
         startNewMap();
-        r.map_index = map_index_;
+        r.map_index = map_id_;
       }
       return r;
     }
   }
   r.state = state_;
-  r.map_index = map_index_;
+  r.map_index = map_id_;
   r.map_corrections = map_->corrections();
   r.T_wc = f.T_wc();
   if (r.has_pose && reference_kf_ >= 0) {

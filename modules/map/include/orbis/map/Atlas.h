@@ -49,6 +49,8 @@ class Atlas {
   int createMap();
   /** The map tracking works on (-1 before the first createMap()). */
   int currentMap() const;
+  /** The id the next createMap() will give. */
+  int nextMapId() const;
   /** Every map id, oldest first. */
   std::vector<int> mapIds() const;
   bool hasMap(int map) const;

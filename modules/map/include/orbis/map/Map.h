@@ -36,6 +36,7 @@
 namespace orbis::map {
 
 struct Event;
+enum class EventKind;
 
 /** Ids: map id above bit 32, the map's own counter below. */
 constexpr int kIdMapShift = 32;
@@ -180,6 +181,8 @@ class Map {
     std::map<long, core::Sim3> per_keyframe;  ///< keyframe batches: each keyframe's world change
   };
   void post(Event&& e) const;
+  /** An event of this map, stamped with its generation. */
+  Event event(EventKind kind) const;
   int id_;
   std::map<long, KeyFrame> keyframes_;
   std::map<long, MapPoint> points_;

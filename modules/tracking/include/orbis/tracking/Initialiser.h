@@ -44,14 +44,14 @@ class Initialiser {
               const features::Vocabulary* vocabulary);
   /** Tries to start `map` (empty) with this frame; on success `f` has its pose and map points.
    * A monocular start keeps the first view between calls. */
-  InitialisationResult initialise(Frame& f, Map& map, const FramePrior& prior, int map_index);
+  InitialisationResult initialise(Frame& f, Map& map, const FramePrior& prior);
   /** Forgets the first view (a new map). */
   void reset() { init_ref_.reset(); }
   /** Why the last monocular attempt failed ("" when none failed). */
   const std::string& lastFailure() const { return init_failure_; }
 
  private:
-  InitialisationResult initialiseMonocular(Frame& f, Map& map, const FramePrior& prior, int map_index);
+  InitialisationResult initialiseMonocular(Frame& f, Map& map, const FramePrior& prior);
   TrackingParams params_;
   Camera cam_;
   const features::OrbExtractor& orb_;

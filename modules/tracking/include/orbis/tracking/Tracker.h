@@ -143,7 +143,6 @@ class Tracker {
   double velocity_dt_s_ = 0;
   long reference_kf_ = -1, last_kf_ = -1, last_kf_frame_ = -1, last_reloc_frame_ = -1000;
   double lost_since_ = -1;
-  int map_index_ = 0;
   std::vector<Initialisation> initialisations_;
   int inconsistent_with_prior_ = 0;
 };
