@@ -14,6 +14,7 @@ function(orbis_add_module)
     set(test_target ${target}_tests)
     add_executable(${test_target} ${M_TESTS})
     target_link_libraries(${test_target} PRIVATE ${target} GTest::gtest GTest::gtest_main)
+    target_include_directories(${test_target} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
     target_compile_options(${test_target} PRIVATE -Wall -Wextra)
     target_compile_definitions(${test_target} PRIVATE
       ORBIS_DATASETS_DIR="${ORBIS_DATASETS_DIR}"

@@ -27,6 +27,8 @@ core::ConfigSchema makeSchema() {
   s.add<features::StereoParams>();
   s.add<tracking::TrackingParams>();
   s.add<tracking::LocalMappingParams>();
+  s.add<backend::BackendParams>();
+  s.add<backend::LoopClosingParams>();
   s.add<gnss::GnssParams>();
   s.add<pipeline::SyncParams>();
   s.add<features::VocabularyParams>();

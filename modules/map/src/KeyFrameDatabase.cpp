@@ -58,4 +58,40 @@ std::vector<long> KeyFrameDatabase::relocalisationCandidates(const features::Bow
   return out;
 }
 
+std::vector<long> KeyFrameDatabase::loopCandidates(const features::BowVector& bow, const Map& map, double min_score,
+                                                  const std::function<bool(long)>& exclude) const {
+  std::map<long, int> shared = sharedWords(bow);
+  for (auto it = shared.begin(); it != shared.end();)
+    it = (map.keyframe(it->first).bad || (exclude && exclude(it->first))) ? shared.erase(it) : std::next(it);
+  int max_shared = 0;
+  for (const auto& [kf, n] : shared) max_shared = std::max(max_shared, n);
+  const int min_shared = static_cast<int>(0.8 * max_shared);
+  std::map<long, double> score;
+  for (const auto& [kf, n] : shared) {
+    if (n <= min_shared) continue;
+    const double s = features::Vocabulary::score(bow, map.keyframe(kf).bow);
+    if (s >= min_score) score[kf] = s;
+  }
+  if (score.empty()) return {};
+  std::vector<std::pair<double, long>> groups;
+  double best_acc = 0;
+  for (const auto& [kf, s] : score) {
+    double acc = s, best = s;
+    long best_kf = kf;
+    for (long c : map.bestCovisible(kf, 10)) {
+      auto it = score.find(c);
+      if (it == score.end()) continue;
+      acc += it->second;
+      if (it->second > best || (it->second == best && c < best_kf)) best = it->second, best_kf = c;
+    }
+    groups.emplace_back(acc, best_kf);
+    best_acc = std::max(best_acc, acc);
+  }
+  std::sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+  std::vector<long> out;
+  for (const auto& [acc, kf] : groups)
+    if (acc > 0.75 * best_acc && std::find(out.begin(), out.end(), kf) == out.end()) out.push_back(kf);
+  return out;
+}
+
 }  // namespace orbis::map

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "GnssAssist.h"
+#include "orbis/backend/G2o.h"
 #include "orbis/core/Error.h"
 #include "orbis/io/GeoWriters.h"
 #include "orbis/io/Trajectory.h"
@@ -67,6 +68,50 @@ void writeMapPoints(const std::string& path, const tracking::Map& map) {
                   p.observations.size(), map.keyframe(ref).time_s);
     out << line;
   }
+}
+
+/** summary.json -> backend: every verified loop candidate with its verdict, the solves and their
+ * times, the final GPS residuals; writes pose_graph.g2o (the current map's graph). */
+nlohmann::json backendJson(const backend::Backend& b, int current_map, const std::string& out_dir) {
+  const backend::BackendStats st = b.stats();
+  nlohmann::json loops = nlohmann::json::array();
+  for (const auto& c : st.candidates)
+    loops.push_back({{"query_keyframe", c.query}, {"match_keyframe", c.match}, {"query_time_s", c.query_time_s},
+                     {"match_time_s", c.match_time_s}, {"score", c.score}, {"bow_matches", c.bow_matches},
+                     {"ransac_inliers", c.ransac_inliers}, {"inliers", c.inliers}, {"correction_m", c.correction_m},
+                     {"correction_deg", c.correction_deg}, {"path_m", c.path_m}, {"accepted", c.verdict == "accepted"},
+                     {"verdict", c.verdict}});
+  std::vector<double> solve_ms, build_ms;
+  nlohmann::json solves = nlohmann::json::array();
+  nlohmann::json last_gps;
+  for (const auto& o : st.optimisations) {
+    solve_ms.push_back(o.ms_solve);
+    build_ms.push_back(o.ms_build + o.ms_apply);
+    solves.push_back({{"map", o.map}, {"reason", o.reason}, {"at_keyframe", o.at_keyframe}, {"vertices", o.vertices},
+                      {"edges", o.edges}, {"loops", o.loops}, {"gps_priors", o.gps_priors}, {"ms_solve", o.ms_solve},
+                      {"ms_build_and_apply", o.ms_build + o.ms_apply}, {"iterations", o.iterations}, {"applied", o.applied},
+                      {"rejected_loops", o.rejected_loops.size()}, {"fused_points", o.fused_points}});
+    if (o.gps_priors > 0 && o.map == current_map)
+      last_gps = {{"priors", o.gps_priors}, {"rmse_m", o.gps_rmse_m}, {"horizontal_rmse_m", o.gps_horizontal_rmse_m}};
+  }
+  size_t accepted = 0;
+  for (const auto& c : st.candidates) accepted += c.verdict == "accepted";
+  nlohmann::json j = {{"enabled", true},
+                      {"keyframes", st.keyframes},
+                      {"loop_candidates_verified", st.candidates.size()},
+                      {"loops_accepted", accepted},
+                      {"loops_rejected_by_optimiser", st.loops_rejected_by_optimiser},
+                      {"loops", loops},
+                      {"optimisations", st.optimisations.size()},
+                      {"ms_solve", {{"median", percentile(solve_ms, 0.5)}, {"max", solve_ms.empty() ? 0.0 : *std::max_element(solve_ms.begin(), solve_ms.end())}}},
+                      {"ms_build_and_apply", {{"median", percentile(build_ms, 0.5)}}},
+                      {"ms_loop_detection", {{"median", percentile(st.ms_loop_detection, 0.5)}, {"p95", percentile(st.ms_loop_detection, 0.95)}}},
+                      {"solves", solves},
+                      {"gps_residuals", last_gps}};
+  const backend::PoseGraph g = b.graph(current_map);
+  const auto ids = backend::writeG2o(g, (fs::path(out_dir) / "pose_graph.g2o").string());
+  j["pose_graph"] = {{"file", "pose_graph.g2o"}, {"map", current_map}, {"vertices", ids.size()}, {"edges", g.edges().size()}};
+  return j;
 }
 
 }  // namespace
@@ -213,6 +258,8 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   s.json = {{"rawlog", rawlog},
             {"gnss", gnss_json},
             {"gps_slam_metrics", paper},
+            {"backend", system && system->backend() ? backendJson(*system->backend(), current_map, out_dir)
+                                                    : nlohmann::json{{"enabled", false}}},
             {"mode", mono ? "monocular" : "stereo"},
             {"stereo_label", mono ? std::string() : label},
             {"camera_label", label},

@@ -46,6 +46,8 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
   c.stereo.loadAndValidate(doc);
   c.tracking.loadAndValidate(doc);
   c.local_mapping.loadAndValidate(doc);
+  c.backend.loadAndValidate(doc);
+  c.loop_closing.loadAndValidate(doc);
   c.gnss.loadAndValidate(doc);
   c.sync.loadAndValidate(doc);
   c.vocabulary_path = c.run.vocabulary_file.empty() ? shipped_vocabulary

@@ -14,9 +14,16 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
   assist_->setCamera(rect.T_vehicle_left, rect.R_rect_left);
   hub_.add(&local_ba_priors_);
   assist_->setConstraintSink(&hub_);
+  threaded_ = threads >= 2;
+  if (cfg.backend.enabled) {
+    backend::LoopClosingParams loops = cfg.loop_closing;
+    if (!vocabulary) loops.enabled = false;  // loop candidates come from the bag-of-words database
+    backend_ = std::make_unique<backend::Backend>(cfg.backend, loops, atlas_, rect.camera, orb, threaded_, has_gps && cfg.gnss.enabled);
+    atlas_.subscribe([b = backend_.get()](const map::Event& e) { b->onEvent(e); });
+    hub_.add(backend_.get());
+  }
   if (attach) attach(*this);
   tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_);
-  threaded_ = threads >= 2;
   if (threaded_) {
     atlas_.startDispatcher(64);
     tracker_->startConcurrentMapping(3);
@@ -32,6 +39,10 @@ SlamSystem::~SlamSystem() {
 
 FrameRecord SlamSystem::process(SyncedFrame&& s) {
   for (const auto& g : s.gps) assist_->addFix(g.fix, g.antenna_in_vehicle);
+  if (backend_ && assist_->policy().antennaInCamera() != antenna_camera_) {
+    antenna_camera_ = assist_->policy().antennaInCamera();
+    backend_->setAntennaInCamera(antenna_camera_);
+  }
   for (const auto& m : s.imu) assist_->addImu(m);
   const auto t0 = std::chrono::steady_clock::now();
   FrameRecord rec;
@@ -57,6 +68,10 @@ void SlamSystem::finish() {
   tracker_->finishMapping();
   if (threaded_) atlas_.stopDispatcher();
   atlas_.flush();
+  if (backend_) {
+    backend_->finish();  // its last corrections' events are delivered on this thread
+    atlas_.flush();
+  }
 }
 
 }  // namespace orbis::pipeline

@@ -25,6 +25,13 @@ class KeyFrameDatabase {
    * shared words, scores accumulated over covisible groups, groups within 75% of the best; best
    * group first. */
   std::vector<long> relocalisationCandidates(const features::BowVector& bow, const Map& map) const;
+  /** ORB-SLAM's DetectLoopCandidates: keyframes not in `exclude` (the query's own neighbours)
+   * sharing at least 80% of the most shared words and scoring at least `min_score` (the query's
+   * lowest score against its covisible keyframes), accumulated over covisible groups (only
+   * members above `min_score` count), groups within 75% of the best; best group first, each
+   * group represented by its best keyframe. `exclude` drops keyframes (neighbours, recent ones, a GPS gate). */
+  std::vector<long> loopCandidates(const features::BowVector& bow, const Map& map, double min_score,
+                                   const std::function<bool(long)>& exclude) const;
 
  private:
   std::map<int, std::vector<long>> inverted_;

@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "orbis/backend/Backend.h"
 #include "orbis/core/Params.h"
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
@@ -42,6 +43,8 @@ struct RunConfig {
   features::StereoParams stereo;
   tracking::TrackingParams tracking;
   tracking::LocalMappingParams local_mapping;
+  backend::BackendParams backend;
+  backend::LoopClosingParams loop_closing;
   gnss::GnssParams gnss;
   SyncParams sync;
   std::string vocabulary_path;  ///< resolved from run.vocabulary_file; empty = none

@@ -1,8 +1,8 @@
 /** \file SlamSystem.h
  * The SLAM core of a run, wired from the INI: the Atlas (owner of every map), the tracker with
- * its local mapper, GPS assistance and the constraint sinks. Capabilities to come (the pose-graph
- * back-end, the dense mapper, appearance maps) plug in as Atlas subscribers and constraint sinks
- * here, not inside the tracker. Sequential (`threads` < 2: deterministic, events delivered
+ * its local mapper, GPS assistance, the pose-graph back-end and the constraint sinks. Capabilities
+ * to come (the dense mapper, appearance maps) plug in as Atlas subscribers and constraint sinks
+ * here, as the back-end does, not inside the tracker. Sequential (`threads` < 2: deterministic, events delivered
  * directly) or real-time (local mapping on its own thread, events through the Atlas's
  * dispatcher).
  */
@@ -11,6 +11,7 @@
 #include <functional>
 #include <memory>
 
+#include "orbis/backend/Backend.h"
 #include "orbis/features/Vocabulary.h"
 #include "orbis/map/Atlas.h"
 #include "orbis/map/Constraints.h"
@@ -51,8 +52,10 @@ class SlamSystem {
   const tracking::Tracker& tracker() const { return *tracker_; }
   GnssAssist& gnss() { return *assist_; }
   const Rectification& rectification() const { return rect_; }
-  /** Where constraints go: local BA's keyframe priors (the back-end adds itself here). */
+  /** Where constraints go: local BA's keyframe priors and the back-end. */
   map::ConstraintHub& constraints() { return hub_; }
+  /** The pose-graph back-end (null when [backend] enabled = false). */
+  const backend::Backend* backend() const { return backend_.get(); }
 
  private:
   Rectification rect_;
@@ -61,6 +64,8 @@ class SlamSystem {
   std::unique_ptr<tracking::Tracker> tracker_;
   map::KeyFramePriors local_ba_priors_;
   map::ConstraintHub hub_;
+  std::unique_ptr<backend::Backend> backend_;
+  Eigen::Vector3d antenna_camera_ = Eigen::Vector3d::Zero();
   bool threaded_ = false, finished_ = false;
 };
 
