@@ -29,6 +29,7 @@ core::ConfigSchema makeSchema() {
   s.add<tracking::LocalMappingParams>();
   s.add<backend::BackendParams>();
   s.add<backend::LoopClosingParams>();
+  s.add<inertial::ImuParams>();
   s.add<gnss::GnssParams>();
   s.add<pipeline::SyncParams>();
   s.add<features::VocabularyParams>();

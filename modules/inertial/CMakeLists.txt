@@ -1,4 +1,4 @@
 orbis_add_module(NAME inertial
   SOURCES src/Imu.cpp
-  DEPENDS Eigen3::Eigen
+  DEPENDS orbis::core Eigen3::Eigen
   TESTS tests/imu_test.cpp)

@@ -125,9 +125,13 @@ void PoseGraph::solveOnce(const GraphOptions& o, const std::vector<bool>& active
     const Edge& e = edges_[k];
     auto& a = blocks.v.at(e.from);
     auto& b = blocks.v.at(e.to);
-    problem.AddResidualBlock(RelativePoseFactor::create(quaternion(e.T_from_to), e.T_from_to.t, std::log(e.T_from_to.scale),
-                                                        e.sigma_rot_rad, e.sigma_trans, e.sigma_log_scale),
-                             nullptr, a.q, a.t, a.ls, b.q, b.t, b.ls);
+    if (o.sim3)
+      problem.AddResidualBlock(RelativePoseFactor::create(quaternion(e.T_from_to), e.T_from_to.t, std::log(e.T_from_to.scale),
+                                                          e.sigma_rot_rad, e.sigma_trans, e.sigma_log_scale),
+                               nullptr, a.q, a.t, a.ls, b.q, b.t, b.ls);
+    else
+      problem.AddResidualBlock(RelativeSe3Factor::create(quaternion(e.T_from_to), e.T_from_to.t, e.sigma_rot_rad, e.sigma_trans), nullptr,
+                               a.q, a.t, b.q, b.t);
   }
   const bool use_gps = alignment_.has_value() && !gps_.empty();
   if (use_gps)

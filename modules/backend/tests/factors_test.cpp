@@ -31,6 +31,7 @@ TEST(BackendFactors, JacobiansMatchNumericalDerivatives) {
     const Eigen::Quaterniond qm = asQ(quat(rng));
     checkJacobians(RelativePoseFactor::create(qm, asV(vec3(rng, 5)), u(rng), 0.01, 0.05, 0.02),
                    {quat(rng), vec3(rng, 20), {u(rng)}, quat(rng), vec3(rng, 20), {u(rng)}});
+    checkJacobians(RelativeSe3Factor::create(qm, asV(vec3(rng, 5)), 0.01, 0.05), {quat(rng), vec3(rng, 20), quat(rng), vec3(rng, 20)});
     checkJacobians(PositionPriorFactor::create(asV(vec3(rng, 50)), asV(vec3(rng, 1.5)), Eigen::Vector3d(1.5, 1.5, 3.0)),
                    {quat(rng), vec3(rng, 20), quat(rng), vec3(rng, 30), {u(rng)}});
     checkJacobians(WorldPositionFactor::create(asV(vec3(rng, 20)), asV(vec3(rng, 1.5)), 0.7), {quat(rng), vec3(rng, 20), {u(rng)}});

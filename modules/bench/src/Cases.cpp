@@ -10,7 +10,9 @@
 #include <cmath>
 #include <optional>
 
+#include "orbis/backend/PoseGraph.h"
 #include "orbis/core/Error.h"
+#include "orbis/core/SplitMix.h"
 #include "orbis/core/Ini.h"
 #include "orbis/eval/MapPoints.h"
 #include "orbis/eval/Metrics.h"
@@ -176,6 +178,136 @@ std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::s
 }
 
 
+/** Loop closing on a simulated two-lap car route (`blocks_x` x `blocks_y` city), GPS off: ATE with
+ * the back-end against [backend] enabled = false, the loops it accepted, and how many of those
+ * are false by the ground truth (query and match more than 5 m apart). */
+std::vector<Metric> loopCase(const Options& o, const fs::path& w, int blocks_x, int blocks_y, const std::string& sim_extra,
+                             double ate_target) {
+  sim::SimConfig c;
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
+  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = " + std::to_string(blocks_x) +
+                                         "\ncity_blocks_y = " + std::to_string(blocks_y) + "\n" + sim_extra,
+                                     "bench"));
+  c.load(doc);
+  const std::string rawlog = (w / "car.rawlog").string();
+  sim::simulate(c, rawlog);
+  const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
+  eval::EvalParams ep;
+  ep.align = "se3";
+  auto ate = [&](const std::string& dir) {
+    return eval::evaluate(gt, io::readTum((w / dir / "trajectory_tum.txt").string()), ep).ape.translation_m.rmse;
+  };
+  pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[backend]\nenabled = false\n"), rawlog, (w / "off").string());
+  const auto on = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), rawlog, (w / "on").string());
+  const double ate_off = ate("off"), ate_on = ate("on");
+  auto truthAt = [&](double t) {
+    size_t best = 0;
+    for (size_t k = 0; k < gt.size(); ++k)
+      if (std::abs(gt[k].time_s - t) < std::abs(gt[best].time_s - t)) best = k;
+    return gt[best].pose.translation();
+  };
+  const auto& b = on.json["backend"];
+  double accepted = 0, false_accepted = 0, false_verified = 0, candidates = 0;
+  for (const auto& l : b["loops"]) {
+    ++candidates;
+    const bool is_false = (truthAt(l["query_time_s"].get<double>()) - truthAt(l["match_time_s"].get<double>())).norm() > 5.0;
+    if (l["accepted"].get<bool>()) accepted += 1, false_accepted += is_false;
+    if (is_false && l["inliers"].get<int>() > 0) false_verified += 1;
+  }
+  return {{"ATE RMSE, back-end off", "m", ate_off, 0, ""},
+          {"ATE RMSE, back-end on", "m", ate_on, ate_target, ate_target > 0 ? "<=" : ""},
+          {"ATE on / off", "%", 100 * ate_on / std::max(1e-9, ate_off), 30, "<="},
+          {"loops accepted", "", accepted, 1, ">="},
+          {"false loops accepted (truth > 5 m)", "", false_accepted, 0, "<="},
+          {"false candidates that reached the guided search", "", false_verified, 0, ""},
+          {"candidates verified", "", candidates, 0, ""},
+          {"loops rejected by the optimiser", "", b["loops_rejected_by_optimiser"].get<double>(), 0, ""},
+          {"median ms loop detection per keyframe", "ms", b["ms_loop_detection"]["median"].get<double>(), 10, "<="},
+          {"largest solve", "ms", b["ms_solve"]["max"].get<double>(), 0, ""},
+          {"frames tracked", "", static_cast<double>(on.tracked), static_cast<double>(on.frames), ">="}};
+}
+
+/** A 5,000-keyframe graph as a long drive makes it: a chain with covisibility edges to the next
+ * three keyframes, a GPS fix (sigma 3 m) on every keyframe, odometry with a yaw drift; solved
+ * once from the drifted poses. */
+std::vector<Metric> poseGraphCase() {
+  using core::Sim3;
+  const int n = 5000;
+  std::vector<Sim3> truth, est;
+  uint64_t state = 7;
+  double heading = 0;
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  for (int k = 0; k < n + 10; ++k) {
+    heading += 0.02 * std::sin(k / 150.0);
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    truth.emplace_back(1, R, p);
+    p += R * Eigen::Vector3d(0, 0, 1.0);
+  }
+  backend::PoseGraph g;
+  est.push_back(truth[0]);
+  for (int k = 1; k < n; ++k) {
+    Sim3 rel = truth[k - 1].inverse() * truth[k];
+    rel.R = rel.R * Eigen::AngleAxisd(2e-4, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    est.push_back(est.back() * rel);
+  }
+  for (int k = 0; k < n; ++k) g.addVertex(k, est[static_cast<size_t>(k)], k == 0);
+  for (int k = 0; k < n; ++k)
+    for (int d = 1; d <= 3 && k + d < n; ++d) {
+      backend::Edge e;
+      e.from = k;
+      e.to = k + d;
+      e.T_from_to = est[static_cast<size_t>(k)].inverse() * est[static_cast<size_t>(k + d)];
+      e.sigma_rot_rad = 0.002 * d;
+      e.sigma_trans = 0.02 * d;
+      e.kind = d == 1 ? backend::EdgeKind::Odometry : backend::EdgeKind::Covisibility;
+      g.addEdge(e);
+    }
+  const Sim3 A(1, Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix(), Eigen::Vector3d(100, 50, 0));
+  for (int k = 0; k < n; ++k) {
+    backend::GpsPrior q;
+    q.vertex = k;
+    const double ex = 3 * (core::splitMixUniform(state) + core::splitMixUniform(state) + core::splitMixUniform(state) - 1.5);
+    const double ny = 3 * (core::splitMixUniform(state) + core::splitMixUniform(state) + core::splitMixUniform(state) - 1.5);
+    q.enu = A.apply(truth[static_cast<size_t>(k)].t) + Eigen::Vector3d(ex, ny, 0);
+    q.sigma_m = Eigen::Vector3d(3, 3, 6);
+    g.addGps(q);
+  }
+  g.setAlignment(A);
+  backend::GraphOptions opt;
+  opt.max_time_s = 30;  // measured here, not bounded
+  const auto cold = g.optimise(opt);
+  double before = 0, after = 0;
+  for (int k = 0; k < n; ++k) {
+    before += (est[static_cast<size_t>(k)].t - truth[static_cast<size_t>(k)].t).squaredNorm();
+    after += (g.pose(k).t - truth[static_cast<size_t>(k)].t).squaredNorm();
+  }
+  // The solve a run makes every [backend] optimise_every_keyframes: ten new keyframes (odometry
+  // from the last solved pose, their edges and fixes) on the graph solved before.
+  for (int k = n; k < n + 10; ++k) {
+    const Sim3 rel = truth[static_cast<size_t>(k - 1)].inverse() * truth[static_cast<size_t>(k)];
+    g.addVertex(k, g.pose(k - 1) * rel);
+    backend::Edge e;
+    e.from = k - 1;
+    e.to = k;
+    e.T_from_to = rel;
+    e.sigma_rot_rad = 0.002;
+    e.sigma_trans = 0.02;
+    g.addEdge(e);
+    backend::GpsPrior q;
+    q.vertex = k;
+    q.enu = A.apply(truth[static_cast<size_t>(k)].t);
+    q.sigma_m = Eigen::Vector3d(3, 3, 6);
+    g.addGps(q);
+  }
+  const auto warm = g.optimise(opt);
+  return {{"re-solve after 10 new keyframes (5010 keyframes, GPS on each)", "ms", warm.ms, 500, "<="},
+          {"re-solve iterations", "", static_cast<double>(warm.iterations), 0, ""},
+          {"cold solve from raw odometry (289 m off)", "ms", cold.ms, 0, ""},
+          {"cold solve iterations", "", static_cast<double>(cold.iterations), 0, ""},
+          {"position RMSE before", "m", std::sqrt(before / n), 0, ""},
+          {"position RMSE after the cold solve", "m", std::sqrt(after / n), 0, ""}};
+}
+
 /** Top-1 place recognition: each query's best database match is correct within `radius_m`.
  * Returns precision at no threshold (= recall) and precision/recall at the median best score. */
 std::vector<Metric> placeRecognition(const std::string& name, const std::vector<features::BowVector>& db,
@@ -232,6 +364,12 @@ std::vector<Case> cases(const Options& o) {
            if (x.name == "estimated path length") x.target = 0.05, x.comparison = "<=";
          return m;
        }},
+      {"loop-city-2x2", "simulated 2x2-block city, two laps (1.2 km), GPS off: loop closing vs [backend] enabled = false",
+       [o](const fs::path& w) { return loopCase(o, w, 2, 2, "", 0.15); }},
+      {"loop-city-4x3", "simulated 4x3-block city, two laps, GPS off: loop closing vs [backend] enabled = false",
+       [o](const fs::path& w) { return loopCase(o, w, 4, 3, "", 0); }},
+      {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
+       [](const fs::path&) { return poseGraphCase(); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
        [o](const fs::path& w) {
          sim::SimConfig c;

@@ -61,3 +61,64 @@ TEST(GyroIntegrator, ForgettingOldSamplesKeepsRecentIntegrals) {
   EXPECT_TRUE(before->isApprox(*after, 1e-15));
   EXPECT_FALSE(g.rotation(1.0, 1.2));
 }
+
+namespace {
+ImuSample full(double t, const Eigen::Vector3d& accel, const Eigen::Vector3d& w) {
+  ImuSample s = gyro(t, w);
+  s.accel_m_s2 = accel;
+  s.has_accel = true;
+  return s;
+}
+}  // namespace
+
+TEST(ImuSync, InterpolatesBetweenJitteredSamples) {
+  // 200 Hz with up to 1 ms of jitter: accel ramps linearly, so interpolation is exact.
+  std::vector<ImuSample> v;
+  const double jitter[] = {0.0, 0.0008, -0.0006, 0.0003, -0.0009, 0.0005};
+  for (int k = 0; k < 6; ++k) {
+    const double t = 0.005 * k + jitter[k];
+    v.push_back(full(t, {t * 10, 0, 9.8}, {0, 0, t}));
+  }
+  const auto s = sampleAt(v, 0.0123, "interpolate", 0.001);
+  ASSERT_TRUE(s);
+  EXPECT_NEAR(s->accel_m_s2.x(), 0.123, 1e-9);
+  EXPECT_NEAR(s->gyro_rad_s.z(), 0.0123, 1e-9);
+  EXPECT_DOUBLE_EQ(s->time_s, 0.0123);
+}
+
+TEST(ImuSync, NearestOnlyWithinTheTolerance) {
+  std::vector<ImuSample> v{full(0.000, {1, 0, 9.8}, {}), full(0.005, {2, 0, 9.8}, {}), full(0.010, {3, 0, 9.8}, {})};
+  const auto near = sampleAt(v, 0.0056, "nearest", 0.001);
+  ASSERT_TRUE(near);
+  EXPECT_EQ(near->accel_m_s2.x(), 2);
+  EXPECT_FALSE(sampleAt(v, 0.0075, "nearest", 0.001));  // 2.5 ms from either
+  EXPECT_TRUE(sampleAt(v, 0.0075, "interpolate", 0.001));
+}
+
+TEST(ImuSync, MissingAndNonFiniteSamplesLeaveNoReading) {
+  // A 0.3 s gap (dropped samples) cannot be interpolated; a NaN sample is skipped.
+  std::vector<ImuSample> v{full(0.0, {0, 0, 9.8}, {}), full(0.3, {0, 0, 9.8}, {}), full(0.302, {NAN, 0, 9.8}, {})};
+  EXPECT_FALSE(sampleAt(v, 0.15, "interpolate", 0.001));
+  EXPECT_TRUE(sampleAt(v, 0.3005, "interpolate", 0.001));  // the nearest, 0.5 ms away
+  const auto s = sampleAt(v, 0.3019, "nearest", 0.002);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->time_s, 0.3);  // not the NaN one at 0.302
+  EXPECT_FALSE(sampleAt({}, 0.0, "interpolate", 0.001));
+}
+
+TEST(Gravity, DirectionFromTheAccelerometerInTheVehicleFrame) {
+  // IMU mounted rolled 90 degrees: its y axis is the vehicle's up.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  std::vector<ImuSample> v;
+  for (int k = 0; k < 10; ++k) {
+    ImuSample s = full(0.005 * k, R.transpose() * Eigen::Vector3d(0.05 * (k % 2 ? 1 : -1), 0, 9.80665), {});
+    s.R_vehicle_imu = R;
+    v.push_back(s);
+  }
+  const auto down = gravityDirection(v, 9.80665, 0.3);
+  ASSERT_TRUE(down);
+  EXPECT_LT((*down - Eigen::Vector3d(0, 0, -1)).norm(), 1e-9);
+  // Braking at 3 m/s^2: |f| = 10.25, refused.
+  for (auto& s : v) s.accel_m_s2 = R.transpose() * Eigen::Vector3d(3.0, 0, 9.80665);
+  EXPECT_FALSE(gravityDirection(v, 9.80665, 0.3));
+}

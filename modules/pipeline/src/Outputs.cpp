@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "GnssAssist.h"
+#include "ImuAssist.h"
 #include "orbis/backend/G2o.h"
 #include "orbis/core/Error.h"
 #include "orbis/io/GeoWriters.h"
@@ -258,6 +259,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   s.json = {{"rawlog", rawlog},
             {"gnss", gnss_json},
             {"gps_slam_metrics", paper},
+            {"imu", system ? system->imu().json() : nlohmann::json{{"active", false}}},
             {"backend", system && system->backend() ? backendJson(*system->backend(), current_map, out_dir)
                                                     : nlohmann::json{{"enabled", false}}},
             {"mode", mono ? "monocular" : "stereo"},

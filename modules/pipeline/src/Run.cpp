@@ -48,6 +48,7 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
   c.local_mapping.loadAndValidate(doc);
   c.backend.loadAndValidate(doc);
   c.loop_closing.loadAndValidate(doc);
+  c.imu.loadAndValidate(doc);
   c.gnss.loadAndValidate(doc);
   c.sync.loadAndValidate(doc);
   c.vocabulary_path = c.run.vocabulary_file.empty() ? shipped_vocabulary
@@ -167,7 +168,7 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
     }
     if (it.frame.frame.first) {
       system = std::make_unique<SlamSystem>(cfg, it.rect, orb, vocabulary.empty() ? nullptr : &vocabulary, !so.gps_label.empty(),
-                                            threads, attach);
+                                            threads, attach, !so.imu_label.empty());
     }
     records.push_back(system->process(std::move(it.frame)));
     if (progress) progress(records.size(), total);

@@ -3,18 +3,22 @@
 #include <chrono>
 
 #include "GnssAssist.h"
+#include "ImuAssist.h"
 
 namespace orbis::pipeline {
 
 SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const features::OrbExtractor& orb,
                        const features::Vocabulary* vocabulary, bool has_gps, int threads,
-                       const std::function<void(SlamSystem&)>& attach)
+                       const std::function<void(SlamSystem&)>& attach, bool has_imu)
     : rect_(rect), local_ba_priors_(atlas_) {
   assist_ = std::make_unique<GnssAssist>(cfg.gnss, !rect.camera.monocular(), has_gps);
   assist_->setCamera(rect.T_vehicle_left, rect.R_rect_left);
   hub_.add(&local_ba_priors_);
   assist_->setConstraintSink(&hub_);
   threaded_ = threads >= 2;
+  // The IMU's gravity priors reach the sinks before the back-end handles the same keyframe.
+  imu_ = std::make_unique<ImuAssist>(cfg.imu, rect, has_imu);
+  if (imu_->active()) atlas_.subscribe([this](const map::Event& e) { imu_->onEvent(e, hub_); });
   if (cfg.backend.enabled) {
     backend::LoopClosingParams loops = cfg.loop_closing;
     if (!vocabulary) loops.enabled = false;  // loop candidates come from the bag-of-words database
@@ -43,7 +47,10 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
     antenna_camera_ = assist_->policy().antennaInCamera();
     backend_->setAntennaInCamera(antenna_camera_);
   }
-  for (const auto& m : s.imu) assist_->addImu(m);
+  for (const auto& m : s.imu) {
+    assist_->addImu(m);
+    imu_->addImu(m);
+  }
   const auto t0 = std::chrono::steady_clock::now();
   FrameRecord rec;
   rec.index = s.frame.index;
@@ -52,7 +59,14 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   rec.stereo = s.frame.stereo;
   rec.ms_extract = s.frame.ms_extract;
   rec.ms_stereo = s.frame.ms_stereo;
-  rec.result = tracker_->track(std::move(s.frame.frame), assist_->prior(rec.time_s));
+  if (imu_->waiting()) {  // [imu] wait_for_imu: no tracking before the first IMU sample
+    rec.ms_total = rec.ms_extract + rec.ms_stereo;
+    return rec;
+  }
+  tracking::FramePrior prior = assist_->prior(rec.time_s);
+  imu_->fillPrior(rec.time_s, prior);
+  rec.result = tracker_->track(std::move(s.frame.frame), prior);
+  imu_->frameDone(rec.time_s);
   assist_->update(rec.result, rec.time_s, atlas_, tracker_->currentMapId());
   // Sequential: every event of the frame has been delivered; a subscriber's error ends the run
   // here, at its frame (real-time: when the dispatcher stops).

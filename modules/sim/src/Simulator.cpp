@@ -40,6 +40,8 @@ CityLayout cityLayout(const SimWorldParams& w) {
   L.street_width_m = w.city_street_width_m;
   L.building_height_min_m = w.city_building_height_min_m;
   L.building_height_max_m = std::max(w.city_building_height_min_m, w.city_building_height_max_m);
+  L.facade_textures = w.city_facade_textures;
+  L.repeated_blocks = w.city_repeated_blocks;
   return L;
 }
 

@@ -60,11 +60,11 @@ void World::addGround(double x0, double y0, double x1, double y1, double z, int 
 
 World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
   World w;
-  Random rng(seed);
+  Random city_rng(seed);
   const int asphalt = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 1, groundSize(tex), 80));
   const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 2, tex, 20));
   std::vector<int> facades;
-  for (int i = 0; i < 8; ++i) facades.push_back(w.addTexture(makeTexture(TextureKind::Facade, seed + 10 + i, tex, tex / 24.0)));
+  for (int i = 0; i < L.facade_textures; ++i) facades.push_back(w.addTexture(makeTexture(TextureKind::Facade, seed + 10 + i, tex, tex / 24.0)));
   const double pitch = L.block_m + L.street_width_m;
   const double half = L.street_width_m / 2;
   w.min_x = -pitch;
@@ -76,6 +76,9 @@ World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
   // its sides so that facades vary in height and texture.
   for (int bx = -1; bx <= L.blocks_x; ++bx)
     for (int by = -1; by <= L.blocks_y; ++by) {
+      // A repeating city draws every block from the same stream: identical blocks.
+      Random repeat(seed + 99);
+      Random& rng = L.repeated_blocks ? repeat : city_rng;
       const double x0 = bx * pitch + half + L.sidewalk_m, x1 = (bx + 1) * pitch - half - L.sidewalk_m;
       const double y0 = by * pitch + half + L.sidewalk_m, y1 = (by + 1) * pitch - half - L.sidewalk_m;
       const int nx = rng.uniformInt(2, 3), ny = rng.uniformInt(2, 3);

@@ -102,7 +102,16 @@ bool Tracker::initialise(Frame& f) {
 }
 
 bool Tracker::trackMotionModel(Frame& f, int& matches) {
-  f.T_cw = velocity_ * last_.T_cw;
+  Eigen::Isometry3d velocity = velocity_;
+  // The gyro's rotation since the last frame replaces the constant-velocity one (fast turns).
+  // The displacement (in the last camera's frame) stays the constant-velocity one.
+  if (prior_.R_since && std::abs(prior_.rotation_since_s - last_.time_s) < 1e-6) {
+    const Eigen::Vector3d displacement = -(velocity_.linear().transpose() * velocity_.translation());
+    velocity.linear() = prior_.R_since->transpose();
+    velocity.translation() = -(velocity.linear() * displacement);
+    ++gyro_predictions_;
+  }
+  f.T_cw = velocity * last_.T_cw;
   std::fill(f.map_points.begin(), f.map_points.end(), -1);
   matches = searchByProjection(f, last_, *map_, cam_, orb_, params_.motion_search_radius_px);
   if (matches < params_.motion_min_matches) {

@@ -52,6 +52,33 @@ struct RelativePoseFactor {
   double ls_, w_rot_, w_t_, w_s_;
 };
 
+/** The same relative pose for SE(3) graphs (no scale blocks: fewer parameters, faster). Residual (6). */
+struct RelativeSe3Factor {
+  RelativeSe3Factor(const Eigen::Quaterniond& q, const Eigen::Vector3d& t, double sigma_rot_rad, double sigma_trans)
+      : q_inv_(q.conjugate()), t_(t), w_rot_(1 / sigma_rot_rad), w_t_(1 / sigma_trans) {}
+  template <typename T>
+  bool operator()(const T* qi, const T* ti, const T* qj, const T* tj, T* r) const {
+    using Q = Eigen::Quaternion<T>;
+    using V = Eigen::Matrix<T, 3, 1>;
+    const Eigen::Map<const Q> Qi(qi), Qj(qj);
+    const Eigen::Map<const V> Ti(ti), Tj(tj);
+    Q dq = q_inv_.cast<T>() * (Qi.conjugate() * Qj);
+    if (dq.w() < T(0)) dq.coeffs() = -dq.coeffs();
+    const V t_est = Qi.conjugate() * (Tj - Ti);
+    for (int k = 0; k < 3; ++k) {
+      r[k] = T(2.0 * w_rot_) * dq.vec()[k];
+      r[3 + k] = T(w_t_) * (t_est[k] - T(t_[k]));
+    }
+    return true;
+  }
+  static ceres::CostFunction* create(const Eigen::Quaterniond& q, const Eigen::Vector3d& t, double sigma_rot_rad, double sigma_trans) {
+    return new ceres::AutoDiffCostFunction<RelativeSe3Factor, 6, 4, 3, 4, 3>(new RelativeSe3Factor(q, t, sigma_rot_rad, sigma_trans));
+  }
+  Eigen::Quaterniond q_inv_;
+  Eigen::Vector3d t_;
+  double w_rot_, w_t_;
+};
+
 /** GPS position prior in ENU: the antenna, at `lever` (metres, camera frame) from the camera
  * centre, is measured at `enu`. The camera centre goes through the map's alignment
  * A = (s_a, R_a, t_a) (world -> ENU); the lever is metric, so only rotated:

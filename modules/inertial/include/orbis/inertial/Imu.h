@@ -10,6 +10,10 @@
 
 #include <deque>
 #include <optional>
+#include <string>
+#include <vector>
+
+#include "orbis/core/Params.h"
 
 namespace orbis::inertial {
 
@@ -22,6 +26,34 @@ struct ImuSample {
   bool has_accel = false;
   Eigen::Matrix3d R_vehicle_imu = Eigen::Matrix3d::Identity();  ///< the IMU's rotation on the vehicle
 };
+
+/** [imu]: how IMU samples reach tracking and the back-end (as the orchard stereo paper uses them). */
+struct ImuParams : core::ParamsBase<ImuParams> {
+  bool enabled = true;
+  std::string sync_mode = "interpolate";   ///< the sample at a frame time: interpolate | nearest
+  double sync_tolerance_s = 0.001;         ///< nearest: largest distance to the frame time (orchard paper: 1 ms)
+  bool gyro_motion_model = true;           ///< the gyro's rotation since the last frame replaces the motion model's
+  bool gravity_priors = true;              ///< accelerometer gravity at each keyframe -> roll/pitch priors (back-end)
+  double gravity_sigma_deg = 1.0;          ///< their standard deviation
+  double gravity_max_deviation_m_s2 = 0.3; ///< skip a keyframe whose gravity estimate is this far from 1 g
+  double gravity_max_accel_m_s2 = 1.0;     ///< skip a keyframe accelerating harder (from the keyframe centres)
+  double gravity_m_s2 = 9.80665;
+  bool wait_for_imu = false;               ///< frames before the first IMU sample are not tracked
+  std::string section() const override { return "imu"; }
+  std::string description() const override { return "IMU in odometry: gyro rotation in the motion model, gravity priors, synchronisation"; }
+  void describe(core::ParamTable& t) override;
+};
+
+/** The IMU reading at `time_s` from samples in time order: linear interpolation between the two
+ * samples around it (at most GyroIntegrator::kMaxGapS apart), or the nearest sample when it is
+ * within `tolerance_s` (mode "nearest", or "interpolate" when no pair brackets the time).
+ * nullopt otherwise. Non-finite samples are skipped. The result is in the vehicle frame. */
+std::optional<ImuSample> sampleAt(const std::vector<ImuSample>& samples, double time_s, const std::string& mode, double tolerance_s);
+
+/** Gravity's direction (unit, "down") in the vehicle frame from the mean specific force of the
+ * accelerometer samples (vehicle frame); nullopt without samples, or when the mean's magnitude is
+ * more than `max_deviation_m_s2` from `gravity_m_s2` (the vehicle accelerates). */
+std::optional<Eigen::Vector3d> gravityDirection(const std::vector<ImuSample>& samples, double gravity_m_s2, double max_deviation_m_s2);
 
 /** Angular rates in time order (vehicle frame) and their integration. */
 class GyroIntegrator {

@@ -45,6 +45,7 @@ struct RunConfig {
   tracking::LocalMappingParams local_mapping;
   backend::BackendParams backend;
   backend::LoopClosingParams loop_closing;
+  inertial::ImuParams imu;
   gnss::GnssParams gnss;
   SyncParams sync;
   std::string vocabulary_path;  ///< resolved from run.vocabulary_file; empty = none

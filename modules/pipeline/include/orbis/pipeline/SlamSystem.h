@@ -22,6 +22,7 @@
 namespace orbis::pipeline {
 
 class GnssAssist;
+class ImuAssist;
 
 /** One frame's outcome, as the outputs need it. */
 struct FrameRecord {
@@ -39,7 +40,7 @@ class SlamSystem {
    * the mapper or a test subscribes to atlas() and adds itself to constraints(). */
   SlamSystem(const RunConfig& config, const Rectification& rect, const features::OrbExtractor& orb,
              const features::Vocabulary* vocabulary, bool has_gps, int threads,
-             const std::function<void(SlamSystem&)>& attach = {});
+             const std::function<void(SlamSystem&)>& attach = {}, bool has_imu = false);
   ~SlamSystem();
   /** Feeds the frame's GPS and IMU observations to GPS assistance, tracks the frame with its
    * prior and lets GPS assistance re-align the map. */
@@ -51,6 +52,7 @@ class SlamSystem {
   tracking::Tracker& tracker() { return *tracker_; }
   const tracking::Tracker& tracker() const { return *tracker_; }
   GnssAssist& gnss() { return *assist_; }
+  const ImuAssist& imu() const { return *imu_; }
   const Rectification& rectification() const { return rect_; }
   /** Where constraints go: local BA's keyframe priors and the back-end. */
   map::ConstraintHub& constraints() { return hub_; }
@@ -61,6 +63,7 @@ class SlamSystem {
   Rectification rect_;
   map::Atlas atlas_;
   std::unique_ptr<GnssAssist> assist_;
+  std::unique_ptr<ImuAssist> imu_;
   std::unique_ptr<tracking::Tracker> tracker_;
   map::KeyFramePriors local_ba_priors_;
   map::ConstraintHub hub_;

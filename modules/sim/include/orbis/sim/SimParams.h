@@ -36,6 +36,8 @@ struct SimWorldParams : core::ParamsBase<SimWorldParams> {
   int city_blocks_x = 4, city_blocks_y = 3;
   double city_block_m = 60, city_street_width_m = 14;
   double city_building_height_min_m = 6, city_building_height_max_m = 24;
+  int city_facade_textures = 8;
+  bool city_repeated_blocks = false;
   double field_size_x_m = 400, field_size_y_m = 300;
   int field_buildings = 12, field_trees = 150;
   int orchard_rows = 6;

@@ -51,6 +51,8 @@ struct CityLayout {
   double block_m = 60, street_width_m = 14;
   double building_height_min_m = 6, building_height_max_m = 24;
   double sidewalk_m = 2.0;
+  int facade_textures = 8;      ///< distinct facade textures
+  bool repeated_blocks = false;  ///< every block built alike (layout, heights, textures): a city that repeats
   /** Centre line of street i (0..blocks) along x (vertical streets) or y. */
   double streetCoordinate(int i) const { return i * (block_m + street_width_m); }
 };

@@ -85,6 +85,8 @@ class Tracker {
   const std::vector<Initialisation>& initialisations() const { return initialisations_; }
   /** Why the last monocular initialisation attempt failed ("" when none failed). */
   const std::string& lastInitialisationFailure() const { return initialiser_.lastFailure(); }
+  /** Motion-model predictions that took their rotation from the gyro (FramePrior::R_since). */
+  int gyroPredictions() const { return gyro_predictions_; }
   /** Relocalisations refused because the pose was outside the prior's radius. */
   int rejectedRelocalisations() const { return relocaliser_.refusedByPrior(); }
   /** Tracked poses rejected for lying too far from the prior position. */
@@ -145,6 +147,7 @@ class Tracker {
   double lost_since_ = -1;
   std::vector<Initialisation> initialisations_;
   int inconsistent_with_prior_ = 0;
+  int gyro_predictions_ = 0;
 };
 
 }  // namespace orbis::tracking

@@ -60,6 +60,10 @@ struct FramePrior {
    * metres for stereo and GPS-scaled monocular maps); widens the search window when tracking from
    * the prior pose. */
   double position_sigma_m = 0;
+  /** The camera's rotation from the frame at `rotation_since_s` to this one (R_c_then_c_now), from
+   * the gyro: the motion model's rotation when the last tracked frame is that frame. */
+  std::optional<Eigen::Matrix3d> R_since;
+  double rotation_since_s = 0;
 };
 
 }  // namespace orbis::tracking
