@@ -316,3 +316,47 @@ TEST(Cli, RunMonocularGpsOnASimulatedUavSurvey) {
   EXPECT_GT(fp["points"].get<int>(), 1000);
   EXPECT_LT(fp["percent"].get<double>(), 5.0);  // measured 0.7 %
 }
+
+TEST(Cli, LoopClosingOnARevisitedBlock) {
+  // Two laps around one 40 m block (743 stereo frames): the second lap closes the loop.
+  test::TempDir d("loop");
+  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                           d / "car.rawlog --set sim.duration_s=0 --set sim_world.city_blocks_x=1 --set sim_world.city_blocks_y=1"
+                               " --set sim_world.city_block_m=40");
+  ASSERT_EQ(s.rc, 0) << s.output;
+  ASSERT_EQ(test::runTracker("sim_car_stereo_nogps.ini", d / "car.rawlog", d / "on").rc, 0);
+  ASSERT_EQ(test::runTracker("sim_car_stereo_nogps.ini", d / "car.rawlog", d / "off", "--set backend.enabled=false").rc, 0);
+  const auto on = test::evalJson(d / "car_gt_camera.tum", d / "on/trajectory_tum.txt");
+  const auto off = test::evalJson(d / "car_gt_camera.tum", d / "off/trajectory_tum.txt");
+  ASSERT_FALSE(on.is_null());
+  ASSERT_FALSE(off.is_null());
+  const double ate_on = on["ape"]["translation_m"]["rmse"].get<double>(), ate_off = off["ape"]["translation_m"]["rmse"].get<double>();
+  const auto j = nlohmann::json::parse(std::ifstream(d / "on/summary.json"));
+  const auto& b = j["backend"];
+  EXPECT_TRUE(b["enabled"].get<bool>());
+  EXPECT_GE(b["loops_accepted"].get<int>(), 1) << b.dump(1);
+  // Each verified candidate carries its verdict.
+  for (const auto& l : b["loops"]) EXPECT_FALSE(l["verdict"].get<std::string>().empty());
+  // Measured: ATE_ON_MEASURED m with the loop, ATE_OFF_MEASURED m without.
+  EXPECT_LT(ate_on, 0.7 * ate_off) << "on " << ate_on << " off " << ate_off;
+  EXPECT_FALSE(nlohmann::json::parse(std::ifstream(d / "off/summary.json"))["backend"]["enabled"].get<bool>());
+  // pose_graph.g2o: one vertex per keyframe; MRPT's graph-slam reads it.
+  std::ifstream g2o(d.path / "on" / "pose_graph.g2o");
+  ASSERT_TRUE(g2o) << "no pose_graph.g2o";
+  std::string line;
+  size_t vertices = 0, edges = 0;
+  while (std::getline(g2o, line)) {
+    vertices += line.rfind("VERTEX_SE3:QUAT ", 0) == 0;
+    edges += line.rfind("EDGE_SE3:QUAT ", 0) == 0;
+  }
+  EXPECT_EQ(vertices, b["pose_graph"]["vertices"].get<size_t>());
+  EXPECT_EQ(edges, b["pose_graph"]["edges"].get<size_t>());
+  EXPECT_EQ(vertices, io::readTum(d / "on/keyframes_tum.txt").size());
+  if (!test::haveGraphSlam()) {
+    std::cerr << "SKIPPED (loudly): MRPT's graph-slam is not installed (Debian package mrpt-apps); pose_graph.g2o not read back\n";
+    return;
+  }
+  const auto info = test::run("graph-slam --3d --info -i " + d / "on/pose_graph.g2o");
+  ASSERT_EQ(info.rc, 0) << info.output;
+  EXPECT_NE(info.output.find("Nodes count (in VERTEX2/3 entries) : " + std::to_string(vertices)), std::string::npos) << info.output;
+}

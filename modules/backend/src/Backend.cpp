@@ -34,7 +34,7 @@ void BackendParams::describe(core::ParamTable& t) {
   t.add("loop_sigma_rot_deg", loop_sigma_rot_deg, "loop edge rotation sigma").min(1e-6, false);
   t.add("loop_sigma_trans_m", loop_sigma_trans_m, "loop edge translation sigma").min(1e-6, false);
   t.add("loop_sigma_log_scale", loop_sigma_log_scale, "loop edge log-scale sigma (monocular)").min(1e-6, false);
-  t.add("loop_max_chi2", loop_max_chi2, "a loop edge whose whitened squared error stays above this after solving is rejected (chi2 6 DoF 99%: 16.81)").min(0.1);
+  t.add("loop_max_chi2", loop_max_chi2, "a new loop is rejected when it raises the solved graph's whitened squared error by more (chi2 6 DoF 99%: 16.81)").min(0.1);
   t.add("gps_priors", gps_priors, "GPS fixes of the keyframes as position priors in ENU (when the log has GPS)");
   t.add("gps_vertical_sigma_factor", gps_vertical_sigma_factor, "vertical sigma = this x the fix's horizontal sigma").min(0.1);
   t.add("gps_min_sigma_m", gps_min_sigma_m, "floor on a fix's sigma").min(1e-4);
@@ -328,7 +328,10 @@ void Backend::optimise(int map, const std::string& reason, long at_keyframe, con
   rec.gps_priors = g.gps().size();
   t0 = std::chrono::steady_clock::now();
   const int new_loop = loop ? static_cast<int>(s.loops.size()) - 1 : -1;
-  const GraphResult r = g.optimise(options(mono));
+  GraphOptions o = options(mono);
+  o.check_loop_tag = new_loop;
+  const GraphResult r = g.optimise(o);
+  rec.loop_chi2_rise = r.loop_chi2_rise;
   rec.ms_solve = msSince(t0);
   rec.iterations = r.iterations;
   rec.rejected_loops = r.rejected_loops;

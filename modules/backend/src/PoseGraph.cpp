@@ -214,28 +214,46 @@ GraphResult PoseGraph::optimise(const GraphOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   GraphResult result;
   std::vector<bool> active(edges_.size(), true);
-  const auto initial = vertices_;
-  const auto initial_alignment = alignment_;
-  const auto initial_gravity = gravity_;
-  const bool initial_gravity_set = gravity_initialised_;
-  for (int round = 0;; ++round) {
+  int tested = -1;
+  for (size_t k = 0; k < edges_.size(); ++k)
+    if (o.check_loop_tag >= 0 && edges_[k].kind == EdgeKind::Loop && edges_[k].tag == o.check_loop_tag) tested = static_cast<int>(k);
+  if (tested < 0) {
     solveOnce(o, active, result);
-    if (!result.solved) break;
-    // The worst loop edge the solution disagrees with is rejected; solve again without it.
-    int worst = -1;
-    double worst_chi2 = o.loop_max_chi2;
-    for (size_t k = 0; k < edges_.size(); ++k) {
-      if (!active[k] || edges_[k].kind != EdgeKind::Loop) continue;
-      const double c = chi2(edges_[k]);
-      if (c > worst_chi2) worst_chi2 = c, worst = static_cast<int>(k);
-    }
-    if (worst < 0 || round >= o.max_loop_rejections) break;
-    active[static_cast<size_t>(worst)] = false;
-    result.rejected_loops.push_back(edges_[static_cast<size_t>(worst)].tag);
+  } else {
+    // Without the new loop first, then with it from the same start: the rise of the solved cost
+    // is what the loop costs the rest of the graph plus its own error.
+    const auto initial = vertices_;
+    const auto initial_alignment = alignment_;
+    const auto initial_gravity = gravity_;
+    const bool initial_gravity_set = gravity_initialised_;
+    active[static_cast<size_t>(tested)] = false;
+    solveOnce(o, active, result);
+    const double cost_without = result.final_cost;
+    const auto without = vertices_;
+    const auto without_alignment = alignment_;
+    const auto without_gravity = gravity_;
     vertices_ = initial;
     alignment_ = initial_alignment;
     gravity_ = initial_gravity;
     gravity_initialised_ = initial_gravity_set;
+    active[static_cast<size_t>(tested)] = true;
+    GraphResult with;
+    solveOnce(o, active, with);
+    result.solves += with.solves;
+    result.iterations += with.iterations;
+    result.loop_chi2_rise = 2 * (with.final_cost - cost_without);
+    if (!with.solved || result.loop_chi2_rise > o.loop_max_chi2) {
+      active[static_cast<size_t>(tested)] = false;
+      result.rejected_loops.push_back(o.check_loop_tag);
+      vertices_ = without;
+      alignment_ = without_alignment;
+      gravity_ = without_gravity;
+    } else {
+      result.initial_cost = with.initial_cost;
+      result.final_cost = with.final_cost;
+      result.solved = with.solved;
+      result.message = with.message;
+    }
   }
   // Rejected edges leave the graph.
   std::vector<Edge> kept;

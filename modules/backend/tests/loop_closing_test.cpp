@@ -130,7 +130,7 @@ TEST(LoopVerification, ALookAlikeWithOtherGeometryIsRefused) {
 TEST(LoopVerification, ACorrectionOdometryCannotHaveDriftedIsRefused) {
   Fixture f(8.0);
   LoopDetector d(LoopClosingParams(), kCam, f.orb);
-  // 8 m over 30 m of path is far more than 10% drift.
+  // 8 m over 30 m of path is far more than the 3% (+ 2 m) odometry may drift; over 400 m it is not.
   EXPECT_EQ(d.verify(f.m, f.query, f.candidate, context(30)).verdict, "implied correction larger than odometry can drift");
-  EXPECT_EQ(d.verify(f.m, f.query, f.candidate, context(200)).verdict, "accepted");
+  EXPECT_EQ(d.verify(f.m, f.query, f.candidate, context(400)).verdict, "accepted");
 }

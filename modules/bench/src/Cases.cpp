@@ -178,6 +178,8 @@ std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::s
 }
 
 
+std::pair<double, double> acceptedLoops(const nlohmann::json& summary, const io::Trajectory& gt);
+
 /** Loop closing on a simulated two-lap car route (`blocks_x` x `blocks_y` city), GPS off: ATE with
  * the back-end against [backend] enabled = false, the loops it accepted, and how many of those
  * are false by the ground truth (query and match more than 5 m apart). */
@@ -200,26 +202,14 @@ std::vector<Metric> loopCase(const Options& o, const fs::path& w, int blocks_x, 
   pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[backend]\nenabled = false\n"), rawlog, (w / "off").string());
   const auto on = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), rawlog, (w / "on").string());
   const double ate_off = ate("off"), ate_on = ate("on");
-  auto truthAt = [&](double t) {
-    size_t best = 0;
-    for (size_t k = 0; k < gt.size(); ++k)
-      if (std::abs(gt[k].time_s - t) < std::abs(gt[best].time_s - t)) best = k;
-    return gt[best].pose.translation();
-  };
   const auto& b = on.json["backend"];
-  double accepted = 0, false_accepted = 0, false_verified = 0, candidates = 0;
-  for (const auto& l : b["loops"]) {
-    ++candidates;
-    const bool is_false = (truthAt(l["query_time_s"].get<double>()) - truthAt(l["match_time_s"].get<double>())).norm() > 5.0;
-    if (l["accepted"].get<bool>()) accepted += 1, false_accepted += is_false;
-    if (is_false && l["inliers"].get<int>() > 0) false_verified += 1;
-  }
+  const auto [accepted, false_accepted] = acceptedLoops(on.json, gt);
+  const double candidates = static_cast<double>(b["loops"].size());
   return {{"ATE RMSE, back-end off", "m", ate_off, 0, ""},
           {"ATE RMSE, back-end on", "m", ate_on, ate_target, ate_target > 0 ? "<=" : ""},
           {"ATE on / off", "%", 100 * ate_on / std::max(1e-9, ate_off), 30, "<="},
           {"loops accepted", "", accepted, 1, ">="},
-          {"false loops accepted (truth > 5 m)", "", false_accepted, 0, "<="},
-          {"false candidates that reached the guided search", "", false_verified, 0, ""},
+          {"false loops accepted (relative pose > 2 m from the truth)", "", false_accepted, 0, "<="},
           {"candidates verified", "", candidates, 0, ""},
           {"loops rejected by the optimiser", "", b["loops_rejected_by_optimiser"].get<double>(), 0, ""},
           {"median ms loop detection per keyframe", "ms", b["ms_loop_detection"]["median"].get<double>(), 10, "<="},
@@ -308,6 +298,142 @@ std::vector<Metric> poseGraphCase() {
           {"position RMSE after the cold solve", "m", std::sqrt(after / n), 0, ""}};
 }
 
+/** Accepted loops of a run's summary.json, and those that are false by the ground truth: the
+ * query's position in the match's camera frame is more than 2 m from the true one. */
+std::pair<double, double> acceptedLoops(const nlohmann::json& summary, const io::Trajectory& gt) {
+  auto truthAt = [&](double t) {
+    const auto it = std::lower_bound(gt.begin(), gt.end(), t, [](const auto& a, double v) { return a.time_s < v; });
+    return (it == gt.end() ? gt.back() : *it).pose;
+  };
+  double accepted = 0, false_accepted = 0;
+  for (const auto& l : summary["backend"]["loops"])
+    if (l["accepted"].get<bool>()) {
+      accepted += 1;
+      const Eigen::Vector3d t_true = (truthAt(l["match_time_s"].get<double>()).inverse() * truthAt(l["query_time_s"].get<double>())).translation();
+      const auto& q = l["query_in_match_m"];
+      const Eigen::Vector3d t_est(q[0].get<double>(), q[1].get<double>(), q[2].get<double>());
+      false_accepted += (t_est - t_true).norm() > 2.0;
+    }
+  return {accepted, false_accepted};
+}
+
+/** A city whose blocks are all built alike with one facade texture: every place has look-alikes
+ * with the same geometry. Loops with GPS gating off (geometry and the drift gate alone) and on. */
+std::vector<Metric> repeatedCityCase(const Options& o, const fs::path& w) {
+  sim::SimConfig c;
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
+  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = 2\ncity_blocks_y = 2\n"
+                                     "city_facade_textures = 1\ncity_repeated_blocks = true\n", "bench"));
+  c.load(doc);
+  const std::string rawlog = (w / "car.rawlog").string();
+  sim::simulate(c, rawlog);
+  const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
+  const auto off = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), rawlog, (w / "no_gps").string());
+  const auto on = pipeline::run(runConfig(o, "sim_car_stereo.ini", "[loop_closing]\ngps_gate_m = 30\n"), rawlog, (w / "gps_gate").string());
+  const auto [a_off, f_off] = acceptedLoops(off.json, gt);
+  const auto [a_on, f_on] = acceptedLoops(on.json, gt);
+  eval::EvalParams ep;
+  ep.align = "se3";
+  const double ate = eval::evaluate(gt, io::readTum((w / "no_gps" / "trajectory_tum.txt").string()), ep).ape.translation_m.rmse;
+  return {{"false loops accepted, GPS gate off", "", f_off, 0, "<="},
+          {"loops accepted, GPS gate off", "", a_off, 0, ""},
+          {"candidates verified, GPS gate off", "", static_cast<double>(off.json["backend"]["loops"].size()), 0, ""},
+          {"false loops accepted, GPS gate 30 m", "", f_on, 0, "<="},
+          {"loops accepted, GPS gate 30 m", "", a_on, 0, ""},
+          {"ATE RMSE, GPS off", "m", ate, 0, ""}};
+}
+
+/** GPS on with sigma 3 m and two 40 s outages on the 2x2 city: every frame's geo position against
+ * the truth, no alignment, with the back-end and without. */
+std::vector<Metric> gpsOutageCase(const Options& o, const fs::path& w) {
+  sim::SimConfig c;
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
+  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = 2\ncity_blocks_y = 2\n"
+                                     "[sim_gps]\nsigma_horizontal_m = 3\noutages = 30+40, 100+40\n", "bench"));
+  c.load(doc);
+  const std::string rawlog = (w / "car.rawlog").string();
+  sim::simulate(c, rawlog);
+  const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
+  const double t0 = gt.front().time_s;
+  auto measure = [&](const std::string& name, const std::string& extra) {
+    const auto s = pipeline::run(runConfig(o, "sim_car_stereo.ini", extra), rawlog, (w / name).string());
+    const auto e = eval::geoHorizontalErrors((w / name / "trajectory_geo.csv").string(), (w / "car_origin.txt").string(), gt);
+    double sum = 0, max_out = 0;
+    for (const auto& [t, d] : e) {
+      sum += d * d;
+      const double r = t - t0;
+      if ((r >= 30 && r <= 70) || (r >= 100 && r <= 140)) max_out = std::max(max_out, d);
+    }
+    return std::array<double, 4>{e.empty() ? -1 : std::sqrt(sum / e.size()), max_out, static_cast<double>(e.size()),
+                                 static_cast<double>(s.frames)};
+  };
+  const auto off = measure("backend_off", "[backend]\nenabled = false\n");
+  const auto on = measure("backend_on", "");
+  return {{"geo RMSE of every frame, back-end on", "m", on[0], 0.35, "<="},
+          {"largest geo error inside the outages, back-end on", "m", on[1], 1.0, "<="},
+          {"frames geo-referenced, back-end on", "", on[2], on[3], ">="},
+          {"geo RMSE of every frame, back-end off", "m", off[0], 0, ""},
+          {"largest geo error inside the outages, back-end off", "m", off[1], 0, ""},
+          {"frames geo-referenced, back-end off", "", off[2], 0, ""},
+          {"frames", "", on[3], 0, ""}};
+}
+
+/** Keyframe tilt (roll and pitch) error against the truth after an SE(3) alignment of the keyframe
+ * centres: the angle between the estimated and the true gravity direction in each camera. */
+std::pair<double, double> tiltErrorDeg(const io::Trajectory& est, const io::Trajectory& gt) {
+  std::vector<Eigen::Vector3d> src, dst;
+  std::vector<std::pair<Eigen::Matrix3d, Eigen::Matrix3d>> R;
+  for (const auto& k : est) {
+    const auto it = std::lower_bound(gt.begin(), gt.end(), k.time_s, [](const auto& a, double v) { return a.time_s < v; });
+    if (it == gt.end() || std::abs(it->time_s - k.time_s) > 1e-3) continue;
+    src.push_back(k.pose.translation());
+    dst.push_back(it->pose.translation());
+    R.emplace_back(k.pose.linear(), it->pose.linear());
+  }
+  if (src.size() < 3) return {-1, -1};
+  const core::Sim3 A = core::umeyama(src, dst, false);
+  double sum = 0, max = 0;
+  const Eigen::Vector3d down(0, 0, -1);
+  for (const auto& [Re, Rt] : R) {
+    const Eigen::Vector3d de = (A.R * Re).transpose() * down, dt = Rt.transpose() * down;
+    const double a = std::acos(std::clamp(de.dot(dt), -1.0, 1.0)) * 180 / M_PI;
+    sum += a * a;
+    max = std::max(max, a);
+  }
+  return {std::sqrt(sum / R.size()), max};
+}
+
+/** The simulated orchard with its IMU: keyframe roll/pitch with gravity priors and without; and
+ * the hard car's fast turns with and without the gyro in the motion model. */
+std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
+  sim::SimConfig c;
+  c.load(core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini"));
+  sim::simulate(c, (w / "orchard.rawlog").string());
+  const auto gt = io::readTrajectory((w / "orchard_gt_camera.tum").string());
+  const auto grav = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), (w / "orchard.rawlog").string(), (w / "gravity").string());
+  pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[imu]\ngravity_priors = false\n"), (w / "orchard.rawlog").string(),
+                (w / "no_gravity").string());
+  const auto with = tiltErrorDeg(io::readTum((w / "gravity" / "keyframes_tum.txt").string()), gt);
+  const auto without = tiltErrorDeg(io::readTum((w / "no_gravity" / "keyframes_tum.txt").string()), gt);
+  sim::SimConfig h;
+  h.load(core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_hard.ini"));
+  sim::simulate(h, (w / "hard.rawlog").string());
+  const auto g_on = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), (w / "hard.rawlog").string(), (w / "gyro").string());
+  const auto g_off = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[imu]\ngyro_motion_model = false\n"),
+                                   (w / "hard.rawlog").string(), (w / "no_gyro").string());
+  Metric fewer{"lost frames with the gyro prior (hard car, fast turns)", "", static_cast<double>(g_on.lost_frames),
+               static_cast<double>(g_off.lost_frames), "<="};
+  fewer.not_applicable = g_off.lost_frames == 0;
+  return {{"keyframe roll/pitch RMS error with gravity priors (orchard)", "deg", with.first, 0.5, "<="},
+          {"largest keyframe roll/pitch error with gravity priors", "deg", with.second, 0, ""},
+          {"keyframe roll/pitch RMS error without gravity priors", "deg", without.first, 0, ""},
+          {"keyframes with a gravity prior", "", grav.json["imu"]["keyframes_with_gravity_prior"].get<double>(), 0, ""},
+          {"keyframes", "", grav.json["imu"]["keyframes"].get<double>(), 0, ""},
+          fewer,
+          {"lost frames without the gyro prior", "", static_cast<double>(g_off.lost_frames), 0, ""},
+          {"losses with / without the gyro prior", "", static_cast<double>(g_on.losses), static_cast<double>(g_off.losses), "<="}};
+}
+
 /** Top-1 place recognition: each query's best database match is correct within `radius_m`.
  * Returns precision at no threshold (= recall) and precision/recall at the median best score. */
 std::vector<Metric> placeRecognition(const std::string& name, const std::vector<features::BowVector>& db,
@@ -368,6 +494,12 @@ std::vector<Case> cases(const Options& o) {
        [o](const fs::path& w) { return loopCase(o, w, 2, 2, "", 0.15); }},
       {"loop-city-4x3", "simulated 4x3-block city, two laps, GPS off: loop closing vs [backend] enabled = false",
        [o](const fs::path& w) { return loopCase(o, w, 4, 3, "", 0); }},
+      {"false-loops-repeated-city", "simulated 2x2 city whose blocks are identical (one facade texture): false loops, GPS gate off and on",
+       [o](const fs::path& w) { return repeatedCityCase(o, w); }},
+      {"gps-outages-2x2", "2x2 city, GPS sigma 3 m with two 40 s outages: every frame's geo error, back-end on and off",
+       [o](const fs::path& w) { return gpsOutageCase(o, w); }},
+      {"imu-orchard", "orchard with IMU: keyframe roll/pitch with gravity priors; hard car fast turns with the gyro prior",
+       [o](const fs::path& w) { return imuCase(o, w); }},
       {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
        [](const fs::path&) { return poseGraphCase(); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",

@@ -52,26 +52,36 @@ long erroneousFrames(const io::Trajectory& gt, const io::Trajectory& est, const 
   return erroneous;
 }
 
-double geoKeyframeRmse(const std::string& geo_csv, const std::string& origin_txt, const io::Trajectory& gt, double max_dt_s) {
+std::vector<std::pair<double, double>> geoHorizontalErrors(const std::string& geo_csv, const std::string& origin_txt,
+                                                           const io::Trajectory& gt, double max_dt_s) {
+  std::vector<std::pair<double, double>> out;
   std::ifstream origin(origin_txt), in(geo_csv);
-  if (!origin || !in || gt.empty()) return -1;
+  if (!origin || !in || gt.empty()) return out;
   std::string line;
   std::getline(origin, line);  // comment
   double lat0, lon0, alt0;
-  if (!(origin >> lat0 >> lon0 >> alt0)) return -1;
+  if (!(origin >> lat0 >> lon0 >> alt0)) return out;
   const io::LocalEnuFrame frame(lat0, lon0, alt0);
   std::getline(in, line);  // header
-  double sum = 0;
-  size_t n = 0;
   while (std::getline(in, line)) {
     double t, lat, lon, alt;
     if (std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf", &t, &lat, &lon, &alt) != 4) continue;
-    const auto it = std::min_element(gt.begin(), gt.end(), [&](const auto& a, const auto& b) { return std::abs(a.time_s - t) < std::abs(b.time_s - t); });
-    if (std::abs(it->time_s - t) > max_dt_s) continue;
-    sum += (frame.toEnu(lat, lon, alt) - it->pose.translation()).head<2>().squaredNorm();
-    ++n;
+    const auto it = std::lower_bound(gt.begin(), gt.end(), t, [](const auto& a, double v) { return a.time_s < v; });
+    const io::StampedPose* best = nullptr;
+    if (it != gt.end()) best = &*it;
+    if (it != gt.begin() && (!best || std::abs((it - 1)->time_s - t) < std::abs(best->time_s - t))) best = &*(it - 1);
+    if (!best || std::abs(best->time_s - t) > max_dt_s) continue;
+    out.emplace_back(t, (frame.toEnu(lat, lon, alt) - best->pose.translation()).head<2>().norm());
   }
-  return n ? std::sqrt(sum / static_cast<double>(n)) : -1;
+  return out;
+}
+
+double geoKeyframeRmse(const std::string& geo_csv, const std::string& origin_txt, const io::Trajectory& gt, double max_dt_s) {
+  const auto e = geoHorizontalErrors(geo_csv, origin_txt, gt, max_dt_s);
+  if (e.empty()) return -1;
+  double sum = 0;
+  for (const auto& [t, d] : e) sum += d * d;
+  return std::sqrt(sum / static_cast<double>(e.size()));
 }
 
 }  // namespace orbis::eval

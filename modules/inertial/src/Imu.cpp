@@ -13,7 +13,9 @@ void ImuParams::describe(core::ParamTable& t) {
   t.add("gravity_priors", gravity_priors, "gravity from the accelerometer at each keyframe as a roll/pitch prior in the pose graph");
   t.add("gravity_sigma_deg", gravity_sigma_deg, "standard deviation of a gravity prior").min(1e-3);
   t.add("gravity_max_deviation_m_s2", gravity_max_deviation_m_s2, "skip keyframes whose gravity estimate differs from 1 g by more").min(0);
-  t.add("gravity_max_accel_m_s2", gravity_max_accel_m_s2, "skip keyframes accelerating harder than this (central difference of the keyframe centres; the rest is taken out of the accelerometer reading)").min(0);
+  t.add("gravity_max_accel_m_s2", gravity_max_accel_m_s2, "skip keyframes whose velocity (keyframe centres over the window before and after) changes faster: the accelerometer measures acceleration minus gravity").min(0);
+  t.add("gravity_window_s", gravity_window_s, "window around a keyframe for its velocity change, mean force and turn").min(0.1);
+  t.add("gravity_max_turn_deg", gravity_max_turn_deg, "skip keyframes turning more than this over the window (gyro)").min(0);
   t.add("gravity_m_s2", gravity_m_s2, "local gravity").range(9.7, 9.9);
   t.add("wait_for_imu", wait_for_imu, "do not track frames before the first IMU sample");
 }

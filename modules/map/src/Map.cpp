@@ -168,7 +168,9 @@ void Map::updateConnections(long keyframe) {
   for (auto& [other, w] : kf.covisibility) keyframes_.at(other).covisibility.erase(keyframe);
   kf.covisibility = links;
   for (const auto& [other, n] : links) keyframes_.at(other).covisibility[keyframe] = n;
-  if (kf.parent < 0 && best >= 0 && best != keyframe) kf.parent = best;
+  // The map's first keyframe is the spanning tree's root: it takes no parent (else 0 <-> 1 would
+  // be a cycle, as ORB-SLAM's mnId != 0 check avoids).
+  if (kf.parent < 0 && best >= 0 && best != keyframe && keyframe != keyframes_.begin()->first) kf.parent = best;
 }
 
 std::vector<long> Map::bestCovisible(long keyframe, size_t n) const {

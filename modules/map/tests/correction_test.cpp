@@ -144,3 +144,21 @@ TEST(Constraints, PositionPriorsReachTheKeyFramesThroughTheSink) {
   EXPECT_EQ(hub.addGravityPriors(s.map, {GravityPrior{}}).ignored, 1u);
   EXPECT_EQ(hub.addLoops(s.map, {LoopConstraint{}}).ignored, 1u);
 }
+
+TEST(SpanningTree, TheFirstKeyFrameIsTheRoot) {
+  // Two keyframes sharing their points: the second's parent is the first, never the reverse
+  // (a 0 <-> 1 cycle would give the pose graph two odometry edges for one pair).
+  Atlas atlas;
+  const int m = atlas.createMap();
+  auto w = atlas.write(m);
+  const long a = w->addKeyFrame(test::frame(0, Eigen::Vector3d(0, 0, 0)));
+  const long b = w->addKeyFrame(test::frame(1, Eigen::Vector3d(1, 0, 0)));
+  for (int i = 0; i < 2; ++i) {
+    const long p = w->addMapPoint(Eigen::Vector3d(i, 1, 10), a, i);
+    w->addObservation(p, b, i);
+  }
+  w->updateConnections(b);
+  w->updateConnections(a);
+  EXPECT_EQ(w->keyframe(b).parent, a);
+  EXPECT_EQ(w->keyframe(a).parent, -1);
+}

@@ -1,5 +1,7 @@
 #include "ImuAssist.h"
 
+#include "orbis/core/Log.h"
+
 namespace orbis::pipeline {
 
 ImuAssist::ImuAssist(const inertial::ImuParams& params, const Rectification& rect, bool has_imu)
@@ -9,7 +11,13 @@ ImuAssist::ImuAssist(const inertial::ImuParams& params, const Rectification& rec
 }
 
 void ImuAssist::addImu(const inertial::ImuSample& s) {
-  if (active_) gyro_.add(s);
+  if (!active_) return;
+  gyro_.add(s);
+  if (!params_.gravity_priors || !s.has_accel || !s.has_gyro || !s.accel_m_s2.allFinite() || !s.gyro_rad_s.allFinite()) return;
+  std::lock_guard<std::mutex> lock(readings_mutex_);
+  if (!readings_.empty() && s.time_s <= readings_.back().time_s) return;
+  readings_.push_back({s.time_s, s.R_vehicle_imu * s.accel_m_s2, s.R_vehicle_imu * s.gyro_rad_s});
+  while (!readings_.empty() && readings_.front().time_s < s.time_s - 4 * params_.gravity_window_s - 1) readings_.pop_front();
 }
 
 void ImuAssist::fillPrior(double time_s, tracking::FramePrior& prior) {
@@ -32,49 +40,66 @@ void ImuAssist::onEvent(const map::Event& e, map::ConstraintSink& sink) {
   const auto& kf = e.keyframes.front();
   if (inertial::sampleAt(e.sensors.imu, kf.time_s, params_.sync_mode, params_.sync_tolerance_s)) ++frames_synchronised_;
   if (!params_.gravity_priors) return;
-  Recent r;
-  r.id = kf.id;
-  r.time_s = kf.time_s;
-  r.T_cw = kf.T_cw;
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  int n = 0;
-  for (const auto& m : e.sensors.imu)
-    if (m.has_accel && m.accel_m_s2.allFinite()) sum += m.R_vehicle_imu * m.accel_m_s2, ++n;
-  if (n > 0) r.mean_force_vehicle = sum / n;
   auto& q = recent_[e.map];
-  q.push_back(r);
-  if (q.size() > 3) q.pop_front();
-  if (q.size() < 3) return;
-  // The prior is for the middle keyframe, with its neighbours' centres for the acceleration.
-  const Recent &k0 = q[0], &k1 = q[1], &k2 = q[2];
-  if (!k1.mean_force_vehicle) {
-    ++keyframes_without_imu_;
-    return;
-  }
-  const Eigen::Vector3d f_cam = R_cam_vehicle_ * *k1.mean_force_vehicle;
-  Eigen::Vector3d a_cam = Eigen::Vector3d::Zero();
-  if (metric_) {
-    const double d01 = k1.time_s - k0.time_s, d12 = k2.time_s - k1.time_s;
-    if (!(d01 > 0 && d12 > 0)) return;
-    const Eigen::Vector3d c0 = k0.T_cw.inverse().translation(), c1 = k1.T_cw.inverse().translation(), c2 = k2.T_cw.inverse().translation();
-    const Eigen::Vector3d a_world = ((c2 - c1) / d12 - (c1 - c0) / d01) / (0.5 * (d01 + d12));
-    if (a_world.norm() > params_.gravity_max_accel_m_s2) {
-      ++keyframes_accelerating_;
-      return;
+  q.push_back({kf.id, kf.time_s, kf.T_cw, false});
+  tryGravity(q, e.map, sink);
+  const double W = params_.gravity_window_s;
+  while (q.size() > 2 && q[1].time_s < kf.time_s - 3 * W) q.pop_front();
+}
+
+void ImuAssist::tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& sink) {
+  const double W = params_.gravity_window_s;
+  const Recent& last = q.back();
+  auto centre = [](const Recent& r) { return r.T_cw.inverse().translation(); };
+  for (auto& k : q) {
+    if (k.done || k.time_s > last.time_s - W) continue;
+    // A keyframe at least W before k (the oldest that close), and the newest one after k.
+    const Recent* before = nullptr;
+    for (const auto& a : q)
+      if (a.time_s <= k.time_s - W) before = &a;
+    if (!before) continue;  // not enough history yet; later keyframes cannot give it any
+    k.done = true;
+    if (metric_) {
+      const Eigen::Vector3d v_before = (centre(k) - centre(*before)) / (k.time_s - before->time_s);
+      const Eigen::Vector3d v_after = (centre(last) - centre(k)) / (last.time_s - k.time_s);
+      const double accel = (v_after - v_before).norm() / (0.5 * (last.time_s - before->time_s));
+      if (accel > params_.gravity_max_accel_m_s2) {
+        ++keyframes_accelerating_;
+        continue;
+      }
     }
-    a_cam = k1.T_cw.linear() * a_world;
+    Eigen::Vector3d force = Eigen::Vector3d::Zero();
+    double turned = 0;
+    int n = 0;
+    {
+      std::lock_guard<std::mutex> lock(readings_mutex_);
+      const Reading* prev = nullptr;
+      for (const auto& r : readings_) {
+        if (r.time_s < k.time_s - 0.5 * W || r.time_s > k.time_s + 0.5 * W) continue;
+        force += r.force;
+        if (prev) turned += r.rate.norm() * (r.time_s - prev->time_s);
+        prev = &r;
+        ++n;
+      }
+    }
+    if (n < 3) {
+      ++keyframes_without_imu_;
+      continue;
+    }
+    force /= n;
+    if (turned > params_.gravity_max_turn_deg * M_PI / 180 || std::abs(force.norm() - params_.gravity_m_s2) > params_.gravity_max_deviation_m_s2) {
+      ++keyframes_accelerating_;
+      continue;
+    }
+    map::GravityPrior p;
+    p.keyframe = k.id;
+    p.down_camera = -(R_cam_vehicle_ * force).normalized();  // the accelerometer measures the reaction (up)
+    p.sigma_rad = params_.gravity_sigma_deg * M_PI / 180;
+    core::logDebug("gravity prior at " + std::to_string(k.time_s) + ": " + std::to_string(p.down_camera.x()) + " " +
+                   std::to_string(p.down_camera.y()) + " " + std::to_string(p.down_camera.z()));
+    sink.addGravityPriors(map, {p});
+    ++keyframes_with_gravity_;
   }
-  const Eigen::Vector3d g_cam = a_cam - f_cam;  // f = a - g
-  if (std::abs(g_cam.norm() - params_.gravity_m_s2) > params_.gravity_max_deviation_m_s2) {
-    ++keyframes_accelerating_;
-    return;
-  }
-  map::GravityPrior p;
-  p.keyframe = k1.id;
-  p.down_camera = g_cam.normalized();
-  p.sigma_rad = params_.gravity_sigma_deg * M_PI / 180;
-  sink.addGravityPriors(e.map, {p});
-  ++keyframes_with_gravity_;
 }
 
 nlohmann::json ImuAssist::json() const {

@@ -10,6 +10,7 @@
 
 #include <deque>
 #include <map>
+#include <mutex>
 #include <optional>
 
 #include "orbis/inertial/Imu.h"
@@ -31,11 +32,14 @@ class ImuAssist {
   void fillPrior(double time_s, tracking::FramePrior& prior);
   /** After each frame (tracked or not). */
   void frameDone(double time_s);
-  /** KeyFrameInserted: a gravity prior for the keyframe before it. The accelerometer measures
-   * f = a - g: the vehicle's acceleration a (central difference of the three keyframe centres
-   * around it, metric maps) is taken out, g = a - f; keyframes accelerating harder than
-   * gravity_max_accel_m_s2, or whose |f| is off 1 g by more than gravity_max_deviation_m_s2 after
-   * that, get no prior. */
+  /** KeyFrameInserted: gravity priors for keyframes at least gravity_window_s older. The
+   * accelerometer measures f = a - g, so only keyframes where the vehicle holds its velocity get
+   * one: the change between the mean velocities (keyframe centres) over the window before and
+   * after must stay under gravity_max_accel_m_s2 (metric maps), the gyro must turn less than
+   * gravity_max_turn_deg over the window, and the mean |f| over it must be 1 g within
+   * gravity_max_deviation_m_s2. The prior is the mean f over the window, rotated into the camera.
+   * (Differencing keyframe centres over a frame or two is too noisy to take the acceleration out:
+   * 1 cm over 0.2 s is 0.5 m/s^2, 3 degrees of tilt.) */
   void onEvent(const map::Event& event, map::ConstraintSink& sink);
   nlohmann::json json() const;
 
@@ -44,11 +48,18 @@ class ImuAssist {
     long id = -1;
     double time_s = 0;
     Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();
-    std::optional<Eigen::Vector3d> mean_force_vehicle;  ///< mean specific force of its frame's samples
+    bool done = false;
   };
+  struct Reading {
+    double time_s;
+    Eigen::Vector3d force, rate;  ///< vehicle frame
+  };
+  void tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& sink);
+  mutable std::mutex readings_mutex_;  ///< readings_ is filled by the tracking thread, read by event delivery
+  std::deque<Reading> readings_;
   inertial::ImuParams params_;
   bool active_ = false, metric_ = true;
-  std::map<int, std::deque<Recent>> recent_;  ///< per map: the last three keyframes
+  std::map<int, std::deque<Recent>> recent_;  ///< per map: the keyframes of the last few seconds
   Eigen::Matrix3d R_cam_vehicle_ = Eigen::Matrix3d::Identity();
   inertial::GyroIntegrator gyro_;
   double last_frame_s_ = -1;

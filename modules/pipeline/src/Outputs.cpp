@@ -19,32 +19,60 @@ namespace orbis::pipeline {
 
 namespace {
 
-/** Writes <dir>/trajectory_geo.csv|kml|geojson and keyframes_geo.csv through the final
- * alignment of `map` (rectified camera poses `traj`); returns the alignment used. */
-gnss::Alignment writeGeo(const std::string& dir, const io::Trajectory& traj, const io::Trajectory& keyframes,
-                         const tracking::Map& map, const GnssAssist& assist) {
-  const gnss::Alignment a = assist.alignMap(map);
-  const gnss::FixFilter& filter_ = assist.policy().filter();
-  if (!a.valid || !filter_.hasOrigin()) return a;
-  auto convert = [&](const io::Trajectory& t) {
-    std::vector<io::GeoPoint> out;
-    for (const auto& s : t) {
-      const Eigen::Vector3d llh = filter_.frame().toGeodetic(a.toEnu(s.pose.translation()));
-      io::GeoPoint g;
-      g.time_s = s.time_s;
-      g.latitude_deg = llh.x();
-      g.longitude_deg = llh.y();
-      g.altitude_m = llh.z();
-      out.push_back(g);
+/** Writes <dir>/trajectory_geo.csv|kml|geojson (every frame of every map, each through its own
+ * map's final alignment; frames of maps without a valid alignment are left out) and
+ * keyframes_geo.csv (the current map's keyframes). Returns each map's alignment. */
+std::map<int, gnss::Alignment> writeGeo(const std::string& dir, const io::Trajectory& traj, const std::vector<int>& frame_maps,
+                                        const io::Trajectory& keyframes, int current_map, map::Atlas& atlas, const GnssAssist& assist,
+                                        const backend::Backend* backend, size_t* frames_written) {
+  std::map<int, gnss::Alignment> alignments;
+  for (int m : atlas.mapIds()) alignments[m] = assist.alignMap(*atlas.read(m));
+  // The pose graph estimated the alignment with the keyframes (GPS priors in ENU): it is the one
+  // the solution agrees with, so it replaces the fit made afterwards.
+  if (backend) {
+    const backend::BackendStats st = backend->stats();
+    for (const auto& [m, A] : st.alignments) {
+      gnss::Alignment& a = alignments[m];
+      a.valid = true;
+      a.status = "pose graph";
+      a.R = A.R;
+      a.t = A.t;
+      a.scale = A.scale;
+      for (const auto& o : st.optimisations)
+        if (o.map == m && o.gps_priors > 0) {
+          a.pairs = a.inliers = o.gps_priors;
+          a.rmse_m = a.rmse_all_m = o.gps_rmse_m;
+          a.rmse_horizontal_m = o.gps_horizontal_rmse_m;
+        }
     }
-    return out;
+  }
+  const gnss::FixFilter& filter_ = assist.policy().filter();
+  *frames_written = 0;
+  if (!filter_.hasOrigin()) return alignments;
+  auto geo = [&](const io::StampedPose& s, const gnss::Alignment& a) {
+    const Eigen::Vector3d llh = filter_.frame().toGeodetic(a.toEnu(s.pose.translation()));
+    io::GeoPoint g;
+    g.time_s = s.time_s;
+    g.latitude_deg = llh.x();
+    g.longitude_deg = llh.y();
+    g.altitude_m = llh.z();
+    return g;
   };
-  const auto frames = convert(traj), kfs = convert(keyframes);
+  std::vector<io::GeoPoint> frames, kfs;
+  for (size_t i = 0; i < traj.size(); ++i) {
+    auto it = alignments.find(frame_maps[i]);
+    if (it != alignments.end() && it->second.valid) frames.push_back(geo(traj[i], it->second));
+  }
+  auto cur = alignments.find(current_map);
+  if (cur != alignments.end() && cur->second.valid)
+    for (const auto& k : keyframes) kfs.push_back(geo(k, cur->second));
+  *frames_written = frames.size();
+  if (frames.empty()) return alignments;
   io::writeGeoCsv((fs::path(dir) / "trajectory_geo.csv").string(), frames);
   io::writeKml((fs::path(dir) / "trajectory.kml").string(), "orbis trajectory", frames);
   io::writeGeoJson((fs::path(dir) / "trajectory.geojson").string(), "orbis trajectory", frames);
-  io::writeGeoCsv((fs::path(dir) / "keyframes_geo.csv").string(), kfs);
-  return a;
+  if (!kfs.empty()) io::writeGeoCsv((fs::path(dir) / "keyframes_geo.csv").string(), kfs);
+  return alignments;
 }
 
 double percentile(std::vector<double> v, double q) {
@@ -81,6 +109,9 @@ nlohmann::json backendJson(const backend::Backend& b, int current_map, const std
                      {"match_time_s", c.match_time_s}, {"score", c.score}, {"bow_matches", c.bow_matches},
                      {"ransac_inliers", c.ransac_inliers}, {"inliers", c.inliers}, {"correction_m", c.correction_m},
                      {"correction_deg", c.correction_deg}, {"path_m", c.path_m}, {"accepted", c.verdict == "accepted"},
+                     {"query_in_match_m", c.verdict == "accepted" || c.verdict == "rejected by the optimiser"
+                                              ? nlohmann::json{c.T_match_query.t.x(), c.T_match_query.t.y(), c.T_match_query.t.z()}
+                                              : nlohmann::json()},
                      {"verdict", c.verdict}});
   std::vector<double> solve_ms, build_ms;
   nlohmann::json solves = nlohmann::json::array();
@@ -91,7 +122,8 @@ nlohmann::json backendJson(const backend::Backend& b, int current_map, const std
     solves.push_back({{"map", o.map}, {"reason", o.reason}, {"at_keyframe", o.at_keyframe}, {"vertices", o.vertices},
                       {"edges", o.edges}, {"loops", o.loops}, {"gps_priors", o.gps_priors}, {"ms_solve", o.ms_solve},
                       {"ms_build_and_apply", o.ms_build + o.ms_apply}, {"iterations", o.iterations}, {"applied", o.applied},
-                      {"rejected_loops", o.rejected_loops.size()}, {"fused_points", o.fused_points}});
+                      {"rejected_loops", o.rejected_loops.size()}, {"loop_chi2_rise", o.loop_chi2_rise},
+                      {"fused_points", o.fused_points}});
     if (o.gps_priors > 0 && o.map == current_map)
       last_gps = {{"priors", o.gps_priors}, {"rmse_m", o.gps_rmse_m}, {"horizontal_rmse_m", o.gps_horizontal_rmse_m}};
   }
@@ -133,7 +165,8 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   GnssAssist& assist = system ? system->gnss() : fallback;
   // Trajectories: each frame relative to its reference keyframe's final pose.
   RunSummary s;
-  io::Trajectory traj, kfs, traj_current_map;
+  io::Trajectory traj, kfs;
+  std::vector<int> frame_maps;
   const Eigen::Isometry3d T_rect_left = [&] {
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = rect.R_rect_left;
@@ -165,7 +198,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
     }
     // Report the original (unrectified) left camera: T_w_left = T_w_rect * T_rect_left.
     traj.push_back({r.time_s, T_wc * T_rect_left});
-    if (r.result.map_index == current_map) traj_current_map.push_back(traj.back());
+    frame_maps.push_back(r.result.map_index);
   }
   if (tracker)
     for (const auto& [id, kf] : tracker->map().keyframes())
@@ -181,7 +214,16 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   gnss_json["label"] = gps_label;
   gnss_json["imu_label"] = imu_label;
   if (tracker && assist.hasFixes())
-    gnss_json["alignment"] = alignmentJson(writeGeo(out_dir, traj_current_map, kfs, tracker->map(), assist));
+  {
+    size_t geo_frames = 0;
+    const auto alignments = writeGeo(out_dir, traj, frame_maps, kfs, current_map, tracker->atlas(), assist, system->backend(), &geo_frames);
+    auto cur = alignments.find(current_map);
+    if (cur != alignments.end()) gnss_json["alignment"] = alignmentJson(cur->second);
+    nlohmann::json per_map = nlohmann::json::object();
+    for (const auto& [m, a] : alignments) per_map[std::to_string(m)] = alignmentJson(a);
+    gnss_json["alignments_per_map"] = per_map;
+    gnss_json["frames_geo_referenced"] = geo_frames;
+  }
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
   csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
          "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"

@@ -50,7 +50,7 @@ struct BackendParams : core::ParamsBase<BackendParams> {
   double loop_sigma_rot_deg = 0.2;
   double loop_sigma_trans_m = 0.05;
   double loop_sigma_log_scale = 0.02;
-  double loop_max_chi2 = 16.81;          ///< a loop edge with a larger whitened error after solving is rejected
+  double loop_max_chi2 = 16.81;          ///< a new loop raising the solved graph's whitened error more is rejected
   bool gps_priors = true;                ///< GPS fixes of the keyframes as priors (when the log has GPS)
   double gps_vertical_sigma_factor = 2;  ///< vertical sigma = this x the fix's horizontal sigma
   double gps_min_sigma_m = 0.05;
@@ -76,6 +76,7 @@ struct OptimisationRecord {
   bool applied = false;
   std::vector<int> rejected_loops;
   double gps_rmse_m = 0, gps_horizontal_rmse_m = 0;
+  double loop_chi2_rise = 0;
   size_t fused_points = 0;
 };
 

@@ -44,8 +44,8 @@ struct LoopClosingParams : core::ParamsBase<LoopClosingParams> {
   double ransac_chi2 = 9.21;        ///< reprojection error bound (2 DoF, 99%), times the level's sigma^2
   int min_inliers = 40;             ///< ORB-SLAM2: 40 after the guided search
   double guided_radius_px = 10;     ///< guided search window at level 0 (grows with the level)
-  double max_drift_ratio = 0.10;    ///< correction allowed per metre of path between the keyframes
-  double max_drift_floor_m = 1.0;
+  double max_drift_ratio = 0.03;    ///< correction allowed per metre of path between the keyframes (stereo VO drifts ~1%)
+  double max_drift_floor_m = 2.0;
   double max_drift_deg = 15;        ///< rotation correction allowed
   double gps_gate_m = 0;            ///< > 0: candidates within this distance of the query's GPS fix only
   int keyframes_after_loop = 5;     ///< keyframes without detection after an accepted loop

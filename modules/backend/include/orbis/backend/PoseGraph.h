@@ -4,9 +4,10 @@
  * through the map's SLAM-to-ENU alignment (a variable of the graph), position priors in the world
  * frame, IMU gravity priors on roll and pitch, and any further factor through GraphFactor.
  *
- * Optimisation is bounded in time and iterations. Loop edges the solution cannot agree with (a
- * whitened error above a chi-square bound) are rejected one at a time, worst first, and the graph
- * is solved again from its initial values without them; the rejected loops are reported.
+ * Optimisation is bounded in time and iterations. A new loop edge (GraphOptions::check_loop_tag)
+ * is tested for consistency: the graph is solved with and without it from the same initial
+ * values, and the loop is rejected when it raises the solved cost by more than a chi-square bound
+ * (a wrong loop either keeps a large error or bends the odometry to fit; both raise the cost).
  *
  * Vertex poses are camera-to-world similarities S_wc (Factors.h); the graph does not know maps,
  * events or the Atlas (Backend.h wires it to them), so it is tested on synthetic graphs alone.
@@ -92,8 +93,8 @@ struct GraphOptions {
   double gps_huber_sigmas = 3;  ///< robust loss on GPS priors: quadratic within this many sigmas
   bool estimate_alignment = true;     ///< alignment as a variable (else held at its initial value)
   bool alignment_scale = false;       ///< the alignment's scale free (monocular maps)
-  double loop_max_chi2 = 16.81;       ///< whitened squared error a loop edge may keep (chi2 6 DoF, 99%)
-  int max_loop_rejections = 5;
+  double loop_max_chi2 = 16.81;       ///< rise of the whitened squared error (2 x cost) a new loop may cause (chi2 6 DoF, 99%)
+  int check_loop_tag = -1;            ///< the loop edge (by tag) to test; -1: none
   int threads = 1;
 };
 
@@ -104,6 +105,7 @@ struct GraphResult {
   int iterations = 0, solves = 0;
   double initial_cost = 0, final_cost = 0;
   std::vector<int> rejected_loops;  ///< tags of the loop edges rejected
+  double loop_chi2_rise = 0;        ///< the tested loop's rise of 2 x cost
   size_t gps_priors = 0;
   double gps_rmse_m = 0, gps_horizontal_rmse_m = 0;  ///< antenna residuals at the solution
 };

@@ -25,6 +25,11 @@ long erroneousFrames(const io::Trajectory& gt, const io::Trajectory& est, const 
 /** Horizontal RMSE of keyframes_geo.csv (lat, lon, alt) against the true camera positions of a
  * simulated log (its <stem>_origin.txt gives the ENU origin of the ground truth); -1 when nothing
  * could be compared. */
+/** Per row of a geo CSV (time, lat, lon, alt): the time and the horizontal distance to the true
+ * camera position at that time (rows without a ground-truth pose within max_dt_s are left out);
+ * empty when a file cannot be read. */
+std::vector<std::pair<double, double>> geoHorizontalErrors(const std::string& geo_csv, const std::string& origin_txt,
+                                                           const io::Trajectory& gt_camera, double max_dt_s = 0.02);
 double geoKeyframeRmse(const std::string& keyframes_geo_csv, const std::string& origin_txt, const io::Trajectory& gt_camera,
                        double max_dt_s = 0.02);
 

@@ -34,9 +34,11 @@ struct ImuParams : core::ParamsBase<ImuParams> {
   double sync_tolerance_s = 0.001;         ///< nearest: largest distance to the frame time (orchard paper: 1 ms)
   bool gyro_motion_model = true;           ///< the gyro's rotation since the last frame replaces the motion model's
   bool gravity_priors = true;              ///< accelerometer gravity at each keyframe -> roll/pitch priors (back-end)
-  double gravity_sigma_deg = 1.0;          ///< their standard deviation
+  double gravity_sigma_deg = 2.0;          ///< their standard deviation
   double gravity_max_deviation_m_s2 = 0.3; ///< skip a keyframe whose gravity estimate is this far from 1 g
-  double gravity_max_accel_m_s2 = 1.0;     ///< skip a keyframe accelerating harder (from the keyframe centres)
+  double gravity_max_accel_m_s2 = 0.15;    ///< skip a keyframe whose velocity changes faster (keyframe centres over the window)
+  double gravity_window_s = 1.0;           ///< the window around a keyframe for its velocity change and mean force
+  double gravity_max_turn_deg = 3.0;       ///< skip a keyframe turning more over the window (gyro)
   double gravity_m_s2 = 9.80665;
   bool wait_for_imu = false;               ///< frames before the first IMU sample are not tracked
   std::string section() const override { return "imu"; }
