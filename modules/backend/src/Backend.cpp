@@ -167,7 +167,7 @@ void Backend::keyFrameInserted(const map::Event& e) {
         }
       }
       ctx.path_m = [&](long a, long b) { return std::abs(along.at(b) - along.at(a)); };
-      ctx.centre = [&](long id) { return m.keyFramePose(id).inverse().translation(); };
+      ctx.centre = [&](long id) -> Eigen::Vector3d { return m.keyFramePose(id).inverse().translation(); };
       loop = s.detector->process(m, kf, ctx, stats_.candidates);
       stats_.ms_loop_detection.push_back(msSince(t0));
     }

@@ -50,7 +50,7 @@ void ImuAssist::onEvent(const map::Event& e, map::ConstraintSink& sink) {
 void ImuAssist::tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& sink) {
   const double W = params_.gravity_window_s;
   const Recent& last = q.back();
-  auto centre = [](const Recent& r) { return r.T_cw.inverse().translation(); };
+  auto centre = [](const Recent& r) -> Eigen::Vector3d { return r.T_cw.inverse().translation(); };
   for (auto& k : q) {
     if (k.done || k.time_s > last.time_s - W) continue;
     // A keyframe at least W before k (the oldest that close), and the newest one after k.
@@ -64,6 +64,9 @@ void ImuAssist::tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& 
       const Eigen::Vector3d v_after = (centre(last) - centre(k)) / (last.time_s - k.time_s);
       const double accel = (v_after - v_before).norm() / (0.5 * (last.time_s - before->time_s));
       if (accel > params_.gravity_max_accel_m_s2) {
+        core::logDebug("gravity: keyframe at " + std::to_string(k.time_s) + " accelerates " + std::to_string(accel) + " m/s^2 (" +
+                       std::to_string(before->time_s) + " .. " + std::to_string(last.time_s) + ", v " + std::to_string(v_before.norm()) +
+                       " -> " + std::to_string(v_after.norm()) + ")");
         ++keyframes_accelerating_;
         continue;
       }
@@ -87,8 +90,12 @@ void ImuAssist::tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& 
       continue;
     }
     force /= n;
-    if (turned > params_.gravity_max_turn_deg * M_PI / 180 || std::abs(force.norm() - params_.gravity_m_s2) > params_.gravity_max_deviation_m_s2) {
-      ++keyframes_accelerating_;
+    if (turned > params_.gravity_max_turn_deg * M_PI / 180) {
+      ++keyframes_turning_;
+      continue;
+    }
+    if (std::abs(force.norm() - params_.gravity_m_s2) > params_.gravity_max_deviation_m_s2) {
+      ++keyframes_off_one_g_;
       continue;
     }
     map::GravityPrior p;
@@ -111,6 +118,8 @@ nlohmann::json ImuAssist::json() const {
           {"keyframes_with_reading_at_their_time", frames_synchronised_},
           {"keyframes_with_gravity_prior", keyframes_with_gravity_},
           {"keyframes_skipped_accelerating", keyframes_accelerating_},
+          {"keyframes_skipped_turning", keyframes_turning_},
+          {"keyframes_skipped_force_off_1g", keyframes_off_one_g_},
           {"keyframes_without_imu", keyframes_without_imu_}};
 }
 

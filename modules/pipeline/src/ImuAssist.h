@@ -64,6 +64,7 @@ class ImuAssist {
   inertial::GyroIntegrator gyro_;
   double last_frame_s_ = -1;
   size_t frames_with_rotation_ = 0, keyframes_with_gravity_ = 0, keyframes_accelerating_ = 0, keyframes_without_imu_ = 0;
+  size_t keyframes_turning_ = 0, keyframes_off_one_g_ = 0;
   size_t frames_synchronised_ = 0, frames_ = 0;
 };
 
