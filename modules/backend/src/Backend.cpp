@@ -35,6 +35,8 @@ void BackendParams::describe(core::ParamTable& t) {
   t.add("loop_sigma_trans_m", loop_sigma_trans_m, "loop edge translation sigma").min(1e-6, false);
   t.add("loop_sigma_log_scale", loop_sigma_log_scale, "loop edge log-scale sigma (monocular)").min(1e-6, false);
   t.add("loop_max_chi2", loop_max_chi2, "a new loop is rejected when it raises the solved graph's whitened squared error by more (chi2 6 DoF 99%: 16.81)").min(0.1);
+  t.add("global_bundle_adjustment", global_bundle_adjustment, "a global bundle adjustment after each accepted loop (ORB-SLAM's); in real-time runs it is dropped when the map moved meanwhile");
+  t.add("global_ba_iterations", global_ba_iterations, "its iterations").min(1);
   t.add("gps_priors", gps_priors, "GPS fixes of the keyframes as position priors in ENU (when the log has GPS)");
   t.add("gps_vertical_sigma_factor", gps_vertical_sigma_factor, "vertical sigma = this x the fix's horizontal sigma").min(0.1);
   t.add("gps_min_sigma_m", gps_min_sigma_m, "floor on a fix's sigma").min(1e-4);
@@ -105,11 +107,7 @@ void Backend::onEvent(const map::Event& e) {
   queue_cv_.notify_one();
 }
 
-Backend::MapState& Backend::state(int map) {
-  auto& s = states_[map];
-  if (!s.detector) s.detector = std::make_unique<LoopDetector>(loop_params_, camera_, orb_);
-  return s;
-}
+Backend::MapState& Backend::state(int map) { return states_[map]; }
 
 void Backend::handle(const map::Event& e) {
   if (e.kind == map::EventKind::MapStarted) {
@@ -168,7 +166,9 @@ void Backend::keyFrameInserted(const map::Event& e) {
       }
       ctx.path_m = [&](long a, long b) { return std::abs(along.at(b) - along.at(a)); };
       ctx.centre = [&](long id) -> Eigen::Vector3d { return m.keyFramePose(id).inverse().translation(); };
-      loop = s.detector->process(m, kf, ctx, stats_.candidates);
+      auto& detector = detectors_[e.map];
+      if (!detector) detector = std::make_unique<LoopDetector>(loop_params_, camera_, orb_);
+      loop = detector->process(m, kf, ctx, stats_.candidates);
       stats_.ms_loop_detection.push_back(msSince(t0));
     }
     if (loop) {
@@ -179,7 +179,7 @@ void Backend::keyFrameInserted(const map::Event& e) {
       c.inliers = loop->inliers;
       s.loops.push_back(c);
       stats_.loops_accepted++;
-      s.detector->loopClosed(kf);
+      detectors_.at(e.map)->loopClosed(kf);
       solve = true;
     } else {
       s.since_solve++;
@@ -301,8 +301,12 @@ PoseGraph Backend::buildGraph(const map::Map& m, const MapState& s, std::optiona
 }
 
 void Backend::optimise(int map, const std::string& reason, long at_keyframe, const std::optional<LoopCandidateRecord>& loop) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  MapState& s = state(map);
+  MapState s;  // a copy: the sinks may add priors while the graph is solved
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    s = state(map);
+    state(map).since_solve = 0;
+  }
   OptimisationRecord rec;
   rec.map = map;
   rec.reason = reason;
@@ -337,29 +341,29 @@ void Backend::optimise(int map, const std::string& reason, long at_keyframe, con
   rec.rejected_loops = r.rejected_loops;
   rec.gps_rmse_m = r.gps_rmse_m;
   rec.gps_horizontal_rmse_m = r.gps_horizontal_rmse_m;
-  s.since_solve = 0;
   if (!r.solved) {
     core::logWarn("back-end: the pose graph of map " + std::to_string(map) + " was not solved: " + r.message);
+    std::lock_guard<std::mutex> lock(mutex_);
     stats_.optimisations.push_back(rec);
     return;
   }
-  // Loops the optimiser rejected leave the map's loop list; their records say so.
-  if (!r.rejected_loops.empty()) {
-    std::vector<map::LoopConstraint> kept;
-    for (size_t k = 0; k < s.loops.size(); ++k) {
-      if (std::find(r.rejected_loops.begin(), r.rejected_loops.end(), static_cast<int>(k)) != r.rejected_loops.end()) {
-        for (auto& c : stats_.candidates)
-          if (c.query == s.loops[k].to && c.match == s.loops[k].from && c.verdict == "accepted") c.verdict = "rejected by the optimiser";
-        stats_.loops_rejected_by_optimiser++;
-        continue;
-      }
-      kept.push_back(s.loops[k]);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    MapState& live = state(map);
+    // Loops the optimiser rejected leave the map's loop list; their records say so.
+    for (int tag : r.rejected_loops) {
+      const map::LoopConstraint rejected = s.loops.at(static_cast<size_t>(tag));
+      auto it = std::find_if(live.loops.begin(), live.loops.end(),
+                             [&](const map::LoopConstraint& l) { return l.from == rejected.from && l.to == rejected.to; });
+      if (it != live.loops.end()) live.loops.erase(it);
+      for (auto& c : stats_.candidates)
+        if (c.query == rejected.to && c.match == rejected.from && c.verdict == "accepted") c.verdict = "rejected by the optimiser";
+      stats_.loops_rejected_by_optimiser++;
     }
-    s.loops = std::move(kept);
-  }
-  if (g.alignment()) {
-    s.alignment = g.alignment();
-    stats_.alignments[map] = *g.alignment();
+    if (g.alignment()) {
+      live.alignment = g.alignment();
+      stats_.alignments[map] = *g.alignment();
+    }
   }
   t0 = std::chrono::steady_clock::now();
   map::PoseCorrection c;
@@ -379,6 +383,21 @@ void Backend::optimise(int map, const std::string& reason, long at_keyframe, con
   const bool loop_kept = loop && std::find(r.rejected_loops.begin(), r.rejected_loops.end(), new_loop) == r.rejected_loops.end();
   if (applied.applied && loop && loop_params_.fuse_points && loop_kept) rec.fused_points = fuseLoop(map, *loop);
   rec.ms_apply = msSince(t0);
+  if (applied.applied && loop && loop_kept && params_.global_bundle_adjustment) {
+    t0 = std::chrono::steady_clock::now();
+    const auto inv_sigma2 = tracking::inverseLevelSigma2(orb_);
+    auto ba = [&] {
+      auto reader = atlas_.read(map);
+      return tracking::LocalBAProblem::buildGlobal(*reader, camera_, inv_sigma2);
+    }();
+    ba.solve(params_.global_ba_iterations);
+    {
+      auto writer = atlas_.write(map);
+      rec.global_ba_applied = !ba.apply(*writer, orb_).dropped_stale;
+    }
+    rec.ms_global_ba = msSince(t0);
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
   stats_.optimisations.push_back(rec);
 }
 

@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
+#include <iomanip>
 #include <optional>
 
 #include "orbis/backend/PoseGraph.h"
@@ -434,6 +436,33 @@ std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
           {"losses with / without the gyro prior", "", static_cast<double>(g_on.losses), static_cast<double>(g_off.losses), "<="}};
 }
 
+/** Real-time mode (--threads 2): the tracking time per frame with the back-end on and off, on a
+ * minute of the car sample with GPS (the graph is solved every 10 keyframes), in interleaved
+ * pairs. */
+std::vector<Metric> backendOverheadCase(const Options& o, const fs::path& w) {
+  sim::SimConfig c;
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
+  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 60\n", "bench"));
+  c.load(doc);
+  const std::string rawlog = (w / "car.rawlog").string();
+  sim::simulate(c, rawlog);
+  std::vector<double> ratios;
+  double solves = 0;
+  for (int k = 0; k < std::max(1, o.repeats); ++k) {
+    const auto off = pipeline::run(runConfig(o, "sim_car_stereo.ini", "[backend]\nenabled = false\n"), rawlog, (w / "off").string(),
+                                   nullptr, {}, 2);
+    const auto on = pipeline::run(runConfig(o, "sim_car_stereo.ini"), rawlog, (w / "on").string(), nullptr, {}, 2);
+    ratios.push_back(on.json["ms_tracking_only"]["median"].get<double>() / std::max(1e-9, off.json["ms_tracking_only"]["median"].get<double>()));
+    solves = on.json["backend"]["optimisations"].get<double>();
+  }
+  const Spread r = spread(ratios);
+  return {{"median tracking ms, back-end on / off, --threads 2 (median of " + std::to_string(r.n) + " interleaved pairs)", "", r.median,
+           1.10, "<="},
+          {"ratio, lowest of the pairs", "", r.min, 0, ""},
+          {"ratio, highest of the pairs", "", r.max, 0, ""},
+          {"graph solves in the run", "", solves, 0, ""}};
+}
+
 /** Top-1 place recognition: each query's best database match is correct within `radius_m`.
  * Returns precision at no threshold (= recall) and precision/recall at the median best score. */
 std::vector<Metric> placeRecognition(const std::string& name, const std::vector<features::BowVector>& db,
@@ -500,6 +529,8 @@ std::vector<Case> cases(const Options& o) {
        [o](const fs::path& w) { return gpsOutageCase(o, w); }},
       {"imu-orchard", "orchard with IMU: keyframe roll/pitch with gravity priors; hard car fast turns with the gyro prior",
        [o](const fs::path& w) { return imuCase(o, w); }},
+      {"backend-overhead", "car sample, 60 s with GPS, --threads 2: tracking time with the back-end on vs off",
+       [o](const fs::path& w) { return backendOverheadCase(o, w); }},
       {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
        [](const fs::path&) { return poseGraphCase(); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
@@ -555,12 +586,29 @@ std::vector<Case> cases(const Options& o) {
                }
          }
          const auto kfs = io::readTum((w / "run" / "keyframes_tum.txt").string());
+         // keyframes_geo.csv against the EXIF positions, no alignment (what a user sees on the map).
+         double geo_rmse = -1;
+         if (!exif.empty()) {
+           io::RawlogReader reader((w / "uav.rawlog").string());
+           io::RawlogItem item;
+           while (reader.next(item))
+             if (auto gps = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(item.observation))
+               if (auto fix = io::extractGpsFix(*gps); fix && std::isfinite(fix->latitude_deg)) {
+                 std::ofstream((w / "exif_origin.txt").string())
+                     << "# latitude_deg longitude_deg altitude_m\n"
+                     << std::setprecision(12) << fix->latitude_deg << " " << fix->longitude_deg << " "
+                     << (std::isfinite(fix->altitude_m) ? fix->altitude_m : 0.0) << "\n";
+                 break;
+               }
+           geo_rmse = eval::geoKeyframeRmse((w / "run" / "keyframes_geo.csv").string(), (w / "exif_origin.txt").string(), exif, 0.01);
+         }
          const auto matches = eval::associate(exif, kfs, 0.01);
          const double all_rmse = matches.size() >= 3 ? eval::computeApe(exif, kfs, matches, "sim3").translation_m.rmse : -1;
          return std::vector<Metric>{{"frames tracked", "", tracked, frames - 5, ">="},
                                     {"frames", "", frames, 0, ""},
                                     {"maps", "", s.json["maps"].get<double>(), 1, "<="},
                                     {"keyframes", "", s.json["keyframes_in_map"].get<double>(), 0, ""},
+                                    {"keyframes_geo.csv to EXIF GPS RMSE (horizontal, no alignment)", "m", geo_rmse, 5.0, "<="},
                                     {"keyframe-to-EXIF-GPS RMSE, all keyframes after Sim3", "m", all_rmse, 0, ""},
                                     {"keyframe-to-EXIF-GPS RMSE (horizontal, alignment inliers)", "m",
                                      a.value("rmse_horizontal_m", -1.0), 0, ""},

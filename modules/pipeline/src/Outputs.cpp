@@ -123,7 +123,7 @@ nlohmann::json backendJson(const backend::Backend& b, int current_map, const std
                       {"edges", o.edges}, {"loops", o.loops}, {"gps_priors", o.gps_priors}, {"ms_solve", o.ms_solve},
                       {"ms_build_and_apply", o.ms_build + o.ms_apply}, {"iterations", o.iterations}, {"applied", o.applied},
                       {"rejected_loops", o.rejected_loops.size()}, {"loop_chi2_rise", o.loop_chi2_rise},
-                      {"fused_points", o.fused_points}});
+                      {"fused_points", o.fused_points}, {"ms_global_ba", o.ms_global_ba}, {"global_ba_applied", o.global_ba_applied}});
     if (o.gps_priors > 0 && o.map == current_map)
       last_gps = {{"priors", o.gps_priors}, {"rmse_m", o.gps_rmse_m}, {"horizontal_rmse_m", o.gps_horizontal_rmse_m}};
   }

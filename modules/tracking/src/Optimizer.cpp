@@ -116,6 +116,7 @@ int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<
 
 struct LocalBAProblem::Impl {
   long first = -1;
+  bool global = false;
   uint64_t generation = 0;  ///< Map::generation() at build: poses changed since make the solution stale
   Intrinsics K{};
   std::set<long> local, fixed, points;
@@ -139,12 +140,26 @@ LocalBAProblem::LocalBAProblem(LocalBAProblem&&) noexcept = default;
 LocalBAProblem& LocalBAProblem::operator=(LocalBAProblem&&) noexcept = default;
 
 LocalBAProblem LocalBAProblem::build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
+  std::set<long> local{keyframe};
+  for (long k : map.bestCovisible(keyframe, 20)) local.insert(k);
+  return buildOver(local, map, cam, inv_sigma2, false);
+}
+
+LocalBAProblem LocalBAProblem::buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
+  std::set<long> local;
+  for (const auto& [id, kf] : map.keyframes())
+    if (!kf.bad) local.insert(id);
+  return buildOver(local, map, cam, inv_sigma2, true);
+}
+
+LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map& map, const Camera& cam,
+                                         const std::vector<double>& inv_sigma2, bool global) {
   LocalBAProblem out;
   Impl& b = *out.impl_;
   b.K = intrinsics(cam);
   b.generation = map.generation();
-  b.local.insert(keyframe);
-  for (long k : map.bestCovisible(keyframe, 20)) b.local.insert(k);
+  b.global = global;
+  b.local = local;
   for (long k : b.local)
     for (long pid : map.keyframe(k).map_points)
       if (pid >= 0 && map.pointIsGood(pid)) b.points.insert(pid);
@@ -207,7 +222,9 @@ void LocalBAProblem::solve(int iterations, const std::function<bool()>& stop) {
   ceres::Solver::Options opt;
   if (stop) opt.callbacks.push_back(&callback);
   opt.max_num_iterations = iterations;
-  opt.linear_solver_type = ceres::DENSE_SCHUR;
+  // Local BA: a few dozen keyframes, dense Schur. Global BA: hundreds, sparse.
+  opt.linear_solver_type = impl_->global && ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE) ? ceres::SPARSE_SCHUR
+                                                                                                                   : ceres::DENSE_SCHUR;
   opt.num_threads = 1;
   opt.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;

@@ -226,3 +226,33 @@ TEST(LocalBAProblem, ASolutionBuiltBeforeACorrectionIsDroppedNotApplied) {
   EXPECT_GT(map.generation(), before);
   EXPECT_FALSE(map.keyframe(ids.back()).T_cw.isApprox(corrected.back(), 1e-9));
 }
+
+TEST(GlobalBundleAdjustment, RecoversPerturbedKeyFramesWithTheFirstFixed) {
+  const Scene scene = makeScene(300, 6, 20, 13);
+  Map map;
+  std::vector<long> ids;
+  std::vector<std::vector<int>> index;
+  std::vector<Eigen::Isometry3d> truth;
+  for (int k = 0; k < 5; ++k) {
+    std::vector<int> idx;
+    truth.push_back(pose(0.4 * k, 0.3 * k, 2.0 * k));
+    ids.push_back(map.addKeyFrame(view(scene, truth.back(), true, k, &idx)));
+    index.push_back(idx);
+  }
+  const auto extractor = orb();
+  addScenePoints(map, scene, ids, index, extractor);
+  // Every keyframe but the first moved by a few centimetres and a fraction of a degree.
+  for (size_t k = 1; k < ids.size(); ++k) {
+    Eigen::Isometry3d d = Eigen::Isometry3d::Identity();
+    d.linear() = Eigen::AngleAxisd(0.004 * k, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    d.translation() = Eigen::Vector3d(0.03 * k, -0.02, 0.04);
+    map.setKeyFramePose(ids[k], d * truth[k]);
+  }
+  auto ba = LocalBAProblem::buildGlobal(map, kCam, inverseLevelSigma2(extractor));
+  ba.solve(20);
+  const auto stats = ba.apply(map, extractor);
+  EXPECT_FALSE(stats.dropped_stale);
+  EXPECT_EQ(stats.keyframes, ids.size());
+  for (size_t k = 0; k < ids.size(); ++k)
+    EXPECT_LT((map.keyframe(ids[k]).T_cw.inverse().translation() - truth[k].inverse().translation()).norm(), 2e-3) << k;
+}

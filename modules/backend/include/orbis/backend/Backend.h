@@ -58,6 +58,8 @@ struct BackendParams : core::ParamsBase<BackendParams> {
   int gps_min_keyframes = 5;             ///< keyframes with a fix before the alignment is estimated
   double gps_min_spread_m = 10;          ///< ... spread over at least this distance
   double gps_min_lateral_m = 2;          ///< ... and this much across the main direction
+  bool global_bundle_adjustment = false; ///< after each accepted loop (sequential runs; a real-time run drops it when tracking moved the map meanwhile)
+  int global_ba_iterations = 10;
   std::string section() const override { return "backend"; }
   std::string description() const override {
     return "Pose-graph back-end: spanning-tree, covisibility and loop edges, GPS position priors, gravity priors (Ceres)";
@@ -78,6 +80,8 @@ struct OptimisationRecord {
   double gps_rmse_m = 0, gps_horizontal_rmse_m = 0;
   double loop_chi2_rise = 0;
   size_t fused_points = 0;
+  double ms_global_ba = 0;
+  bool global_ba_applied = false;
 };
 
 struct BackendStats {
@@ -130,7 +134,6 @@ class Backend : public map::ConstraintSink {
     std::map<long, map::PositionPrior> world_priors;  ///< non-GPS sources
     std::optional<core::Sim3> alignment;
     int since_solve = 0;
-    std::unique_ptr<LoopDetector> detector;
   };
   void handle(const map::Event& event);
   void keyFrameInserted(const map::Event& event);
@@ -148,8 +151,11 @@ class Backend : public map::ConstraintSink {
   const features::OrbExtractor& orb_;
   Eigen::Vector3d antenna_camera_ = Eigen::Vector3d::Zero();
   bool use_gps_ = false;
-  mutable std::mutex mutex_;  ///< guards states_ and stats_ (the thread writes, finish()/stats() read)
+  /** Guards states_ and stats_: held to read or update them, not while a graph is solved (the
+   * constraint sinks are called from other threads). */
+  mutable std::mutex mutex_;
   std::map<int, MapState> states_;
+  std::map<int, std::unique_ptr<LoopDetector>> detectors_;  ///< used by the handling thread only
   BackendStats stats_;
   bool threaded_ = false, finished_ = false;
   // Threaded mode: events without their images, unbounded (the dispatcher must never wait for

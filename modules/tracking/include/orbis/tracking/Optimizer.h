@@ -8,6 +8,7 @@
 
 #include <functional>
 #include <memory>
+#include <set>
 #include <vector>
 
 #include "orbis/tracking/Types.h"
@@ -36,6 +37,9 @@ struct LocalBAStats {
 class LocalBAProblem {
  public:
   static LocalBAProblem build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
+  /** Global bundle adjustment (ORB-SLAM's after a loop): every good keyframe and point, the map's
+   * first keyframe fixed; solved with a sparse Schur complement. */
+  static LocalBAProblem buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
   /** `stop` (optional) is asked after every iteration; true ends the solve with the current
    * iterate (ORB-SLAM interrupts local BA when a new keyframe arrives). */
   void solve(int iterations, const std::function<bool()>& stop = {});
@@ -46,6 +50,8 @@ class LocalBAProblem {
 
  private:
   LocalBAProblem();
+  static LocalBAProblem buildOver(const std::set<long>& local, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
+                                  bool global);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
