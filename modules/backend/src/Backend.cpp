@@ -199,11 +199,17 @@ PoseGraph Backend::buildGraph(const map::Map& m, const MapState& s, std::optiona
   PoseGraph g;
   const bool mono = !m.scaleFixed() && camera_.monocular();
   long first = -1;
+  size_t non_finite = 0;
   for (const auto& [id, kf] : m.keyframes()) {
     if (kf.bad) continue;
+    if (!kf.T_cw.matrix().allFinite()) {  // never a vertex: one NaN would spoil the whole solve
+      ++non_finite;
+      continue;
+    }
     if (first < 0) first = id;
     g.addVertex(id, core::Sim3::fromIsometry(kf.T_cw.inverse()), id == first);
   }
+  if (non_finite) core::logWarn("back-end: " + std::to_string(non_finite) + " keyframes of map " + std::to_string(m.id()) + " have a non-finite pose; left out of the pose graph");
   auto relative = [&](long a, long b) { return g.pose(a).inverse() * g.pose(b); };
   auto odometrySigmas = [&](Edge& e, double factor) {
     const double len = e.T_from_to.t.norm();
@@ -239,7 +245,7 @@ PoseGraph Backend::buildGraph(const map::Map& m, const MapState& s, std::optiona
   }
   for (size_t k = 0; k < s.loops.size(); ++k) {
     const auto& l = s.loops[k];
-    if (!g.hasVertex(l.from) || !g.hasVertex(l.to)) continue;
+    if (!g.hasVertex(l.from) || !g.hasVertex(l.to) || !l.T_from_to.t.allFinite() || !l.T_from_to.R.allFinite()) continue;
     Edge e;
     e.from = l.from;
     e.to = l.to;

@@ -380,24 +380,23 @@ std::vector<Metric> gpsOutageCase(const Options& o, const fs::path& w) {
           {"frames", "", on[3], 0, ""}};
 }
 
-/** Keyframe tilt (roll and pitch) error against the truth after an SE(3) alignment of the keyframe
- * centres: the angle between the estimated and the true gravity direction in each camera. */
+/** Keyframe tilt (roll and pitch) error against the truth, relative to the first keyframe (a map
+ * without GPS has the first camera as its world; a one-row path leaves an alignment's roll free):
+ * the true gravity direction of the first keyframe carried through each estimated relative
+ * orientation, against that keyframe's true gravity direction. RMS and largest, degrees. */
 std::pair<double, double> tiltErrorDeg(const io::Trajectory& est, const io::Trajectory& gt) {
-  std::vector<Eigen::Vector3d> src, dst;
-  std::vector<std::pair<Eigen::Matrix3d, Eigen::Matrix3d>> R;
+  std::vector<std::pair<Eigen::Matrix3d, Eigen::Matrix3d>> R;  // camera-to-world, estimated and true
   for (const auto& k : est) {
     const auto it = std::lower_bound(gt.begin(), gt.end(), k.time_s, [](const auto& a, double v) { return a.time_s < v; });
     if (it == gt.end() || std::abs(it->time_s - k.time_s) > 1e-3) continue;
-    src.push_back(k.pose.translation());
-    dst.push_back(it->pose.translation());
     R.emplace_back(k.pose.linear(), it->pose.linear());
   }
-  if (src.size() < 3) return {-1, -1};
-  const core::Sim3 A = core::umeyama(src, dst, false);
+  if (R.size() < 2) return {-1, -1};
+  const Eigen::Vector3d down_world(0, 0, -1);
+  const Eigen::Vector3d down0 = R.front().second.transpose() * down_world;  // first camera, truth
   double sum = 0, max = 0;
-  const Eigen::Vector3d down(0, 0, -1);
   for (const auto& [Re, Rt] : R) {
-    const Eigen::Vector3d de = (A.R * Re).transpose() * down, dt = Rt.transpose() * down;
+    const Eigen::Vector3d de = Re.transpose() * (R.front().first * down0), dt = Rt.transpose() * down_world;
     const double a = std::acos(std::clamp(de.dot(dt), -1.0, 1.0)) * 180 / M_PI;
     sum += a * a;
     max = std::max(max, a);
@@ -409,7 +408,9 @@ std::pair<double, double> tiltErrorDeg(const io::Trajectory& est, const io::Traj
  * the hard car's fast turns with and without the gyro in the motion model. */
 std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
   sim::SimConfig c;
-  c.load(core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini"));
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini");
+  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 150\n", "bench"));  // two rows and a headland turn
+  c.load(doc);
   sim::simulate(c, (w / "orchard.rawlog").string());
   const auto gt = io::readTrajectory((w / "orchard_gt_camera.tum").string());
   const auto grav = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), (w / "orchard.rawlog").string(), (w / "gravity").string());
@@ -426,7 +427,7 @@ std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
   Metric fewer{"lost frames with the gyro prior (hard car, fast turns)", "", static_cast<double>(g_on.lost_frames),
                static_cast<double>(g_off.lost_frames), "<="};
   fewer.not_applicable = g_off.lost_frames == 0;
-  return {{"keyframe roll/pitch RMS error with gravity priors (orchard)", "deg", with.first, 0.5, "<="},
+  return {{"keyframe roll/pitch RMS error with gravity priors (orchard, relative to the first keyframe)", "deg", with.first, 0.5, "<="},
           {"largest keyframe roll/pitch error with gravity priors", "deg", with.second, 0, ""},
           {"keyframe roll/pitch RMS error without gravity priors", "deg", without.first, 0, ""},
           {"keyframes with a gravity prior", "", grav.json["imu"]["keyframes_with_gravity_prior"].get<double>(), 0, ""},

@@ -58,7 +58,7 @@ struct BackendParams : core::ParamsBase<BackendParams> {
   int gps_min_keyframes = 5;             ///< keyframes with a fix before the alignment is estimated
   double gps_min_spread_m = 10;          ///< ... spread over at least this distance
   double gps_min_lateral_m = 2;          ///< ... and this much across the main direction
-  bool global_bundle_adjustment = false; ///< after each accepted loop (sequential runs; a real-time run drops it when tracking moved the map meanwhile)
+  bool global_bundle_adjustment = true;  ///< after each accepted loop (sequential runs; a real-time run drops it when tracking moved the map meanwhile)
   int global_ba_iterations = 10;
   std::string section() const override { return "backend"; }
   std::string description() const override {
