@@ -219,7 +219,7 @@ PoseGraph Backend::buildGraph(const map::Map& m, const MapState& s, std::optiona
   };
   std::set<std::pair<long, long>> linked;
   for (const auto& [id, kf] : m.keyframes()) {
-    if (kf.bad || kf.parent < 0 || !g.hasVertex(kf.parent)) continue;
+    if (kf.bad || kf.parent < 0 || !g.hasVertex(kf.parent) || !g.hasVertex(id)) continue;
     Edge e;
     e.from = kf.parent;
     e.to = id;
@@ -230,7 +230,7 @@ PoseGraph Backend::buildGraph(const map::Map& m, const MapState& s, std::optiona
     linked.insert({std::min(e.from, e.to), std::max(e.from, e.to)});
   }
   for (const auto& [id, kf] : m.keyframes()) {
-    if (kf.bad) continue;
+    if (kf.bad || !g.hasVertex(id)) continue;
     for (const auto& [other, shared] : kf.covisibility) {
       if (other <= id || shared < params_.covisibility_min_points || !g.hasVertex(other)) continue;
       if (!linked.insert({id, other}).second) continue;

@@ -33,7 +33,7 @@ struct ImuParams : core::ParamsBase<ImuParams> {
   std::string sync_mode = "interpolate";   ///< the sample at a frame time: interpolate | nearest
   double sync_tolerance_s = 0.001;         ///< nearest: largest distance to the frame time (orchard paper: 1 ms)
   bool gyro_motion_model = true;           ///< the gyro's rotation since the last frame replaces the motion model's
-  bool gravity_priors = true;              ///< accelerometer gravity at each keyframe -> roll/pitch priors (back-end)
+  bool gravity_priors = false;             ///< accelerometer gravity at keyframes -> roll/pitch priors (back-end); off: measured harmful on the simulated car (doc/backend.md)
   double gravity_sigma_deg = 2.0;          ///< their standard deviation
   double gravity_max_deviation_m_s2 = 0.3; ///< skip a keyframe whose gravity estimate is this far from 1 g
   double gravity_max_accel_m_s2 = 0.15;    ///< skip a keyframe whose velocity changes faster (keyframe centres over the window)
