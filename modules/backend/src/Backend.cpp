@@ -22,7 +22,7 @@ constexpr double kDeg = M_PI / 180;
 
 void BackendParams::describe(core::ParamTable& t) {
   t.add("enabled", enabled, "pose-graph back-end (loop closing, GPS and gravity priors); false: tracking and local mapping only");
-  t.add("optimise_every_keyframes", optimise_every_keyframes, "with GPS priors: solve the graph every this many keyframes").min(1);
+  t.add("optimise_every_keyframes", optimise_every_keyframes, "with GPS/gravity priors: also solve and correct the live map every this many keyframes (0: only after loops and at the end; measured: every 10 keyframes doubled the geo error on the simulated city with GPS outages)").min(0);
   t.add("max_time_s", max_time_s, "solver time bound per solve").min(0.001);
   t.add("max_iterations", max_iterations, "solver iterations per solve").min(1);
   t.add("odometry_sigma_rot_deg", odometry_sigma_rot_deg, "spanning-tree edge rotation sigma").min(1e-6, false);
@@ -189,7 +189,8 @@ void Backend::keyFrameInserted(const map::Event& e) {
           has_gps = true;
           break;
         }
-      solve = (has_gps || !s.gravity.empty() || !s.world_priors.empty()) && s.since_solve >= params_.optimise_every_keyframes;
+      solve = (has_gps || !s.gravity.empty() || !s.world_priors.empty()) && params_.optimise_every_keyframes > 0 &&
+              s.since_solve >= params_.optimise_every_keyframes;
     }
   }
   if (solve) optimise(e.map, loop ? "loop" : "priors", kf, loop);

@@ -38,7 +38,7 @@ namespace orbis::backend {
 
 struct BackendParams : core::ParamsBase<BackendParams> {
   bool enabled = true;
-  int optimise_every_keyframes = 10;     ///< with GPS priors: solve every this many keyframes
+  int optimise_every_keyframes = 0;      ///< with priors: also solve every this many keyframes (0: after loops and at the end only)
   double max_time_s = 0.5;               ///< solver time bound per solve
   int max_iterations = 30;
   double odometry_sigma_rot_deg = 0.05;  ///< spanning-tree edge: rotation sigma ...
