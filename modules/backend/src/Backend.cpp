@@ -183,14 +183,16 @@ void Backend::keyFrameInserted(const map::Event& e) {
       solve = true;
     } else {
       s.since_solve++;
-      bool has_gps = false;
-      for (const auto& [id, k] : s.keyframes)
-        if (use_gps_ && k.gps) {
-          has_gps = true;
-          break;
-        }
-      solve = (has_gps || !s.gravity.empty() || !s.world_priors.empty()) && params_.optimise_every_keyframes > 0 &&
-              s.since_solve >= params_.optimise_every_keyframes;
+      // (the scan for a GPS fix only when a periodic solve is due)
+      if (params_.optimise_every_keyframes > 0 && s.since_solve >= params_.optimise_every_keyframes) {
+        bool has_gps = false;
+        for (const auto& [id, k] : s.keyframes)
+          if (use_gps_ && k.gps) {
+            has_gps = true;
+            break;
+          }
+        solve = has_gps || !s.gravity.empty() || !s.world_priors.empty();
+      }
     }
   }
   if (solve) optimise(e.map, loop ? "loop" : "priors", kf, loop);

@@ -30,16 +30,10 @@ std::vector<Sim3> squareLoop(int n) {
   return truth;
 }
 
-/** Odometry with a small systematic yaw error (drift), and the loop from the last pose to the
- * first measured exactly. */
-PoseGraph driftedLoop(const std::vector<Sim3>& truth, double yaw_bias, bool add_loop, std::vector<Sim3>* odometry_poses = nullptr) {
+/** A chain of odometry poses: the first fixed, each linked to the next by its relative pose
+ * (rotation sigma 0.01 rad, translation 0.05). */
+PoseGraph odometryChain(const std::vector<Sim3>& est) {
   PoseGraph g;
-  std::vector<Sim3> est{truth[0]};
-  for (size_t k = 1; k < truth.size(); ++k) {
-    const Sim3 rel = truth[k - 1].inverse() * truth[k];
-    const Sim3 noisy(1, rel.R * yaw(yaw_bias), rel.t);
-    est.push_back(est.back() * noisy);
-  }
   for (size_t k = 0; k < est.size(); ++k) g.addVertex(static_cast<long>(k), est[k], k == 0);
   for (size_t k = 1; k < est.size(); ++k) {
     Edge e;
@@ -50,6 +44,19 @@ PoseGraph driftedLoop(const std::vector<Sim3>& truth, double yaw_bias, bool add_
     e.sigma_trans = 0.05;
     g.addEdge(e);
   }
+  return g;
+}
+
+/** Odometry with a small systematic yaw error (drift), and the loop from the last pose to the
+ * first measured exactly. */
+PoseGraph driftedLoop(const std::vector<Sim3>& truth, double yaw_bias, bool add_loop, std::vector<Sim3>* odometry_poses = nullptr) {
+  std::vector<Sim3> est{truth[0]};
+  for (size_t k = 1; k < truth.size(); ++k) {
+    const Sim3 rel = truth[k - 1].inverse() * truth[k];
+    const Sim3 noisy(1, rel.R * yaw(yaw_bias), rel.t);
+    est.push_back(est.back() * noisy);
+  }
+  PoseGraph g = odometryChain(est);
   if (add_loop) {
     Edge e;
     e.from = 0;
@@ -153,7 +160,6 @@ TEST(PoseGraph, GpsPriorsPullADriftedTrajectoryAndEstimateTheAlignment) {
 TEST(PoseGraph, Sim3GraphCorrectsScaleDriftThroughALoop) {
   // Monocular-like odometry: each step's translation is 0.5% shorter than the last.
   const auto truth = squareLoop(80);
-  PoseGraph g;
   std::vector<Sim3> est{truth[0]};
   double s = 1;
   for (size_t k = 1; k < truth.size(); ++k) {
@@ -162,14 +168,7 @@ TEST(PoseGraph, Sim3GraphCorrectsScaleDriftThroughALoop) {
     rel.t *= s;
     est.push_back(est.back() * rel);
   }
-  for (size_t k = 0; k < est.size(); ++k) g.addVertex(static_cast<long>(k), est[k], k == 0);
-  for (size_t k = 1; k < est.size(); ++k) {
-    Edge e;
-    e.from = static_cast<long>(k - 1);
-    e.to = static_cast<long>(k);
-    e.T_from_to = est[k - 1].inverse() * est[k];
-    g.addEdge(e);
-  }
+  PoseGraph g = odometryChain(est);
   Edge loop;
   loop.from = 0;
   loop.to = 79;

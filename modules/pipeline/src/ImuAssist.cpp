@@ -16,7 +16,11 @@ void ImuAssist::addImu(const inertial::ImuSample& s) {
   if (!params_.gravity_priors || !s.has_accel || !s.has_gyro || !s.accel_m_s2.allFinite() || !s.gyro_rad_s.allFinite()) return;
   std::lock_guard<std::mutex> lock(readings_mutex_);
   if (!readings_.empty() && s.time_s <= readings_.back().time_s) return;
-  readings_.push_back({s.time_s, s.R_vehicle_imu * s.accel_m_s2, s.R_vehicle_imu * s.gyro_rad_s});
+  inertial::ImuSample v = s;  // kept in the vehicle frame
+  v.accel_m_s2 = s.R_vehicle_imu * s.accel_m_s2;
+  v.gyro_rad_s = s.R_vehicle_imu * s.gyro_rad_s;
+  v.R_vehicle_imu = Eigen::Matrix3d::Identity();
+  readings_.push_back(v);
   while (!readings_.empty() && readings_.front().time_s < s.time_s - 4 * params_.gravity_window_s - 1) readings_.pop_front();
 }
 
@@ -71,36 +75,32 @@ void ImuAssist::tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& 
         continue;
       }
     }
-    Eigen::Vector3d force = Eigen::Vector3d::Zero();
+    std::vector<inertial::ImuSample> window;
     double turned = 0;
-    int n = 0;
     {
       std::lock_guard<std::mutex> lock(readings_mutex_);
-      const Reading* prev = nullptr;
       for (const auto& r : readings_) {
         if (r.time_s < k.time_s - 0.5 * W || r.time_s > k.time_s + 0.5 * W) continue;
-        force += r.force;
-        if (prev) turned += r.rate.norm() * (r.time_s - prev->time_s);
-        prev = &r;
-        ++n;
+        if (!window.empty()) turned += r.gyro_rad_s.norm() * (r.time_s - window.back().time_s);
+        window.push_back(r);
       }
     }
-    if (n < 3) {
+    if (window.size() < 3) {
       ++keyframes_without_imu_;
       continue;
     }
-    force /= n;
     if (turned > params_.gravity_max_turn_deg * M_PI / 180) {
       ++keyframes_turning_;
       continue;
     }
-    if (std::abs(force.norm() - params_.gravity_m_s2) > params_.gravity_max_deviation_m_s2) {
+    const auto down = inertial::gravityDirection(window, params_.gravity_m_s2, params_.gravity_max_deviation_m_s2);
+    if (!down) {
       ++keyframes_off_one_g_;
       continue;
     }
     map::GravityPrior p;
     p.keyframe = k.id;
-    p.down_camera = -(R_cam_vehicle_ * force).normalized();  // the accelerometer measures the reaction (up)
+    p.down_camera = R_cam_vehicle_ * *down;
     p.sigma_rad = params_.gravity_sigma_deg * M_PI / 180;
     core::logDebug("gravity prior at " + std::to_string(k.time_s) + ": " + std::to_string(p.down_camera.x()) + " " +
                    std::to_string(p.down_camera.y()) + " " + std::to_string(p.down_camera.z()));

@@ -50,13 +50,9 @@ class ImuAssist {
     Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();
     bool done = false;
   };
-  struct Reading {
-    double time_s;
-    Eigen::Vector3d force, rate;  ///< vehicle frame
-  };
   void tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& sink);
   mutable std::mutex readings_mutex_;  ///< readings_ is filled by the tracking thread, read by event delivery
-  std::deque<Reading> readings_;
+  std::deque<inertial::ImuSample> readings_;  ///< vehicle frame (R_vehicle_imu applied)
   inertial::ImuParams params_;
   bool active_ = false, metric_ = true;
   std::map<int, std::deque<Recent>> recent_;  ///< per map: the keyframes of the last few seconds
