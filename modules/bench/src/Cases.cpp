@@ -198,18 +198,32 @@ std::vector<Metric> loopCase(const Options& o, const fs::path& w, int blocks_x, 
   const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
   eval::EvalParams ep;
   ep.align = "se3";
-  auto ate = [&](const std::string& dir) {
-    return eval::evaluate(gt, io::readTum((w / dir / "trajectory_tum.txt").string()), ep).ape.translation_m.rmse;
+  // The last pose's error with both trajectories expressed from their first pose, over the path.
+  auto startPoseDrift = [&](const io::Trajectory& truth, const std::string& dir) {
+    const auto est = io::readTum((w / dir / "trajectory_tum.txt").string());
+    const auto m = eval::associate(truth, est, 0.01);
+    if (m.size() < 2) return -1.0;
+    const auto& [g0, e0] = m.front();
+    const auto& [g1, e1] = m.back();
+    const Eigen::Vector3d t_gt = (truth[g0].pose.inverse() * truth[g1].pose).translation();
+    const Eigen::Vector3d t_est = (est[e0].pose.inverse() * est[e1].pose).translation();
+    double path = 0;
+    for (size_t k = 1; k < m.size(); ++k) path += (truth[m[k].first].pose.translation() - truth[m[k - 1].first].pose.translation()).norm();
+    return path > 0 ? 100 * (t_est - t_gt).norm() / path : -1.0;
   };
+  auto report = [&](const std::string& dir) { return eval::evaluate(gt, io::readTum((w / dir / "trajectory_tum.txt").string()), ep); };
   pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[backend]\nenabled = false\n"), rawlog, (w / "off").string());
   const auto on = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), rawlog, (w / "on").string());
-  const double ate_off = ate("off"), ate_on = ate("on");
+  const auto r_off = report("off"), r_on = report("on");
+  const double ate_off = r_off.ape.translation_m.rmse, ate_on = r_on.ape.translation_m.rmse;
   const auto& b = on.json["backend"];
   const auto [accepted, false_accepted] = acceptedLoops(on.json, gt);
   const double candidates = static_cast<double>(b["loops"].size());
   return {{"ATE RMSE, back-end off", "m", ate_off, 0, ""},
           {"ATE RMSE, back-end on", "m", ate_on, ate_target, ate_target > 0 ? "<=" : ""},
           {"ATE on / off", "%", 100 * ate_on / std::max(1e-9, ate_off), 30, "<="},
+          {"end-point drift from the start pose (no alignment), back-end off", "%", startPoseDrift(gt, "off"), 0, ""},
+          {"end-point drift from the start pose (no alignment), back-end on", "%", startPoseDrift(gt, "on"), 0, ""},
           {"loops accepted", "", accepted, 1, ">="},
           {"false loops accepted (relative pose > 2 m from the truth)", "", false_accepted, 0, "<="},
           {"candidates verified", "", candidates, 0, ""},
