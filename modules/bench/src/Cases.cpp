@@ -90,7 +90,7 @@ pipeline::RunConfig runConfig(const Options& o, const std::string& share_ini, co
  * Sim3 for monocular runs), false map points against the simulated world, the geo-referenced
  * keyframes against the truth, and the tracking time. */
 std::vector<Metric> gpsSlamCase(const Options& o, const fs::path& w, const std::string& sim_ini, const std::string& stem,
-                                const std::string& without, const std::string& with, double error_m) {
+                                const std::string& without, const std::string& with, double error_m, double geo_target) {
   sim::SimConfig c;
   c.load(core::IniDocument::loadFile(o.source_dir + "/rawlogs/" + sim_ini));
   const std::string rawlog = (w / (stem + ".rawlog")).string();
@@ -136,7 +136,7 @@ std::vector<Metric> gpsSlamCase(const Options& o, const fs::path& w, const std::
           erroneous,
           {"false map points without GPS", "%", a.false_pct, 0, ""},
           {"false map points with GPS", "%", b.false_pct, 0, ""},
-          {"geo keyframe RMSE (horizontal) / GPS sigma", "", b.geo_rmse / c.gps.sigma_horizontal_m, 1.5, "<="},
+          {"geo keyframe RMSE (horizontal) / GPS sigma", "", b.geo_rmse / c.gps.sigma_horizontal_m, geo_target, "<="},
           {"median tracking ms with / without GPS (median of " + std::to_string(ratio.n) + " interleaved pairs)", "",
            ratio.median, 1.10, "<="},
           {"tracking ms ratio, lowest of the pairs", "", ratio.min, 0, ""},
@@ -427,9 +427,10 @@ std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
   c.load(doc);
   sim::simulate(c, (w / "orchard.rawlog").string());
   const auto gt = io::readTrajectory((w / "orchard_gt_camera.tum").string());
-  const auto grav = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), (w / "orchard.rawlog").string(), (w / "gravity").string());
-  pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[imu]\ngravity_priors = false\n"), (w / "orchard.rawlog").string(),
-                (w / "no_gravity").string());
+  // The default configuration (gravity priors off) and the same with them on.
+  pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), (w / "orchard.rawlog").string(), (w / "no_gravity").string());
+  const auto grav = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[imu]\ngravity_priors = true\n"), (w / "orchard.rawlog").string(),
+                                  (w / "gravity").string());
   const auto with = tiltErrorDeg(io::readTum((w / "gravity" / "keyframes_tum.txt").string()), gt);
   const auto without = tiltErrorDeg(io::readTum((w / "no_gravity" / "keyframes_tum.txt").string()), gt);
   sim::SimConfig h;
@@ -441,9 +442,10 @@ std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
   Metric fewer{"lost frames with the gyro prior (hard car, fast turns)", "", static_cast<double>(g_on.lost_frames),
                static_cast<double>(g_off.lost_frames), "<="};
   fewer.not_applicable = g_off.lost_frames == 0;
-  return {{"keyframe roll/pitch RMS error with gravity priors (orchard, relative to the first keyframe)", "deg", with.first, 0.5, "<="},
+  return {{"keyframe roll/pitch RMS error, default config (orchard, relative to the first keyframe)", "deg", without.first, 0.5, "<="},
+          {"largest keyframe roll/pitch error, default config", "deg", without.second, 0, ""},
+          {"keyframe roll/pitch RMS error with gravity priors ([imu] gravity_priors = true)", "deg", with.first, 0.5, "<="},
           {"largest keyframe roll/pitch error with gravity priors", "deg", with.second, 0, ""},
-          {"keyframe roll/pitch RMS error without gravity priors", "deg", without.first, 0, ""},
           {"keyframes with a gravity prior", "", grav.json["imu"]["keyframes_with_gravity_prior"].get<double>(), 0, ""},
           {"keyframes", "", grav.json["imu"]["keyframes"].get<double>(), 0, ""},
           fewer,
@@ -452,8 +454,9 @@ std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
 }
 
 /** Real-time mode (--threads 2): the tracking time per frame with the back-end on and off, on a
- * minute of the car sample with GPS (the graph is solved every 10 keyframes), in interleaved
- * pairs. */
+ * minute of the car sample with GPS, in interleaved pairs. The back-end solves its graph every 10
+ * keyframes here (the default solves only after loops and at the end), so that the measured
+ * overhead includes solves and their corrections running beside the tracker. */
 std::vector<Metric> backendOverheadCase(const Options& o, const fs::path& w) {
   sim::SimConfig c;
   auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
@@ -466,7 +469,8 @@ std::vector<Metric> backendOverheadCase(const Options& o, const fs::path& w) {
   for (int k = 0; k < std::max(1, o.repeats); ++k) {
     const auto off = pipeline::run(runConfig(o, "sim_car_stereo.ini", "[backend]\nenabled = false\n"), rawlog, (w / "off").string(),
                                    nullptr, {}, 2);
-    const auto on = pipeline::run(runConfig(o, "sim_car_stereo.ini"), rawlog, (w / "on").string(), nullptr, {}, 2);
+    const auto on = pipeline::run(runConfig(o, "sim_car_stereo.ini", "[backend]\noptimise_every_keyframes = 10\n"), rawlog,
+                                  (w / "on").string(), nullptr, {}, 2);
     ratios.push_back(on.json["ms_tracking_only"]["median"].get<double>() / std::max(1e-9, off.json["ms_tracking_only"]["median"].get<double>()));
     solves = on.json["backend"]["optimisations"].get<double>();
   }
@@ -542,7 +546,7 @@ std::vector<Case> cases(const Options& o) {
        [o](const fs::path& w) { return repeatedCityCase(o, w); }},
       {"gps-outages-2x2", "2x2 city, GPS sigma 3 m with two 40 s outages: every frame's geo error, back-end on and off",
        [o](const fs::path& w) { return gpsOutageCase(o, w); }},
-      {"imu-orchard", "orchard with IMU: keyframe roll/pitch with gravity priors; hard car fast turns with the gyro prior",
+      {"imu-orchard", "orchard with IMU: keyframe roll/pitch by default and with gravity priors; hard car fast turns with the gyro prior",
        [o](const fs::path& w) { return imuCase(o, w); }},
       {"backend-overhead", "car sample, 60 s with GPS, --threads 2: tracking time with the back-end on vs off",
        [o](const fs::path& w) { return backendOverheadCase(o, w); }},
@@ -564,13 +568,13 @@ std::vector<Case> cases(const Options& o) {
        "GPS-SLAM: 100 s simulated car with a fast turn, dropped frames, a low frame rate and a 30 s GPS outage, "
        "without and with GPS assistance",
        [o](const fs::path& w) {
-         return gpsSlamCase(o, w, "car_gps_hard_short.ini", "car", "sim_car_stereo_nogps.ini", "sim_car_stereo.ini", 1.0);
+         return gpsSlamCase(o, w, "car_gps_hard_short.ini", "car", "sim_car_stereo_nogps.ini", "sim_car_stereo.ini", 1.0, 1.5);
        }},
       {"gps-slam-uav",
        "GPS-SLAM, monocular: 120 s simulated nadir UAV survey with fast turns, dropped frames, a low frame rate and a "
        "30 s GPS outage, without and with GPS",
        [o](const fs::path& w) {
-         return gpsSlamCase(o, w, "uav_gps_hard.ini", "uav", "sim_uav_mono_nogps.ini", "sim_uav_mono.ini", 5.0);
+         return gpsSlamCase(o, w, "uav_gps_hard.ini", "uav", "sim_uav_mono_nogps.ini", "sim_uav_mono.ini", 5.0, 0.5);  // issue 11: <= 0.5 sigma
        }},
       {"uav-photos",
        "monocular + EXIF GPS on the caliterra UAV photo survey (67 photos, imported on the fly): frames tracked and "

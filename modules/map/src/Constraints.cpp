@@ -23,6 +23,25 @@ ConstraintResult KeyFramePriors::addPositionPriors(int map, const std::vector<Po
   return r;
 }
 
+ConstraintResult KeyFramePriors::addGravityPriors(int map, const std::vector<GravityPrior>& priors) {
+  ConstraintResult r;
+  if (priors.empty()) return r;
+  auto w = atlas_.write(map);
+  for (const auto& p : priors) {
+    if (!w->hasKeyFrame(p.keyframe) || w->keyframe(p.keyframe).bad || !(p.sigma_rad > 0) || !p.down_camera.allFinite() ||
+        p.down_camera.norm() < 1e-9) {
+      ++r.ignored;
+      continue;
+    }
+    KeyFrame& kf = w->keyframe(p.keyframe);
+    kf.has_gravity_prior = true;
+    kf.prior_down_camera = p.down_camera.normalized();
+    kf.prior_gravity_sigma_rad = p.sigma_rad;
+    ++r.accepted;
+  }
+  return r;
+}
+
 ConstraintResult KeyFramePriors::removePositionPriors(int map, const std::vector<long>& keyframes) {
   ConstraintResult r;
   if (keyframes.empty()) return r;

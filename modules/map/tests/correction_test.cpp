@@ -140,8 +140,24 @@ TEST(Constraints, PositionPriorsReachTheKeyFramesThroughTheSink) {
   }
   EXPECT_EQ(hub.removePositionPriors(s.map, {s.kfs[1]}).accepted, 1u);
   EXPECT_FALSE(s.atlas.read(s.map)->keyframe(s.kfs[1]).has_position_prior);
-  // Gravity and loops are the back-end's: local BA's sink takes none.
-  EXPECT_EQ(hub.addGravityPriors(s.map, {GravityPrior{}}).ignored, 1u);
+  // Gravity priors go on the keyframe (normalised); an unknown keyframe or a zero direction is
+  // ignored. Loops are the back-end's: local BA's sink takes none.
+  GravityPrior g;
+  g.keyframe = s.kfs[1];
+  g.down_camera = Eigen::Vector3d(0, 2, 0.1);
+  g.sigma_rad = 0.03;
+  GravityPrior zero = g;
+  zero.down_camera = Eigen::Vector3d::Zero();
+  const ConstraintResult gr = hub.addGravityPriors(s.map, {g, zero, GravityPrior{}});
+  EXPECT_EQ(gr.accepted, 1u);
+  EXPECT_EQ(gr.ignored, 2u);
+  {
+    auto map = s.atlas.read(s.map);
+    const KeyFrame& kf = map->keyframe(s.kfs[1]);
+    EXPECT_TRUE(kf.has_gravity_prior);
+    EXPECT_TRUE(kf.prior_down_camera.isApprox(g.down_camera.normalized()));
+    EXPECT_DOUBLE_EQ(kf.prior_gravity_sigma_rad, 0.03);
+  }
   EXPECT_EQ(hub.addLoops(s.map, {LoopConstraint{}}).ignored, 1u);
 }
 

@@ -130,7 +130,7 @@ struct LocalBAProblem::Impl {
     double inv_sigma2;
   };
   std::vector<Obs> observations;
-  size_t priors = 0;
+  size_t priors = 0, gravity_priors = 0;
   ceres::Problem problem;
 };
 
@@ -197,6 +197,22 @@ LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map&
                                new ceres::HuberLoss(std::sqrt(kChi2Stereo)), b.poses[k].data());
     ++b.priors;
   }
+  // Gravity priors (IMU) on the free keyframes, against the map's consensus down direction: the
+  // mean of R_wc d_c over every keyframe with a prior (the world frame is the first camera's, so
+  // its down direction is not known otherwise). Robust, as an accelerometer mean can still hold
+  // an acceleration.
+  Eigen::Vector3d down_world = Eigen::Vector3d::Zero();
+  size_t with_gravity = 0;
+  for (const auto& [id, kf] : map.keyframes())
+    if (!kf.bad && kf.has_gravity_prior) down_world += kf.T_cw.linear().transpose() * kf.prior_down_camera, ++with_gravity;
+  if (with_gravity >= 3 && down_world.norm() > 1e-9)
+    for (long k : b.local) {
+      const auto& kf = map.keyframe(k);
+      if (k == b.first || !kf.has_gravity_prior || !(kf.prior_gravity_sigma_rad > 0)) continue;
+      b.problem.AddResidualBlock(GravityPoseFactor::create(down_world, kf.prior_down_camera, 1.0 / kf.prior_gravity_sigma_rad),
+                                 new ceres::HuberLoss(std::sqrt(kChi2Stereo)), b.poses[k].data());
+      ++b.gravity_priors;
+    }
   for (auto& [k, p] : b.poses)
     if (b.fixed.count(k) || k == b.first) b.problem.SetParameterBlockConstant(p.data());
   return out;
@@ -239,6 +255,7 @@ LocalBAStats LocalBAProblem::apply(Map& map, const features::OrbExtractor& orb) 
   stats.points = b.points.size();
   stats.observations = b.observations.size();
   stats.position_priors = b.priors;
+  stats.gravity_priors = b.gravity_priors;
   // A correction moved the map meanwhile (concurrent mapper): the solution is for the old poses
   // and is dropped rather than applied over the correction.
   if (map.generation() != b.generation) {

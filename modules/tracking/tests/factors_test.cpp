@@ -71,3 +71,40 @@ TEST(Factors, PositionPriorIsZeroWhereTheAntennaIsAtTheTarget) {
   ASSERT_TRUE(off->Evaluate(blocks, r, nullptr));
   EXPECT_NEAR(r[0], -2.0, 1e-12);
 }
+
+TEST(Factors, GravityPoseJacobianMatchesNumericalDerivatives) {
+  const Eigen::Vector3d down_world(0.1, 0.2, -1.0), down_camera(0.05, 0.99, 0.1);
+  for (const std::vector<double>& pose : {std::vector<double>{0.1, -0.2, 0.05, 0.3, -0.1, 2.0},
+                                          std::vector<double>{1.2, 0.4, -0.7, -5.0, 2.0, 1.0},
+                                          std::vector<double>{0.0, 0.0, 1e-9, 0.0, 0.0, 0.0}})
+    checkJacobians(GravityPoseFactor::create(down_world, down_camera, 20.0), {pose});
+}
+
+TEST(Factors, GravityPoseMeasuresTiltButNotHeading) {
+  // World z up (down = -z); a camera looking along world +x with its y axis down sees gravity on +y.
+  const Eigen::Vector3d down_world(0, 0, -1);
+  Eigen::Matrix3d R_wc;
+  R_wc.col(0) = Eigen::Vector3d(0, -1, 0);  // camera x: world -y
+  R_wc.col(1) = Eigen::Vector3d(0, 0, -1);  // camera y: down
+  R_wc.col(2) = Eigen::Vector3d(1, 0, 0);   // camera z: forward
+  auto params = [](const Eigen::Matrix3d& R_cw) {
+    const Eigen::AngleAxisd aa(R_cw);
+    const Eigen::Vector3d r = aa.angle() * aa.axis();
+    return std::vector<double>{r.x(), r.y(), r.z(), 1, 2, 3};
+  };
+  const double sigma = 0.02;
+  auto residualNorm = [&](const Eigen::Matrix3d& R_wc_test) {
+    std::unique_ptr<ceres::CostFunction> cost(GravityPoseFactor::create(down_world, Eigen::Vector3d::UnitY(), 1 / sigma));
+    const auto p = params(R_wc_test.transpose());
+    const double* blocks[] = {p.data()};
+    double r[3];
+    EXPECT_TRUE(cost->Evaluate(blocks, r, nullptr));
+    return Eigen::Vector3d(r[0], r[1], r[2]).norm();
+  };
+  EXPECT_NEAR(residualNorm(R_wc), 0.0, 1e-12);
+  // Any heading: still level.
+  EXPECT_NEAR(residualNorm(Eigen::AngleAxisd(1.3, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R_wc), 0.0, 1e-12);
+  // Pitched by 1 degree: about 1 degree / sigma.
+  const double tilt = M_PI / 180;
+  EXPECT_NEAR(residualNorm(Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitY()).toRotationMatrix() * R_wc), tilt / sigma, 1e-3);
+}

@@ -62,15 +62,15 @@ class ConstraintSink {
   virtual ConstraintResult addLoops(int map, const std::vector<LoopConstraint>& loops) = 0;
 };
 
-/** Local bundle adjustment's sink: position priors on the keyframes (KeyFrame::prior_*), set
- * under the map's write lock. Gravity and loops are not local BA's (ignored: the back-end
- * takes them). */
+/** Local bundle adjustment's sink: position and gravity priors on the keyframes
+ * (KeyFrame::prior_*), set under the map's write lock. Loops are not local BA's (ignored: the
+ * back-end takes them). */
 class KeyFramePriors : public ConstraintSink {
  public:
   explicit KeyFramePriors(Atlas& atlas) : atlas_(atlas) {}
   ConstraintResult addPositionPriors(int map, const std::vector<PositionPrior>& priors) override;
   ConstraintResult removePositionPriors(int map, const std::vector<long>& keyframes) override;
-  ConstraintResult addGravityPriors(int, const std::vector<GravityPrior>& p) override { return {0, p.size()}; }
+  ConstraintResult addGravityPriors(int map, const std::vector<GravityPrior>& priors) override;
   ConstraintResult addLoops(int, const std::vector<LoopConstraint>& l) override { return {0, l.size()}; }
 
  private:

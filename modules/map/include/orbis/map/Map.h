@@ -82,6 +82,12 @@ struct KeyFrame {
   bool has_position_prior = false;
   Eigen::Vector3d prior_position = Eigen::Vector3d::Zero(), prior_lever = Eigen::Vector3d::Zero();
   double prior_sigma = 1.0;
+  /** A gravity prior (IMU): the world's down direction should be `prior_down_camera` in the
+   * camera frame, within `prior_gravity_sigma_rad`. Local bundle adjustment holds the keyframe's
+   * tilt to it against the map's consensus down direction. */
+  bool has_gravity_prior = false;
+  Eigen::Vector3d prior_down_camera = Eigen::Vector3d::UnitY();
+  double prior_gravity_sigma_rad = 0.05;
   /** The frame's images and sensor data until the keyframe is announced (KeyFrameInserted
    * takes them). */
   cv::Mat image_left, image_right;

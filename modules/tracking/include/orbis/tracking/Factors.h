@@ -122,4 +122,26 @@ struct PositionPriorFactor {
   double w_;
 };
 
+/** Gravity prior on a camera's attitude (the odometry's gravity term, as RTAB-Map's local bundle
+ * adjustment takes it): the world's down direction seen from the camera, R_cw g_w, should be the
+ * accelerometer's `down_camera`; the residual (3) is their difference over sigma (for small
+ * errors its norm is the tilt error in radians over sigma; heading is free). */
+struct GravityPoseFactor {
+  GravityPoseFactor(const Eigen::Vector3d& down_world, const Eigen::Vector3d& down_camera, double inv_sigma_rad)
+      : g_(down_world.normalized()), d_(down_camera.normalized()), w_(inv_sigma_rad) {}
+  template <typename T>
+  bool operator()(const T* pose, T* r) const {
+    const T g[3] = {T(g_[0]), T(g_[1]), T(g_[2])};
+    T c[3];
+    ceres::AngleAxisRotatePoint(pose, g, c);
+    for (int i = 0; i < 3; ++i) r[i] = T(w_) * (c[i] - T(d_[i]));
+    return true;
+  }
+  static ceres::CostFunction* create(const Eigen::Vector3d& down_world, const Eigen::Vector3d& down_camera, double inv_sigma_rad) {
+    return new ceres::AutoDiffCostFunction<GravityPoseFactor, 3, 6>(new GravityPoseFactor(down_world, down_camera, inv_sigma_rad));
+  }
+  Eigen::Vector3d g_, d_;
+  double w_;
+};
+
 }  // namespace orbis::tracking

@@ -25,7 +25,7 @@ void dropOutliers(Frame& frame);
 int optimizePose(Frame& frame, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
 
 struct LocalBAStats {
-  size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0, position_priors = 0;
+  size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0, position_priors = 0, gravity_priors = 0;
   bool dropped_stale = false;  ///< not applied: a correction moved the map after build()
 };
 
