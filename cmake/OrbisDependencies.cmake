@@ -44,3 +44,11 @@ target_include_directories(orbis_exif SYSTEM INTERFACE ${EXIF_INCLUDE_DIR})
 target_link_libraries(orbis_exif INTERFACE ${EXIF_LIBRARY})
 add_library(orbis::exif ALIAS orbis_exif)
 find_package(Ceres REQUIRED)
+
+# OctoMap (its CMake config defines the imported targets octomap and octomath; mrpt::maps does
+# not pass them on).
+find_package(octomap REQUIRED)
+add_library(orbis_octomap INTERFACE)
+target_include_directories(orbis_octomap SYSTEM INTERFACE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(orbis_octomap INTERFACE octomap octomath)
+add_library(orbis::octomap ALIAS orbis_octomap)

@@ -30,6 +30,10 @@ core::ConfigSchema makeSchema() {
   s.add<backend::BackendParams>();
   s.add<backend::LoopClosingParams>();
   s.add<inertial::ImuParams>();
+  s.add<mapping::MappingParams>();
+  s.add<mapping::CloudParams>();
+  s.add<mapping::GridParams>();
+  s.add<mapping::OctomapParams>();
   s.add<gnss::GnssParams>();
   s.add<pipeline::SyncParams>();
   s.add<features::VocabularyParams>();

@@ -625,7 +625,7 @@ std::vector<Case> cases(const Options& o) {
          const double all_rmse = matches.size() >= 3 ? eval::computeApe(exif, kfs, matches, "sim3").translation_m.rmse : -1;
          return std::vector<Metric>{{"frames tracked", "", tracked, frames - 5, ">="},
                                     {"frames", "", frames, 0, ""},
-                                    {"maps", "", s.json["maps"].get<double>(), 1, "<="},
+                                    {"maps", "", s.json["maps"]["count"].get<double>(), 1, "<="},
                                     {"keyframes", "", s.json["keyframes_in_map"].get<double>(), 0, ""},
                                     {"keyframes_geo.csv to EXIF GPS RMSE (horizontal, no alignment)", "m", geo_rmse, 5.0, "<="},
                                     {"keyframe-to-EXIF-GPS RMSE, all keyframes after Sim3", "m", all_rmse, 0, ""},

@@ -1,5 +1,7 @@
 #include "orbis/pipeline/Outputs.h"
 
+#include "orbis/core/Log.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -213,12 +215,19 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   nlohmann::json gnss_json = assist.json();
   gnss_json["label"] = gps_label;
   gnss_json["imu_label"] = imu_label;
+  std::optional<Eigen::Isometry3d> enu_from_world;  // the current map's geo-alignment (stereo: rigid)
   if (tracker && assist.hasFixes())
   {
     size_t geo_frames = 0;
     const auto alignments = writeGeo(out_dir, traj, frame_maps, kfs, current_map, tracker->atlas(), assist, system->backend(), &geo_frames);
     auto cur = alignments.find(current_map);
     if (cur != alignments.end()) gnss_json["alignment"] = alignmentJson(cur->second);
+    if (cur != alignments.end() && cur->second.valid && !mono) {
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.linear() = cur->second.R;
+      T.translation() = cur->second.t;
+      enu_from_world = T;
+    }
     nlohmann::json per_map = nlohmann::json::object();
     for (const auto& [m, a] : alignments) per_map[std::to_string(m)] = alignmentJson(a);
     gnss_json["alignments_per_map"] = per_map;
@@ -298,6 +307,20 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   if (tracker && !tracker->lastInitialisationFailure().empty())
     paper["last_initialisation_failure"] = tracker->lastInitialisationFailure();
   if (tracker) writeMapPoints((fs::path(out_dir) / "map_points.csv").string(), tracker->map());
+  // Dense maps of the current map, from its final (corrected) keyframe poses.
+  nlohmann::json maps_json = {{"enabled", false}};
+  if (tracker && system && system->mapBuilder()) {
+    Eigen::Isometry3d T_left_rect = Eigen::Isometry3d::Identity();
+    T_left_rect.linear() = rect.R_rect_left.transpose();
+    const auto frame = mapping::mapFrame(tracker->map(), rect.T_vehicle_left * T_left_rect, enu_from_world);
+    try {
+      maps_json = system->mapBuilder()->write(tracker->map(), frame, (fs::path(out_dir) / "map").string());
+    } catch (const std::exception& e) {  // the trajectories and statistics are kept either way
+      core::logWarn(std::string("maps not written: ") + e.what());
+      maps_json = {{"enabled", true}, {"error", e.what()}};
+    }
+  }
+  maps_json["count"] = s.maps;
   s.json = {{"rawlog", rawlog},
             {"gnss", gnss_json},
             {"gps_slam_metrics", paper},
@@ -315,7 +338,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
             {"keyframes_inserted", s.keyframes},
             {"keyframes_in_map", tracker ? tracker->map().keyframes().size() : 0},
             {"map_points", s.map_points},
-            {"maps", s.maps},
+            {"maps", maps_json},
             {"camera", {{"fx", rect.camera.fx}, {"fy", rect.camera.fy}, {"cx", rect.camera.cx}, {"cy", rect.camera.cy},
                         {"baseline_m", rect.camera.baseline_m}, {"width", rect.camera.width}, {"height", rect.camera.height},
                         {"rectified_here", rect.needed}}},

@@ -49,6 +49,10 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
   c.backend.loadAndValidate(doc);
   c.loop_closing.loadAndValidate(doc);
   c.imu.loadAndValidate(doc);
+  c.mapping.loadAndValidate(doc);
+  c.cloud.loadAndValidate(doc);
+  c.grid.loadAndValidate(doc);
+  c.octomap.loadAndValidate(doc);
   c.gnss.loadAndValidate(doc);
   c.sync.loadAndValidate(doc);
   c.vocabulary_path = c.run.vocabulary_file.empty() ? shipped_vocabulary

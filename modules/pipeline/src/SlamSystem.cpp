@@ -26,6 +26,12 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
     atlas_.subscribe([b = backend_.get()](const map::Event& e) { b->onEvent(e); });
     hub_.add(backend_.get());
   }
+  // Dense maps: each stereo keyframe's cloud once it is announced (the dispatcher's thread in
+  // real-time mode, off the tracker's).
+  if (cfg.mapping.enabled && !rect.camera.monocular()) {
+    mapper_ = std::make_unique<mapping::MapBuilder>(cfg.mapping, cfg.cloud, cfg.grid, cfg.octomap, rect.camera);
+    atlas_.subscribe([m = mapper_.get()](const map::Event& e) { m->onEvent(e); });
+  }
   if (attach) attach(*this);
   tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_);
   if (threaded_) {

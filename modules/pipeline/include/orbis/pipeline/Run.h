@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "orbis/backend/Backend.h"
+#include "orbis/mapping/MapBuilder.h"
 #include "orbis/core/Params.h"
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
@@ -46,6 +47,10 @@ struct RunConfig {
   backend::BackendParams backend;
   backend::LoopClosingParams loop_closing;
   inertial::ImuParams imu;
+  mapping::MappingParams mapping;
+  mapping::CloudParams cloud;
+  mapping::GridParams grid;
+  mapping::OctomapParams octomap;
   gnss::GnssParams gnss;
   SyncParams sync;
   std::string vocabulary_path;  ///< resolved from run.vocabulary_file; empty = none

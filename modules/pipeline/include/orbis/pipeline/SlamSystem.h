@@ -58,6 +58,8 @@ class SlamSystem {
   map::ConstraintHub& constraints() { return hub_; }
   /** The pose-graph back-end (null when [backend] enabled = false). */
   const backend::Backend* backend() const { return backend_.get(); }
+  /** The dense map builder (null when [mapping] enabled = false or the camera is monocular). */
+  const mapping::MapBuilder* mapBuilder() const { return mapper_.get(); }
 
  private:
   Rectification rect_;
@@ -68,6 +70,7 @@ class SlamSystem {
   map::KeyFramePriors local_ba_priors_;
   map::ConstraintHub hub_;
   std::unique_ptr<backend::Backend> backend_;
+  std::unique_ptr<mapping::MapBuilder> mapper_;
   Eigen::Vector3d antenna_camera_ = Eigen::Vector3d::Zero();
   bool threaded_ = false, finished_ = false;
 };

@@ -1,0 +1,108 @@
+/** \file MapBuilder.h
+ * The maps a user navigates with, built from the keyframe events of the Atlas: a dense stereo
+ * cloud per keyframe, kept in the keyframe's own frame (so that loop closures and GPS corrections
+ * re-pose it), and at the end of the run the assembled maps in a gravity-aligned map frame (ENU
+ * when the map is geo-referenced, else the vehicle frame of the first keyframe): coloured
+ * map/cloud.ply, the occupancy grid (map/grid.pgm + grid.yaml, map/grid.gridmap) and
+ * map/octomap.bt.
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "orbis/core/Params.h"
+#include "orbis/map/Events.h"
+#include "orbis/map/Map.h"
+#include "orbis/mapping/Cloud.h"
+#include "orbis/mapping/Grid.h"
+
+namespace orbis::mapping {
+
+struct MappingParams : core::ParamsBase<MappingParams> {
+  bool enabled = true;       ///< dense maps from stereo keyframes (a monocular run has none)
+  bool save_cloud = true;    ///< map/cloud.ply
+  std::string section() const override { return "mapping"; }
+  std::string description() const override { return "maps from the keyframes: dense cloud, occupancy grid, OctoMap (sections [cloud], [grid], [octomap])"; }
+  void describe(core::ParamTable& t) override;
+};
+
+struct OctomapParams : core::ParamsBase<OctomapParams> {
+  bool enabled = true;
+  double resolution_m = 0.2;  ///< 0.1 m costs about 7x the time of 0.2 m (ray casting)
+  double max_range_m = 15.0;  ///< rays longer than this are cut (OctoMap's maxrange)
+  std::string section() const override { return "octomap"; }
+  std::string description() const override { return "3D occupancy (OctoMap, map/octomap.bt)"; }
+  void describe(core::ParamTable& t) override;
+};
+
+/** Where the maps go: T_map_world takes the SLAM world (the frame of trajectory_tum.txt's
+ * rectified keyframe poses) into the gravity-aligned map frame; T_camera_vehicle places the
+ * vehicle frame (origin on the ground, z up) in the rectified camera frame, for the ground height
+ * under each keyframe. */
+struct MapFrame {
+  Eigen::Isometry3d T_map_world = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_camera_vehicle = Eigen::Isometry3d::Identity();
+  std::string name = "vehicle";  ///< "enu" or "vehicle" (the first keyframe's vehicle frame)
+};
+
+/** The map frame for a map: ENU through `enu_from_world` when given, else the vehicle frame of the
+ * map's first keyframe (`T_vehicle_camera`: the rectified camera on the vehicle). */
+MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, const std::optional<Eigen::Isometry3d>& enu_from_world);
+
+class MapBuilder {
+ public:
+  MapBuilder(const MappingParams& mapping, const CloudParams& cloud, const GridParams& grid, const OctomapParams& octomap,
+             const map::Camera& camera);
+  /** Atlas subscriber: computes the dense cloud of each new stereo keyframe. */
+  void onEvent(const map::Event& e);
+  /** Assembles map `m` (read after the run: no lock needed then) in `frame` and writes the files
+   * under `dir` (created). Returns the summary's "maps" object. */
+  nlohmann::json write(const map::Map& m, const MapFrame& frame, const std::string& dir) const;
+  size_t keyframeClouds() const;
+
+  /** The assembled cloud in the map frame with its ground labels, the grid (for tests and the
+   * bench). */
+  struct Assembled {
+    PointCloud cloud;
+    std::vector<bool> ground;
+    OccupancyGrid grid;
+    size_t points_before_voxel = 0, keyframes = 0;
+    size_t ground_points = 0, obstacle_points = 0;
+  };
+  Assembled assemble(const map::Map& m, const MapFrame& frame) const;
+
+ private:
+  struct KeyFrameCloud {
+    PointCloud cloud;                      ///< rectified camera frame of the keyframe
+    std::vector<Eigen::Vector3f> normals;  ///< same frame, towards the camera
+  };
+  /** A keyframe's cloud in the map frame with its labels, and its camera centre. */
+  struct Placed {
+    Eigen::Vector3d sensor;
+    std::vector<Eigen::Vector3f> xyz;
+    std::vector<bool> ground, obstacle;
+    const KeyFrameCloud* source = nullptr;
+  };
+  std::vector<Placed> place(const map::Map& m, const MapFrame& frame) const;
+  MappingParams mapping_;
+  CloudParams cloud_;
+  GridParams grid_;
+  OctomapParams octomap_;
+  map::Camera camera_;
+  mutable std::mutex mutex_;
+  std::map<std::pair<int, long>, KeyFrameCloud> clouds_;
+  std::vector<double> ms_per_keyframe_;
+  size_t raw_points_ = 0, voxel_points_ = 0, filtered_points_ = 0;
+};
+
+/** Binary little-endian PLY with x y z (float) and, when coloured, red green blue (uchar). */
+void writePly(const std::string& path, const PointCloud& cloud);
+
+}  // namespace orbis::mapping

@@ -1,0 +1,253 @@
+#include "orbis/mapping/MapBuilder.h"
+
+#include <octomap/OcTree.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "orbis/core/Error.h"
+#include "orbis/core/Log.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::mapping {
+
+void MappingParams::describe(core::ParamTable& t) {
+  t.add("enabled", enabled, "build dense maps from the stereo keyframes (map/ under the output folder; monocular runs have none)");
+  t.add("save_cloud", save_cloud, "write the assembled coloured cloud map/cloud.ply");
+}
+
+void OctomapParams::describe(core::ParamTable& t) {
+  t.add("enabled", enabled, "build the 3D occupancy map map/octomap.bt (OctoMap binary, octovis / octomap-tools)");
+  t.add("resolution_m", resolution_m, "OctoMap leaf size (0.1 m takes about 7x the time of 0.2 m: ray casting after the run)").range(0.01, 5);
+  t.add("max_range_m", max_range_m, "rays are cut at this length (OctoMap's maxrange)").min(0.1);
+}
+
+namespace {
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size() - 1) + 0.5))];
+}
+}  // namespace
+
+MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, const std::optional<Eigen::Isometry3d>& enu_from_world) {
+  MapFrame f;
+  f.T_camera_vehicle = T_vehicle_camera.inverse();
+  if (m.keyframes().empty()) return f;
+  // The first keyframe's vehicle frame (level: the vehicle stands on the ground at the start):
+  // T_world_vehicle = T_world_camera * T_camera_vehicle.
+  const Eigen::Isometry3d T_world_vehicle = m.keyFramePose(m.keyframes().begin()->first).inverse() * f.T_camera_vehicle;
+  const Eigen::Isometry3d T_level_world = T_world_vehicle.inverse();
+  f.T_map_world = T_level_world;
+  if (!enu_from_world) return f;
+  // Geo-referenced: heading and position from the GPS alignment, tilt from the level vehicle. A
+  // GPS alignment's roll and pitch are weak (vertical fixes are noisy, and on a straight road
+  // the roll about it is not observable at all), and a tilted map has no ground.
+  const Eigen::Vector3d forward_enu = enu_from_world->linear() * T_world_vehicle.linear().col(0);
+  const double yaw = std::atan2(forward_enu.y(), forward_enu.x());
+  Eigen::Isometry3d T_enu_level = Eigen::Isometry3d::Identity();
+  T_enu_level.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T_enu_level.translation() = *enu_from_world * T_world_vehicle.translation();
+  f.T_map_world = T_enu_level * T_level_world;
+  f.name = "enu";
+  return f;
+}
+
+MapBuilder::MapBuilder(const MappingParams& mapping, const CloudParams& cloud, const GridParams& grid, const OctomapParams& octomap,
+                       const map::Camera& camera)
+    : mapping_(mapping), cloud_(cloud), grid_(grid), octomap_(octomap), camera_(camera) {}
+
+void MapBuilder::onEvent(const map::Event& e) {
+  if (!mapping_.enabled || e.kind != map::EventKind::KeyFrameInserted || e.keyframes.empty()) return;
+  if (e.left.empty() || e.right.empty() || camera_.monocular()) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  KeyFrameCloud k;
+  const PointCloud raw = stereoCloud(e.left, e.right, camera_, cloud_);
+  const PointCloud voxel = voxelDownsample(raw, cloud_.voxel_m);
+  k.cloud = removeStatisticalOutliers(voxel, cloud_.outlier_k, cloud_.outlier_std, cloud_.neighbour_radius_m);
+  k.normals = estimateNormals(k.cloud, nearestNeighbours(k.cloud, cloud_.normal_k, cloud_.neighbour_radius_m), Eigen::Vector3f::Zero());
+  const double ms = msSince(t0);
+  std::lock_guard<std::mutex> lock(mutex_);
+  raw_points_ += raw.size();
+  voxel_points_ += voxel.size();
+  filtered_points_ += k.cloud.size();
+  ms_per_keyframe_.push_back(ms);
+  clouds_[{e.map, e.keyframes.front().id}] = std::move(k);
+}
+
+size_t MapBuilder::keyframeClouds() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return clouds_.size();
+}
+
+std::vector<MapBuilder::Placed> MapBuilder::place(const map::Map& m, const MapFrame& frame) const {
+  std::vector<Placed> out;
+  const Eigen::Vector3f up = Eigen::Vector3f::UnitZ();
+  const double cos_ground = std::cos(cloud_.ground_max_angle_deg * M_PI / 180);
+  for (const auto& [key, k] : clouds_) {
+    if (key.first != m.id() || !m.hasKeyFrame(key.second)) continue;
+    const Eigen::Isometry3d T_cw = m.keyFramePose(key.second);
+    if (!T_cw.matrix().allFinite()) continue;
+    const Eigen::Isometry3d T_map_cam = frame.T_map_world * T_cw.inverse();
+    // The ground under the keyframe: the vehicle frame's origin (MRPT: on the ground).
+    const double ground_z = (T_map_cam * frame.T_camera_vehicle).translation().z();
+    const Eigen::Matrix3f R = T_map_cam.linear().cast<float>();
+    const Eigen::Vector3f t = T_map_cam.translation().cast<float>();
+    Placed p;
+    p.sensor = T_map_cam.translation();
+    p.source = &k;
+    p.xyz.reserve(k.cloud.size());
+    p.ground.resize(k.cloud.size());
+    p.obstacle.resize(k.cloud.size());
+    for (size_t i = 0; i < k.cloud.size(); ++i) {
+      const Eigen::Vector3f x = R * k.cloud.xyz[i] + t;
+      const Eigen::Vector3f n = R * k.normals[i];
+      const double h = x.z() - ground_z;
+      const bool has_normal = k.normals[i].squaredNorm() > 0.5f;
+      p.ground[i] = has_normal && std::abs(n.dot(up)) >= cos_ground && h <= cloud_.ground_max_height_m;
+      p.obstacle[i] = !p.ground[i] && h >= grid_.min_obstacle_height_m && h <= grid_.max_obstacle_height_m;
+      p.xyz.push_back(x);
+    }
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+MapBuilder::Assembled MapBuilder::assemble(const map::Map& m, const MapFrame& frame) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Assembled a{PointCloud{}, {}, OccupancyGrid(grid_), 0, 0, 0, 0};
+  PointCloud ground, other;
+  for (const Placed& p : place(m, frame)) {
+    ++a.keyframes;
+    const bool colour = p.source->cloud.coloured();
+    std::vector<Eigen::Vector3f> grid_points;
+    std::vector<bool> grid_hit;
+    for (size_t i = 0; i < p.xyz.size(); ++i) {
+      PointCloud& dst = p.ground[i] ? ground : other;
+      dst.xyz.push_back(p.xyz[i]);
+      if (colour) dst.rgb.push_back(p.source->cloud.rgb[i]);
+      if (p.ground[i] || p.obstacle[i]) {
+        grid_points.push_back(p.xyz[i]);
+        grid_hit.push_back(p.obstacle[i]);
+      }
+    }
+    a.points_before_voxel += p.xyz.size();
+    if (grid_.enabled) a.grid.insert(p.sensor, grid_points, grid_hit);
+  }
+  // The assembled cloud, voxelised once more (overlapping keyframes), ground and the rest apart
+  // so that each voxel keeps its label.
+  ground = voxelDownsample(ground, cloud_.voxel_m);
+  other = voxelDownsample(other, cloud_.voxel_m);
+  a.ground_points = ground.size();
+  a.obstacle_points = other.size();
+  a.cloud = ground;
+  a.cloud.append(other);
+  a.ground.assign(ground.size(), true);
+  a.ground.resize(a.cloud.size(), false);
+  return a;
+}
+
+void writePly(const std::string& path, const PointCloud& cloud) {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) throw core::Error(path + ": cannot write");
+  out << "ply\nformat binary_little_endian 1.0\ncomment orbis dense map\nelement vertex " << cloud.size()
+      << "\nproperty float x\nproperty float y\nproperty float z\n";
+  if (cloud.coloured()) out << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+  out << "end_header\n";
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const float xyz[3] = {cloud.xyz[i].x(), cloud.xyz[i].y(), cloud.xyz[i].z()};
+    out.write(reinterpret_cast<const char*>(xyz), sizeof(xyz));  // x86 / ARM: little-endian
+    if (cloud.coloured()) out.write(reinterpret_cast<const char*>(cloud.rgb[i].data()), 3);
+  }
+  if (!out) throw core::Error(path + ": write failed");
+}
+
+nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const std::string& dir) const {
+  nlohmann::json j;
+  j["frame"] = frame.name;
+  {
+    // The map frame in the frame of trajectory_tum.txt (the SLAM world), row-major 4x4.
+    const Eigen::Matrix4d T = frame.T_map_world.inverse().matrix();
+    nlohmann::json rows = nlohmann::json::array();
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) rows.push_back(T(r, c));
+    j["T_trajectory_map"] = rows;
+  }
+  if (!mapping_.enabled) {
+    j["enabled"] = false;
+    return j;
+  }
+  j["enabled"] = true;
+  if (camera_.monocular()) {
+    j["note"] = "dense maps need a stereo camera";
+    return j;
+  }
+  fs::create_directories(dir);
+  const auto t0 = std::chrono::steady_clock::now();
+  const Assembled a = assemble(m, frame);
+  std::lock_guard<std::mutex> lock(mutex_);
+  nlohmann::json files = nlohmann::json::object();
+  auto size = [](const std::string& p) { return fs::exists(p) ? static_cast<double>(fs::file_size(p)) : 0.0; };
+  if (mapping_.save_cloud) {
+    const std::string ply = (fs::path(dir) / "cloud.ply").string();
+    writePly(ply, a.cloud);
+    files["cloud.ply"] = size(ply);
+  }
+  if (grid_.enabled) {
+    const std::string pgm = (fs::path(dir) / "grid.pgm").string(), yaml = (fs::path(dir) / "grid.yaml").string(),
+                      gm = (fs::path(dir) / "grid.gridmap").string();
+    a.grid.saveRos(pgm, yaml);
+    a.grid.saveMrpt(gm);
+    files["grid.pgm"] = size(pgm);
+    files["grid.yaml"] = size(yaml);
+    files["grid.gridmap"] = size(gm);
+    const auto c = a.grid.counts();
+    j["grid"] = {{"cell_m", grid_.cell_m},
+                 {"width", a.grid.width()},
+                 {"height", a.grid.height()},
+                 {"origin", {a.grid.origin().x(), a.grid.origin().y(), 0.0}},
+                 {"occupied_cells", c.occupied},
+                 {"free_cells", c.free},
+                 {"unknown_cells", c.unknown}};
+  }
+  if (octomap_.enabled) {
+    octomap::OcTree tree(octomap_.resolution_m);
+    for (const Placed& p : place(m, frame)) {
+      octomap::Pointcloud pc;
+      pc.reserve(p.xyz.size());
+      for (const auto& x : p.xyz) pc.push_back(x.x(), x.y(), x.z());
+      // discretize: one ray per end voxel (OctoMap's fast insertion of dense clouds).
+      tree.insertPointCloud(pc, octomap::point3d(static_cast<float>(p.sensor.x()), static_cast<float>(p.sensor.y()),
+                                                 static_cast<float>(p.sensor.z())),
+                            octomap_.max_range_m, false, true);
+    }
+    tree.updateInnerOccupancy();
+    const std::string bt = (fs::path(dir) / "octomap.bt").string();
+    if (!tree.writeBinary(bt)) throw core::Error(bt + ": cannot write");
+    files["octomap.bt"] = size(bt);
+    size_t occupied = 0;
+    for (auto it = tree.begin_leafs(); it != tree.end_leafs(); ++it) occupied += tree.isNodeOccupied(*it) ? 1 : 0;
+    j["octomap"] = {{"resolution_m", octomap_.resolution_m}, {"nodes", tree.size()}, {"leaves", tree.getNumLeafNodes()}, {"occupied_leaves", occupied}};
+  }
+  j["files"] = files;
+  j["keyframes"] = a.keyframes;
+  j["points"] = {{"stereo", raw_points_},
+                 {"after_voxel", voxel_points_},
+                 {"after_outlier_removal", filtered_points_},
+                 {"placed", a.points_before_voxel},
+                 {"map_after_voxel", a.cloud.size()},
+                 {"ground", a.ground_points},
+                 {"not_ground", a.obstacle_points}};
+  j["ms_per_keyframe"] = {{"median", percentile(ms_per_keyframe_, 0.5)}, {"p95", percentile(ms_per_keyframe_, 0.95)}};
+  j["ms_assemble_and_write"] = msSince(t0);
+  return j;
+}
+
+}  // namespace orbis::mapping

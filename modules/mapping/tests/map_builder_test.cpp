@@ -1,0 +1,187 @@
+#include <gtest/gtest.h>
+
+#include <mrpt/maps/CColouredPointsMap.h>
+#include <mrpt/maps/COccupancyGridMap2D.h>
+#include <octomap/OcTree.h>
+#include <opencv2/imgproc.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "orbis/map/Atlas.h"
+#include "orbis/mapping/MapBuilder.h"
+
+using namespace orbis;
+namespace fs = std::filesystem;
+
+namespace {
+map::Camera camera() {
+  map::Camera c;
+  c.fx = c.fy = 400, c.cx = 159.5, c.cy = 119.5, c.baseline_m = 0.2, c.width = 320, c.height = 240;
+  return c;
+}
+
+/** A textured wall 5 m ahead (constant disparity 400 * 0.2 / 5 = 16 px), colour left image. */
+void wallPair(cv::Mat& left, cv::Mat& right) {
+  cv::Mat grey(240, 320, CV_8UC1);
+  cv::RNG rng(11);
+  rng.fill(grey, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(grey, grey, cv::Size(3, 3), 0.8);
+  cv::cvtColor(grey, left, cv::COLOR_GRAY2BGR);
+  right = cv::Mat::zeros(grey.size(), grey.type());
+  grey(cv::Rect(16, 0, grey.cols - 16, grey.rows)).copyTo(right(cv::Rect(0, 0, grey.cols - 16, grey.rows)));
+}
+
+map::Frame keyframe(long id, const Eigen::Isometry3d& T_wc) {
+  map::Frame f;
+  f.id = id;
+  f.time_s = id;
+  f.features.descriptors = cv::Mat::zeros(0, 32, CV_8U);
+  f.T_cw = T_wc.inverse();
+  f.has_pose = true;
+  return f;
+}
+
+struct Scene {
+  map::Atlas atlas;
+  int m = atlas.createMap();
+  long kf = -1;
+  mapping::MappingParams mp;
+  mapping::CloudParams cp;
+  mapping::GridParams gp;
+  mapping::OctomapParams op;
+  Scene() {
+    cp.outlier_k = 10;
+    cp.decimation = 1;
+    kf = atlas.write(m)->addKeyFrame(keyframe(0, Eigen::Isometry3d::Identity()));
+  }
+  map::Event inserted() const {
+    map::Event e;
+    e.kind = map::EventKind::KeyFrameInserted;
+    e.map = m;
+    e.keyframes.push_back({kf, 0, 0.0, Eigen::Isometry3d::Identity()});
+    wallPair(e.left, e.right);
+    return e;
+  }
+};
+
+/** The camera on the vehicle: 1.5 m above the ground, looking along the vehicle's x. */
+Eigen::Isometry3d vehicleCamera() {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;  // camera z -> vehicle x, camera x -> -y, camera y -> -z
+  T.translation() = Eigen::Vector3d(0, 0, 1.5);
+  return T;
+}
+}  // namespace
+
+TEST(MapBuilder, AWallAheadIsAnObstacleInEveryMapFile) {
+  Scene s;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, camera());
+  b.onEvent(s.inserted());
+  ASSERT_EQ(b.keyframeClouds(), 1u);
+  const fs::path dir = fs::temp_directory_path() / "orbis_map_builder_test";
+  fs::remove_all(dir);
+  const auto frame = mapping::mapFrame(*s.atlas.read(s.m), vehicleCamera(), std::nullopt);
+  EXPECT_EQ(frame.name, "vehicle");
+  nlohmann::json j;
+  {
+    auto r = s.atlas.read(s.m);
+    j = b.write(*r, frame, dir.string());
+  }
+  // The wall is 5 m ahead of the vehicle (x), 1.5 m (camera height) around its centre line.
+  const auto a = b.assemble(*s.atlas.read(s.m), frame);
+  ASSERT_GT(a.cloud.size(), 500u);
+  double mean_x = 0;
+  for (const auto& p : a.cloud.xyz) mean_x += p.x();
+  EXPECT_NEAR(mean_x / static_cast<double>(a.cloud.size()), 5.0, 0.05);
+  EXPECT_EQ(a.ground_points, 0u);  // a vertical wall
+  EXPECT_GT(j["grid"]["occupied_cells"].get<int>(), 10);
+  EXPECT_GT(j["grid"]["free_cells"].get<int>(), 100);
+  // T_trajectory_map: the vehicle frame in the trajectory (camera) frame.
+  const auto& T = j["T_trajectory_map"];
+  ASSERT_EQ(T.size(), 16u);
+  const Eigen::Isometry3d expect = vehicleCamera().inverse();
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) EXPECT_NEAR(T[static_cast<size_t>(4 * r + c)].get<double>(), expect.matrix()(r, c), 1e-9);
+  // grid.yaml through MRPT's map_server loader: occupied at the wall, free before it.
+  mrpt::maps::COccupancyGridMap2D g;
+  ASSERT_TRUE(g.loadFromROSMapServerYAML((dir / "grid.yaml").string()));
+  EXPECT_LT(g.getPos(5.0f, 0.0f), 0.3f);
+  EXPECT_GT(g.getPos(2.5f, 0.0f), 0.6f);
+  // octomap.bt through OctoMap: occupied at the wall, free on the way.
+  octomap::OcTree tree(0.1);
+  ASSERT_TRUE(tree.readBinary((dir / "octomap.bt").string()));
+  const auto* wall = tree.search(5.0, 0.0, 1.5);
+  ASSERT_NE(wall, nullptr);
+  EXPECT_TRUE(tree.isNodeOccupied(wall));
+  const auto* before = tree.search(2.5, 0.0, 1.5);
+  ASSERT_NE(before, nullptr);
+  EXPECT_FALSE(tree.isNodeOccupied(before));
+  // cloud.ply: a binary PLY header with colour, and as many vertices as the summary says.
+  std::ifstream ply(dir / "cloud.ply", std::ios::binary);
+  std::string line, header;
+  while (std::getline(ply, line) && line != "end_header") header += line + "\n";
+  EXPECT_NE(header.find("format binary_little_endian 1.0"), std::string::npos);
+  EXPECT_NE(header.find("element vertex " + std::to_string(j["points"]["map_after_voxel"].get<size_t>())), std::string::npos);
+  EXPECT_NE(header.find("property uchar red"), std::string::npos);
+  const auto start = ply.tellg();
+  ply.seekg(0, std::ios::end);
+  EXPECT_EQ(static_cast<size_t>(ply.tellg() - start), 15 * j["points"]["map_after_voxel"].get<size_t>());
+  fs::remove_all(dir);
+}
+
+TEST(MapBuilder, MapsFollowACorrectedKeyFramePose) {
+  Scene s;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, camera());
+  b.onEvent(s.inserted());
+  const auto frame = mapping::mapFrame(*s.atlas.read(s.m), vehicleCamera(), std::nullopt);
+  const auto before = b.assemble(*s.atlas.read(s.m), frame);
+  // A correction moves the keyframe 2 m to the vehicle's left (camera -x) after its cloud was made.
+  map::PoseCorrection c;
+  c.map = s.m;
+  c.base_generation = s.atlas.read(s.m)->generation();
+  map::PoseCorrection::Entry en;
+  en.T_cw_base = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
+  T_wc.translation() = Eigen::Vector3d(-2, 0, 0);
+  en.T_cw = T_wc.inverse();
+  c.keyframes[s.kf] = en;
+  ASSERT_TRUE(s.atlas.apply(c).applied);
+  // The same map frame (the first keyframe's vehicle frame before the correction).
+  const auto after = b.assemble(*s.atlas.read(s.m), frame);
+  ASSERT_EQ(before.cloud.size(), after.cloud.size());
+  double dy = 0;
+  for (size_t i = 0; i < after.cloud.size(); ++i) dy += after.cloud.xyz[i].y() - before.cloud.xyz[i].y();
+  EXPECT_NEAR(dy / static_cast<double>(after.cloud.size()), 2.0, 1e-3);
+}
+
+TEST(MapBuilder, GeoReferencedMapsTakeHeadingFromGpsAndTiltFromTheVehicle) {
+  Scene s;
+  // ENU alignment: a 30 degree heading, 100 m east, with a 3 degree roll error about the path.
+  Eigen::Isometry3d enu = Eigen::Isometry3d::Identity();
+  const Eigen::Matrix3d R_enu_vehicle = Eigen::AngleAxisd(30 * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                                        Eigen::AngleAxisd(3 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  enu.linear() = R_enu_vehicle * vehicleCamera().linear();
+  enu.translation() = Eigen::Vector3d(100, 0, 0);
+  const auto f = mapping::mapFrame(*s.atlas.read(s.m), vehicleCamera(), enu);
+  EXPECT_EQ(f.name, "enu");
+  // The vehicle's up stays up; its forward is 30 degrees from east; its origin is where GPS puts it.
+  const Eigen::Isometry3d T_map_vehicle = f.T_map_world * vehicleCamera().inverse();
+  EXPECT_TRUE((T_map_vehicle.linear() * Eigen::Vector3d::UnitZ()).isApprox(Eigen::Vector3d::UnitZ(), 1e-9));
+  const Eigen::Vector3d fwd = T_map_vehicle.linear() * Eigen::Vector3d::UnitX();
+  EXPECT_NEAR(std::atan2(fwd.y(), fwd.x()) * 180 / M_PI, 30.0, 1e-6);
+  EXPECT_TRUE(T_map_vehicle.translation().isApprox(enu * vehicleCamera().inverse().translation(), 1e-9));
+}
+
+TEST(MapBuilder, MonocularAndDisabledRunsWriteNoMaps) {
+  Scene s;
+  map::Camera mono = camera();
+  mono.baseline_m = 0;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, mono);
+  b.onEvent(s.inserted());
+  EXPECT_EQ(b.keyframeClouds(), 0u);
+  const fs::path dir = fs::temp_directory_path() / "orbis_map_builder_mono";
+  const auto j = b.write(*s.atlas.read(s.m), mapping::MapFrame{}, dir.string());
+  EXPECT_FALSE(fs::exists(dir));
+  EXPECT_TRUE(j.contains("note"));
+}
