@@ -93,5 +93,6 @@ inline nlohmann::json evalJson(const std::string& gt, const std::string& est) {
 
 inline bool haveRawlogEdit() { return run("command -v rawlog-edit").rc == 0; }
 inline bool haveGraphSlam() { return run("command -v graph-slam").rc == 0; }
+inline bool haveTool(const std::string& name) { return run("command -v " + name).rc == 0; }
 
 }  // namespace orbis::test

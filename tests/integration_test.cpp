@@ -361,3 +361,52 @@ TEST(Cli, LoopClosingOnARevisitedBlock) {
   ASSERT_EQ(info.rc, 0) << info.output;
   EXPECT_NE(info.output.find("Nodes count (in VERTEX2/3 entries) : " + std::to_string(vertices)), std::string::npos) << info.output;
 }
+
+TEST(Cli, DenseMapsOpenInTheirOwnTools) {
+  // 10 s of the simulated city street with GPS: the maps land in ENU under run/map/.
+  test::TempDir d("maps");
+  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                           d / "car.rawlog --set sim.duration_s=10");
+  ASSERT_EQ(s.rc, 0) << s.output;
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "run").rc, 0);
+  const auto j = nlohmann::json::parse(std::ifstream(d / "run/summary.json"))["maps"];
+  ASSERT_TRUE(j["enabled"].get<bool>()) << j.dump(1);
+  EXPECT_EQ(j["frame"].get<std::string>(), "enu");
+  EXPECT_EQ(j["count"].get<int>(), 1);
+  EXPECT_GT(j["keyframes"].get<int>(), 10);
+  EXPECT_GT(j["grid"]["occupied_cells"].get<int>(), 100);
+  EXPECT_GT(j["grid"]["free_cells"].get<int>(), j["grid"]["occupied_cells"].get<int>());  // the street before the facades
+  EXPECT_GT(j["points"]["ground"].get<int>(), 1000);      // the street
+  EXPECT_GT(j["points"]["not_ground"].get<int>(), 1000);  // the facades
+  EXPECT_LT(j["points"]["after_outlier_removal"].get<int>(), j["points"]["after_voxel"].get<int>());
+  // T_trajectory_map is a rigid transform.
+  Eigen::Matrix4d T;
+  for (int k = 0; k < 16; ++k) T(k / 4, k % 4) = j["T_trajectory_map"][static_cast<size_t>(k)].get<double>();
+  EXPECT_LT((T.topLeftCorner<3, 3>().transpose() * T.topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm(), 1e-9);
+  EXPECT_EQ(T.row(3), Eigen::RowVector4d(0, 0, 0, 1));
+  for (const std::string f : {"cloud.ply", "grid.pgm", "grid.yaml", "grid.gridmap", "octomap.bt"})
+    EXPECT_TRUE(fs::exists(d.path / "run/map" / f)) << f;
+  // Each file through its own ecosystem's tool (Debian packages mrpt-apps, octomap-tools, pcl-tools).
+  if (test::haveTool("ros-map-yaml2mrpt")) {
+    const auto r = test::run("cd " + d / "run/map" + " && ros-map-yaml2mrpt -w -i grid.yaml");
+    EXPECT_EQ(r.rc, 0) << r.output;
+    EXPECT_NE(r.output.find("All done"), std::string::npos) << r.output;
+  } else {
+    std::cerr << "SKIPPED (loudly): ros-map-yaml2mrpt is not installed (Debian package mrpt-apps); grid.yaml not read back\n";
+  }
+  if (test::haveTool("convert_octree")) {
+    const auto r = test::run("convert_octree " + d / "run/map/octomap.bt" + " " + d / "run/map/octomap.ot");
+    EXPECT_EQ(r.rc, 0) << r.output;
+    EXPECT_NE(r.output.find("Reading binary octree type OcTree"), std::string::npos) << r.output;
+  } else {
+    std::cerr << "SKIPPED (loudly): convert_octree is not installed (Debian package octomap-tools); octomap.bt not read back\n";
+  }
+  if (test::haveTool("pcl_ply2pcd")) {
+    const auto r = test::run("pcl_ply2pcd " + d / "run/map/cloud.ply" + " " + d / "run/map/cloud.pcd");
+    EXPECT_EQ(r.rc, 0) << r.output;
+    EXPECT_NE(r.output.find(std::to_string(j["points"]["map_after_voxel"].get<size_t>()) + " points"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("x y z rgb"), std::string::npos) << r.output;
+  } else {
+    std::cerr << "SKIPPED (loudly): pcl_ply2pcd is not installed (Debian package pcl-tools); cloud.ply not read back\n";
+  }
+}

@@ -1,5 +1,6 @@
 #include "orbis/bench/Bench.h"
 
+#include <mrpt/maps/COccupancyGridMap2D.h>
 #include <mrpt/obs/CObservationGPS.h>
 #include <mrpt/obs/CObservationImage.h>
 #include <opencv2/imgproc.hpp>
@@ -482,6 +483,102 @@ std::vector<Metric> backendOverheadCase(const Options& o, const fs::path& w) {
           {"graph solves in the run", "", solves, 0, ""}};
 }
 
+/** The run's 2D occupancy grid against the simulator's obstacle footprints: both in the simulated
+ * world through the run's own frames (grid.yaml in the map frame, summary.json's
+ * T_trajectory_map, and the trajectory aligned to the truth by SE(3) Umeyama). Precision: Orbis's
+ * occupied cells within `tol_m` of a footprint; recall: points of the footprints' outlines every
+ * 5 cm that Orbis observed (a known cell within tol_m) with an occupied cell within tol_m. */
+std::vector<Metric> mapAccuracyCase(const Options& o, const fs::path& w, const std::string& sim_ini, const std::string& sim_extra,
+                                    const std::string& run_ini, const std::string& what) {
+  sim::SimConfig c;
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/" + sim_ini);
+  doc.merge(core::IniDocument::parse(sim_extra, "bench"));
+  c.load(doc);
+  const std::string rawlog = (w / "sim.rawlog").string();
+  sim::simulate(c, rawlog);
+  const sim::World world = sim::buildWorld(c);
+  const auto s = pipeline::run(runConfig(o, run_ini), rawlog, (w / "run").string());
+  const auto& mj = s.json["maps"];
+  if (!mj.value("enabled", false) || !mj.contains("grid")) throw core::Error("map accuracy: the run wrote no grid");
+  Eigen::Matrix4d T_traj_map;
+  for (int k = 0; k < 16; ++k) T_traj_map(k / 4, k % 4) = mj["T_trajectory_map"][static_cast<size_t>(k)].get<double>();
+  const auto gt = io::readTrajectory((w / "sim_gt_camera.tum").string());
+  const auto est = io::readTum((w / "run" / "trajectory_tum.txt").string());
+  const auto matches = eval::associate(gt, est, 0.01);
+  std::vector<Eigen::Vector3d> src, dst;
+  for (const auto& [gi, ei] : matches) {
+    src.push_back(est[ei].pose.translation());
+    dst.push_back(gt[gi].pose.translation());
+  }
+  if (src.size() < 10) throw core::Error("map accuracy: too few trajectory matches");
+  const core::Sim3 A = core::umeyama(src, dst, false);
+  Eigen::Isometry3d T_gt_traj = Eigen::Isometry3d::Identity();
+  T_gt_traj.linear() = A.R;
+  T_gt_traj.translation() = A.t;
+  const Eigen::Isometry3d T_gt_map = T_gt_traj * Eigen::Isometry3d(T_traj_map);
+  mrpt::maps::COccupancyGridMap2D g;
+  if (!g.loadFromROSMapServerYAML((w / "run" / "map" / "grid.yaml").string())) throw core::Error("map accuracy: grid.yaml not read");
+  const double tol = 0.2, res = g.getResolution();
+  auto rectDist = [](const sim::Footprint& f, double x, double y) {
+    const double dx = std::max({f.x0 - x, 0.0, x - f.x1}), dy = std::max({f.y0 - y, 0.0, y - f.y1});
+    return std::hypot(dx, dy);
+  };
+  // Orbis occupied and known cells, in the truth's frame.
+  std::vector<Eigen::Vector2d> occupied_gt;
+  size_t precise = 0;
+  for (unsigned cy = 0; cy < g.getSizeY(); ++cy)
+    for (unsigned cx = 0; cx < g.getSizeX(); ++cx) {
+      if (g.getCell(static_cast<int>(cx), static_cast<int>(cy)) > 0.35f) continue;
+      const Eigen::Vector3d pm(g.idx2x(static_cast<int>(cx)), g.idx2y(static_cast<int>(cy)), 0);
+      const Eigen::Vector3d pg = T_gt_map * pm;
+      occupied_gt.emplace_back(pg.x(), pg.y());
+      double best = 1e9;
+      for (const auto& f : world.footprints) best = std::min(best, rectDist(f, pg.x(), pg.y()));
+      precise += best <= tol;
+    }
+  const Eigen::Isometry3d T_map_gt = T_gt_map.inverse();
+  auto knownNear = [&](const Eigen::Vector2d& pg) {
+    const Eigen::Vector3d pm = T_map_gt * Eigen::Vector3d(pg.x(), pg.y(), 0);
+    const int r = static_cast<int>(std::ceil(tol / res));
+    const int cx = g.x2idx(pm.x()), cy = g.y2idx(pm.y());
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) {
+        const int x = cx + dx, y = cy + dy;
+        if (x < 0 || y < 0 || x >= static_cast<int>(g.getSizeX()) || y >= static_cast<int>(g.getSizeY())) continue;
+        const float pf = g.getCell(x, y);
+        if (std::abs(pf - 0.5f) > 0.15f) return true;
+      }
+    return false;
+  };
+  size_t observed = 0, recalled = 0;
+  for (const auto& f : world.footprints) {
+    std::vector<Eigen::Vector2d> outline;
+    for (double x = f.x0; x <= f.x1; x += 0.05) outline.emplace_back(x, f.y0), outline.emplace_back(x, f.y1);
+    for (double y = f.y0; y <= f.y1; y += 0.05) outline.emplace_back(f.x0, y), outline.emplace_back(f.x1, y);
+    for (const auto& p : outline) {
+      if (!knownNear(p)) continue;
+      ++observed;
+      for (const auto& q : occupied_gt)
+        if ((q - p).norm() <= tol) {
+          ++recalled;
+          break;
+        }
+    }
+  }
+  const double precision = occupied_gt.empty() ? 0 : 100.0 * precise / occupied_gt.size();
+  const double recall = observed ? 100.0 * recalled / observed : 0;
+  return {{what + ": Orbis occupied cells within 0.2 m of a true obstacle", "%", precision, 90, ">="},
+          {what + ": observed true obstacle outline within 0.2 m of an Orbis occupied cell", "%", recall, 90, ">="},
+          {"occupied cells", "", static_cast<double>(occupied_gt.size()), 0, ""},
+          {"observed outline points (5 cm)", "", static_cast<double>(observed), 0, ""},
+          {"free cells", "", mj["grid"]["free_cells"].get<double>(), 0, ""},
+          {"map keyframes", "", mj["keyframes"].get<double>(), 0, ""},
+          {"mapping ms per keyframe, median", "ms", mj["ms_per_keyframe"]["median"].get<double>(), 0, ""},
+          {"mapping ms per keyframe, p95", "ms", mj["ms_per_keyframe"]["p95"].get<double>(), 0, ""},
+          {"assembling and writing the maps", "ms", mj["ms_assemble_and_write"].get<double>(), 0, ""},
+          {"ATE of the run (SE3)", "m", eval::computeApe(gt, est, matches, "se3").translation_m.rmse, 0, ""}};
+}
+
 /** Top-1 place recognition: each query's best database match is correct within `radius_m`.
  * Returns precision at no threshold (= recall) and precision/recall at the median best score. */
 std::vector<Metric> placeRecognition(const std::string& name, const std::vector<features::BowVector>& db,
@@ -550,6 +647,10 @@ std::vector<Case> cases(const Options& o) {
        [o](const fs::path& w) { return imuCase(o, w); }},
       {"backend-overhead", "car sample, 60 s with GPS, --threads 2: tracking time with the back-end on vs off",
        [o](const fs::path& w) { return backendOverheadCase(o, w); }},
+      {"maps-street", "simulated city street, 60 s with GPS: the occupancy grid against the true obstacles",
+       [o](const fs::path& w) { return mapAccuracyCase(o, w, "car_stereo_gps.ini", "[sim]\nduration_s = 60\n", "sim_car_stereo.ini", "street"); }},
+      {"maps-orchard", "simulated orchard, 90 s with IMU: the occupancy grid against the true trunks and canopies",
+       [o](const fs::path& w) { return mapAccuracyCase(o, w, "orchard_stereo_imu.ini", "[sim]\nduration_s = 90\n", "sim_car_stereo_nogps.ini", "orchard"); }},
       {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
        [](const fs::path&) { return poseGraphCase(); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",

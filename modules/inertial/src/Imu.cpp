@@ -10,7 +10,7 @@ void ImuParams::describe(core::ParamTable& t) {
   t.add("sync_mode", sync_mode, "the IMU reading at a frame time: interpolate between the samples around it, or the nearest sample").oneOf({"interpolate", "nearest"});
   t.add("sync_tolerance_s", sync_tolerance_s, "nearest sample: largest distance to the frame time (orchard paper: 1 ms)").min(0);
   t.add("gyro_motion_model", gyro_motion_model, "the gyro-integrated rotation since the last frame replaces the motion model's rotation (fast turns)");
-  t.add("gravity_priors", gravity_priors, "gravity from the accelerometer at each keyframe as a roll/pitch prior in the pose graph");
+  t.add("gravity_priors", gravity_priors, "gravity from the accelerometer at each keyframe as a roll/pitch prior in the pose graph and in local bundle adjustment (off: measured harmful on the simulated city, doc/backend.md)");
   t.add("gravity_sigma_deg", gravity_sigma_deg, "standard deviation of a gravity prior").min(1e-3);
   t.add("gravity_max_deviation_m_s2", gravity_max_deviation_m_s2, "skip keyframes whose gravity estimate differs from 1 g by more").min(0);
   t.add("gravity_max_accel_m_s2", gravity_max_accel_m_s2, "skip keyframes whose velocity (keyframe centres over the window before and after) changes faster: the accelerometer measures acceleration minus gravity").min(0);
