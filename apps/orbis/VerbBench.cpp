@@ -78,10 +78,17 @@ Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
   cmd->add_flag("--keep", o->keep, "keep the generated data under <out>/work");
   cmd->add_option("--repeats", o->repeats, "interleaved repeats (A, B, A, B, ...) for timing ratios")->check(CLI::PositiveNumber);
   addCommonOptions(cmd, common);
-  return [o]() {
+  return [o, &common]() {
     bench::Options options = bench::defaultOptions();
     options.vocabulary = shippedVocabulary();
     options.repeats = o->repeats;
+    // --set section.key=value: merged into every run configuration of the cases.
+    for (const auto& ov : common.overrides) {
+      const auto eq = ov.find('='), dot = ov.find('.');
+      if (eq == std::string::npos || dot == std::string::npos || dot > eq)
+        throw core::ConfigError("bench: --set expects section.key=value, got '" + ov + "'");
+      options.run_overrides += "[" + ov.substr(0, dot) + "]\n" + ov.substr(dot + 1, eq - dot - 1) + " = " + ov.substr(eq + 1) + "\n";
+    }
     const auto all = bench::cases(options);
     if (o->list) {
       for (const auto& c : all) std::printf("%-20s %s\n", c.name.c_str(), c.description.c_str());

@@ -83,6 +83,7 @@ std::vector<Metric> simulateCase(const std::string& ini_text, const fs::path& wo
 pipeline::RunConfig runConfig(const Options& o, const std::string& share_ini, const std::string& extra = "") {
   auto doc = core::IniDocument::loadFile(o.source_dir + "/share/orbis/config/" + share_ini);
   if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
+  if (!o.run_overrides.empty()) doc.merge(core::IniDocument::parse(o.run_overrides, "--set"));
   return pipeline::RunConfig::load(doc, o.vocabulary);
 }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -82,6 +83,25 @@ void MapBuilder::onEvent(const map::Event& e) {
   clouds_[{e.map, e.keyframes.front().id}] = std::move(k);
 }
 
+void MapBuilder::addScan(double time_s, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& points) {
+  if (!mapping_.enabled) return;
+  Scan sc;
+  sc.time_s = time_s;
+  sc.T_vehicle_sensor = T_vehicle_sensor;
+  PointCloud raw;
+  raw.xyz.reserve(points.size());
+  for (const auto& p : points)
+    if (p.allFinite() && p.norm() >= cloud_.min_depth_m && p.norm() <= std::max(cloud_.max_depth_m, grid_.max_range_m)) raw.xyz.push_back(p);
+  sc.cloud = voxelDownsample(raw, cloud_.voxel_m);
+  std::lock_guard<std::mutex> lock(mutex_);
+  scans_.push_back(std::move(sc));
+}
+
+size_t MapBuilder::scans() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return scans_.size();
+}
+
 size_t MapBuilder::keyframeClouds() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return clouds_.size();
@@ -117,6 +137,32 @@ std::vector<MapBuilder::Placed> MapBuilder::place(const map::Map& m, const MapFr
     }
     out.push_back(std::move(p));
   }
+  // LiDAR scans through the vehicle's visual pose at their time; ground by height alone (a
+  // scan's rings are too sparse for normals): at most ground_max_height_m above the ground under
+  // the vehicle.
+  scans_placed_ = 0;
+  if (vehicle_at_)
+    for (const Scan& sc : scans_) {
+      const auto T_world_vehicle = vehicle_at_(sc.time_s);
+      if (!T_world_vehicle) continue;
+      const Eigen::Isometry3d T_map_vehicle = frame.T_map_world * *T_world_vehicle;
+      const Eigen::Isometry3d T_map_sensor = T_map_vehicle * sc.T_vehicle_sensor;
+      const double ground_z = T_map_vehicle.translation().z();
+      const Eigen::Matrix3f R = T_map_sensor.linear().cast<float>();
+      const Eigen::Vector3f t = T_map_sensor.translation().cast<float>();
+      Placed p;
+      p.sensor = T_map_sensor.translation();
+      p.xyz.reserve(sc.cloud.size());
+      for (const auto& x : sc.cloud.xyz) {
+        const Eigen::Vector3f y = R * x + t;
+        const double h = y.z() - ground_z;
+        p.xyz.push_back(y);
+        p.ground.push_back(h <= cloud_.ground_max_height_m);
+        p.obstacle.push_back(h > cloud_.ground_max_height_m && h >= grid_.min_obstacle_height_m && h <= grid_.max_obstacle_height_m);
+      }
+      ++scans_placed_;
+      out.push_back(std::move(p));
+    }
   return out;
 }
 
@@ -125,14 +171,17 @@ MapBuilder::Assembled MapBuilder::assemble(const map::Map& m, const MapFrame& fr
   Assembled a{PointCloud{}, {}, OccupancyGrid(grid_), 0, 0, 0, 0};
   PointCloud ground, other;
   for (const Placed& p : place(m, frame)) {
-    ++a.keyframes;
-    const bool colour = p.source->cloud.coloured();
+    if (p.source) ++a.keyframes;
+    else ++a.scans;
+    const bool colour = p.source && p.source->cloud.coloured();
     std::vector<Eigen::Vector3f> grid_points;
     std::vector<bool> grid_hit;
     for (size_t i = 0; i < p.xyz.size(); ++i) {
       PointCloud& dst = p.ground[i] ? ground : other;
       dst.xyz.push_back(p.xyz[i]);
+      // A coloured cloud stays coloured: LiDAR points (no colour) take a neutral grey.
       if (colour) dst.rgb.push_back(p.source->cloud.rgb[i]);
+      else if (!scans_.empty() && mapping_.enabled && cloud_.colour) dst.rgb.push_back({160, 160, 160});
       if (p.ground[i] || p.obstacle[i]) {
         grid_points.push_back(p.xyz[i]);
         grid_hit.push_back(p.obstacle[i]);
@@ -238,6 +287,7 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
   }
   j["files"] = files;
   j["keyframes"] = a.keyframes;
+  j["lidar_scans"] = {{"received", scans_.size()}, {"placed", a.scans}};
   j["points"] = {{"stereo", raw_points_},
                  {"after_voxel", voxel_points_},
                  {"after_outlier_removal", filtered_points_},

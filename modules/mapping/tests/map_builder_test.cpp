@@ -185,3 +185,42 @@ TEST(MapBuilder, MonocularAndDisabledRunsWriteNoMaps) {
   EXPECT_FALSE(fs::exists(dir));
   EXPECT_TRUE(j.contains("note"));
 }
+
+TEST(MapBuilder, LidarScansArePlacedByTheVehiclesVisualPose) {
+  Scene s;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, camera());
+  // A scan of a wall 5 m ahead of a LiDAR mounted 0.5 m forward and 1.9 m up on the vehicle.
+  Eigen::Isometry3d T_vehicle_lidar = Eigen::Isometry3d::Identity();
+  T_vehicle_lidar.translation() = Eigen::Vector3d(0.5, 0, 1.9);
+  std::vector<Eigen::Vector3f> wall;
+  for (float y = -2; y <= 2; y += 0.02f)
+    for (float z = -1.9f; z <= 0.5f; z += 0.05f) wall.emplace_back(5.0f, y, z);  // from the ground up
+  b.addScan(10.0, T_vehicle_lidar, wall);
+  b.addScan(99.0, T_vehicle_lidar, wall);  // a time without a visual pose: not placed
+  ASSERT_EQ(b.scans(), 2u);
+  // The vehicle 3 m along its x at t = 10 (the map frame is its frame at the first keyframe).
+  // The keyframe's camera is the world origin: T_world_vehicle0 = T_world_camera * T_camera_vehicle.
+  const Eigen::Isometry3d T_world_vehicle0 = vehicleCamera().inverse();
+  b.setVehiclePoses([&](double t) -> std::optional<Eigen::Isometry3d> {
+    if (t > 20) return std::nullopt;
+    Eigen::Isometry3d T = T_world_vehicle0;
+    T.translate(Eigen::Vector3d(3, 0, 0));
+    return T;
+  });
+  const auto frame = mapping::mapFrame(*s.atlas.read(s.m), vehicleCamera(), std::nullopt);
+  const auto a = b.assemble(*s.atlas.read(s.m), frame);
+  EXPECT_EQ(a.scans, 1u);
+  EXPECT_EQ(a.keyframes, 0u);
+  size_t at_wall = 0, ground = 0;
+  for (size_t i = 0; i < a.cloud.size(); ++i) {
+    at_wall += std::abs(a.cloud.xyz[i].x() - 8.5f) < 0.03f;
+    ground += a.ground[i];
+  }
+  EXPECT_EQ(at_wall, a.cloud.size());
+  EXPECT_GT(ground, 0u);  // the wall's foot, at most ground_max_height_m above the ground
+  const double c = a.grid.cellSize();
+  EXPECT_EQ(a.grid.state(static_cast<int>(std::floor((8.5 - a.grid.origin().x()) / c)), static_cast<int>(std::floor((0.0 - a.grid.origin().y()) / c))),
+            mapping::OccupancyGrid::State::Occupied);
+  EXPECT_EQ(a.grid.state(static_cast<int>(std::floor((6.0 - a.grid.origin().x()) / c)), static_cast<int>(std::floor((0.0 - a.grid.origin().y()) / c))),
+            mapping::OccupancyGrid::State::Free);
+}

@@ -1,6 +1,13 @@
 #include "orbis/pipeline/Outputs.h"
 
 #include "orbis/core/Log.h"
+#include "orbis/io/PoseConversions.h"
+#include "orbis/io/Rawlog.h"
+#include "orbis/io/Time.h"
+
+#include <mrpt/obs/CObservation3DRangeScan.h>
+#include <mrpt/obs/CObservationPointCloud.h>
+#include <mrpt/maps/CPointsMap.h>
 
 #include <algorithm>
 #include <cmath>
@@ -312,6 +319,55 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   if (tracker && system && system->mapBuilder()) {
     Eigen::Isometry3d T_left_rect = Eigen::Isometry3d::Identity();
     T_left_rect.linear() = rect.R_rect_left.transpose();
+    if (!ctx.lidar_label.empty()) {
+      // LiDAR scans placed by the vehicle's visual pose at their time: the current map's tracked
+      // frames (final poses), interpolated between two frames at most 0.5 s apart.
+      std::vector<std::pair<double, Eigen::Isometry3d>> vehicle;
+      const Eigen::Isometry3d T_left_vehicle = rect.T_vehicle_left.inverse();
+      for (size_t i = 0; i < traj.size(); ++i)
+        if (frame_maps[i] == current_map) vehicle.emplace_back(traj[i].time_s, traj[i].pose * T_left_vehicle);
+      mapping::MapBuilder* builder = system->mapBuilder();
+      builder->setVehiclePoses([vehicle](double t) -> std::optional<Eigen::Isometry3d> {
+        auto it = std::lower_bound(vehicle.begin(), vehicle.end(), t, [](const auto& v, double x) { return v.first < x; });
+        if (it == vehicle.end() || it == vehicle.begin()) {
+          if (it != vehicle.end() && std::abs(it->first - t) < 1e-6) return it->second;
+          return std::nullopt;
+        }
+        const auto& b = *it;
+        const auto& a = *(it - 1);
+        if (b.first - a.first > 0.5) return std::nullopt;
+        const double u = (t - a.first) / (b.first - a.first);
+        Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+        T.linear() = Eigen::Quaterniond(a.second.linear()).slerp(u, Eigen::Quaterniond(b.second.linear())).toRotationMatrix();
+        T.translation() = (1 - u) * a.second.translation() + u * b.second.translation();
+        return T;
+      });
+      try {
+        io::RawlogReader reader(rawlog);
+        io::RawlogItem item;
+        while (reader.next(item)) {
+          if (!item.observation || item.observation->sensorLabel != ctx.lidar_label) continue;
+          std::vector<Eigen::Vector3f> pts;
+          if (auto pc = std::dynamic_pointer_cast<mrpt::obs::CObservationPointCloud>(item.observation)) {
+            if (!pc->pointcloud) continue;
+            const auto& xs = pc->pointcloud->getPointsBufferRef_x();
+            const auto& ys = pc->pointcloud->getPointsBufferRef_y();
+            const auto& zs = pc->pointcloud->getPointsBufferRef_z();
+            for (size_t k = 0; k < xs.size(); ++k) pts.emplace_back(xs[k], ys[k], zs[k]);
+          } else if (auto rs = std::dynamic_pointer_cast<mrpt::obs::CObservation3DRangeScan>(item.observation)) {
+            if (!rs->hasPoints3D) continue;
+            for (size_t k = 0; k < rs->points3D_x.size(); ++k) pts.emplace_back(rs->points3D_x[k], rs->points3D_y[k], rs->points3D_z[k]);
+          } else {
+            continue;
+          }
+          mrpt::poses::CPose3D pose;
+          item.observation->getSensorPose(pose);
+          builder->addScan(io::toUnixSeconds(item.observation->timestamp), ctx.lidar_pose ? *ctx.lidar_pose : io::toEigen(pose), pts);
+        }
+      } catch (const std::exception& e) {  // a truncated log: the scans read so far still count
+        core::logWarn(std::string("LiDAR scans for the maps: ") + e.what());
+      }
+    }
     const auto frame = mapping::mapFrame(tracker->map(), rect.T_vehicle_left * T_left_rect, enu_from_world);
     try {
       maps_json = system->mapBuilder()->write(tracker->map(), frame, (fs::path(out_dir) / "map").string());

@@ -214,6 +214,8 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   ctx.camera_label = so.camera_label;
   ctx.gps_label = so.gps_label;
   ctx.imu_label = so.imu_label;
+  ctx.lidar_label = roles.labelFor("lidar");
+  if (const auto pose = cfg.sensors.poseOverride("lidar")) ctx.lidar_pose = io::toEigen(*pose);
   ctx.gnss = cfg.gnss;
   ctx.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   ctx.threads = threads;

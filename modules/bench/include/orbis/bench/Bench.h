@@ -47,6 +47,7 @@ struct Options {
   std::string datasets_dir;  ///< ../shared/datasets
   std::string vocabulary;    ///< the shipped vocabulary
   int repeats = 3;           ///< interleaved repeats for timing ratios
+  std::string run_overrides; ///< INI text merged last into every run configuration (orbis bench --set)
 };
 
 struct Case {

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -66,6 +67,16 @@ class MapBuilder {
    * under `dir` (created). Returns the summary's "maps" object. */
   nlohmann::json write(const map::Map& m, const MapFrame& frame, const std::string& dir) const;
   size_t keyframeClouds() const;
+  /** A LiDAR scan (points in the sensor frame; `T_vehicle_sensor` its extrinsic) taken at
+   * `time_s`: kept voxelised in its own frame and placed after the run through the visual pose
+   * of the vehicle at that time (the collaborative-SLAM paper's p' = T_CL^-1 T T_CL p: the
+   * camera's corrected pose carried to the LiDAR by the extrinsics). */
+  void addScan(double time_s, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& points_sensor);
+  size_t scans() const;
+  /** The vehicle's pose in the SLAM world at a time (null when it is not known there, e.g. a lost
+   * stretch): how scans are placed. */
+  using VehiclePoseAt = std::function<std::optional<Eigen::Isometry3d>(double time_s)>;
+  void setVehiclePoses(VehiclePoseAt f) { vehicle_at_ = std::move(f); }
 
   /** The assembled cloud in the map frame with its ground labels, the grid (for tests and the
    * bench). */
@@ -75,6 +86,7 @@ class MapBuilder {
     OccupancyGrid grid;
     size_t points_before_voxel = 0, keyframes = 0;
     size_t ground_points = 0, obstacle_points = 0;
+    size_t scans = 0;  ///< LiDAR scans placed
   };
   Assembled assemble(const map::Map& m, const MapFrame& frame) const;
 
@@ -91,6 +103,14 @@ class MapBuilder {
     const KeyFrameCloud* source = nullptr;
   };
   std::vector<Placed> place(const map::Map& m, const MapFrame& frame) const;
+  struct Scan {
+    double time_s = 0;
+    Eigen::Isometry3d T_vehicle_sensor = Eigen::Isometry3d::Identity();
+    PointCloud cloud;  ///< sensor frame
+  };
+  std::vector<Scan> scans_;
+  VehiclePoseAt vehicle_at_;
+  mutable size_t scans_placed_ = 0;
   MappingParams mapping_;
   CloudParams cloud_;
   GridParams grid_;

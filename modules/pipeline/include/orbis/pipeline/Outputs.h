@@ -7,6 +7,9 @@
  */
 #pragma once
 
+#include <Eigen/Geometry>
+#include <optional>
+
 #include <string>
 #include <vector>
 
@@ -19,6 +22,8 @@ struct OutputContext {
   std::string rawlog, out_dir;
   bool monocular = false;
   std::string camera_label, gps_label, imu_label;
+  std::string lidar_label;  ///< LiDAR scans of this label feed the dense maps ("" = none)
+  std::optional<Eigen::Isometry3d> lidar_pose;  ///< [sensors] lidar_pose override of the scans' sensor pose
   gnss::GnssParams gnss;
   double wall_s = 0;
   int threads = 0;

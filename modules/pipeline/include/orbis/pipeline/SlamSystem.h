@@ -60,6 +60,7 @@ class SlamSystem {
   const backend::Backend* backend() const { return backend_.get(); }
   /** The dense map builder (null when [mapping] enabled = false or the camera is monocular). */
   const mapping::MapBuilder* mapBuilder() const { return mapper_.get(); }
+  mapping::MapBuilder* mapBuilder() { return mapper_.get(); }
 
  private:
   Rectification rect_;
