@@ -89,16 +89,22 @@ PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Cam
   const double bf = c.bf();
   // Disparity range from the nearest depth wanted, in multiples of 16 (OpenCV's requirement).
   int num = static_cast<int>(std::ceil(bf / p.min_depth_m / 16.0)) * 16;
-  num = std::clamp(num, 16, std::max(16, (gl.cols / 2) / 16 * 16));
-  cv::Mat disp16;
+  num = std::clamp(num, 16, std::max(16, gl.cols / 16 * 16));
+  // OpenCV's matchers leave the first `num` columns of the left image without disparities (their
+  // match would lie left of the right image): pad both images on the left by `num` columns and crop
+  // the result, so that the whole image is matched.
+  cv::Mat pl, pr, padded;
+  cv::copyMakeBorder(gl, pl, 0, 0, num, 0, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::copyMakeBorder(gr, pr, 0, 0, num, 0, cv::BORDER_CONSTANT, cv::Scalar(0));
   if (p.matcher == "bm") {
     auto bm = cv::StereoBM::create(num, p.block_size);
-    bm->compute(gl, gr, disp16);
+    bm->compute(pl, pr, padded);
   } else {
     const int cn = 1, b = p.block_size;
     auto sgbm = cv::StereoSGBM::create(0, num, b, 8 * cn * b * b, 32 * cn * b * b, 1, 63, 10, 100, 2, cv::StereoSGBM::MODE_SGBM);
-    sgbm->compute(gl, gr, disp16);
+    sgbm->compute(pl, pr, padded);
   }
+  const cv::Mat disp16 = padded(cv::Rect(num, 0, gl.cols, gl.rows));
   const bool colour = p.colour;
   const bool bgr = colour_src.channels() >= 3;
   const double min_d = bf / p.max_depth_m;
@@ -107,7 +113,7 @@ PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Cam
     for (int u = 0; u < disp16.cols; u += p.pixel_step) {
       if (row[u] <= 0) continue;  // invalid (OpenCV marks them negative)
       const double d = row[u] / 16.0;
-      if (d < min_d) continue;
+      if (d < min_d || u - d < 0) continue;  // the match would lie outside the right image (padding)
       const double z = bf / d;
       if (z < p.min_depth_m || z > p.max_depth_m) continue;
       out.xyz.emplace_back(static_cast<float>((u - c.cx) * z / c.fx), static_cast<float>((v - c.cy) * z / c.fy),

@@ -104,6 +104,14 @@ TEST(Cloud, StereoPairWithAKnownDisparityGivesItsDepth) {
     for (const auto& x : c.xyz) z.push_back(x.z());
     std::nth_element(z.begin(), z.begin() + static_cast<long>(z.size() / 2), z.end());
     EXPECT_NEAR(z[z.size() / 2], 400 * 0.2 / 16, 0.05) << m;
+    // The whole width is matched, also left of the disparity search range (80 px here): a point
+    // at u < 40 px is at x < -1.5 m.
+    float min_x = 0;
+    for (const auto& x : c.xyz) min_x = std::min(min_x, x.x());
+    EXPECT_LT(min_x, -1.5f) << m;
+    size_t outside = 0;  // left of what the right camera sees: no true match exists
+    for (const auto& x : c.xyz) outside += x.x() < (16 - 1 - 160) * 5.0f / 400;
+    EXPECT_LT(outside, c.size() / 50) << m;  // measured: sgbm 0.2 %, bm 1.1 %
     EXPECT_TRUE(c.coloured());  // grey from the grey image
   }
   // Depth limits: a maximum nearer than the scene leaves nothing.
