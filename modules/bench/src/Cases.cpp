@@ -529,6 +529,7 @@ std::vector<Metric> mapAccuracyCase(const Options& o, const fs::path& w, const s
   std::vector<Eigen::Vector2d> occupied_gt;
   size_t precise = 0, within_half_m = 0;
   std::vector<double> far_off;  // distances of the cells beyond the tolerance
+  std::vector<double> signed_off;  // signed distances to the nearest outline (outside > 0)
   for (unsigned cy = 0; cy < g.getSizeY(); ++cy)
     for (unsigned cx = 0; cx < g.getSizeX(); ++cx) {
       if (g.getCell(static_cast<int>(cx), static_cast<int>(cy)) > 0.35f) continue;
@@ -540,8 +541,18 @@ std::vector<Metric> mapAccuracyCase(const Options& o, const fs::path& w, const s
       precise += best <= tol;
       within_half_m += best <= 0.5;
       if (best > tol) far_off.push_back(best);
+      // Signed distance to the nearest outline within 1 m (negative: inside a building).
+      double signed_best = 1e9;
+      for (const auto& f : world.footprints) {
+        const double d = rectDist(f, pg.x(), pg.y());
+        const double sd = d > 0 ? d : -std::min({pg.x() - f.x0, f.x1 - pg.x(), pg.y() - f.y0, f.y1 - pg.y()});
+        if (std::abs(sd) < std::abs(signed_best)) signed_best = sd;
+      }
+      if (std::abs(signed_best) < 1.0) signed_off.push_back(signed_best);
     }
   std::sort(far_off.begin(), far_off.end());
+  std::sort(signed_off.begin(), signed_off.end());
+  auto quant = [&](double q) { return signed_off.empty() ? 0.0 : signed_off[static_cast<size_t>(q * (signed_off.size() - 1))]; };
   const Eigen::Isometry3d T_map_gt = T_gt_map.inverse();
   auto knownNear = [&](const Eigen::Vector2d& pg) {
     const Eigen::Vector3d pm = T_map_gt * Eigen::Vector3d(pg.x(), pg.y(), 0);
@@ -598,6 +609,9 @@ std::vector<Metric> mapAccuracyCase(const Options& o, const fs::path& w, const s
           {what + ": observed true obstacle outline within 0.2 m of an Orbis occupied cell", "%", recall, 90, ">="},
           {"occupied cells within 0.5 m of a true obstacle", "%", occupied_gt.empty() ? 0 : 100.0 * within_half_m / occupied_gt.size(), 0, ""},
           {"median distance of the occupied cells beyond 0.2 m", "m", far_off.empty() ? 0 : far_off[far_off.size() / 2], 0, ""},
+          {"signed distance of occupied cells to the outline (outside > 0), 10th percentile", "m", quant(0.1), 0, ""},
+          {"... median", "m", quant(0.5), 0, ""},
+          {"... 90th percentile", "m", quant(0.9), 0, ""},
           {"occupied cells", "", static_cast<double>(occupied_gt.size()), 0, ""},
           {"observed outline points (5 cm)", "", static_cast<double>(observed), 0, ""},
           {"free cells", "", mj["grid"]["free_cells"].get<double>(), 0, ""},
