@@ -38,13 +38,25 @@ double percentile(std::vector<double> v, double q) {
 }
 }  // namespace
 
-MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, const std::optional<Eigen::Isometry3d>& enu_from_world) {
+MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, const std::optional<Eigen::Isometry3d>& enu_from_world,
+                  const std::optional<Eigen::Vector3d>& up_world) {
   MapFrame f;
   f.T_camera_vehicle = T_vehicle_camera.inverse();
   if (m.keyframes().empty()) return f;
-  // The first keyframe's vehicle frame (level: the vehicle stands on the ground at the start):
-  // T_world_vehicle = T_world_camera * T_camera_vehicle.
-  const Eigen::Isometry3d T_world_vehicle = m.keyFramePose(m.keyframes().begin()->first).inverse() * f.T_camera_vehicle;
+  // The first keyframe's vehicle frame: T_world_vehicle = T_world_camera * T_camera_vehicle. Level
+  // by the IMU's gravity when there is one, else by the vehicle itself (standing level at the start).
+  Eigen::Isometry3d T_world_vehicle = m.keyFramePose(m.keyframes().begin()->first).inverse() * f.T_camera_vehicle;
+  if (up_world && up_world->allFinite() && up_world->norm() > 1e-9) {
+    const Eigen::Vector3d z = up_world->normalized();
+    f.level_tilt_deg = std::acos(std::clamp(z.dot(T_world_vehicle.linear().col(2)), -1.0, 1.0)) * 180 / M_PI;
+    Eigen::Vector3d x = T_world_vehicle.linear().col(0) - T_world_vehicle.linear().col(0).dot(z) * z;
+    if (x.norm() < 1e-6) x = T_world_vehicle.linear().col(1) - T_world_vehicle.linear().col(1).dot(z) * z;  // looking straight up/down
+    x.normalize();
+    T_world_vehicle.linear().col(0) = x;
+    T_world_vehicle.linear().col(1) = z.cross(x);
+    T_world_vehicle.linear().col(2) = z;
+    f.level = "imu";
+  }
   const Eigen::Isometry3d T_level_world = T_world_vehicle.inverse();
   f.T_map_world = T_level_world;
   if (!enu_from_world) return f;
@@ -74,8 +86,14 @@ void MapBuilder::onEvent(const map::Event& e) {
   const PointCloud voxel = voxelDownsample(raw, cloud_.voxel_m);
   k.cloud = removeStatisticalOutliers(voxel, cloud_.outlier_k, cloud_.outlier_std, cloud_.neighbour_radius_m);
   k.normals = estimateNormals(k.cloud, nearestNeighbours(k.cloud, cloud_.normal_k, cloud_.neighbour_radius_m), Eigen::Vector3f::Zero());
+  // The accelerometer's mean specific force over the keyframe's frame (vehicle frame).
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();
+  int samples = 0;
+  for (const auto& s : e.sensors.imu)
+    if (s.has_accel && s.accel_m_s2.allFinite()) force += s.R_vehicle_imu * s.accel_m_s2, ++samples;
   const double ms = msSince(t0);
   std::lock_guard<std::mutex> lock(mutex_);
+  if (samples > 0 && force.norm() > 1e-6) specific_force_[{e.map, e.keyframes.front().id}] = force / samples;
   raw_points_ += raw.size();
   voxel_points_ += voxel.size();
   filtered_points_ += k.cloud.size();
@@ -95,6 +113,39 @@ void MapBuilder::addScan(double time_s, const Eigen::Isometry3d& T_vehicle_senso
   sc.cloud = voxelDownsample(raw, cloud_.voxel_m);
   std::lock_guard<std::mutex> lock(mutex_);
   scans_.push_back(std::move(sc));
+}
+
+std::optional<Eigen::Vector3d> MapBuilder::upInWorld(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  // The accelerometer measures f = a - g: up is along f - a, with the vehicle's acceleration a
+  // from the keyframes' final positions (central differences over at least 0.5 s on each side).
+  const Eigen::Isometry3d T_camera_vehicle = T_vehicle_camera.inverse();
+  struct K {
+    double t;
+    Eigen::Vector3d centre, f_world;
+  };
+  std::vector<K> ks;
+  for (const auto& [key, f] : specific_force_) {
+    if (key.first != m.id() || !m.hasKeyFrame(key.second)) continue;
+    const Eigen::Isometry3d T_world_vehicle = m.keyFramePose(key.second).inverse() * T_camera_vehicle;
+    if (!T_world_vehicle.matrix().allFinite()) continue;
+    ks.push_back({m.keyframe(key.second).time_s, T_world_vehicle.translation(), T_world_vehicle.linear() * f});
+  }
+  std::sort(ks.begin(), ks.end(), [](const K& a, const K& b) { return a.t < b.t; });
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  size_t n = 0;
+  for (size_t k = 0; k < ks.size(); ++k) {
+    size_t a = k, b = k;
+    while (a > 0 && ks[k].t - ks[a].t < 0.5) --a;
+    while (b + 1 < ks.size() && ks[b].t - ks[k].t < 0.5) ++b;
+    const double dt0 = ks[k].t - ks[a].t, dt1 = ks[b].t - ks[k].t;
+    if (dt0 < 0.5 || dt1 < 0.5 || dt0 > 3 || dt1 > 3) continue;
+    const Eigen::Vector3d acc = 2 * ((ks[b].centre - ks[k].centre) / dt1 - (ks[k].centre - ks[a].centre) / dt0) / (dt0 + dt1);
+    sum += ks[k].f_world - acc;
+    ++n;
+  }
+  if (n < 10 || sum.norm() < 1e-9) return std::nullopt;
+  return sum.normalized();
 }
 
 size_t MapBuilder::scans() const {
@@ -221,6 +272,8 @@ void writePly(const std::string& path, const PointCloud& cloud) {
 nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const std::string& dir) const {
   nlohmann::json j;
   j["frame"] = frame.name;
+  j["level"] = frame.level;
+  j["level_tilt_deg"] = frame.level_tilt_deg;
   {
     // The map frame in the frame of trajectory_tum.txt (the SLAM world), row-major 4x4.
     const Eigen::Matrix4d T = frame.T_map_world.inverse().matrix();

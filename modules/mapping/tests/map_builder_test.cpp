@@ -224,3 +224,45 @@ TEST(MapBuilder, LidarScansArePlacedByTheVehiclesVisualPose) {
   EXPECT_EQ(a.grid.state(static_cast<int>(std::floor((6.0 - a.grid.origin().x()) / c)), static_cast<int>(std::floor((0.0 - a.grid.origin().y()) / c))),
             mapping::OccupancyGrid::State::Free);
 }
+
+TEST(MapBuilder, TheImuGravityLevelsTheMapFrame) {
+  // The vehicle stands pitched 5 degrees nose-up at the first keyframe; its accelerometer says so.
+  Scene s;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, camera());
+  const Eigen::Matrix3d R_world_vehicle_true = Eigen::AngleAxisd(-5 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  // The camera (world origin) on the vehicle: the vehicle frame in the world is T_world_camera * T_camera_vehicle.
+  const Eigen::Isometry3d T_world_vehicle = vehicleCamera().inverse();
+  // The true up, 5 degrees off the first vehicle's z; the accelerometer (at rest) measures it, 1 g,
+  // in the vehicle frame.
+  const Eigen::Vector3d up_true = T_world_vehicle.linear() * R_world_vehicle_true.transpose() * Eigen::Vector3d::UnitZ();
+  // It accelerates at 1 m/s^2 along its forward axis (uncompensated, 5.8 degrees of false tilt),
+  // one keyframe a second.
+  const Eigen::Vector3d fwd_world = T_world_vehicle.linear().col(0);
+  for (long k = 0; k < 12; ++k) {
+    Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
+    T_wc.translation() = 0.5 * 1.0 * static_cast<double>(k * k) * fwd_world;
+    long id = s.kf;
+    if (k > 0) id = s.atlas.write(s.m)->addKeyFrame(keyframe(k, T_wc));
+    map::Event e = s.inserted();
+    e.keyframes.front().id = id;
+    inertial::ImuSample smp;
+    smp.has_accel = true;
+    smp.accel_m_s2 = T_world_vehicle.linear().transpose() * (1.0 * fwd_world + 9.81 * up_true);
+    e.sensors.imu = {smp, smp};
+    b.onEvent(e);
+  }
+  const auto up = b.upInWorld(*s.atlas.read(s.m), vehicleCamera());
+  ASSERT_TRUE(up.has_value());
+  EXPECT_LT(std::acos(std::min(1.0, up->dot(up_true))) * 180 / M_PI, 1e-6);
+  const auto f = mapping::mapFrame(*s.atlas.read(s.m), vehicleCamera(), std::nullopt, up);
+  EXPECT_EQ(f.level, "imu");
+  // The map's z is the true up; its x the vehicle's forward, levelled.
+  EXPECT_TRUE((f.T_map_world.linear() * up_true).isApprox(Eigen::Vector3d::UnitZ(), 1e-9));
+  const Eigen::Vector3d fwd = f.T_map_world.linear() * T_world_vehicle.linear().col(0);
+  EXPECT_NEAR(fwd.y(), 0.0, 1e-9);
+  EXPECT_GT(fwd.x(), 0.99);
+  // Fewer than 10 keyframes with IMU: no gravity, the level vehicle.
+  mapping::MapBuilder few(s.mp, s.cp, s.gp, s.op, camera());
+  few.onEvent(s.inserted());
+  EXPECT_FALSE(few.upInWorld(*s.atlas.read(s.m), vehicleCamera()).has_value());
+}

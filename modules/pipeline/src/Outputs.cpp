@@ -368,7 +368,9 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
         core::logWarn(std::string("LiDAR scans for the maps: ") + e.what());
       }
     }
-    const auto frame = mapping::mapFrame(tracker->map(), rect.T_vehicle_left * T_left_rect, enu_from_world);
+    const Eigen::Isometry3d T_vehicle_rect = rect.T_vehicle_left * T_left_rect;
+    const auto frame =
+        mapping::mapFrame(tracker->map(), T_vehicle_rect, enu_from_world, system->mapBuilder()->upInWorld(tracker->map(), T_vehicle_rect));
     try {
       maps_json = system->mapBuilder()->write(tracker->map(), frame, (fs::path(out_dir) / "map").string());
     } catch (const std::exception& e) {  // the trajectories and statistics are kept either way

@@ -51,11 +51,16 @@ struct MapFrame {
   Eigen::Isometry3d T_map_world = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d T_camera_vehicle = Eigen::Isometry3d::Identity();
   std::string name = "vehicle";  ///< "enu" or "vehicle" (the first keyframe's vehicle frame)
+  std::string level = "vehicle"; ///< where "up" came from: "imu" (gravity over the run) or "vehicle"
+  double level_tilt_deg = 0;     ///< "imu": the angle between its up and the first vehicle's z
 };
 
 /** The map frame for a map: ENU through `enu_from_world` when given, else the vehicle frame of the
- * map's first keyframe (`T_vehicle_camera`: the rectified camera on the vehicle). */
-MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, const std::optional<Eigen::Isometry3d>& enu_from_world);
+ * map's first keyframe (`T_vehicle_camera`: the rectified camera on the vehicle). Level: z along
+ * `up_world` (the IMU's gravity in the SLAM world) when given, else along the first vehicle's z
+ * (a vehicle standing level at the start); x along the first vehicle's forward. */
+MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, const std::optional<Eigen::Isometry3d>& enu_from_world,
+                  const std::optional<Eigen::Vector3d>& up_world = std::nullopt);
 
 class MapBuilder {
  public:
@@ -73,6 +78,11 @@ class MapBuilder {
    * camera's corrected pose carried to the LiDAR by the extrinsics). */
   void addScan(double time_s, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& points_sensor);
   size_t scans() const;
+  /** Up (against gravity) in the SLAM world of map `m`: at each keyframe the accelerometer's mean
+   * specific force (the IMU samples of its frame) carried into the world by the keyframe's final
+   * pose, minus the vehicle's acceleration from the keyframe positions (central differences over
+   * at least 0.5 s), averaged over the run; nullopt with fewer than 10 such keyframes. */
+  std::optional<Eigen::Vector3d> upInWorld(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera) const;
   /** The vehicle's pose in the SLAM world at a time (null when it is not known there, e.g. a lost
    * stretch): how scans are placed. */
   using VehiclePoseAt = std::function<std::optional<Eigen::Isometry3d>(double time_s)>;
@@ -118,6 +128,7 @@ class MapBuilder {
   map::Camera camera_;
   mutable std::mutex mutex_;
   std::map<std::pair<int, long>, KeyFrameCloud> clouds_;
+  std::map<std::pair<int, long>, Eigen::Vector3d> specific_force_;  ///< mean per keyframe, vehicle frame, m/s^2
   std::vector<double> ms_per_keyframe_;
   size_t raw_points_ = 0, voxel_points_ = 0, filtered_points_ = 0;
 };
