@@ -697,9 +697,10 @@ std::vector<Case> cases(const Options& o) {
       {"maps-orchard", "simulated orchard, 90 s with IMU: the occupancy grid against the true trunks and canopies",
        [o](const fs::path& w) {
          // Obstacles for a ground robot in an orchard: the trunks below the canopy (the simulator's
-         // true grid holds trunks and hedges, not canopies, which start at 1 m).
+         // true grid holds trunks and hedges, not canopies, which start at 1 m), mapped out to the
+         // neighbouring rows (5 m apart) rather than 15 m (doc/mapping.md).
          return mapAccuracyCase(o, w, "orchard_stereo_imu.ini", "[sim]\nduration_s = 90\n", "sim_car_stereo_nogps.ini",
-                                "orchard", "[grid]\nmax_obstacle_height_m = 0.9\n");
+                                "orchard", "[grid]\nmax_obstacle_height_m = 0.9\nmax_range_m = 8\n");
        }},
       {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
        [](const fs::path&) { return poseGraphCase(); }},

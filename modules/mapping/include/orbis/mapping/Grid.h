@@ -21,7 +21,7 @@ struct GridParams : core::ParamsBase<GridParams> {
   double cell_m = 0.05;                ///< cell size
   double min_obstacle_height_m = 0.2;  ///< obstacles: non-ground points from this height ...
   double max_obstacle_height_m = 2.0;  ///< ... up to this one (above the ground plane z = 0)
-  double max_range_m = 8.0;            ///< points farther from the sensor (horizontally) are not used (stereo depth noise; RTAB-Map: 5 m)
+  double max_range_m = 15.0;           ///< points farther from the sensor (horizontally) are not used
   bool ray_tracing = true;             ///< free space along the rays from the sensor
   double hit_log_odds = 0.85;          ///< OctoMap's default hit probability 0.7
   double miss_log_odds = -0.4;         ///< OctoMap's default miss probability 0.4
