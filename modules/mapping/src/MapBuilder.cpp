@@ -153,6 +153,13 @@ size_t MapBuilder::scans() const {
   return scans_.size();
 }
 
+double MapBuilder::msTotal() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  double sum = 0;
+  for (double v : ms_per_keyframe_) sum += v;
+  return sum;
+}
+
 size_t MapBuilder::keyframeClouds() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return clouds_.size();

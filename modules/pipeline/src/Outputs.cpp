@@ -243,21 +243,21 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
   csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
          "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"
-         "ms_triangulation,ms_fuse,ms_bundle_adjustment,ms_keyframe_culling,ms_relocalisation,ms_total\n";
+         "ms_triangulation,ms_fuse,ms_bundle_adjustment,ms_keyframe_culling,ms_relocalisation,ms_total,ms_dense_maps\n";
   std::vector<double> totals, tracking_ms;
   for (const auto& r : records) {
     char line[512];
-    std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", r.index,
+    std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", r.index,
                   r.time_s, tracking::toString(r.result.state).c_str(), r.result.map_index, r.features, r.stereo,
                   r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0,
                   r.result.mapping.triangulated, r.result.mapping.fused, r.result.mapping.culled_keyframes, r.ms_extract,
                   r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping,
                   r.result.mapping.ms_triangulation, r.result.mapping.ms_fuse, r.result.mapping.ms_bundle_adjustment,
                   r.result.mapping.ms_keyframe_culling, r.result.ms_relocalisation,
-                  r.ms_total);
+                  r.ms_total, r.ms_dense_maps);
     csv << line;
     totals.push_back(r.ms_total);
-    tracking_ms.push_back(r.ms_total - r.result.ms_mapping);
+    tracking_ms.push_back(r.ms_total - r.result.ms_mapping - r.ms_dense_maps);
   }
   s.median_ms = percentile(totals, 0.5);
   s.p95_ms = percentile(totals, 0.95);
@@ -280,7 +280,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
       ref_calls += r.result.used_reference_keyframe ? 1 : 0;
       prior_frames += r.result.used_prior_pose ? 1 : 0;
       prior_relocs += r.result.prior_relocalisation ? 1 : 0;
-      track_ms.push_back(r.ms_total - r.result.ms_mapping);
+      track_ms.push_back(r.ms_total - r.result.ms_mapping - r.ms_dense_maps);
       if (r.result.ms_relocalisation > 0) reloc_ms.push_back(r.result.ms_relocalisation);
     }
     double mean = 0, var = 0, reloc_mean = 0;
@@ -407,7 +407,8 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
               {"stereo", stage([](const FrameRecord& r) { return r.ms_stereo; })},
               {"motion", stage([](const FrameRecord& r) { return r.result.ms_motion; })},
               {"local_map", stage([](const FrameRecord& r) { return r.result.ms_local_map; })},
-              {"mapping", stage([](const FrameRecord& r) { return r.result.ms_mapping; })}}},
+              {"mapping", stage([](const FrameRecord& r) { return r.result.ms_mapping; })},
+              {"dense_maps", stage([](const FrameRecord& r) { return r.ms_dense_maps; })}}},
             {"wall_s", wall},
             {"threads", threads},
             {"concurrent_mapping", threads >= 2},

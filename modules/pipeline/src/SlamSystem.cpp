@@ -69,6 +69,9 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
     rec.ms_total = rec.ms_extract + rec.ms_stereo;
     return rec;
   }
+  // Sequential: the keyframe's dense cloud is made while its events are delivered (inside track()
+  // or the flush below); that time is the maps', not tracking's.
+  const double dense_before = mapper_ && !threaded_ ? mapper_->msTotal() : 0;
   tracking::FramePrior prior = assist_->prior(rec.time_s);
   imu_->fillPrior(rec.time_s, prior);
   rec.result = tracker_->track(std::move(s.frame.frame), prior);
@@ -77,6 +80,7 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   // Sequential: every event of the frame has been delivered; a subscriber's error ends the run
   // here, at its frame (real-time: when the dispatcher stops).
   if (!threaded_) atlas_.flush();
+  if (mapper_ && !threaded_) rec.ms_dense_maps = mapper_->msTotal() - dense_before;
   // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
   rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return rec;

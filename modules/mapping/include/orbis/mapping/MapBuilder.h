@@ -72,6 +72,8 @@ class MapBuilder {
    * under `dir` (created). Returns the summary's "maps" object. */
   nlohmann::json write(const map::Map& m, const MapFrame& frame, const std::string& dir) const;
   size_t keyframeClouds() const;
+  /** Milliseconds spent on keyframe clouds so far (the pipeline keeps it out of tracking time). */
+  double msTotal() const;
   /** A LiDAR scan (points in the sensor frame; `T_vehicle_sensor` its extrinsic) taken at
    * `time_s`: kept voxelised in its own frame and placed after the run through the visual pose
    * of the vehicle at that time (the collaborative-SLAM paper's p' = T_CL^-1 T T_CL p: the

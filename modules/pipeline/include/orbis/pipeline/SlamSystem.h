@@ -31,6 +31,7 @@ struct FrameRecord {
   tracking::TrackResult result;
   size_t features = 0, stereo = 0;
   double ms_extract = 0, ms_stereo = 0, ms_total = 0;
+  double ms_dense_maps = 0;  ///< dense stereo of the frame's keyframe (sequential: inside ms_total, not tracking)
 };
 
 class SlamSystem {
