@@ -8,15 +8,14 @@
 
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
+#include "orbis/core/Stats.h"
 #include "orbis/tracking/Matcher.h"
 #include "orbis/tracking/Optimizer.h"
 
 namespace orbis::backend {
 
 namespace {
-double msSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
+using core::msSince;
 constexpr double kDeg = M_PI / 180;
 }  // namespace
 

@@ -536,18 +536,18 @@ std::vector<Metric> mapAccuracyCase(const Options& o, const fs::path& w, const s
       const Eigen::Vector3d pm(g.idx2x(static_cast<int>(cx)), g.idx2y(static_cast<int>(cy)), 0);
       const Eigen::Vector3d pg = T_gt_map * pm;
       occupied_gt.emplace_back(pg.x(), pg.y());
-      double best = 1e9;
-      for (const auto& f : world.footprints) best = std::min(best, rectDist(f, pg.x(), pg.y()));
-      precise += best <= tol;
-      within_half_m += best <= 0.5;
-      if (best > tol) far_off.push_back(best);
-      // Signed distance to the nearest outline within 1 m (negative: inside a building).
-      double signed_best = 1e9;
+      // Distance to the nearest obstacle (0 inside one), and the signed distance to the nearest
+      // outline (negative: inside a building).
+      double best = 1e9, signed_best = 1e9;
       for (const auto& f : world.footprints) {
         const double d = rectDist(f, pg.x(), pg.y());
+        best = std::min(best, d);
         const double sd = d > 0 ? d : -std::min({pg.x() - f.x0, f.x1 - pg.x(), pg.y() - f.y0, f.y1 - pg.y()});
         if (std::abs(sd) < std::abs(signed_best)) signed_best = sd;
       }
+      precise += best <= tol;
+      within_half_m += best <= 0.5;
+      if (best > tol) far_off.push_back(best);
       if (std::abs(signed_best) < 1.0) signed_off.push_back(signed_best);
     }
   std::sort(far_off.begin(), far_off.end());

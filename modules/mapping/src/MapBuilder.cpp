@@ -11,6 +11,7 @@
 
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
+#include "orbis/core/Stats.h"
 
 namespace fs = std::filesystem;
 
@@ -27,16 +28,8 @@ void OctomapParams::describe(core::ParamTable& t) {
   t.add("max_range_m", max_range_m, "rays are cut at this length (OctoMap's maxrange)").min(0.1);
 }
 
-namespace {
-double msSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size() - 1) + 0.5))];
-}
-}  // namespace
+using core::msSince;
+using core::percentile;
 
 MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, const std::optional<Eigen::Isometry3d>& enu_from_world,
                   const std::optional<Eigen::Vector3d>& up_world) {
@@ -198,7 +191,6 @@ std::vector<MapBuilder::Placed> MapBuilder::place(const map::Map& m, const MapFr
   // LiDAR scans through the vehicle's visual pose at their time; ground by height alone (a
   // scan's rings are too sparse for normals): at most ground_max_height_m above the ground under
   // the vehicle.
-  scans_placed_ = 0;
   if (vehicle_at_)
     for (const Scan& sc : scans_) {
       const auto T_world_vehicle = vehicle_at_(sc.time_s);
@@ -218,7 +210,6 @@ std::vector<MapBuilder::Placed> MapBuilder::place(const map::Map& m, const MapFr
         p.ground.push_back(h <= cloud_.ground_max_height_m);
         p.obstacle.push_back(h > cloud_.ground_max_height_m && h >= grid_.min_obstacle_height_m && h <= grid_.max_obstacle_height_m);
       }
-      ++scans_placed_;
       out.push_back(std::move(p));
     }
   return out;
@@ -226,20 +217,22 @@ std::vector<MapBuilder::Placed> MapBuilder::place(const map::Map& m, const MapFr
 
 MapBuilder::Assembled MapBuilder::assemble(const map::Map& m, const MapFrame& frame) const {
   std::lock_guard<std::mutex> lock(mutex_);
+  return assemble(place(m, frame));
+}
+
+MapBuilder::Assembled MapBuilder::assemble(const std::vector<Placed>& placed) const {
   Assembled a{PointCloud{}, {}, OccupancyGrid(grid_), 0, 0, 0, 0};
   PointCloud ground, other;
-  for (const Placed& p : place(m, frame)) {
+  for (const Placed& p : placed) {
     if (p.source) ++a.keyframes;
     else ++a.scans;
-    const bool colour = p.source && p.source->cloud.coloured();
     std::vector<Eigen::Vector3f> grid_points;
     std::vector<bool> grid_hit;
     for (size_t i = 0; i < p.xyz.size(); ++i) {
       PointCloud& dst = p.ground[i] ? ground : other;
       dst.xyz.push_back(p.xyz[i]);
-      // A coloured cloud stays coloured: LiDAR points (no colour) take a neutral grey.
-      if (colour) dst.rgb.push_back(p.source->cloud.rgb[i]);
-      else if (!scans_.empty() && mapping_.enabled && cloud_.colour) dst.rgb.push_back({160, 160, 160});
+      // Keyframe clouds carry their colour when [cloud] colour is on; LiDAR points take a neutral grey.
+      if (cloud_.colour) dst.rgb.push_back(p.source ? p.source->cloud.rgb[i] : std::array<uint8_t, 3>{160, 160, 160});
       if (p.ground[i] || p.obstacle[i]) {
         grid_points.push_back(p.xyz[i]);
         grid_hit.push_back(p.obstacle[i]);
@@ -300,8 +293,10 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
   }
   fs::create_directories(dir);
   const auto t0 = std::chrono::steady_clock::now();
-  const Assembled a = assemble(m, frame);
   std::lock_guard<std::mutex> lock(mutex_);
+  // Every cloud and scan placed once, for the cloud, the grid and the OctoMap.
+  const std::vector<Placed> placed = place(m, frame);
+  const Assembled a = assemble(placed);
   nlohmann::json files = nlohmann::json::object();
   auto size = [](const std::string& p) { return fs::exists(p) ? static_cast<double>(fs::file_size(p)) : 0.0; };
   if (mapping_.save_cloud) {
@@ -328,7 +323,7 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
   }
   if (octomap_.enabled) {
     octomap::OcTree tree(octomap_.resolution_m);
-    for (const Placed& p : place(m, frame)) {
+    for (const Placed& p : placed) {
       octomap::Pointcloud pc;
       pc.reserve(p.xyz.size());
       for (const auto& x : p.xyz) pc.push_back(x.x(), x.y(), x.z());

@@ -1,6 +1,7 @@
 #include "orbis/pipeline/Outputs.h"
 
 #include "orbis/core/Log.h"
+#include "orbis/core/Stats.h"
 #include "orbis/io/PoseConversions.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Time.h"
@@ -25,6 +26,8 @@
 namespace fs = std::filesystem;
 
 namespace orbis::pipeline {
+
+using core::percentile;
 
 namespace {
 
@@ -82,12 +85,6 @@ std::map<int, gnss::Alignment> writeGeo(const std::string& dir, const io::Trajec
   io::writeGeoJson((fs::path(dir) / "trajectory.geojson").string(), "orbis trajectory", frames);
   if (!kfs.empty()) io::writeGeoCsv((fs::path(dir) / "keyframes_geo.csv").string(), kfs);
   return alignments;
-}
-
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))];
 }
 
 /** The map's good points (world frame of the reported camera poses) with the time of their

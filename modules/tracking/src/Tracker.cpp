@@ -6,6 +6,7 @@
 #include <set>
 
 #include "orbis/core/Log.h"
+#include "orbis/core/Stats.h"
 #include "orbis/tracking/Matcher.h"
 #include "orbis/tracking/Optimizer.h"
 
@@ -51,11 +52,7 @@ std::string toString(TrackingState s) {
   return "?";
 }
 
-namespace {
-double msSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-}  // namespace
+using core::msSince;
 
 Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::OrbExtractor& orb,
                  const features::Vocabulary* voc, const LocalMappingParams& mapping, Atlas* atlas)

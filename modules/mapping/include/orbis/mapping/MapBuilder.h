@@ -115,6 +115,7 @@ class MapBuilder {
     const KeyFrameCloud* source = nullptr;
   };
   std::vector<Placed> place(const map::Map& m, const MapFrame& frame) const;
+  Assembled assemble(const std::vector<Placed>& placed) const;  ///< the caller holds mutex_
   struct Scan {
     double time_s = 0;
     Eigen::Isometry3d T_vehicle_sensor = Eigen::Isometry3d::Identity();
@@ -122,7 +123,6 @@ class MapBuilder {
   };
   std::vector<Scan> scans_;
   VehiclePoseAt vehicle_at_;
-  mutable size_t scans_placed_ = 0;
   MappingParams mapping_;
   CloudParams cloud_;
   GridParams grid_;
