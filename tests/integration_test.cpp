@@ -410,3 +410,59 @@ TEST(Cli, DenseMapsOpenInTheirOwnTools) {
     std::cerr << "SKIPPED (loudly): pcl_ply2pcd is not installed (Debian package pcl-tools); cloud.ply not read back\n";
   }
 }
+
+TEST(Cli, SavedMapLocalisesItsOwnLogAndRefusesBadMaps) {
+  // 10 s of the simulated street with GPS (geo-aligned from 10 s on): mapped and saved,
+  // described, then localised on.
+  test::TempDir d("localize");
+  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                           d / "car.rawlog --set sim.duration_s=10");
+  ASSERT_EQ(s.rc, 0) << s.output;
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "run", "--save-map " + d / "car.orbismap");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto summary = nlohmann::json::parse(std::ifstream(d / "run/summary.json"));
+  const auto info = test::run(test::orbis() + " inspect --json " + d / "car.orbismap");
+  ASSERT_EQ(info.rc, 0) << info.output;
+  const auto desc = nlohmann::json::parse(info.output.substr(info.output.find('{')));
+  EXPECT_EQ(desc["format_version"].get<int>(), 1);
+  EXPECT_EQ(desc["maps"][0]["keyframes"].get<size_t>(), summary["keyframes_in_map"].get<size_t>());
+  EXPECT_EQ(desc["maps"][0]["map_points"].get<size_t>(), summary["map_points"].get<size_t>());
+  EXPECT_TRUE(desc["geo_referenced"].get<bool>());
+  const std::string cfg = std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini";
+  const auto loc = test::run(test::orbis() + " localize -c " + cfg + " -m " + d / "car.orbismap" + " -i " + d / "car.rawlog" + " -o " + d / "loc");
+  ASSERT_EQ(loc.rc, 0) << loc.output;
+  const auto l = nlohmann::json::parse(std::ifstream(d / "loc/summary.json"));
+  EXPECT_GE(l["localization"]["rate"].get<double>(), 0.95) << l["localization"].dump(1);
+  EXPECT_EQ(l["keyframes_inserted"].get<int>(), 0);
+  EXPECT_EQ(l["maps"]["count"].get<int>(), 1);
+  EXPECT_TRUE(fs::exists(d.path / "loc/localization.csv"));
+  EXPECT_TRUE(fs::exists(d.path / "loc/trajectory_geo.csv"));  // through the map's saved geo-alignment
+  // Its own keyframes again, within 2 cm.
+  const auto kfs = io::readTum((d.path / "run/keyframes_tum.txt").string());
+  const auto est = io::readTum((d.path / "loc/trajectory_tum.txt").string());
+  size_t found = 0;
+  double worst = 0;
+  for (const auto& k : kfs)
+    for (const auto& e : est)
+      if (std::abs(e.time_s - k.time_s) < 1e-4) {
+        ++found;
+        worst = std::max(worst, (e.pose.translation() - k.pose.translation()).norm());
+      }
+  EXPECT_EQ(found, kfs.size());
+  EXPECT_LT(worst, 0.02);
+  // Refusals, each naming the file: a corrupt copy, another vocabulary.
+  std::string bytes;
+  {
+    std::ifstream in(d.path / "car.orbismap", std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  bytes[bytes.size() / 3] ^= 0x01;
+  std::ofstream(d.path / "corrupt.orbismap", std::ios::binary) << bytes;
+  const auto bad = test::run(test::orbis() + " localize -c " + cfg + " -m " + d / "corrupt.orbismap" + " -i " + d / "car.rawlog" + " -o " + d / "bad");
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.output.find("corrupt.orbismap: corrupt map file: checksum"), std::string::npos) << bad.output;
+  const auto novoc = test::run(test::orbis() + " localize -c " + cfg + " --set run.vocabulary_file=none -m " + d / "car.orbismap" +
+                               " -i " + d / "car.rawlog" + " -o " + d / "novoc");
+  EXPECT_NE(novoc.rc, 0);
+  EXPECT_NE(novoc.output.find("car.orbismap: the map was built with vocabulary orbis_k10l4.voc"), std::string::npos) << novoc.output;
+}

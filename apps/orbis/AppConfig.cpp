@@ -36,6 +36,7 @@ core::ConfigSchema makeSchema() {
   s.add<mapping::OctomapParams>();
   s.add<gnss::GnssParams>();
   s.add<pipeline::SyncParams>();
+  s.add<pipeline::LocalizationParams>();
   s.add<features::VocabularyParams>();
   s.add<eval::EvalParams>();
   s.add<sim::SimParams>();

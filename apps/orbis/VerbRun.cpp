@@ -1,6 +1,8 @@
-// orbis run -c cfg.ini -i log.rawlog -o outdir
+// orbis run -c cfg.ini -i log.rawlog -o outdir [--save-map map.orbismap]
+// orbis localize -c cfg.ini -m map.orbismap -i log.rawlog -o outdir
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -10,6 +12,7 @@
 #include "AppConfig.h"
 #include "Verbs.h"
 #include "orbis/core/Error.h"
+#include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/Run.h"
 
 namespace orbis::app {
@@ -21,7 +24,7 @@ extern "C" void onInterrupt(int) { g_stop = true; }
 Runner addRunVerb(CLI::App& app, CommonOptions& common) {
   auto* cmd = app.add_subcommand("run", "Track a stereo or monocular rawlog (GPS-assisted when it has GPS) and write the trajectory, keyframes, map points and per-frame statistics");
   struct Options {
-    std::string input, output;
+    std::string input, output, save_map;
     int threads = 0;
   };
   auto o = std::make_shared<Options>();
@@ -31,6 +34,9 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
                   "threaded mode. 1: log reading and feature extraction run ahead of tracking through a bounded queue of "
                   "2 frames (results identical to sequential). 2 or more: also local mapping on its own thread, fed by a "
                   "bounded keyframe queue (real-time mode, like ORB-SLAM; not deterministic)");
+  cmd->add_option("--save-map", o->save_map,
+                  "also save the maps (keyframes, map points, descriptors, keyframe database, covisibility, spanning tree, "
+                  "geo-alignment, vocabulary identity, dense maps) to this .orbismap file, for orbis localize and orbis inspect");
   addCommonOptions(cmd, common);
   return [o, &common]() {
     AppConfig cfg(common.config_path, common.overrides);
@@ -39,13 +45,57 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
     cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());
     std::signal(SIGINT, onInterrupt);
     const bool tty = ::isatty(STDERR_FILENO);
+    pipeline::RunOptions options;
+    options.save_map = o->save_map;
     const auto s = pipeline::run(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
       if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\rtracking: %zu / %zu frames", done, total);
-    }, o->threads);
+    }, o->threads, {}, options);
     if (tty) std::fprintf(stderr, "\n");
     std::printf("tracked %zu of %zu frames (%zu losses), %zu keyframes, %zu map points, %.1f ms/frame median\n", s.tracked,
                 s.frames, s.losses, s.keyframes, s.map_points, s.median_ms);
     std::printf("results in %s/: trajectory_tum.txt keyframes_tum.txt trajectory_kitti.txt frames.csv map_points.csv summary.json config_effective.ini\n",
+                o->output.c_str());
+    if (!o->save_map.empty()) std::printf("map saved to %s\n", o->save_map.c_str());
+    return g_stop ? 130 : 0;
+  };
+}
+
+Runner addLocalizeVerb(CLI::App& app, CommonOptions& common) {
+  auto* cmd = app.add_subcommand("localize", "Localise a rawlog on a saved map (orbis run --save-map) without adding to it: trajectory, "
+                                             "per-frame localised flag and success rate per segment");
+  struct Options {
+    std::string map, input, output;
+    int threads = 0;
+  };
+  auto o = std::make_shared<Options>();
+  cmd->add_option("-m,--map", o->map, "the .orbismap file")->required();
+  cmd->add_option("-i,--input", o->input, "rawlog")->required();
+  cmd->add_option("-o,--output", o->output, "output folder")->required();
+  cmd->add_option("--threads", o->threads, "1: log reading and feature extraction ahead of tracking (same results)");
+  addCommonOptions(cmd, common);
+  return [o, &common]() {
+    AppConfig cfg(common.config_path, common.overrides);
+    const pipeline::RunConfig rc = pipeline::RunConfig::load(cfg.document(), shippedVocabulary());
+    const pipeline::MapFile map = pipeline::MapFile::read(o->map);
+    std::filesystem::create_directories(o->output);
+    cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());
+    std::signal(SIGINT, onInterrupt);
+    const bool tty = ::isatty(STDERR_FILENO);
+    pipeline::RunOptions options;
+    options.localize_on = &map;
+    const auto s = pipeline::run(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
+      if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\rlocalising: %zu / %zu frames", done, total);
+    }, std::min(o->threads, 1), {}, options);
+    if (tty) std::fprintf(stderr, "\n");
+    const auto& l = s.json["localization"];
+    std::printf("localised %zu of %zu frames (%.1f %%) on map %d of %s\n", l.value("localised_frames", size_t{0}), s.frames,
+                100.0 * l.value("rate", 0.0), l.value("map", -1), o->map.c_str());
+    for (const char* seg : {"start", "turn", "straight"}) {
+      const auto& g = l["segments"][seg];
+      if (g.value("frames", size_t{0}) > 0)
+        std::printf("  %-9s %5zu frames, %5.1f %% localised\n", seg, g.value("frames", size_t{0}), 100.0 * g["rate"].get<double>());
+    }
+    std::printf("results in %s/: trajectory_tum.txt trajectory_kitti.txt localization.csv frames.csv summary.json config_effective.ini\n",
                 o->output.c_str());
     return g_stop ? 130 : 0;
   };

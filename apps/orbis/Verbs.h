@@ -30,6 +30,7 @@ Runner addCompareVerb(CLI::App& app, CommonOptions& common);
 Runner addSimulateVerb(CLI::App& app, CommonOptions& common);
 Runner addBenchVerb(CLI::App& app, CommonOptions& common);
 Runner addRunVerb(CLI::App& app, CommonOptions& common);
+Runner addLocalizeVerb(CLI::App& app, CommonOptions& common);
 Runner addVocabVerb(CLI::App& app, CommonOptions& common);
 
 }  // namespace orbis::app

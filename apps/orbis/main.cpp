@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   runners["simulate"] = app::addSimulateVerb(app, common);
   runners["bench"] = app::addBenchVerb(app, common);
   runners["run"] = app::addRunVerb(app, common);
+  runners["localize"] = app::addLocalizeVerb(app, common);
   runners["vocab"] = app::addVocabVerb(app, common);
   runners["compare"] = app::addCompareVerb(app, common);
   try {

@@ -1,4 +1,4 @@
 orbis_add_module(NAME map
-  SOURCES src/Frame.cpp src/Map.cpp src/KeyFrameDatabase.cpp src/Atlas.cpp src/Constraints.cpp
+  SOURCES src/Frame.cpp src/Map.cpp src/MapSerial.cpp src/KeyFrameDatabase.cpp src/Atlas.cpp src/Constraints.cpp
   DEPENDS orbis::features orbis::gnss orbis::inertial orbis::core Eigen3::Eigen orbis::opencv
-  TESTS tests/atlas_test.cpp tests/correction_test.cpp)
+  TESTS tests/atlas_test.cpp tests/correction_test.cpp tests/map_serial_test.cpp)

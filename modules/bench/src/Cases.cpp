@@ -27,6 +27,8 @@
 #include "orbis/io/LocalFrame.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Trajectory.h"
+#include "orbis/pipeline/Localization.h"
+#include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/Run.h"
 #include "orbis/sim/Simulator.h"
 
@@ -658,6 +660,134 @@ std::vector<Metric> placeRecognition(const std::string& name, const std::vector<
 
 }  // namespace
 
+/** Localisation on a saved map (issue 12): a first orchard pass is mapped and saved; a second
+ * pass 0.5 m beside it, at up to 1 m/s, under another sun, ambient light and exposure cycle, is
+ * localised on the saved map. Per-frame pose error against the truth (the map's SLAM frame taken
+ * to the truth by the first pass's trajectory), the success rate per segment (segments from the
+ * true trajectory, with the localize rule), the save/load round trip and the first pass
+ * localised on its own map against its keyframe poses. */
+std::vector<Metric> localisationCase(const Options& o, const fs::path& w) {
+  auto simulateTo = [&](const std::string& extra, const std::string& name) {
+    sim::SimConfig c;
+    auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini");
+    doc.merge(core::IniDocument::parse(extra, "bench"));
+    c.load(doc);
+    sim::simulate(c, (w / (name + ".rawlog")).string());
+  };
+  simulateTo("[sim]\nduration_s = 150\n", "first");
+  simulateTo("[sim]\nduration_s = 140\n[sim_route]\nrow_offset_m = 0.5\nmax_speed_m_s = 1.0\nmax_turn_speed_m_s = 0.7\n"
+             "[sim_photometry]\nsun_azimuth_deg = 240\nsun_elevation_deg = 25\nambient = 0.3\nexposure_variation = 0.3\n"
+             "exposure_period_s = 23\nnoise_sigma_dn = 3\n",
+             "second");
+  // The dense maps are not needed to localise (they would double the mapping run's time here).
+  const auto rc = runConfig(o, "sim_car_stereo_nogps.ini", "[mapping]\nenabled = false\n");
+  const std::string map_path = (w / "first.orbismap").string();
+  pipeline::RunOptions save;
+  save.save_map = map_path;
+  const auto first = pipeline::run(rc, (w / "first.rawlog").string(), (w / "first").string(), nullptr, {}, 0, {}, save);
+  const pipeline::MapFile file = pipeline::MapFile::read(map_path);
+  pipeline::RunOptions loc;
+  loc.localize_on = &file;
+  const auto second = pipeline::run(rc, (w / "second.rawlog").string(), (w / "second").string(), nullptr, {}, 0, {}, loc);
+  const auto own = pipeline::run(rc, (w / "first.rawlog").string(), (w / "own").string(), nullptr, {}, 0, {}, loc);
+  std::vector<Metric> m;
+  // Round trip: the loaded maps saved again give the same bytes.
+  {
+    map::Atlas atlas(file.firstMapId());
+    file.loadInto(atlas);
+    pipeline::MapFileSource src;
+    src.atlas = &atlas;
+    src.current_map = file.currentMap();
+    src.camera = file.camera();
+    features::Vocabulary voc = features::Vocabulary::load(rc.vocabulary_path);
+    src.vocabulary = &voc;
+    src.vocabulary_path = rc.vocabulary_path;
+    src.enu_origin = file.enuOrigin();
+    src.alignments = file.alignments();
+    src.rawlog = file.meta().value("rawlog", std::string());
+    const std::string again = (w / "again.orbismap").string();
+    pipeline::saveMapFile(again, src);
+    auto bytes = [](const std::string& p) {
+      std::ifstream in(p, std::ios::binary);
+      return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    };
+    m.push_back({"save/load round trip: the loaded map saved again is byte-identical", "", bytes(again) == bytes(map_path) ? 1.0 : 0.0, 1, ">="});
+    size_t kfs = 0, pts = 0;
+    for (int id : atlas.mapIds()) {
+      auto r = atlas.read(id);
+      for (const auto& [k, kf] : r->keyframes()) kfs += kf.bad ? 0 : 1;
+      pts += r->goodPoints();
+    }
+    m.push_back({"map file: keyframes (all maps)", "", static_cast<double>(kfs), 0, ""});
+    m.push_back({"map file: map points (all maps)", "", static_cast<double>(pts), 0, ""});
+    m.push_back({"map file size", "MB", static_cast<double>(file.fileBytes()) / 1e6, 0, ""});
+  }
+  m.push_back({"first pass: maps", "", static_cast<double>(first.maps), 0, ""});
+  // The first pass localised on its own map: its keyframe poses again.
+  {
+    const auto kfs = io::readTum((w / "first" / "keyframes_tum.txt").string());
+    const auto est = io::readTum((w / "own" / "trajectory_tum.txt").string());
+    const auto matches = eval::associate(kfs, est, 1e-4);
+    std::vector<double> d;
+    for (const auto& [ki, ei] : matches) d.push_back((kfs[ki].pose.translation() - est[ei].pose.translation()).norm());
+    std::sort(d.begin(), d.end());
+    m.push_back({"own log on its map: keyframes localised / keyframes", "", kfs.empty() ? 0.0 : static_cast<double>(d.size()) / kfs.size(), 1, ">="});
+    m.push_back({"own log on its map: keyframe position difference, median", "mm", d.empty() ? 0.0 : 1000 * d[d.size() / 2], 0, ""});
+    m.push_back({"own log on its map: keyframe position difference, max", "mm", d.empty() ? 1e9 : 1000 * d.back(), 10, "<="});
+  }
+  // The second pass against its truth, in the map's frame.
+  const auto gt_first = io::readTrajectory((w / "first_gt_camera.tum").string());
+  const auto est_first = io::readTum((w / "first" / "trajectory_tum.txt").string());
+  std::vector<Eigen::Vector3d> src, dst;
+  for (const auto& [gi, ei] : eval::associate(gt_first, est_first, 0.01)) {
+    src.push_back(est_first[ei].pose.translation());
+    dst.push_back(gt_first[gi].pose.translation());
+  }
+  if (src.size() < 10) throw core::Error("localisation: the first pass tracked too few frames");
+  const core::Sim3 A = core::umeyama(src, dst, false);
+  Eigen::Isometry3d T_gt_slam = Eigen::Isometry3d::Identity();
+  T_gt_slam.linear() = A.R;
+  T_gt_slam.translation() = A.t;
+  const auto gt = io::readTrajectory((w / "second_gt_camera.tum").string());
+  const auto est = io::readTum((w / "second" / "trajectory_tum.txt").string());
+  std::vector<double> times;
+  std::vector<std::optional<Eigen::Isometry3d>> gt_poses;
+  for (const auto& g : gt) times.push_back(g.time_s), gt_poses.push_back(g.pose);
+  pipeline::LocalizationParams lp = rc.localization;
+  const auto segments = pipeline::classifySegments(times, gt_poses, lp);
+  std::vector<bool> localised(gt.size(), false), correct(gt.size(), false);
+  std::vector<double> err_m, err_deg;
+  for (const auto& [gi, ei] : eval::associate(gt, est, 0.01)) {
+    const Eigen::Isometry3d T = T_gt_slam * est[ei].pose;
+    const double e = (T.translation() - gt[gi].pose.translation()).norm();
+    localised[gi] = true;
+    correct[gi] = e < 0.5;
+    err_m.push_back(e);
+    err_deg.push_back(Eigen::AngleAxisd(gt[gi].pose.linear().transpose() * T.linear()).angle() * 180 / M_PI);
+  }
+  const auto rates = pipeline::segmentRates(segments, correct);
+  const auto raw = pipeline::segmentRates(segments, localised);
+  auto pct = [](const nlohmann::json& j) { return j["rate"].is_null() ? 0.0 : 100 * j["rate"].get<double>(); };
+  m.push_back({"second pass: straight rows, localised within 0.5 m", "%", pct(rates["straight"]), 95, ">="});
+  m.push_back({"second pass: straight-row frames", "", static_cast<double>(rates["straight"]["frames"].get<size_t>()), 0, ""});
+  m.push_back({"second pass: turns, localised within 0.5 m", "%", pct(rates["turn"]), 0, ""});
+  m.push_back({"second pass: turn frames", "", static_cast<double>(rates["turn"]["frames"].get<size_t>()), 0, ""});
+  m.push_back({"second pass: start, localised within 0.5 m", "%", pct(rates["start"]), 0, ""});
+  m.push_back({"second pass: all frames localised (tracker's word)", "%",
+               100.0 * static_cast<double>(std::count(localised.begin(), localised.end(), true)) / std::max<size_t>(1, gt.size()), 0, ""});
+  m.push_back({"second pass: straight rows, localised (tracker's word)", "%", pct(raw["straight"]), 0, ""});
+  m.push_back({"second pass: position error, median", "m", eval::computeStats(err_m).median, 0, ""});
+  m.push_back({"second pass: position error, RMSE", "m", eval::computeStats(err_m).rmse, 0, ""});
+  m.push_back({"second pass: position error, max", "m", eval::computeStats(err_m).max, 0, ""});
+  m.push_back({"second pass: rotation error, median", "deg", eval::computeStats(err_deg).median, 0, ""});
+  const auto& lj = second.json["localization"];
+  m.push_back({"second pass: first localised after", "s", lj["first_localised_after_s"].is_null() ? -1.0 : lj["first_localised_after_s"].get<double>(), 0, ""});
+  m.push_back({"second pass: relocalisations", "", static_cast<double>(lj["relocalisations"].get<size_t>()), 0, ""});
+  m.push_back({"second pass: median ms tracking per frame", "ms", second.json["ms_tracking_only"]["median"].get<double>(), 0, ""});
+  m.push_back({"first pass (mapping): median ms tracking per frame", "ms", first.json["ms_tracking_only"]["median"].get<double>(), 0, ""});
+  return m;
+}
+
 std::vector<Case> cases(const Options& o) {
   return {
       {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
@@ -702,6 +832,10 @@ std::vector<Case> cases(const Options& o) {
          return mapAccuracyCase(o, w, "orchard_stereo_imu.ini", "[sim]\nduration_s = 90\n", "sim_car_stereo_nogps.ini",
                                 "orchard", "[grid]\nmax_obstacle_height_m = 0.9\nmax_range_m = 8\n");
        }},
+      {"localize-orchard",
+       "orchard: a 150 s pass mapped and saved; a second pass 0.5 m beside it at up to 1 m/s under another light and "
+       "exposure, localised on the saved map; round trip and the first pass on its own map",
+       [o](const fs::path& w) { return localisationCase(o, w); }},
       {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
        [](const fs::path&) { return poseGraphCase(); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <set>
 
+#include "orbis/core/Binary.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/SplitMix.h"
 
@@ -189,6 +190,19 @@ double Vocabulary::score(const BowVector& a, const BowVector& b) {
     }
   }
   return 0.5 * s;
+}
+
+uint64_t Vocabulary::fingerprint() const {
+  uint64_t h = core::fnv1a64(&branching_, sizeof branching_);
+  h = core::fnv1a64(&depth_, sizeof depth_, h);
+  for (const Node& n : nodes_) {
+    h = core::fnv1a64(n.centre.data(), n.centre.size(), h);
+    for (int c : n.children) h = core::fnv1a64(&c, sizeof c, h);
+    h = core::fnv1a64(&n.parent, sizeof n.parent, h);
+    h = core::fnv1a64(&n.word, sizeof n.word, h);
+    h = core::fnv1a64(&n.idf, sizeof n.idf, h);
+  }
+  return h;
 }
 
 void Vocabulary::save(const std::string& path) const {

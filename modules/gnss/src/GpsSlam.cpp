@@ -125,6 +125,17 @@ PosePrior GpsSlamAssist::prior(double t) const {
     p.position_sigma_m = now->sigma_m;
     if (params_.init_scale_from_gps) p.position_m = now->enu;  // the antenna; for the scale of a monocular map's first baseline
   }
+  if (saved_alignment_ && last_.empty() && now && alignment_.valid && params_.relocalisation_candidates) {
+    // A saved map, nothing tracked yet: the fix's position only (the camera's attitude, and so
+    // the lever arm's direction, is unknown: the radius covers the lever).
+    p.centre = alignment_.toSlam(now->enu);
+    p.radius_m = std::max(params_.relocalisation_min_radius_m,
+                          (params_.relocalisation_radius_sigmas * now->sigma_m + std::max(alignment_.rmse_m, alignment_.rmse_all_m)) /
+                                  alignment_.scale +
+                              antenna_cam_.norm());
+    ++frames_with_prior_;
+    return p;
+  }
   if (last_.empty() || !now) return p;
   const Tracked& last = last_.back();
   const auto then = track_.at(last.time_s);
@@ -261,6 +272,15 @@ void GpsSlamAssist::adopt(const Alignment& a, const KeyFrames& keyframes) {
   } else if (!alignment_.valid) {
     alignment_.status = a.status;
   }
+}
+
+void GpsSlamAssist::adoptSaved(const Alignment& a, int map_index) {
+  map_index_ = map_index;
+  alignment_ = a;
+  saved_alignment_ = a.valid;
+  map_in_enu_ = true;
+  last_.clear();
+  keyframes_since_align_ = 0;
 }
 
 GpsSlamAssist::Stats GpsSlamAssist::stats() const {

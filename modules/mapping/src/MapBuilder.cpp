@@ -94,6 +94,88 @@ void MapBuilder::onEvent(const map::Event& e) {
   clouds_[{e.map, e.keyframes.front().id}] = std::move(k);
 }
 
+namespace {
+void writeCloud(core::BinaryWriter& w, const PointCloud& c) {
+  w.u64(c.xyz.size());
+  for (const auto& p : c.xyz) w.raw(p.data(), 12);
+  w.boolean(c.coloured());
+  for (const auto& rgb : c.rgb) w.raw(rgb.data(), 3);
+}
+PointCloud readCloud(core::BinaryReader& r) {
+  PointCloud c;
+  c.xyz.resize(r.count("cloud points", 12));
+  for (auto& p : c.xyz) r.raw(p.data(), 12, "cloud point");
+  if (r.boolean("cloud colour flag")) {
+    c.rgb.resize(c.xyz.size());
+    for (auto& rgb : c.rgb) r.raw(rgb.data(), 3, "cloud colour");
+  }
+  return c;
+}
+}  // namespace
+
+void MapBuilder::save(core::BinaryWriter& w) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  w.u64(clouds_.size());
+  for (const auto& [key, k] : clouds_) {
+    w.i32(key.first);
+    w.i64(key.second);
+    writeCloud(w, k.cloud);
+    w.u64(k.normals.size());
+    for (const auto& n : k.normals) w.raw(n.data(), 12);
+  }
+  w.u64(specific_force_.size());
+  for (const auto& [key, f] : specific_force_) {
+    w.i32(key.first);
+    w.i64(key.second);
+    w.vec3(f);
+  }
+  w.u64(scans_.size());
+  for (const auto& sc : scans_) {
+    w.f64(sc.time_s);
+    w.pose(sc.T_vehicle_sensor);
+    writeCloud(w, sc.cloud);
+  }
+  w.u64(raw_points_);
+  w.u64(voxel_points_);
+  w.u64(filtered_points_);
+}
+
+void MapBuilder::load(core::BinaryReader& r) {
+  std::map<std::pair<int, long>, KeyFrameCloud> clouds;
+  const size_t n = r.count("keyframe clouds", 21);
+  for (size_t i = 0; i < n; ++i) {
+    const int map = r.i32("cloud map");
+    const long kf = r.i64("cloud keyframe");
+    KeyFrameCloud k;
+    k.cloud = readCloud(r);
+    k.normals.resize(r.count("cloud normals", 12));
+    if (k.normals.size() != k.cloud.size()) r.fail("keyframe " + std::to_string(kf) + ": normals do not match its cloud");
+    for (auto& v : k.normals) r.raw(v.data(), 12, "cloud normal");
+    clouds[{map, kf}] = std::move(k);
+  }
+  std::map<std::pair<int, long>, Eigen::Vector3d> forces;
+  const size_t nf = r.count("specific forces", 36);
+  for (size_t i = 0; i < nf; ++i) {
+    const int map = r.i32("force map");
+    const long kf = r.i64("force keyframe");
+    forces[{map, kf}] = r.vec3("specific force");
+  }
+  std::vector<Scan> scans(r.count("LiDAR scans", 113));
+  for (auto& sc : scans) {
+    sc.time_s = r.f64("scan time");
+    sc.T_vehicle_sensor = r.pose("scan extrinsic");
+    sc.cloud = readCloud(r);
+  }
+  const size_t raw = r.u64("point counter"), voxel = r.u64("point counter"), filtered = r.u64("point counter");
+  std::lock_guard<std::mutex> lock(mutex_);
+  clouds_ = std::move(clouds);
+  specific_force_ = std::move(forces);
+  scans_ = std::move(scans);
+  raw_points_ = raw;
+  voxel_points_ = voxel;
+  filtered_points_ = filtered;
+}
+
 void MapBuilder::addScan(double time_s, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& points) {
   if (!mapping_.enabled) return;
   Scan sc;

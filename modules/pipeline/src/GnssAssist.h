@@ -46,6 +46,8 @@ class GnssAssist {
   /** Final alignment of a map from all its keyframes. */
   gnss::Alignment alignMap(const tracking::Map& map) const { return policy_.alignment(keyframeSamples(map)); }
   const gnss::GpsSlamAssist& policy() const { return policy_; }
+  /** Localisation on a saved map: its alignment assists (gnss::GpsSlamAssist::adoptSaved). */
+  void adoptSaved(const gnss::Alignment& a, int map_id) { policy_.adoptSaved(a, map_id); }
   nlohmann::json json() const;
 
  private:

@@ -22,6 +22,7 @@
 #include "orbis/core/Error.h"
 #include "orbis/io/GeoWriters.h"
 #include "orbis/io/Trajectory.h"
+#include "orbis/pipeline/MapFile.h"
 
 namespace fs = std::filesystem;
 
@@ -36,9 +37,15 @@ namespace {
  * keyframes_geo.csv (the current map's keyframes). Returns each map's alignment. */
 std::map<int, gnss::Alignment> writeGeo(const std::string& dir, const io::Trajectory& traj, const std::vector<int>& frame_maps,
                                         const io::Trajectory& keyframes, int current_map, map::Atlas& atlas, const GnssAssist& assist,
-                                        const backend::Backend* backend, size_t* frames_written) {
+                                        const backend::Backend* backend, const MapFile* saved, size_t* frames_written) {
   std::map<int, gnss::Alignment> alignments;
-  for (int m : atlas.mapIds()) alignments[m] = assist.alignMap(*atlas.read(m));
+  if (saved) {
+    // Localisation: the saved map's own alignments (its keyframes were not taken with this log).
+    alignments = saved->alignments();
+    backend = nullptr;
+  } else {
+    for (int m : atlas.mapIds()) alignments[m] = assist.alignMap(*atlas.read(m));
+  }
   // The pose graph estimated the alignment with the keyframes (GPS priors in ENU): it is the one
   // the solution agrees with, so it replaces the fit made afterwards.
   if (backend) {
@@ -223,7 +230,9 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   if (tracker && assist.hasFixes())
   {
     size_t geo_frames = 0;
-    const auto alignments = writeGeo(out_dir, traj, frame_maps, kfs, current_map, tracker->atlas(), assist, system->backend(), &geo_frames);
+    const auto alignments =
+        writeGeo(out_dir, traj, frame_maps, kfs, current_map, tracker->atlas(), assist, system->backend(), system->localisationMap(), &geo_frames);
+    s.alignments = alignments;
     auto cur = alignments.find(current_map);
     if (cur != alignments.end()) gnss_json["alignment"] = alignmentJson(cur->second);
     if (cur != alignments.end() && cur->second.valid && !mono) {
@@ -255,6 +264,53 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
     csv << line;
     totals.push_back(r.ms_total);
     tracking_ms.push_back(r.ms_total - r.result.ms_mapping - r.ms_dense_maps);
+  }
+  // Localisation on a saved map: per frame whether it was localised, and the success rate per
+  // segment (start, turns, straight stretches).
+  nlohmann::json localization_json;
+  if (system && system->localisationMap()) {
+    std::vector<double> times;
+    std::vector<std::optional<Eigen::Isometry3d>> poses;
+    std::vector<bool> localised;
+    size_t n_ok = 0, relocs = 0;
+    long first = -1;
+    double first_t = 0;
+    for (const auto& r : records) {
+      times.push_back(r.time_s);
+      localised.push_back(r.result.has_pose);
+      poses.push_back(r.result.has_pose ? std::optional<Eigen::Isometry3d>(r.result.T_wc) : std::nullopt);
+      if (r.result.has_pose) {
+        ++n_ok;
+        if (first < 0) first = r.index, first_t = r.time_s - records.front().time_s;
+      }
+      relocs += r.result.relocalised ? 1 : 0;
+    }
+    const auto segments = classifySegments(times, poses, ctx.localization);
+    std::ofstream lcsv(fs::path(out_dir) / "localization.csv");
+    lcsv << "frame,time_s,localised,relocalised,inliers,segment,x,y,z\n";
+    for (size_t i = 0; i < records.size(); ++i) {
+      const auto& r = records[i];
+      const Eigen::Vector3d c = r.result.has_pose ? Eigen::Vector3d((r.result.T_wc * T_rect_left).translation()) : Eigen::Vector3d::Zero();
+      char line[256];
+      if (r.result.has_pose)
+        std::snprintf(line, sizeof line, "%ld,%.9f,1,%d,%d,%s,%.6f,%.6f,%.6f\n", r.index, r.time_s, r.result.relocalised ? 1 : 0,
+                      r.result.inliers, segments[i].c_str(), c.x(), c.y(), c.z());
+      else
+        std::snprintf(line, sizeof line, "%ld,%.9f,0,0,0,%s,,,\n", r.index, r.time_s, segments[i].c_str());
+      lcsv << line;
+    }
+    localization_json = {{"map_file", system->localisationMap()->path()},
+                         {"map", current_map},
+                         {"frames", records.size()},
+                         {"localised_frames", n_ok},
+                         {"rate", records.empty() ? 0.0 : static_cast<double>(n_ok) / records.size()},
+                         {"first_localised_frame", first},
+                         {"first_localised_after_s", first >= 0 ? nlohmann::json(first_t) : nlohmann::json()},
+                         {"relocalisations", relocs},
+                         {"segments", segmentRates(segments, localised)},
+                         {"segment_rule", {{"start_s", ctx.localization.start_s}, {"turn_rate_deg_s", ctx.localization.turn_rate_deg_s},
+                                           {"turn_window_s", ctx.localization.turn_window_s}}},
+                         {"file", "localization.csv"}};
   }
   s.median_ms = percentile(totals, 0.5);
   s.p95_ms = percentile(totals, 0.95);
@@ -411,6 +467,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
             {"concurrent_mapping", threads >= 2},
             {"frames_per_second", wall > 0 ? s.frames / wall : 0},
             {"interrupted", ctx.interrupted},
+            {"localization", localization_json.is_null() ? nlohmann::json{{"enabled", false}} : localization_json},
             {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};
   std::ofstream(fs::path(out_dir) / "summary.json") << s.json.dump(2) << "\n";
   return s;

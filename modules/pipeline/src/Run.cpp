@@ -17,7 +17,9 @@
 #include <thread>
 
 #include "orbis/core/Log.h"
+#include "GnssAssist.h"
 #include "orbis/pipeline/FrameSource.h"
+#include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/Outputs.h"
 #include "orbis/pipeline/SlamSystem.h"
 #include "orbis/core/BoundedQueue.h"
@@ -55,6 +57,7 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
   c.octomap.loadAndValidate(doc);
   c.gnss.loadAndValidate(doc);
   c.sync.loadAndValidate(doc);
+  c.localization.loadAndValidate(doc);
   c.vocabulary_path = c.run.vocabulary_file.empty() ? shipped_vocabulary
                       : c.run.vocabulary_file == "none" ? std::string()
                                                         : c.run.vocabulary_file;
@@ -62,7 +65,10 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
 }
 
 RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
-               const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach) {
+               const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach,
+               const RunOptions& options) {
+  const MapFile* saved = options.localize_on;
+  if (saved && !options.save_map.empty()) throw core::ConfigError("--save-map: a localisation run adds nothing to the map it localises on");
   // The label scan: sensor roles and the frame count for progress (no data is kept).
   std::vector<io::LabelInfo> labels;
   {
@@ -108,6 +114,12 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
 
   features::Vocabulary vocabulary;
   if (!cfg.vocabulary_path.empty()) vocabulary = features::Vocabulary::load(cfg.vocabulary_path);
+  if (saved) {
+    saved->checkVocabulary(vocabulary.empty() ? nullptr : &vocabulary, cfg.vocabulary_path);
+    if (saved->monocular() != so.monocular)
+      throw core::InputError(saved->path() + ": a " + std::string(saved->monocular() ? "monocular" : "stereo") + " map cannot localise the " +
+                             (so.monocular ? "monocular" : "stereo") + " camera of " + rawlog);
+  }
   features::OrbExtractor orb(cfg.orb);
   features::StereoMatcher stereo(cfg.stereo, orb);
   fs::create_directories(out_dir);
@@ -171,8 +183,17 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
       return false;
     }
     if (it.frame.frame.first) {
+      if (saved) {
+        try {
+          saved->checkCamera(it.rect.camera, rawlog);
+        } catch (const core::InputError& e) {  // ends the run before its first frame
+          error = e.what();
+          return false;
+        }
+      }
       system = std::make_unique<SlamSystem>(cfg, it.rect, orb, vocabulary.empty() ? nullptr : &vocabulary, !so.gps_label.empty(),
-                                            threads, attach, !so.imu_label.empty());
+                                            threads, attach, !so.imu_label.empty(), saved,
+                                            saved ? (cfg.localization.map >= 0 ? cfg.localization.map : saved->currentMap()) : -1);
     }
     records.push_back(system->process(std::move(it.frame)));
     if (progress) progress(records.size(), total);
@@ -217,11 +238,29 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   ctx.lidar_label = roles.labelFor("lidar");
   if (const auto pose = cfg.sensors.poseOverride("lidar")) ctx.lidar_pose = io::toEigen(*pose);
   ctx.gnss = cfg.gnss;
+  ctx.localization = cfg.localization;
   ctx.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   ctx.threads = threads;
   ctx.interrupted = stop && stop->load();
   ctx.error = error;
   RunSummary s = writeOutputs(ctx, records, system.get());
+  if (!options.save_map.empty()) {
+    if (!system) throw core::InputError(rawlog + ": no frame was read: no map to save in " + options.save_map);
+    MapFileSource src;
+    src.atlas = &system->atlas();
+    src.current_map = system->tracker().currentMapId();
+    src.camera = system->rectification().camera;
+    src.monocular = so.monocular;
+    src.vocabulary = vocabulary.empty() ? nullptr : &vocabulary;
+    src.vocabulary_path = cfg.vocabulary_path;
+    const auto& filter = system->gnss().policy().filter();
+    if (filter.hasOrigin())
+      src.enu_origin = Eigen::Vector3d(filter.frame().originLatitudeDeg(), filter.frame().originLongitudeDeg(), filter.frame().originAltitudeM());
+    src.alignments = s.alignments;
+    src.dense = system->mapBuilder();
+    src.rawlog = rawlog;
+    saveMapFile(options.save_map, src);
+  }
   if (!error.empty())
     throw core::InputError(error + " (results for the " + std::to_string(records.size()) + " frames before it were written)");
   return s;

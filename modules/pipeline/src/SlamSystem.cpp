@@ -1,6 +1,11 @@
 #include "orbis/pipeline/SlamSystem.h"
 
 #include <chrono>
+#include <cstdio>
+
+#include "orbis/core/Error.h"
+#include "orbis/core/Log.h"
+#include "orbis/pipeline/MapFile.h"
 
 #include "GnssAssist.h"
 #include "ImuAssist.h"
@@ -9,17 +14,42 @@ namespace orbis::pipeline {
 
 SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const features::OrbExtractor& orb,
                        const features::Vocabulary* vocabulary, bool has_gps, int threads,
-                       const std::function<void(SlamSystem&)>& attach, bool has_imu)
-    : rect_(rect), local_ba_priors_(atlas_) {
-  assist_ = std::make_unique<GnssAssist>(cfg.gnss, !rect.camera.monocular(), has_gps);
+                       const std::function<void(SlamSystem&)>& attach, bool has_imu, const MapFile* localise_on,
+                       int localisation_map)
+    : rect_(rect), atlas_(localise_on ? localise_on->firstMapId() : 0), local_ba_priors_(atlas_), localise_on_(localise_on) {
+  gnss::GnssParams gnss = cfg.gnss;
+  if (localise_on) {
+    localise_on->loadInto(atlas_);
+    if (!atlas_.hasMap(localisation_map))
+      throw core::ConfigError("[localization] map = " + std::to_string(localisation_map) + ": " + localise_on->path() +
+                              " has maps " + std::to_string(localise_on->firstMapId()) + " to " + std::to_string(atlas_.nextMapId() - 1));
+    // GPS positions in the map's own ENU frame, through its saved alignment; without them the
+    // log's GPS cannot say where the map is.
+    auto a = localise_on->alignments().find(localisation_map);
+    const bool geo = localise_on->enuOrigin() && a != localise_on->alignments().end() && a->second.valid;
+    if (geo) {
+      char origin[96];
+      std::snprintf(origin, sizeof origin, "%.10f %.10f %.4f", localise_on->enuOrigin()->x(), localise_on->enuOrigin()->y(),
+                    localise_on->enuOrigin()->z());
+      if (!gnss.origin.empty() && gnss.origin != origin)
+        core::logWarn("[gnss] origin replaced by the map's ENU origin (" + std::string(origin) + ") for localisation");
+      gnss.origin = origin;
+    } else if (has_gps && gnss.enabled) {
+      core::logInfo("localisation: map " + std::to_string(localisation_map) + " of " + localise_on->path() +
+                    " is not geo-referenced: the log's GPS is not used");
+      gnss.enabled = false;
+    }
+  }
+  assist_ = std::make_unique<GnssAssist>(gnss, !rect.camera.monocular(), has_gps);
   assist_->setCamera(rect.T_vehicle_left, rect.R_rect_left);
+  if (localise_on && gnss.enabled) assist_->adoptSaved(localise_on->alignments().at(localisation_map), localisation_map);
   hub_.add(&local_ba_priors_);
   assist_->setConstraintSink(&hub_);
   threaded_ = threads >= 2;
   // The IMU's gravity priors reach the sinks before the back-end handles the same keyframe.
   imu_ = std::make_unique<ImuAssist>(cfg.imu, rect, has_imu);
   if (imu_->active()) atlas_.subscribe([this](const map::Event& e) { imu_->onEvent(e, hub_); });
-  if (cfg.backend.enabled) {
+  if (cfg.backend.enabled && !localise_on) {
     backend::LoopClosingParams loops = cfg.loop_closing;
     if (!vocabulary) loops.enabled = false;  // loop candidates come from the bag-of-words database
     backend_ = std::make_unique<backend::Backend>(cfg.backend, loops, atlas_, rect.camera, orb, threaded_, has_gps && cfg.gnss.enabled);
@@ -28,12 +58,13 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
   }
   // Dense maps: each stereo keyframe's cloud once it is announced (the dispatcher's thread in
   // real-time mode, off the tracker's).
-  if (cfg.mapping.enabled && !rect.camera.monocular()) {
+  if (cfg.mapping.enabled && !rect.camera.monocular() && !localise_on) {
     mapper_ = std::make_unique<mapping::MapBuilder>(cfg.mapping, cfg.cloud, cfg.grid, cfg.octomap, rect.camera);
     atlas_.subscribe([m = mapper_.get()](const map::Event& e) { m->onEvent(e); });
   }
   if (attach) attach(*this);
-  tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_);
+  tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_,
+                                                 localise_on ? localisation_map : -1);
   if (threaded_) {
     atlas_.startDispatcher(64);
     tracker_->startConcurrentMapping(3);

@@ -79,6 +79,7 @@ void SimRouteParams::describe(core::ParamTable& t) {
   t.add("max_lateral_accel_m_s2", max_lateral_accel_m_s2, "lateral acceleration limit in turns").min(0.05);
   t.add("turn_radius_m", turn_radius_m, "radius of corners").min(0.5);
   t.add("lane_offset_m", lane_offset_m, "car: drive this far right of the street centre").min(0);
+  t.add("row_offset_m", row_offset_m, "orchard: shift the path between the rows north by this much (a second pass beside the first)").range(-2, 2);
   t.add("altitude_m", altitude_m, "uav: flight height above ground").min(2);
   t.add("line_spacing_m", line_spacing_m, "uav: distance between survey lines").min(2);
   t.add("fast_turns", fast_turns, "hard segments: intervals 'start_s+length_s' with 2.5x turn speed");

@@ -136,7 +136,7 @@ Route buildRoute(const SimConfig& c) {
     const double spacing = c.world.orchard_row_spacing_m;
     bool east = true;
     for (int row = 0; row + 1 < c.world.orchard_rows; ++row) {
-      const double y = (row + 0.5) * spacing;
+      const double y = (row + 0.5) * spacing + r.row_offset_m;
       wp.push_back({east ? -8.0 : c.world.orchard_row_length_m + 8, y});
       wp.push_back({east ? c.world.orchard_row_length_m + 8 : -8.0, y});
       east = !east;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <set>
 
+#include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
 #include "orbis/core/Stats.h"
 #include "orbis/tracking/Matcher.h"
@@ -55,7 +56,7 @@ std::string toString(TrackingState s) {
 using core::msSince;
 
 Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::OrbExtractor& orb,
-                 const features::Vocabulary* voc, const LocalMappingParams& mapping, Atlas* atlas)
+                 const features::Vocabulary* voc, const LocalMappingParams& mapping, Atlas* atlas, int localisation_map)
     : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb),
       initialiser_(p, cam, orb, voc_), relocaliser_(p, cam, orb, voc_) {
   params_.validate();
@@ -65,7 +66,17 @@ Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::Orb
     atlas = own_atlas_.get();
   }
   atlas_ = atlas;
-  openMap();
+  if (localisation_map < 0) {
+    openMap();
+    return;
+  }
+  if (!atlas_->hasMap(localisation_map)) throw core::Error("localisation: the Atlas has no map " + std::to_string(localisation_map));
+  localisation_ = true;
+  map_id_ = localisation_map;
+  auto w = atlas_->write(map_id_);
+  map_ = &*w;
+  seen_corrections_ = map_->corrections();
+  state_ = TrackingState::Lost;  // relocalise on the map from the first frame
 }
 
 void Tracker::openMap() {
@@ -505,7 +516,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     // Real-time mode: no keyframe while the mapper's queue is full, unless tracking is weak; then
     // the keyframe is inserted and the tracker waits for room in the queue (back pressure).
     const bool room = !kf_queue_ || kf_queue_->size() < kf_queue_->capacity();
-    if (needKeyFrame(f, inliers) && (room || inliers < params_.weak_tracking_inliers)) {
+    if (!localisation_ && needKeyFrame(f, inliers) && (room || inliers < params_.weak_tracking_inliers)) {
       auto tm = clock::now();
       insertKeyFrame(f);
       r.mapping = mapKeyFrame();
@@ -523,7 +534,7 @@ TrackResult Tracker::trackLocked(Frame f) {
       state_ = TrackingState::Lost;
     }
     have_velocity_ = false;
-    if (lost_since_ >= 0 && f.time_s - lost_since_ > params_.lost_new_map_s) {
+    if (!localisation_ && lost_since_ >= 0 && f.time_s - lost_since_ > params_.lost_new_map_s) {
       r.state = TrackingState::Lost;
       if (kf_queue_) {
         new_map_requested_ = true;

@@ -54,6 +54,9 @@ class Vocabulary {
   int branching() const { return branching_; }
   int depth() const { return depth_; }
   bool empty() const { return nodes_.empty(); }
+  /** Identity of the vocabulary: FNV-1a 64 over its tree (centres, links, words, idf weights).
+   * Map files record it; a map is only usable with the vocabulary it was built with. */
+  uint64_t fingerprint() const;
 
  private:
   struct Node {

@@ -90,6 +90,10 @@ class GpsSlamAssist {
   std::optional<core::Sim3> georeference(const Alignment& a, const KeyFrames& keyframes);
   /** Takes the alignment for the next frames' priors (or the provisional along-line fit). */
   void adopt(const Alignment& a, const KeyFrames& keyframes);
+  /** Localisation on a saved map: its alignment (in the ENU frame of the map's origin, which the
+   * fix filter must share: [gnss] origin) is the current one, and before the first tracked
+   * frame a frame's prior is the position of its fix alone (relocalisation candidates near it). */
+  void adoptSaved(const Alignment& a, int map_index);
   /** Position priors for the keyframes (all, or the newest until one that has its prior), from
    * the current alignment; `without_fix` gets those whose prior no longer holds. */
   std::vector<KeyFramePrior> keyframePriors(const KeyFrames& keyframes, bool all, std::vector<long>& without_fix);
@@ -140,6 +144,7 @@ class GpsSlamAssist {
   Eigen::Vector3d line_direction_enu_ = Eigen::Vector3d::UnitX(), provisional_line_point_ = Eigen::Vector3d::Zero();
   int map_index_ = 0, keyframes_since_align_ = 0;
   bool map_in_enu_ = false;
+  bool saved_alignment_ = false;
   int map_transforms_ = 0;
   struct Tracked {
     double time_s;

@@ -19,6 +19,9 @@ class KeyFrameDatabase {
   void add(long keyframe, const features::BowVector& bow);
   void erase(long keyframe, const features::BowVector& bow);
   void clear() { inverted_.clear(); }
+  /** The inverted file itself (word -> keyframes in insertion order): what a map file stores. */
+  const std::map<int, std::vector<long>>& inverted() const { return inverted_; }
+  void restore(std::map<int, std::vector<long>> inverted) { inverted_ = std::move(inverted); }
   /** Keyframes sharing a word with `bow`, with the number of shared words. */
   std::map<long, int> sharedWords(const features::BowVector& bow) const;
   /** ORB-SLAM's DetectRelocalizationCandidates: keyframes sharing at least 80% of the most

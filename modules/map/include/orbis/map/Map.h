@@ -181,6 +181,7 @@ class Map {
   void clear();
 
  private:
+  friend struct MapSerial;  // MapSerial.h: the map file's reader and writer
   struct CorrectionRecord {
     bool whole_map = false;
     core::Sim3 similarity;                  ///< whole map

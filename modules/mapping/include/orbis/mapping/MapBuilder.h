@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "orbis/core/Binary.h"
 #include "orbis/core/Params.h"
 #include "orbis/map/Events.h"
 #include "orbis/map/Map.h"
@@ -101,6 +102,13 @@ class MapBuilder {
     size_t scans = 0;  ///< LiDAR scans placed
   };
   Assembled assemble(const map::Map& m, const MapFrame& frame) const;
+
+  /** The dense maps for a map file: every keyframe cloud (in its keyframe's frame, with normals),
+   * the keyframes' specific forces and the LiDAR scans (in their sensor frames), so a loaded map
+   * can be re-assembled after later corrections. load() replaces what the builder holds and
+   * throws core::InputError on a corrupt section. */
+  void save(core::BinaryWriter& w) const;
+  void load(core::BinaryReader& r);
 
  private:
   struct KeyFrameCloud {

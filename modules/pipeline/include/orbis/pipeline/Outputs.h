@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "orbis/pipeline/Run.h"
+#include "orbis/pipeline/Localization.h"
 #include "orbis/pipeline/SlamSystem.h"
 
 namespace orbis::pipeline {
@@ -25,6 +26,7 @@ struct OutputContext {
   std::string lidar_label;  ///< LiDAR scans of this label feed the dense maps ("" = none)
   std::optional<Eigen::Isometry3d> lidar_pose;  ///< [sensors] lidar_pose override of the scans' sensor pose
   gnss::GnssParams gnss;
+  LocalizationParams localization;  ///< localisation runs: the success-rate segments
   double wall_s = 0;
   int threads = 0;
   bool interrupted = false;

@@ -19,14 +19,17 @@
 #include "orbis/core/Params.h"
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
+#include "orbis/gnss/Alignment.h"
 #include "orbis/gnss/Gnss.h"
 #include "orbis/io/Sensors.h"
+#include "orbis/pipeline/Localization.h"
 #include "orbis/pipeline/SensorSync.h"
 #include "orbis/tracking/Tracker.h"
 
 namespace orbis::pipeline {
 
 class SlamSystem;
+class MapFile;
 
 struct RunParams : core::ParamsBase<RunParams> {
   int max_frames = 0;        ///< 0 = all
@@ -53,6 +56,7 @@ struct RunConfig {
   mapping::OctomapParams octomap;
   gnss::GnssParams gnss;
   SyncParams sync;
+  LocalizationParams localization;
   std::string vocabulary_path;  ///< resolved from run.vocabulary_file; empty = none
 
   /** Every section run() reads; `shipped_vocabulary` replaces an empty vocabulary_file. */
@@ -65,6 +69,15 @@ struct RunSummary {
   size_t frames_before_initialisation = 0;  ///< without a pose before it
   double median_ms = 0, p95_ms = 0, mean_ms = 0;
   nlohmann::json json;
+  std::map<int, gnss::Alignment> alignments;  ///< each map's final SLAM-to-ENU alignment (GPS runs)
+};
+
+/** What a run does besides its outputs. */
+struct RunOptions {
+  /** `--save-map`: the map file (MapFile.h) written after the other outputs ("" = none). */
+  std::string save_map;
+  /** `orbis localize -m`: localise on this file's map instead of building one (null = map). */
+  const MapFile* localize_on = nullptr;
 };
 
 /** Runs the log; `stop` is polled between frames (Ctrl-C); outputs are written either way.
@@ -73,9 +86,15 @@ struct RunSummary {
  * 2 x threads frames (same results as sequential). `threads` >= 2: also local mapping on its own
  * thread (real-time mode: keyframes are skipped while the mapper is busy; not deterministic).
  * `attach(system)` runs once the SLAM system exists, before its first frame: where a back-end, a
- * mapper or a test subscribes to the Atlas's events or adds a constraint sink. */
+ * mapper or a test subscribes to the Atlas's events or adds a constraint sink.
+ *
+ * `options.save_map` writes the map file after the outputs (also after an input error ends the
+ * log early: the map of the frames before it). `options.localize_on` localises the log on a
+ * saved map (Tracker's localisation mode; the vocabulary and the camera must be the map's, else
+ * core::InputError before the first frame is tracked) and adds localization.csv and the
+ * summary's "localization" (per-frame localised flag, success rate per segment). */
 RunSummary run(const RunConfig& config, const std::string& rawlog, const std::string& out_dir,
                const std::atomic<bool>* stop = nullptr, const std::function<void(size_t, size_t)>& progress = {},
-               int threads = 0, const std::function<void(SlamSystem&)>& attach = {});
+               int threads = 0, const std::function<void(SlamSystem&)>& attach = {}, const RunOptions& options = {});
 
 }  // namespace orbis::pipeline

@@ -23,6 +23,7 @@ namespace orbis::pipeline {
 
 class GnssAssist;
 class ImuAssist;
+class MapFile;
 
 /** One frame's outcome, as the outputs need it. */
 struct FrameRecord {
@@ -38,10 +39,15 @@ class SlamSystem {
  public:
   /** `has_gps`: the log has a GPS receiver (from the label scan). `attach(*this)` runs before
    * the tracker opens its first map (so subscribers see its MapStarted): there the back-end,
-   * the mapper or a test subscribes to atlas() and adds itself to constraints(). */
+   * the mapper or a test subscribes to atlas() and adds itself to constraints().
+   *
+   * Localisation (`localise_on`, `orbis localize`): the Atlas holds the file's maps, the tracker
+   * localises on `localisation_map` (tracking::Tracker's localisation mode), GPS assistance uses
+   * the map's saved alignment and ENU origin, and there is no back-end and no dense mapping. */
   SlamSystem(const RunConfig& config, const Rectification& rect, const features::OrbExtractor& orb,
              const features::Vocabulary* vocabulary, bool has_gps, int threads,
-             const std::function<void(SlamSystem&)>& attach = {}, bool has_imu = false);
+             const std::function<void(SlamSystem&)>& attach = {}, bool has_imu = false,
+             const MapFile* localise_on = nullptr, int localisation_map = -1);
   ~SlamSystem();
   /** Feeds the frame's GPS and IMU observations to GPS assistance, tracks the frame with its
    * prior and lets GPS assistance re-align the map. */
@@ -62,6 +68,8 @@ class SlamSystem {
   /** The dense map builder (null when [mapping] enabled = false or the camera is monocular). */
   const mapping::MapBuilder* mapBuilder() const { return mapper_.get(); }
   mapping::MapBuilder* mapBuilder() { return mapper_.get(); }
+  /** The map file localised on (null in a mapping run). */
+  const MapFile* localisationMap() const { return localise_on_; }
 
  private:
   Rectification rect_;
@@ -74,6 +82,7 @@ class SlamSystem {
   std::unique_ptr<backend::Backend> backend_;
   std::unique_ptr<mapping::MapBuilder> mapper_;
   Eigen::Vector3d antenna_camera_ = Eigen::Vector3d::Zero();
+  const MapFile* localise_on_ = nullptr;
   bool threaded_ = false, finished_ = false;
 };
 

@@ -55,6 +55,7 @@ struct SimRouteParams : core::ParamsBase<SimRouteParams> {
   double random_length_m = 1000;
   double max_speed_m_s = 10, max_turn_speed_m_s = 5, max_accel_m_s2 = 1.5, max_lateral_accel_m_s2 = 3;
   double turn_radius_m = 7, lane_offset_m = 3;
+  double row_offset_m = 0;  ///< orchard: every row's path shifted north by this (a second pass beside the first)
   double altitude_m = 40, line_spacing_m = 30;
   std::string fast_turns;   ///< intervals with turn speed/lateral limits raised x2.5
   std::string section() const override { return "sim_route"; }

@@ -63,10 +63,16 @@ struct TrackResult {
 class Tracker {
  public:
   /** `vocabulary` may be null (brute-force matching); it must outlive the tracker. The maps
-   * live in `atlas` (which must outlive the tracker); without one the tracker keeps its own. */
+   * live in `atlas` (which must outlive the tracker); without one the tracker keeps its own.
+   *
+   * Localisation mode (`localisation_map` >= 0, an existing map of `atlas`, as ORB-SLAM's
+   * localisation mode): the tracker starts lost on that map and relocalises on it (bag of words,
+   * keyframes near the GPS prior first), then tracks it with the motion model, the reference
+   * keyframe and the local map; it never inserts a keyframe, never maps, and never starts a new
+   * map: while lost it keeps relocalising. */
   Tracker(const TrackingParams& params, const Camera& camera, const features::OrbExtractor& orb,
           const features::Vocabulary* vocabulary = nullptr, const LocalMappingParams& mapping = {},
-          Atlas* atlas = nullptr);
+          Atlas* atlas = nullptr, int localisation_map = -1);
   TrackResult track(Frame frame, const FramePrior& prior = {});
   /** Real-time mode: local mapping on its own thread, fed through a bounded queue of keyframes;
    * a keyframe is not inserted while the queue is full (ORB-SLAM's AcceptKeyFrames). The mapper
@@ -91,6 +97,7 @@ class Tracker {
   int rejectedRelocalisations() const { return relocaliser_.refusedByPrior(); }
   /** Tracked poses rejected for lying too far from the prior position. */
   int posesInconsistentWithPrior() const { return inconsistent_with_prior_; }
+  bool localisationOnly() const { return localisation_; }
 
  private:
   TrackResult trackLocked(Frame frame);
@@ -148,6 +155,7 @@ class Tracker {
   std::vector<Initialisation> initialisations_;
   int inconsistent_with_prior_ = 0;
   int gyro_predictions_ = 0;
+  bool localisation_ = false;
 };
 
 }  // namespace orbis::tracking
