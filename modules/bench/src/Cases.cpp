@@ -735,19 +735,28 @@ std::vector<Metric> localisationCase(const Options& o, const fs::path& w) {
     m.push_back({"own log on its map: keyframe position difference, median", "mm", d.empty() ? 0.0 : 1000 * d[d.size() / 2], 0, ""});
     m.push_back({"own log on its map: keyframe position difference, max", "mm", d.empty() ? 1e9 : 1000 * d.back(), 10, "<="});
   }
-  // The second pass against its truth, in the map's frame.
+  // The second pass against its truth, in the map's frame: the map's SLAM world taken to the
+  // truth by the first pass's poses (rotations averaged, then translations). Positions alone
+  // would leave the tilt of a nearly planar orchard path to noise (3.9 deg here), which the
+  // rotation errors would then show.
   const auto gt_first = io::readTrajectory((w / "first_gt_camera.tum").string());
   const auto est_first = io::readTum((w / "first" / "trajectory_tum.txt").string());
-  std::vector<Eigen::Vector3d> src, dst;
-  for (const auto& [gi, ei] : eval::associate(gt_first, est_first, 0.01)) {
-    src.push_back(est_first[ei].pose.translation());
-    dst.push_back(gt_first[gi].pose.translation());
+  const auto first_matches = eval::associate(gt_first, est_first, 0.01);
+  if (first_matches.size() < 10) throw core::Error("localisation: the first pass tracked too few frames");
+  Eigen::Matrix3d R_sum = Eigen::Matrix3d::Zero();
+  for (const auto& [gi, ei] : first_matches) R_sum += gt_first[gi].pose.linear() * est_first[ei].pose.linear().transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(R_sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d R = svd.matrixU() * svd.matrixV().transpose();
+  if (R.determinant() < 0) {
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = -1;
+    R = svd.matrixU() * D * svd.matrixV().transpose();
   }
-  if (src.size() < 10) throw core::Error("localisation: the first pass tracked too few frames");
-  const core::Sim3 A = core::umeyama(src, dst, false);
+  Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
+  for (const auto& [gi, ei] : first_matches) t_sum += gt_first[gi].pose.translation() - R * est_first[ei].pose.translation();
   Eigen::Isometry3d T_gt_slam = Eigen::Isometry3d::Identity();
-  T_gt_slam.linear() = A.R;
-  T_gt_slam.translation() = A.t;
+  T_gt_slam.linear() = R;
+  T_gt_slam.translation() = t_sum / static_cast<double>(first_matches.size());
   const auto gt = io::readTrajectory((w / "second_gt_camera.tum").string());
   const auto est = io::readTum((w / "second" / "trajectory_tum.txt").string());
   std::vector<double> times;

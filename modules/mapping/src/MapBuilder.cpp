@@ -20,6 +20,8 @@ namespace orbis::mapping {
 void MappingParams::describe(core::ParamTable& t) {
   t.add("enabled", enabled, "build dense maps from the stereo keyframes (map/ under the output folder; monocular runs have none)");
   t.add("save_cloud", save_cloud, "write the assembled coloured cloud map/cloud.ply");
+  t.add("lidar_min_distance_m", lidar_min_distance_m, "LiDAR scans: keep one once the vehicle moved this far since the last kept scan...").min(0);
+  t.add("lidar_min_rotation_deg", lidar_min_rotation_deg, "...or turned this much (0 and 0: every scan)").min(0);
 }
 
 void OctomapParams::describe(core::ParamTable& t) {
@@ -178,6 +180,26 @@ void MapBuilder::load(core::BinaryReader& r) {
 
 void MapBuilder::addScan(double time_s, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& points) {
   if (!mapping_.enabled) return;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++scans_received_;
+    if (vehicle_at_) {
+      const auto T = vehicle_at_(time_s);
+      if (!T) {
+        ++scans_unposed_;  // it could not be placed anyway
+        return;
+      }
+      if (last_kept_scan_vehicle_) {
+        const Eigen::Isometry3d d = last_kept_scan_vehicle_->inverse() * *T;
+        if (d.translation().norm() < mapping_.lidar_min_distance_m &&
+            Eigen::AngleAxisd(d.linear()).angle() < mapping_.lidar_min_rotation_deg * M_PI / 180) {
+          ++scans_too_close_;
+          return;
+        }
+      }
+      last_kept_scan_vehicle_ = *T;
+    }
+  }
   Scan sc;
   sc.time_s = time_s;
   sc.T_vehicle_sensor = T_vehicle_sensor;
@@ -226,6 +248,11 @@ std::optional<Eigen::Vector3d> MapBuilder::upInWorld(const map::Map& m, const Ei
 size_t MapBuilder::scans() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return scans_.size();
+}
+
+size_t MapBuilder::scansSkipped() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return scans_unposed_ + scans_too_close_;
 }
 
 double MapBuilder::msTotal() const {
@@ -424,7 +451,8 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
   }
   j["files"] = files;
   j["keyframes"] = a.keyframes;
-  j["lidar_scans"] = {{"received", scans_.size()}, {"placed", a.scans}};
+  j["lidar_scans"] = {{"received", scans_received_}, {"kept", scans_.size()}, {"without_pose", scans_unposed_},
+                      {"too_close_to_the_last_kept", scans_too_close_}, {"placed", a.scans}};
   j["points"] = {{"stereo", raw_points_},
                  {"after_voxel", voxel_points_},
                  {"after_outlier_removal", filtered_points_},

@@ -266,3 +266,30 @@ TEST(MapBuilder, TheImuGravityLevelsTheMapFrame) {
   few.onEvent(s.inserted());
   EXPECT_FALSE(few.upInWorld(*s.atlas.read(s.m), vehicleCamera()).has_value());
 }
+
+TEST(MapBuilder, LidarScansAreKeptByTravelNotByRate) {
+  // Memory follows the path: a vehicle standing still keeps one scan, one moving 1 m per scan
+  // keeps all of them, a turn on the spot keeps one per 5 degrees, a scan without a pose none.
+  Scene s;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, camera());
+  b.setVehiclePoses([](double t) -> std::optional<Eigen::Isometry3d> {
+    if (t >= 300) return std::nullopt;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    if (t < 100) return T;                                     // standing still
+    if (t < 200) return T.translate(Eigen::Vector3d(t - 100, 0, 0)), T;  // 1 m per second
+    T.translation() = Eigen::Vector3d(100, 0, 0);
+    T.rotate(Eigen::AngleAxisd((t - 200) * 2.0 * M_PI / 180, Eigen::Vector3d::UnitZ()));  // 2 deg per second
+    return T;
+  });
+  const std::vector<Eigen::Vector3f> scan{{5, 0, 0}, {5, 1, 0}};
+  for (int t = 0; t < 20; ++t) b.addScan(t, Eigen::Isometry3d::Identity(), scan);
+  EXPECT_EQ(b.scans(), 1u);
+  for (int t = 100; t < 110; ++t) b.addScan(t, Eigen::Isometry3d::Identity(), scan);  // (t = 100 is where it stood)
+  EXPECT_EQ(b.scans(), 10u);
+  for (int t = 200; t <= 230; ++t) b.addScan(t, Eigen::Isometry3d::Identity(), scan);  // 60 degrees: every 3 s
+  EXPECT_EQ(b.scans(), 10u + 11u);
+  const size_t kept = b.scans();
+  b.addScan(400, Eigen::Isometry3d::Identity(), scan);
+  EXPECT_EQ(b.scans(), kept);
+  EXPECT_EQ(b.scans() + b.scansSkipped(), 20u + 10u + 31u + 1u);
+}

@@ -30,6 +30,8 @@ namespace orbis::mapping {
 struct MappingParams : core::ParamsBase<MappingParams> {
   bool enabled = true;       ///< dense maps from stereo keyframes (a monocular run has none)
   bool save_cloud = true;    ///< map/cloud.ply
+  double lidar_min_distance_m = 0.5;   ///< keep a LiDAR scan only once the vehicle moved this far...
+  double lidar_min_rotation_deg = 5.0; ///< ...or turned this much since the last kept one (memory grows with the path, not the scan rate)
   std::string section() const override { return "mapping"; }
   std::string description() const override { return "maps from the keyframes: dense cloud, occupancy grid, OctoMap (sections [cloud], [grid], [octomap])"; }
   void describe(core::ParamTable& t) override;
@@ -78,9 +80,13 @@ class MapBuilder {
   /** A LiDAR scan (points in the sensor frame; `T_vehicle_sensor` its extrinsic) taken at
    * `time_s`: kept voxelised in its own frame and placed after the run through the visual pose
    * of the vehicle at that time (the collaborative-SLAM paper's p' = T_CL^-1 T T_CL p: the
-   * camera's corrected pose carried to the LiDAR by the extrinsics). */
+   * camera's corrected pose carried to the LiDAR by the extrinsics). With setVehiclePoses() set,
+   * a scan is kept only where the vehicle has a pose and has moved lidar_min_distance_m or turned
+   * lidar_min_rotation_deg since the last kept scan (a vehicle standing still adds nothing). */
   void addScan(double time_s, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& points_sensor);
   size_t scans() const;
+  /** Scans dropped: without a vehicle pose at their time, or too close to the last kept one. */
+  size_t scansSkipped() const;
   /** Up (against gravity) in the SLAM world of map `m`: at each keyframe the accelerometer's mean
    * specific force (the IMU samples of its frame) carried into the world by the keyframe's final
    * pose, minus the vehicle's acceleration from the keyframe positions (central differences over
@@ -130,6 +136,8 @@ class MapBuilder {
     PointCloud cloud;  ///< sensor frame
   };
   std::vector<Scan> scans_;
+  std::optional<Eigen::Isometry3d> last_kept_scan_vehicle_;
+  size_t scans_received_ = 0, scans_unposed_ = 0, scans_too_close_ = 0;
   VehiclePoseAt vehicle_at_;
   MappingParams mapping_;
   CloudParams cloud_;
