@@ -30,6 +30,7 @@
 #include "orbis/pipeline/Localization.h"
 #include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/Run.h"
+#include "orbis/pipeline/SlamSystem.h"
 #include "orbis/sim/Simulator.h"
 
 namespace fs = std::filesystem;
@@ -797,6 +798,68 @@ std::vector<Metric> localisationCase(const Options& o, const fs::path& w) {
   return m;
 }
 
+/** Resident memory of this process in MB (/proc/self/statm). */
+double residentMb() {
+  std::ifstream in("/proc/self/statm");
+  double pages = 0, resident = 0;
+  in >> pages >> resident;
+  return resident * static_cast<double>(::sysconf(_SC_PAGESIZE)) / 1e6;
+}
+
+/** Memory on a 3,000-frame log (issue 12): the simulated orchard at 15 Hz for 200 s with IMU,
+ * dense maps on, resident memory sampled every 100 frames with the keyframe count. Fitted as
+ * RSS = a + b keyframes + c frames: b is the map's share, c what grows per frame regardless. */
+std::vector<Metric> memoryCase(const Options& o, const fs::path& w) {
+  sim::SimConfig c;
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini");
+  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 200\n", "bench"));
+  c.load(doc);
+  const std::string rawlog = (w / "orchard.rawlog").string();
+  sim::simulate(c, rawlog);
+  pipeline::SlamSystem* system = nullptr;
+  struct Sample {
+    double frames, keyframes, rss_mb;
+  };
+  std::vector<Sample> samples;
+  const double rss0 = residentMb();
+  const auto s = pipeline::run(
+      runConfig(o, "sim_car_stereo_nogps.ini"), rawlog, (w / "run").string(), nullptr,
+      [&](size_t done, size_t) {
+        if (done % 100 != 0 || !system) return;
+        size_t kfs = 0;
+        for (const auto& [id, kf] : system->tracker().map().keyframes()) kfs += kf.bad ? 0 : 1;
+        samples.push_back({static_cast<double>(done), static_cast<double>(kfs), residentMb()});
+      },
+      0, [&](pipeline::SlamSystem& sys) { system = &sys; });
+  std::vector<Metric> m;
+  m.push_back({"frames", "", static_cast<double>(s.frames), 3000, ">="});
+  m.push_back({"keyframes in the map", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
+  m.push_back({"resident memory before the run", "MB", rss0, 0, ""});
+  if (samples.size() >= 4) {
+    Eigen::MatrixXd A(samples.size(), 3);
+    Eigen::VectorXd y(samples.size());
+    for (size_t i = 0; i < samples.size(); ++i) {
+      A(static_cast<Eigen::Index>(i), 0) = 1;
+      A(static_cast<Eigen::Index>(i), 1) = samples[i].keyframes;
+      A(static_cast<Eigen::Index>(i), 2) = samples[i].frames;
+      y(static_cast<Eigen::Index>(i)) = samples[i].rss_mb;
+    }
+    const Eigen::Vector3d x = A.colPivHouseholderQr().solve(y);
+    const Sample& half = samples[samples.size() / 2 - 1];
+    const Sample& last = samples.back();
+    m.push_back({"resident memory at frame " + std::to_string(static_cast<int>(half.frames)), "MB", half.rss_mb, 0, ""});
+    m.push_back({"resident memory at frame " + std::to_string(static_cast<int>(last.frames)), "MB", last.rss_mb, 0, ""});
+    m.push_back({"growth per keyframe between those frames", "MB", (last.rss_mb - half.rss_mb) / std::max(1.0, last.keyframes - half.keyframes), 0, ""});
+    m.push_back({"fit: MB per keyframe (the map)", "MB", x[1], 0, ""});
+    m.push_back({"fit: MB per 1000 frames beyond the keyframes", "MB", 1000 * x[2], 0, ""});
+  }
+  if (s.json["maps"].contains("ms_per_keyframe")) {
+    m.push_back({"mapping ms per keyframe, median", "ms", s.json["maps"]["ms_per_keyframe"]["median"].get<double>(), 0, ""});
+    m.push_back({"mapping ms per keyframe, p95", "ms", s.json["maps"]["ms_per_keyframe"]["p95"].get<double>(), 0, ""});
+  }
+  return m;
+}
+
 std::vector<Case> cases(const Options& o) {
   return {
       {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
@@ -845,6 +908,8 @@ std::vector<Case> cases(const Options& o) {
        "orchard: a 150 s pass mapped and saved; a second pass 0.5 m beside it at up to 1 m/s under another light and "
        "exposure, localised on the saved map; round trip and the first pass on its own map",
        [o](const fs::path& w) { return localisationCase(o, w); }},
+      {"memory-3000", "orchard, 3,000 frames (200 s at 15 Hz) with IMU and dense maps: resident memory against keyframes and frames",
+       [o](const fs::path& w) { return memoryCase(o, w); }},
       {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
        [](const fs::path&) { return poseGraphCase(); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
