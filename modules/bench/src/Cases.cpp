@@ -851,7 +851,9 @@ std::vector<Metric> memoryCase(const Options& o, const fs::path& w) {
     m.push_back({"resident memory at frame " + std::to_string(static_cast<int>(last.frames)), "MB", last.rss_mb, 0, ""});
     m.push_back({"growth per keyframe between those frames", "MB", (last.rss_mb - half.rss_mb) / std::max(1.0, last.keyframes - half.keyframes), 0, ""});
     m.push_back({"fit: MB per keyframe (the map)", "MB", x[1], 0, ""});
-    m.push_back({"fit: MB per 1000 frames beyond the keyframes", "MB", 1000 * x[2], 0, ""});
+    // Issue 12: memory grows with the map, not per frame (5 MB per 1000 frames is noise: the
+    // allocator's pages).
+    m.push_back({"fit: MB per 1000 frames beyond the keyframes", "MB", 1000 * x[2], 5, "<="});
   }
   if (s.json["maps"].contains("ms_per_keyframe")) {
     m.push_back({"mapping ms per keyframe, median", "ms", s.json["maps"]["ms_per_keyframe"]["median"].get<double>(), 0, ""});

@@ -25,12 +25,14 @@ void GridParams::describe(core::ParamTable& t) {
   t.add("miss_log_odds", miss_log_odds, "log-odds added to a free cell (OctoMap's default: -0.4, p = 0.4)").max(-1e-3);
   t.add("min_log_odds", min_log_odds, "clamping of a cell's log-odds, lower bound").max(0);
   t.add("max_log_odds", max_log_odds, "... upper bound").min(0);
+  t.add("occupied_log_odds", occupied_log_odds, "a cell is occupied above this log-odds (0: even odds, as RTAB-Map's GridGlobal/OccupancyThr 0.5; between 0 and it a cell is neither occupied nor free)").min(0);
   t.add("occupied_thresh", occupied_thresh, "written to grid.yaml for map_server's reading of the trinary image (a cell of the grid is occupied above even odds, free below)").range(0.5, 1);
   t.add("free_thresh", free_thresh, "... likewise (map_server reads 205, unknown, as neither when free_thresh <= 0.196)").range(0, 0.5);
 }
 
 void GridParams::checkConsistency(std::vector<std::string>& problems) const {
   if (max_obstacle_height_m <= min_obstacle_height_m) problems.push_back("[grid] max_obstacle_height_m must exceed min_obstacle_height_m");
+  if (occupied_log_odds >= max_log_odds) problems.push_back("[grid] occupied_log_odds must be below max_log_odds (no cell could be occupied)");
 }
 
 namespace {
@@ -140,9 +142,10 @@ double OccupancyGrid::probability(int cx, int cy) const {
 
 OccupancyGrid::State OccupancyGrid::state(int cx, int cy) const {
   if (!known(cx, cy)) return State::Unknown;
-  // As RTAB-Map's global grid (GridGlobal/OccupancyThr 0.5): occupied above even odds, free below.
+  // As RTAB-Map's global grid (GridGlobal/OccupancyThr 0.5): occupied above even odds (or
+  // occupied_log_odds), free below.
   const float l = cells_[static_cast<size_t>(cy * width_ + cx)];
-  return l > 0 ? State::Occupied : l < 0 ? State::Free : State::Uncertain;
+  return l > p_.occupied_log_odds ? State::Occupied : l < 0 ? State::Free : State::Uncertain;
 }
 
 OccupancyGrid::Counts OccupancyGrid::counts() const {

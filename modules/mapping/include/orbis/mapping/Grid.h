@@ -26,6 +26,7 @@ struct GridParams : core::ParamsBase<GridParams> {
   double hit_log_odds = 0.85;          ///< OctoMap's default hit probability 0.7
   double miss_log_odds = -0.4;         ///< OctoMap's default miss probability 0.4
   double min_log_odds = -2.0, max_log_odds = 3.5;  ///< clamping (OctoMap: 0.12 and 0.97)
+  double occupied_log_odds = 0.0;      ///< a cell is occupied above this log-odds (0: even odds, one unopposed hit)
   double occupied_thresh = 0.65;       ///< written to grid.yaml (map_server's reading of the trinary image)
   double free_thresh = 0.196;          ///< ... likewise
   std::string section() const override { return "grid"; }
