@@ -2,6 +2,7 @@
 // orbis inspect map.orbismap [--json]
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
 
 #include "AppConfig.h"
@@ -32,8 +33,9 @@ int describeMap(const std::string& path, bool json, const std::string& out_dir) 
   for (const auto& m : d["maps"]) {
     std::cout << "  map " << m["id"] << (m["id"] == d["current_map"] ? " (current)" : "") << ": " << m["keyframes"] << " keyframes ("
               << m["keyframes_culled"] << " culled), " << m["map_points"] << " map points, " << m["observations"] << " observations, "
-              << m["time_span_s"][0].get<double>() << " .. " << m["time_span_s"][1].get<double>() << " s, keyframe path "
-              << m["keyframe_path_length"].get<double>() << " m";
+              << std::fixed << std::setprecision(3) << m["time_span_s"][0].get<double>() << " .. " << m["time_span_s"][1].get<double>()
+              << " s, keyframe path " << std::setprecision(1) << m["keyframe_path_length"].get<double>() << " m" << std::defaultfloat
+              << std::setprecision(6);
     if (m.contains("alignment")) std::cout << ", geo-alignment " << m["alignment"]["status"].get<std::string>();
     std::cout << "\n";
   }

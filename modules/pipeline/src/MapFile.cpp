@@ -140,7 +140,8 @@ MapFile MapFile::read(const std::string& path) {
   f.path_ = path;
   std::ifstream in(path, std::ios::binary);
   if (!in) throw core::InputError(path + ": cannot open the map file");
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  f.bytes_.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  const std::string& bytes = f.bytes_;
   f.file_bytes_ = bytes.size();
   if (bytes.size() < 8 || std::memcmp(bytes.data(), kMagic, 8) != 0)
     throw core::InputError(path + ": not an Orbis map file (it does not start with ORBISMAP)");
@@ -162,31 +163,29 @@ MapFile MapFile::read(const std::string& path) {
     throw core::InputError(path + ": corrupt map file: checksum " + core::hex64(actual) + " where the header says " +
                            core::hex64(checksum));
   core::BinaryReader payload(bytes.data() + kHeaderBytes, size, path, kHeaderBytes);
-  std::string meta_text, geo_bytes;
-  size_t geo_offset = 0;
+  std::string meta_text;
+  size_t geo_offset = 0, geo_size = 0;
   bool have_maps = false, have_geo = false;
   for (uint32_t s = 0; s < sections; ++s) {
     char tag[5] = {0};
     payload.raw(tag, 4, "section tag");
     const size_t n = payload.count("section length", 1);
     const size_t at = payload.offset();
-    core::BinaryReader body = payload.sub(n, path);
-    std::string data(n, '\0');
-    body.raw(data.data(), n, tag);
+    payload.sub(n, path);  // skips the section (bounds checked); read in place below
     f.section_bytes_[tag] = n;
     if (!std::strcmp(tag, "META")) {
-      meta_text = std::move(data);
+      meta_text = bytes.substr(at, n);
     } else if (!std::strcmp(tag, "MAPS")) {
-      f.maps_ = std::move(data);
       f.maps_offset_ = at;
+      f.maps_size_ = n;
       have_maps = true;
     } else if (!std::strcmp(tag, "GEO_")) {
-      geo_bytes = std::move(data);
       geo_offset = at;
+      geo_size = n;
       have_geo = true;
     } else if (!std::strcmp(tag, "DENS")) {
-      f.dense_ = std::move(data);
       f.dense_offset_ = at;
+      f.dense_size_ = n;
     }  // else: an unknown section of a later minor addition, skipped
   }
   if (!payload.atEnd()) payload.fail("data after the last section");
@@ -209,7 +208,7 @@ MapFile MapFile::read(const std::string& path) {
   } catch (const std::exception& e) {
     throw core::InputError(path + ": corrupt META section of the map file: " + e.what());
   }
-  core::BinaryReader g(geo_bytes.data(), geo_bytes.size(), path + " (GEO_ section)", geo_offset);
+  core::BinaryReader g(bytes.data() + geo_offset, geo_size, path + " (GEO_ section)", geo_offset);
   const bool has_origin = g.boolean("origin flag");
   const Eigen::Vector3d origin = g.vec3("ENU origin");
   if (has_origin) f.origin_ = origin;
@@ -253,7 +252,7 @@ void MapFile::checkCamera(const map::Camera& c, const std::string& log) const {
 void MapFile::loadInto(map::Atlas& atlas) const {
   if (!atlas.mapIds().empty() || atlas.nextMapId() != first_map_id_)
     throw core::Error(path_ + ": internal: maps load into a new Atlas made with the file's first map id");
-  core::BinaryReader r(maps_.data(), maps_.size(), path_ + " (MAPS section)", maps_offset_);
+  core::BinaryReader r(bytes_.data() + maps_offset_, maps_size_, path_ + " (MAPS section)", maps_offset_);
   const uint32_t n = r.u32("map count");
   if (static_cast<int>(n) != map_count_) r.fail(std::to_string(n) + " maps where META lists " + std::to_string(map_count_));
   for (uint32_t i = 0; i < n; ++i) {
@@ -265,8 +264,8 @@ void MapFile::loadInto(map::Atlas& atlas) const {
 }
 
 void MapFile::loadDense(mapping::MapBuilder& builder) const {
-  if (dense_.empty()) return;
-  core::BinaryReader r(dense_.data(), dense_.size(), path_ + " (DENS section)", dense_offset_);
+  if (dense_size_ == 0) return;
+  core::BinaryReader r(bytes_.data() + dense_offset_, dense_size_, path_ + " (DENS section)", dense_offset_);
   builder.load(r);
   if (!r.atEnd()) r.fail("data after the dense maps");
 }

@@ -66,7 +66,7 @@ class MapFile {
   uint64_t vocabularyFingerprint() const { return vocabulary_fingerprint_; }
   const std::optional<Eigen::Vector3d>& enuOrigin() const { return origin_; }
   const std::map<int, gnss::Alignment>& alignments() const { return alignments_; }
-  bool hasDenseMaps() const { return !dense_.empty(); }
+  bool hasDenseMaps() const { return dense_size_ > 0; }
   size_t fileBytes() const { return file_bytes_; }
   /** Bytes per section tag. */
   const std::map<std::string, size_t>& sectionBytes() const { return section_bytes_; }
@@ -94,8 +94,8 @@ class MapFile {
   uint64_t vocabulary_fingerprint_ = 0;
   std::optional<Eigen::Vector3d> origin_;
   std::map<int, gnss::Alignment> alignments_;
-  std::string maps_, dense_;
-  size_t maps_offset_ = 0, dense_offset_ = 0, file_bytes_ = 0;
+  std::string bytes_;  ///< the whole file; sections are read in place
+  size_t maps_offset_ = 0, maps_size_ = 0, dense_offset_ = 0, dense_size_ = 0, file_bytes_ = 0;
   std::map<std::string, size_t> section_bytes_;
 };
 
