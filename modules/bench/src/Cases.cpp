@@ -681,7 +681,7 @@ std::vector<Metric> localisationCase(const Options& o, const fs::path& w) {
              "exposure_period_s = 23\nnoise_sigma_dn = 3\n",
              "second");
   // The dense maps are not needed to localise (they would double the mapping run's time here).
-  const auto rc = runConfig(o, "sim_car_stereo_nogps.ini", "[mapping]\nenabled = false\n");
+  const auto rc = runConfig(o, "sim_orchard_stereo.ini", "[mapping]\nenabled = false\n");
   const std::string map_path = (w / "first.orbismap").string();
   pipeline::RunOptions save;
   save.save_map = map_path;
@@ -823,7 +823,7 @@ std::vector<Metric> memoryCase(const Options& o, const fs::path& w) {
   std::vector<Sample> samples;
   const double rss0 = residentMb();
   const auto s = pipeline::run(
-      runConfig(o, "sim_car_stereo_nogps.ini"), rawlog, (w / "run").string(), nullptr,
+      runConfig(o, "sim_orchard_stereo.ini"), rawlog, (w / "run").string(), nullptr,
       [&](size_t done, size_t) {
         if (done % 100 != 0 || !system) return;
         size_t kfs = 0;
@@ -903,8 +903,7 @@ std::vector<Case> cases(const Options& o) {
          // Obstacles for a ground robot in an orchard: the trunks below the canopy (the simulator's
          // true grid holds trunks and hedges, not canopies, which start at 1 m), mapped out to the
          // neighbouring rows (5 m apart) rather than 15 m (doc/mapping.md).
-         return mapAccuracyCase(o, w, "orchard_stereo_imu.ini", "[sim]\nduration_s = 90\n", "sim_car_stereo_nogps.ini",
-                                "orchard", "[grid]\nmax_obstacle_height_m = 0.9\nmax_range_m = 8\n");
+         return mapAccuracyCase(o, w, "orchard_stereo_imu.ini", "[sim]\nduration_s = 90\n", "sim_orchard_stereo.ini", "orchard");
        }},
       {"localize-orchard",
        "orchard: a 150 s pass mapped and saved; a second pass 0.5 m beside it at up to 1 m/s under another light and "
