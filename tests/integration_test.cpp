@@ -450,6 +450,12 @@ TEST(Cli, SavedMapLocalisesItsOwnLogAndRefusesBadMaps) {
       }
   EXPECT_EQ(found, kfs.size());
   EXPECT_LT(worst, 0.02);
+  // A map built without GPS localises the same log (whose GPS it cannot use) too.
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "nogeo", "--set gnss.enabled=false --set mapping.enabled=false --save-map " +
+                                 d / "nogeo.orbismap").rc, 0);
+  const auto loc2 = test::run(test::orbis() + " localize -c " + cfg + " -m " + d / "nogeo.orbismap" + " -i " + d / "car.rawlog" + " -o " + d / "loc2");
+  ASSERT_EQ(loc2.rc, 0) << loc2.output;
+  EXPECT_GE(nlohmann::json::parse(std::ifstream(d / "loc2/summary.json"))["localization"]["rate"].get<double>(), 0.95);
   // Refusals, each naming the file: a corrupt copy, another vocabulary.
   std::string bytes;
   {

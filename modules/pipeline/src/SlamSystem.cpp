@@ -18,6 +18,7 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
                        int localisation_map)
     : rect_(rect), atlas_(localise_on ? localise_on->firstMapId() : 0), local_ba_priors_(atlas_), localise_on_(localise_on) {
   gnss::GnssParams gnss = cfg.gnss;
+  bool geo_map = false;
   if (localise_on) {
     localise_on->loadInto(atlas_);
     if (!atlas_.hasMap(localisation_map))
@@ -26,23 +27,24 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
     // GPS positions in the map's own ENU frame, through its saved alignment; without them the
     // log's GPS cannot say where the map is.
     auto a = localise_on->alignments().find(localisation_map);
-    const bool geo = localise_on->enuOrigin() && a != localise_on->alignments().end() && a->second.valid;
-    if (geo) {
+    geo_map = localise_on->enuOrigin() && a != localise_on->alignments().end() && a->second.valid;
+    if (geo_map) {
       char origin[96];
       std::snprintf(origin, sizeof origin, "%.10f %.10f %.4f", localise_on->enuOrigin()->x(), localise_on->enuOrigin()->y(),
                     localise_on->enuOrigin()->z());
       if (!gnss.origin.empty() && gnss.origin != origin)
         core::logWarn("[gnss] origin replaced by the map's ENU origin (" + std::string(origin) + ") for localisation");
       gnss.origin = origin;
-    } else if (has_gps && gnss.enabled) {
-      core::logInfo("localisation: map " + std::to_string(localisation_map) + " of " + localise_on->path() +
-                    " is not geo-referenced: the log's GPS is not used");
+    } else if (gnss.enabled) {
+      if (has_gps)
+        core::logInfo("localisation: map " + std::to_string(localisation_map) + " of " + localise_on->path() +
+                      " is not geo-referenced: the log's GPS is not used");
       gnss.enabled = false;
     }
   }
   assist_ = std::make_unique<GnssAssist>(gnss, !rect.camera.monocular(), has_gps);
   assist_->setCamera(rect.T_vehicle_left, rect.R_rect_left);
-  if (localise_on && gnss.enabled) assist_->adoptSaved(localise_on->alignments().at(localisation_map), localisation_map);
+  if (geo_map && gnss.enabled) assist_->adoptSaved(localise_on->alignments().at(localisation_map), localisation_map);
   hub_.add(&local_ba_priors_);
   assist_->setConstraintSink(&hub_);
   threaded_ = threads >= 2;
