@@ -456,6 +456,18 @@ TEST(Cli, SavedMapLocalisesItsOwnLogAndRefusesBadMaps) {
   const auto loc2 = test::run(test::orbis() + " localize -c " + cfg + " -m " + d / "nogeo.orbismap" + " -i " + d / "car.rawlog" + " -o " + d / "loc2");
   ASSERT_EQ(loc2.rc, 0) << loc2.output;
   EXPECT_GE(nlohmann::json::parse(std::ifstream(d / "loc2/summary.json"))["localization"]["rate"].get<double>(), 0.95);
+  // A map of the log's second half only: the first frames are not in it. The tracker stays on the
+  // one map (no new map after [tracking] lost_new_map_s), adds nothing, and localises once the
+  // car is where the map is.
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "half",
+                             "--set run.skip_frames=60 --set mapping.enabled=false --save-map " + d / "half.orbismap").rc, 0);
+  const auto loc3 = test::run(test::orbis() + " localize -c " + cfg + " --set tracking.lost_new_map_s=1 -m " + d / "half.orbismap" +
+                              " -i " + d / "car.rawlog" + " -o " + d / "loc3");
+  ASSERT_EQ(loc3.rc, 0) << loc3.output;
+  const auto l3 = nlohmann::json::parse(std::ifstream(d / "loc3/summary.json"));
+  EXPECT_EQ(l3["maps"]["count"].get<int>(), 1);
+  EXPECT_EQ(l3["keyframes_inserted"].get<int>(), 0);
+  EXPECT_GE(l3["localization"]["localised_frames"].get<int>(), 35) << l3["localization"].dump(1);  // of the 40 mapped frames at least
   // Refusals, each naming the file: a corrupt copy, another vocabulary.
   std::string bytes;
   {

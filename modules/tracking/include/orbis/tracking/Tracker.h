@@ -97,7 +97,6 @@ class Tracker {
   int rejectedRelocalisations() const { return relocaliser_.refusedByPrior(); }
   /** Tracked poses rejected for lying too far from the prior position. */
   int posesInconsistentWithPrior() const { return inconsistent_with_prior_; }
-  bool localisationOnly() const { return localisation_; }
 
  private:
   TrackResult trackLocked(Frame frame);
