@@ -170,6 +170,7 @@ std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::s
     const double drift = kitti_drift && report.kitti ? report.kitti->translation_percent : report.end_point_drift_percent;
     m.push_back({kitti_drift && report.kitti ? "drift (KITTI t_rel)" : "end-point drift", "%", drift, drift_target, "<="});
   }
+  m.push_back({"drift from the start pose (no alignment)", "%", report.start_pose_drift_percent, 0, ""});
   m.push_back({"RPE 1 frame (trans)", "m", report.rpe_frames.translation_m.rmse, 0, ""});
   m.push_back({"path length (ground truth)", "m", report.path_length_m, 0, ""});
   m.push_back({"frames tracked", "", static_cast<double>(s.tracked), static_cast<double>(s.frames), ">="});

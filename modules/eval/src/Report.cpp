@@ -31,6 +31,13 @@ EvalReport evaluate(const io::Trajectory& gt, const io::Trajectory& est, const E
   if (r.path_length_m > p.rpe_delta_m) r.rpe_distance = computeRpeDistance(gt, est, m, p.rpe_delta_m);
   if (r.path_length_m >= 100.0) r.kitti = computeKitti(gt, est, m, static_cast<int>(p.kitti_step_frames));
   if (r.path_length_m > 0) r.end_point_drift_percent = 100.0 * r.ape.errors_m.back() / r.path_length_m;
+  {
+    const auto& [g0, e0] = m.front();
+    const auto& [g1, e1] = m.back();
+    const Eigen::Isometry3d T = gt[g0].pose * est[e0].pose.inverse();
+    r.start_pose_end_error_m = (T * est[e1].pose.translation() - gt[g1].pose.translation()).norm();
+    if (r.path_length_m > 0) r.start_pose_drift_percent = 100.0 * r.start_pose_end_error_m / r.path_length_m;
+  }
   return r;
 }
 
@@ -64,6 +71,8 @@ nlohmann::json toJson(const EvalReport& r) {
   if (r.rpe_distance) j["rpe_distance"] = rpeJson(*r.rpe_distance);
   j["path_length_m"] = r.path_length_m;
   j["end_point_drift_percent"] = r.end_point_drift_percent;
+  j["start_pose_drift_percent"] = r.start_pose_drift_percent;
+  j["start_pose_end_error_m"] = r.start_pose_end_error_m;
   if (r.kitti) {
     nlohmann::json per = nlohmann::json::array();
     for (const auto& [len, t] : r.kitti->per_length) per.push_back({{"length_m", len}, {"translation_percent", t}});
@@ -101,8 +110,8 @@ std::string toText(const EvalReport& r) {
     row("translation", r.rpe_distance->translation_m, "m");
     row("rotation", r.rpe_distance->rotation_deg, "deg");
   }
-  std::snprintf(buf, sizeof(buf), "path length %.3f m, end-point drift %.3f %%\n", r.path_length_m,
-                r.end_point_drift_percent);
+  std::snprintf(buf, sizeof(buf), "path length %.3f m, end-point drift %.3f %% (aligned), %.3f %% from the start pose (%.3f m)\n",
+                r.path_length_m, r.end_point_drift_percent, r.start_pose_drift_percent, r.start_pose_end_error_m);
   out << buf;
   if (r.kitti) {
     std::snprintf(buf, sizeof(buf), "KITTI (%zu segments of 100..800 m): t_rel %.4f %%  r_rel %.4f deg/100m\n",

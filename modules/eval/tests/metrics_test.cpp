@@ -197,3 +197,25 @@ TEST(Report, EndToEndWithDrift) {
   p.max_time_difference_s = 0.0001;
   EXPECT_THROW(eval::evaluate(gt, est, p), core::InputError);
 }
+
+TEST(Report, DriftFromTheStartPoseIsNotHiddenByAlignment) {
+  // A straight 100 m path whose estimate heads 1 degree off from the start, in another world
+  // frame: from the start pose, the end is 100 sin(1 deg) = 1.745 m off (1.745 %); an SE(3)
+  // alignment splits the error over the path and reports less at the end.
+  io::Trajectory gt, est;
+  const double a = M_PI / 180;
+  Eigen::Isometry3d W = Eigen::Isometry3d::Identity();
+  W.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  W.translation() = Eigen::Vector3d(10, -4, 2);
+  for (int i = 0; i <= 100; ++i) {
+    gt.push_back(makePose(i, {1.0 * i, 0, 0}));
+    io::StampedPose e = makePose(i, {i * std::cos(a), i * std::sin(a), 0});  // starts right, heads off
+    e.pose = W * e.pose;
+    est.push_back(e);
+  }
+  const auto r = eval::evaluate(gt, est, eval::EvalParams{});
+  EXPECT_NEAR(r.start_pose_end_error_m, 100 * 2 * std::sin(a / 2), 1e-6);
+  EXPECT_NEAR(r.start_pose_drift_percent, 100 * 2 * std::sin(a / 2), 1e-6);
+  EXPECT_LT(r.end_point_drift_percent, 0.1 * r.start_pose_drift_percent);
+  EXPECT_NEAR(eval::toJson(r)["start_pose_drift_percent"].get<double>(), r.start_pose_drift_percent, 1e-12);
+}

@@ -22,6 +22,9 @@ struct EvalReport {
   std::optional<KittiResult> kitti;       ///< when the path is at least 100 m
   double path_length_m = 0;
   double end_point_drift_percent = 0;  ///< last aligned position error / path length
+  /** Drift from the start pose, without alignment: the first estimated pose put on the first
+   * true one (rigidly), then the last position's error, in metres and over the path length. */
+  double start_pose_end_error_m = 0, start_pose_drift_percent = 0;
 };
 
 EvalReport evaluate(const io::Trajectory& gt, const io::Trajectory& est, const EvalParams& params);
