@@ -3,6 +3,8 @@
 #include <mrpt/maps/COccupancyGridMap2D.h>
 #include <mrpt/obs/CObservationGPS.h>
 #include <mrpt/obs/CObservationImage.h>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <unistd.h>
 
@@ -21,6 +23,7 @@
 #include "orbis/eval/Metrics.h"
 #include "orbis/eval/PaperMetrics.h"
 #include "orbis/eval/Report.h"
+#include "orbis/features/OrbExtractor.h"
 #include "orbis/features/Vocabulary.h"
 #include "orbis/io/Gps.h"
 #include "orbis/io/Importers.h"
@@ -863,6 +866,58 @@ std::vector<Metric> memoryCase(const Options& o, const fs::path& w) {
   return m;
 }
 
+/** Orbis's ORB extractor against OpenCV's cv::ORB on the same KITTI images (issue 13): same
+ * feature count, scale factor and levels, one thread each, interleaved per image (A, B, A, B) so
+ * that machine load hits both alike; the ratio of medians per repeat, with its spread. */
+std::vector<Metric> orbVersusOpenCvCase(const Options& o, const fs::path&) {
+  const auto dir = fs::path(o.datasets_dir) / "kitti_odometry_snippet" / "image_l";
+  if (!fs::exists(dir)) throw core::InputError(dir.string() + " not found (../shared/datasets)");
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().extension() == ".png") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  std::vector<cv::Mat> images;
+  for (const auto& f : files) images.push_back(cv::imread(f.string(), cv::IMREAD_GRAYSCALE));
+  if (images.empty()) throw core::InputError(dir.string() + ": no PNG images");
+  const auto rc = runConfig(o, "kitti_stereo.ini");
+  features::OrbExtractor orbis(rc.orb);
+  auto cv_orb = cv::ORB::create(rc.orb.features, static_cast<float>(rc.orb.scale_factor), rc.orb.levels, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31,
+                                rc.orb.fast_threshold);
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  std::vector<double> ratios, ours_all, theirs_all;
+  size_t ours_n = 0, theirs_n = 0;
+  for (int rep = 0; rep < std::max(1, o.repeats); ++rep) {
+    std::vector<double> ours, theirs;
+    for (const auto& img : images) {
+      auto t0 = std::chrono::steady_clock::now();
+      const auto f = orbis.extract(img);
+      ours.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      std::vector<cv::KeyPoint> kps;
+      cv::Mat desc;
+      t0 = std::chrono::steady_clock::now();
+      cv_orb->detectAndCompute(img, cv::noArray(), kps, desc);
+      theirs.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      if (rep == 0) ours_n += f.keypoints.size(), theirs_n += kps.size();
+    }
+    ratios.push_back(spread(ours).median / spread(theirs).median);
+    ours_all.insert(ours_all.end(), ours.begin(), ours.end());
+    theirs_all.insert(theirs_all.end(), theirs.begin(), theirs.end());
+  }
+  cv::setNumThreads(threads);
+  const Spread r = spread(ratios);
+  std::vector<Metric> m;
+  m.push_back({"images", "", static_cast<double>(images.size()), 0, ""});
+  m.push_back({"Orbis ORB per image, median", "ms", spread(ours_all).median, 0, ""});
+  m.push_back({"OpenCV ORB per image, median", "ms", spread(theirs_all).median, 0, ""});
+  m.push_back({"time ratio Orbis / OpenCV (median of repeats)", "", r.median, 1.3, "<="});
+  m.push_back({"... min over repeats", "", r.min, 0, ""});
+  m.push_back({"... max over repeats", "", r.max, 0, ""});
+  m.push_back({"keypoints per image, Orbis", "", static_cast<double>(ours_n) / images.size(), 0, ""});
+  m.push_back({"keypoints per image, OpenCV", "", static_cast<double>(theirs_n) / images.size(), 0, ""});
+  return m;
+}
+
 std::vector<Case> cases(const Options& o) {
   return {
       {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
@@ -873,6 +928,8 @@ std::vector<Case> cases(const Options& o) {
          return trackAndEvaluate(runConfig(o, "kitti_stereo.ini"), (w / "kitti.rawlog").string(), (w / "gt.tum").string(), w,
                                  0.15, 1.0, false);
        }},
+      {"orb-vs-opencv", "ORB extraction: Orbis's extractor against OpenCV's cv::ORB on the KITTI snippet's left images, one thread each",
+       [o](const fs::path& w) { return orbVersusOpenCvCase(o, w); }},
       {"euroc-micro", "EuRoC V1_01 first 95 frames (imported on the fly), stereo only; the MAV moves 1.7 cm",
        [o](const fs::path& w) {
          const auto src = fs::path(o.datasets_dir) / "euroc_V1_01_micro";
