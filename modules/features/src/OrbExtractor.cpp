@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <list>
 #include <numeric>
@@ -29,6 +30,7 @@ void OrbParams::checkConsistency(std::vector<std::string>& problems) const {
 namespace {
 double uniform01(uint64_t& state) { return core::splitMixUniform(state); }
 }  // namespace
+
 
 OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
   params_.validate();
@@ -229,24 +231,29 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
       k.octave = lv;
       k.size = static_cast<float>(kPatchSize * scale_[lv]);
     }
-    // Rotated BRIEF on the smoothed level.
+    // Rotated BRIEF on the smoothed level: the pattern rotated once per keypoint into offsets
+    // from its centre (rounded as std::lround, half away from zero), then 256 comparisons.
     cv::Mat blurred;
     cv::GaussianBlur(img, blurred, cv::Size(7, 7), 2, 2, cv::BORDER_REFLECT_101);
     cv::Mat desc(static_cast<int>(kept.size()), 32, CV_8U);
+    const int bstep = static_cast<int>(blurred.step1());
+    std::array<int, 512> offset{};
     for (size_t i = 0; i < kept.size(); ++i) {
       const auto& k = kept[i];
       const double a = k.angle * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
-      const int cx = static_cast<int>(std::lround(k.pt.x)), cy = static_cast<int>(std::lround(k.pt.y));
-      auto at = [&](const cv::Point& p) {
-        const int x = static_cast<int>(std::lround(p.x * ca - p.y * sa)), y = static_cast<int>(std::lround(p.x * sa + p.y * ca));
-        return blurred.at<uint8_t>(cy + y, cx + x);
-      };
+      const int cx = static_cast<int>(roundHalfAway(k.pt.x)), cy = static_cast<int>(roundHalfAway(k.pt.y));
+      for (size_t j = 0; j < pattern_.size(); ++j) {
+        const cv::Point& p = pattern_[j];
+        const int x = static_cast<int>(roundHalfAway(p.x * ca - p.y * sa)), y = static_cast<int>(roundHalfAway(p.x * sa + p.y * ca));
+        offset[j] = y * bstep + x;
+      }
+      const uint8_t* centre = blurred.ptr<uint8_t>(cy) + cx;
       uint8_t* d = desc.ptr<uint8_t>(static_cast<int>(i));
       for (int byte = 0; byte < 32; ++byte) {
         uint8_t value = 0;
         for (int bit = 0; bit < 8; ++bit) {
           const int pair = byte * 8 + bit;
-          if (at(pattern_[2 * pair]) < at(pattern_[2 * pair + 1])) value |= static_cast<uint8_t>(1 << bit);
+          if (centre[offset[static_cast<size_t>(2 * pair)]] < centre[offset[static_cast<size_t>(2 * pair + 1)]]) value |= static_cast<uint8_t>(1 << bit);
         }
         d[byte] = value;
       }

@@ -6,7 +6,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 
+#include "orbis/core/SplitMix.h"
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
 #include "orbis/sim/Simulator.h"
@@ -154,4 +156,14 @@ TEST(Stereo, SubPixelDisparitiesMatchGroundTruth) {
   EXPECT_LT(median, 0.45);
   EXPECT_LT(p90, 1.3);
   EXPECT_LT(by_octave[0][by_octave[0].size() / 2], 0.35);
+}
+
+TEST(Orb, RoundHalfAwayIsLround) {
+  // Exact ties, values next to them, negatives, large values and a random sweep.
+  std::vector<double> xs = {0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994, -0.49999999999999994,
+                            12.5, -12.5, 1e15 + 0.5, -1e15 - 0.5, 13.0, -13.0};
+  for (double x : {0.5, 1.5, 7.5, -3.5}) xs.push_back(std::nextafter(x, 0.0)), xs.push_back(std::nextafter(x, 100.0));
+  uint64_t state = 7;
+  for (int i = 0; i < 200000; ++i) xs.push_back(40.0 * (orbis::core::splitMixUniform(state) - 0.5));
+  for (double x : xs) ASSERT_EQ(orbis::features::roundHalfAway(x), std::lround(x)) << std::setprecision(20) << x;
 }

@@ -38,6 +38,16 @@ struct OrbFeatures {
   std::vector<cv::Mat> pyramid;  ///< the image pyramid they were found on (shared, not copied)
 };
 
+/** Rounds half away from zero, exactly as std::lround (for |x| < 2^52), without the library
+ * call: the rotated BRIEF pattern rounds 512 coordinates per keypoint. */
+inline long roundHalfAway(double x) {
+  long t = static_cast<long>(x);  // truncation; x - t is then exact for |x| < 2^52
+  const double rest = x - static_cast<double>(t);
+  if (rest >= 0.5) ++t;
+  else if (rest <= -0.5) --t;
+  return t;
+}
+
 class OrbExtractor {
  public:
   explicit OrbExtractor(const OrbParams& params);
