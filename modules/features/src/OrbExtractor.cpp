@@ -69,6 +69,7 @@ OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
     if (pattern_.size() % 2 == 1 && pattern_.back() == pt) continue;
     pattern_.push_back(pt);
   }
+  for (const auto& pt : pattern_) pattern_x_.push_back(pt.x), pattern_y_.push_back(pt.y);
 }
 
 std::vector<cv::Mat> OrbExtractor::pyramid(const cv::Mat& image) const {
@@ -242,9 +243,16 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
       const auto& k = kept[i];
       const double a = k.angle * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
       const int cx = static_cast<int>(roundHalfAway(k.pt.x)), cy = static_cast<int>(roundHalfAway(k.pt.y));
-      for (size_t j = 0; j < pattern_.size(); ++j) {
-        const cv::Point& p = pattern_[j];
-        const int x = static_cast<int>(roundHalfAway(p.x * ca - p.y * sa)), y = static_cast<int>(roundHalfAway(p.x * sa + p.y * ca));
+      // (Branch-free exact lround on 32-bit ints, so that the compiler can vectorise the loop:
+      // the same products and differences as a scalar loop, so the same offsets.)
+      const double* px = pattern_x_.data();
+      const double* py = pattern_y_.data();
+      for (size_t j = 0; j < 512; ++j) {
+        const double fx = px[j] * ca - py[j] * sa, fy = px[j] * sa + py[j] * ca;
+        int x = static_cast<int>(fx), y = static_cast<int>(fy);
+        const double rx = fx - x, ry = fy - y;
+        x += static_cast<int>(rx >= 0.5) - static_cast<int>(rx <= -0.5);
+        y += static_cast<int>(ry >= 0.5) - static_cast<int>(ry <= -0.5);
         offset[j] = y * bstep + x;
       }
       const uint8_t* centre = blurred.ptr<uint8_t>(cy) + cx;

@@ -74,6 +74,7 @@ class OrbExtractor {
   std::vector<int> per_level_;
   std::vector<int> umax_;  ///< half-width of the circular patch per row
   std::vector<cv::Point> pattern_;  ///< 256 pairs: pattern_[2i], pattern_[2i+1]
+  std::vector<double> pattern_x_, pattern_y_;  ///< the same as doubles, for the rotation loop
 };
 
 /** Hamming distance between two 32-byte descriptors. */
