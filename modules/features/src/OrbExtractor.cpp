@@ -1,6 +1,9 @@
 #include "orbis/features/OrbExtractor.h"
 
 #include <opencv2/features2d.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -70,6 +73,41 @@ OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
     pattern_.push_back(pt);
   }
   for (const auto& pt : pattern_) pattern_x_.push_back(pt.x), pattern_y_.push_back(pt.y);
+}
+
+void OrbExtractor::rotatePattern(double ca, double sa, int step, int* offset) const {
+  // x = lround(px ca - py sa), y = lround(px sa + py ca), offset = y step + x: the same products,
+  // difference and sum as the scalar expression (no fused multiply-add), then an exact
+  // half-away-from-zero rounding (truncate; the remainder is exact), two points at a time.
+  const double* px = pattern_x_.data();
+  const double* py = pattern_y_.data();
+  const size_t n = pattern_x_.size();
+  size_t j = 0;
+#if defined(__SSE2__)
+  alignas(16) int xs[4], ys[4];
+  const __m128d vca = _mm_set1_pd(ca), vsa = _mm_set1_pd(sa), half = _mm_set1_pd(0.5), mhalf = _mm_set1_pd(-0.5);
+  auto round2 = [&](__m128d f) {
+    const __m128i t = _mm_cvttpd_epi32(f);  // two ints in the low lanes
+    const __m128d rest = _mm_sub_pd(f, _mm_cvtepi32_pd(t));
+    // Comparison masks are 64-bit lanes of all ones (-1): keep their low halves as two ints.
+    const __m128i up = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmpge_pd(rest, half)), _MM_SHUFFLE(3, 3, 2, 0));
+    const __m128i down = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmple_pd(rest, mhalf)), _MM_SHUFFLE(3, 3, 2, 0));
+    return _mm_add_epi32(_mm_sub_epi32(t, up), down);
+  };
+  for (; j + 2 <= n; j += 2) {
+    const __m128d X = _mm_loadu_pd(px + j), Y = _mm_loadu_pd(py + j);
+    const __m128d fx = _mm_sub_pd(_mm_mul_pd(X, vca), _mm_mul_pd(Y, vsa));
+    const __m128d fy = _mm_add_pd(_mm_mul_pd(X, vsa), _mm_mul_pd(Y, vca));
+    _mm_store_si128(reinterpret_cast<__m128i*>(xs), round2(fx));
+    _mm_store_si128(reinterpret_cast<__m128i*>(ys), round2(fy));
+    offset[j] = ys[0] * step + xs[0];
+    offset[j + 1] = ys[1] * step + xs[1];
+  }
+#endif
+  for (; j < n; ++j) {
+    const double fx = px[j] * ca - py[j] * sa, fy = px[j] * sa + py[j] * ca;
+    offset[j] = static_cast<int>(roundHalfAway(fy)) * step + static_cast<int>(roundHalfAway(fx));
+  }
 }
 
 std::vector<cv::Mat> OrbExtractor::pyramid(const cv::Mat& image) const {
@@ -243,18 +281,7 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
       const auto& k = kept[i];
       const double a = k.angle * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
       const int cx = static_cast<int>(roundHalfAway(k.pt.x)), cy = static_cast<int>(roundHalfAway(k.pt.y));
-      // (Branch-free exact lround on 32-bit ints, so that the compiler can vectorise the loop:
-      // the same products and differences as a scalar loop, so the same offsets.)
-      const double* px = pattern_x_.data();
-      const double* py = pattern_y_.data();
-      for (size_t j = 0; j < 512; ++j) {
-        const double fx = px[j] * ca - py[j] * sa, fy = px[j] * sa + py[j] * ca;
-        int x = static_cast<int>(fx), y = static_cast<int>(fy);
-        const double rx = fx - x, ry = fy - y;
-        x += static_cast<int>(rx >= 0.5) - static_cast<int>(rx <= -0.5);
-        y += static_cast<int>(ry >= 0.5) - static_cast<int>(ry <= -0.5);
-        offset[j] = y * bstep + x;
-      }
+      rotatePattern(ca, sa, bstep, offset.data());
       const uint8_t* centre = blurred.ptr<uint8_t>(cy) + cx;
       uint8_t* d = desc.ptr<uint8_t>(static_cast<int>(i));
       for (int byte = 0; byte < 32; ++byte) {

@@ -75,6 +75,9 @@ class OrbExtractor {
   std::vector<int> umax_;  ///< half-width of the circular patch per row
   std::vector<cv::Point> pattern_;  ///< 256 pairs: pattern_[2i], pattern_[2i+1]
   std::vector<double> pattern_x_, pattern_y_;  ///< the same as doubles, for the rotation loop
+  /** The pattern rotated by (cos, sin) and rounded as std::lround, as offsets in an image of row
+   * stride `step`. */
+  void rotatePattern(double ca, double sa, int step, int* offset) const;
 };
 
 /** Hamming distance between two 32-byte descriptors. */
