@@ -132,7 +132,13 @@ void saveMapFile(const std::string& path, const MapFileSource& src) {
       throw core::Error(path + ": writing the map file failed (disk full?)");
     }
   }
-  fs::rename(tmp, target);
+  std::error_code ec;
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    const std::string why = ec.message();
+    fs::remove(tmp, ec);
+    throw core::Error(path + ": cannot put the map file in place (" + why + ")");
+  }
 }
 
 MapFile MapFile::read(const std::string& path) {
