@@ -34,7 +34,6 @@ namespace {
 double uniform01(uint64_t& state) { return core::splitMixUniform(state); }
 }  // namespace
 
-
 OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
   params_.validate();
   scale_.resize(p.levels);
@@ -62,17 +61,18 @@ OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
   // rotation stays within the smoothed patch.
   uint64_t state = 0x0bb15;
   const double sigma = kPatchSize / 5.0, radius = 13.0;
-  while (pattern_.size() < 512) {
+  std::vector<cv::Point> pattern;
+  while (pattern.size() < kPatternPoints) {
     const double u1 = std::max(uniform01(state), 1e-12), u2 = uniform01(state);
     const double r = sigma * std::sqrt(-2 * std::log(u1));
     const double x = r * std::cos(2 * M_PI * u2), y = r * std::sin(2 * M_PI * u2);
     if (x * x + y * y > radius * radius) continue;
     const cv::Point pt(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
     // No degenerate pair (both points equal).
-    if (pattern_.size() % 2 == 1 && pattern_.back() == pt) continue;
-    pattern_.push_back(pt);
+    if (pattern.size() % 2 == 1 && pattern.back() == pt) continue;
+    pattern.push_back(pt);
   }
-  for (const auto& pt : pattern_) pattern_x_.push_back(pt.x), pattern_y_.push_back(pt.y);
+  for (const auto& pt : pattern) pattern_x_.push_back(pt.x), pattern_y_.push_back(pt.y);
 }
 
 void OrbExtractor::rotatePattern(double ca, double sa, int step, int* offset) const {
@@ -276,7 +276,7 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
     cv::GaussianBlur(img, blurred, cv::Size(7, 7), 2, 2, cv::BORDER_REFLECT_101);
     cv::Mat desc(static_cast<int>(kept.size()), 32, CV_8U);
     const int bstep = static_cast<int>(blurred.step1());
-    std::array<int, 512> offset{};
+    std::array<int, kPatternPoints> offset{};
     for (size_t i = 0; i < kept.size(); ++i) {
       const auto& k = kept[i];
       const double a = k.angle * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);

@@ -73,8 +73,9 @@ class OrbExtractor {
   std::vector<double> scale_, sigma2_;
   std::vector<int> per_level_;
   std::vector<int> umax_;  ///< half-width of the circular patch per row
-  std::vector<cv::Point> pattern_;  ///< 256 pairs: pattern_[2i], pattern_[2i+1]
-  std::vector<double> pattern_x_, pattern_y_;  ///< the same as doubles, for the rotation loop
+  static constexpr size_t kPatternPoints = 512;
+  /** The BRIEF pattern: 256 pairs, points 2i and 2i+1 (as doubles for the rotation loop). */
+  std::vector<double> pattern_x_, pattern_y_;
   /** The pattern rotated by (cos, sin) and rounded as std::lround, as offsets in an image of row
    * stride `step`. */
   void rotatePattern(double ca, double sa, int step, int* offset) const;
