@@ -86,6 +86,15 @@ std::vector<Metric> simulateCase(const std::string& ini_text, const fs::path& wo
           {"route length", "m", r.route_length_m, 0, ""}};
 }
 
+/** A simulator configuration: rawlogs/<sim_ini> with `extra` (INI text) merged over it. */
+sim::SimConfig simConfig(const Options& o, const std::string& sim_ini, const std::string& extra = "") {
+  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/" + sim_ini);
+  if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
+  sim::SimConfig c;
+  c.load(doc);
+  return c;
+}
+
 pipeline::RunConfig runConfig(const Options& o, const std::string& share_ini, const std::string& extra = "") {
   auto doc = core::IniDocument::loadFile(o.source_dir + "/share/orbis/config/" + share_ini);
   if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
@@ -99,8 +108,7 @@ pipeline::RunConfig runConfig(const Options& o, const std::string& share_ini, co
  * keyframes against the truth, and the tracking time. */
 std::vector<Metric> gpsSlamCase(const Options& o, const fs::path& w, const std::string& sim_ini, const std::string& stem,
                                 const std::string& without, const std::string& with, double error_m, double geo_target) {
-  sim::SimConfig c;
-  c.load(core::IniDocument::loadFile(o.source_dir + "/rawlogs/" + sim_ini));
+  sim::SimConfig c = simConfig(o, sim_ini);
   const std::string rawlog = (w / (stem + ".rawlog")).string();
   sim::simulate(c, rawlog);
   const auto gt = io::readTrajectory((w / (stem + "_gt_camera.tum")).string());
@@ -196,12 +204,8 @@ std::pair<double, double> acceptedLoops(const nlohmann::json& summary, const io:
  * are false by the ground truth (query and match more than 5 m apart). */
 std::vector<Metric> loopCase(const Options& o, const fs::path& w, int blocks_x, int blocks_y, const std::string& sim_extra,
                              double ate_target) {
-  sim::SimConfig c;
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
-  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = " + std::to_string(blocks_x) +
-                                         "\ncity_blocks_y = " + std::to_string(blocks_y) + "\n" + sim_extra,
-                                     "bench"));
-  c.load(doc);
+  sim::SimConfig c = simConfig(o, "car_stereo_gps.ini", "[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = " + std::to_string(blocks_x) +
+                                                          "\ncity_blocks_y = " + std::to_string(blocks_y) + "\n" + sim_extra);
   const std::string rawlog = (w / "car.rawlog").string();
   sim::simulate(c, rawlog);
   const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
@@ -345,11 +349,8 @@ std::pair<double, double> acceptedLoops(const nlohmann::json& summary, const io:
 /** A city whose blocks are all built alike with one facade texture: every place has look-alikes
  * with the same geometry. Loops with GPS gating off (geometry and the drift gate alone) and on. */
 std::vector<Metric> repeatedCityCase(const Options& o, const fs::path& w) {
-  sim::SimConfig c;
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
-  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = 2\ncity_blocks_y = 2\n"
-                                     "city_facade_textures = 1\ncity_repeated_blocks = true\n", "bench"));
-  c.load(doc);
+  sim::SimConfig c = simConfig(o, "car_stereo_gps.ini", "[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = 2\ncity_blocks_y = 2\n"
+                                     "city_facade_textures = 1\ncity_repeated_blocks = true\n");
   const std::string rawlog = (w / "car.rawlog").string();
   sim::simulate(c, rawlog);
   const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
@@ -371,11 +372,8 @@ std::vector<Metric> repeatedCityCase(const Options& o, const fs::path& w) {
 /** GPS on with sigma 3 m and two 40 s outages on the 2x2 city: every frame's geo position against
  * the truth, no alignment, with the back-end and without. */
 std::vector<Metric> gpsOutageCase(const Options& o, const fs::path& w) {
-  sim::SimConfig c;
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
-  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = 2\ncity_blocks_y = 2\n"
-                                     "[sim_gps]\nsigma_horizontal_m = 3\noutages = 30+40, 100+40\n", "bench"));
-  c.load(doc);
+  sim::SimConfig c = simConfig(o, "car_stereo_gps.ini", "[sim]\nduration_s = 0\n[sim_world]\ncity_blocks_x = 2\ncity_blocks_y = 2\n"
+                                     "[sim_gps]\nsigma_horizontal_m = 3\noutages = 30+40, 100+40\n");
   const std::string rawlog = (w / "car.rawlog").string();
   sim::simulate(c, rawlog);
   const auto gt = io::readTrajectory((w / "car_gt_camera.tum").string());
@@ -431,10 +429,7 @@ std::pair<double, double> tiltErrorDeg(const io::Trajectory& est, const io::Traj
 /** The simulated orchard with its IMU: keyframe roll/pitch with gravity priors and without; and
  * the hard car's fast turns with and without the gyro in the motion model. */
 std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
-  sim::SimConfig c;
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini");
-  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 150\n", "bench"));  // two rows and a headland turn
-  c.load(doc);
+  sim::SimConfig c = simConfig(o, "orchard_stereo_imu.ini", "[sim]\nduration_s = 150\n");  // two rows and a headland turn
   sim::simulate(c, (w / "orchard.rawlog").string());
   const auto gt = io::readTrajectory((w / "orchard_gt_camera.tum").string());
   // The default configuration (gravity priors off) and the same with them on.
@@ -443,8 +438,7 @@ std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
                                   (w / "gravity").string());
   const auto with = tiltErrorDeg(io::readTum((w / "gravity" / "keyframes_tum.txt").string()), gt);
   const auto without = tiltErrorDeg(io::readTum((w / "no_gravity" / "keyframes_tum.txt").string()), gt);
-  sim::SimConfig h;
-  h.load(core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_hard.ini"));
+  sim::SimConfig h = simConfig(o, "car_hard.ini");
   sim::simulate(h, (w / "hard.rawlog").string());
   const auto g_on = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini"), (w / "hard.rawlog").string(), (w / "gyro").string());
   const auto g_off = pipeline::run(runConfig(o, "sim_car_stereo_nogps.ini", "[imu]\ngyro_motion_model = false\n"),
@@ -468,10 +462,7 @@ std::vector<Metric> imuCase(const Options& o, const fs::path& w) {
  * keyframes here (the default solves only after loops and at the end), so that the measured
  * overhead includes solves and their corrections running beside the tracker. */
 std::vector<Metric> backendOverheadCase(const Options& o, const fs::path& w) {
-  sim::SimConfig c;
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini");
-  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 60\n", "bench"));
-  c.load(doc);
+  sim::SimConfig c = simConfig(o, "car_stereo_gps.ini", "[sim]\nduration_s = 60\n");
   const std::string rawlog = (w / "car.rawlog").string();
   sim::simulate(c, rawlog);
   std::vector<double> ratios;
@@ -499,10 +490,7 @@ std::vector<Metric> backendOverheadCase(const Options& o, const fs::path& w) {
  * 5 cm that Orbis observed (a known cell within tol_m) with an occupied cell within tol_m. */
 std::vector<Metric> mapAccuracyCase(const Options& o, const fs::path& w, const std::string& sim_ini, const std::string& sim_extra,
                                     const std::string& run_ini, const std::string& what, const std::string& run_extra = "") {
-  sim::SimConfig c;
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/" + sim_ini);
-  doc.merge(core::IniDocument::parse(sim_extra, "bench"));
-  c.load(doc);
+  sim::SimConfig c = simConfig(o, sim_ini, sim_extra);
   const std::string rawlog = (w / "sim.rawlog").string();
   sim::simulate(c, rawlog);
   const sim::World world = sim::buildWorld(c);
@@ -673,11 +661,7 @@ std::vector<Metric> placeRecognition(const std::string& name, const std::vector<
  * localised on its own map against its keyframe poses. */
 std::vector<Metric> localisationCase(const Options& o, const fs::path& w) {
   auto simulateTo = [&](const std::string& extra, const std::string& name) {
-    sim::SimConfig c;
-    auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini");
-    doc.merge(core::IniDocument::parse(extra, "bench"));
-    c.load(doc);
-    sim::simulate(c, (w / (name + ".rawlog")).string());
+    sim::simulate(simConfig(o, "orchard_stereo_imu.ini", extra), (w / (name + ".rawlog")).string());
   };
   simulateTo("[sim]\nduration_s = 150\n", "first");
   simulateTo("[sim]\nduration_s = 140\n[sim_route]\nrow_offset_m = 0.5\nmax_speed_m_s = 1.0\nmax_turn_speed_m_s = 0.7\n"
@@ -814,10 +798,7 @@ double residentMb() {
  * dense maps on, resident memory sampled every 100 frames with the keyframe count. Fitted as
  * RSS = a + b keyframes + c frames: b is the map's share, c what grows per frame regardless. */
 std::vector<Metric> memoryCase(const Options& o, const fs::path& w) {
-  sim::SimConfig c;
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/orchard_stereo_imu.ini");
-  doc.merge(core::IniDocument::parse("[sim]\nduration_s = 200\n", "bench"));
-  c.load(doc);
+  sim::SimConfig c = simConfig(o, "orchard_stereo_imu.ini", "[sim]\nduration_s = 200\n");
   const std::string rawlog = (w / "orchard.rawlog").string();
   sim::simulate(c, rawlog);
   pipeline::SlamSystem* system = nullptr;
@@ -973,8 +954,7 @@ std::vector<Case> cases(const Options& o) {
        [](const fs::path&) { return poseGraphCase(); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
        [o](const fs::path& w) {
-         sim::SimConfig c;
-         c.load(core::IniDocument::loadFile(o.source_dir + "/rawlogs/car_stereo_gps.ini"));
+         sim::SimConfig c = simConfig(o, "car_stereo_gps.ini");
          c.sim.duration_s = 0;
          c.route.laps = 1;
          sim::simulate(c, (w / "car.rawlog").string());
