@@ -40,9 +40,9 @@ std::map<int, gnss::Alignment> writeGeo(const std::string& dir, const io::Trajec
                                         const backend::Backend* backend, const MapFile* saved, size_t* frames_written) {
   std::map<int, gnss::Alignment> alignments;
   if (saved) {
-    // Localisation: the saved map's own alignments (its keyframes were not taken with this log).
+    // Localisation (no back-end): the saved map's own alignments (its keyframes were not taken
+    // with this log).
     alignments = saved->alignments();
-    backend = nullptr;
   } else {
     for (int m : atlas.mapIds()) alignments[m] = assist.alignMap(*atlas.read(m));
   }
@@ -160,6 +160,54 @@ nlohmann::json backendJson(const backend::Backend& b, int current_map, const std
   return j;
 }
 
+/** Localisation on a saved map: <dir>/localization.csv (per frame whether it was localised, its
+ * segment and position) and the summary's "localization" (rates per segment). */
+nlohmann::json writeLocalization(const std::string& dir, const std::vector<FrameRecord>& records, const Eigen::Isometry3d& T_rect_left,
+                                 const LocalizationParams& params, const std::string& map_file, int map) {
+  std::vector<double> times;
+  std::vector<std::optional<Eigen::Isometry3d>> poses;
+  std::vector<bool> localised;
+  size_t n_ok = 0, relocs = 0;
+  long first = -1;
+  double first_t = 0;
+  for (const auto& r : records) {
+    times.push_back(r.time_s);
+    localised.push_back(r.result.has_pose);
+    poses.push_back(r.result.has_pose ? std::optional<Eigen::Isometry3d>(r.result.T_wc) : std::nullopt);
+    if (r.result.has_pose) {
+      ++n_ok;
+      if (first < 0) first = r.index, first_t = r.time_s - records.front().time_s;
+    }
+    relocs += r.result.relocalised ? 1 : 0;
+  }
+  const auto segments = classifySegments(times, poses, params);
+  std::ofstream csv(fs::path(dir) / "localization.csv");
+  csv << "frame,time_s,localised,relocalised,inliers,segment,x,y,z\n";
+  for (size_t i = 0; i < records.size(); ++i) {
+    const auto& r = records[i];
+    char line[256];
+    if (r.result.has_pose) {
+      const Eigen::Vector3d c = (r.result.T_wc * T_rect_left).translation();
+      std::snprintf(line, sizeof line, "%ld,%.9f,1,%d,%d,%s,%.6f,%.6f,%.6f\n", r.index, r.time_s, r.result.relocalised ? 1 : 0,
+                    r.result.inliers, segments[i].c_str(), c.x(), c.y(), c.z());
+    } else {
+      std::snprintf(line, sizeof line, "%ld,%.9f,0,0,0,%s,,,\n", r.index, r.time_s, segments[i].c_str());
+    }
+    csv << line;
+  }
+  return {{"map_file", map_file},
+          {"map", map},
+          {"frames", records.size()},
+          {"localised_frames", n_ok},
+          {"rate", records.empty() ? 0.0 : static_cast<double>(n_ok) / records.size()},
+          {"first_localised_frame", first},
+          {"first_localised_after_s", first >= 0 ? nlohmann::json(first_t) : nlohmann::json()},
+          {"relocalisations", relocs},
+          {"segments", segmentRates(segments, localised)},
+          {"segment_rule", {{"start_s", params.start_s}, {"turn_rate_deg_s", params.turn_rate_deg_s}, {"turn_window_s", params.turn_window_s}}},
+          {"file", "localization.csv"}};
+}
+
 }  // namespace
 
 RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>& records, SlamSystem* system) {
@@ -265,53 +313,10 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
     totals.push_back(r.ms_total);
     tracking_ms.push_back(r.ms_total - r.result.ms_mapping - r.ms_dense_maps);
   }
-  // Localisation on a saved map: per frame whether it was localised, and the success rate per
-  // segment (start, turns, straight stretches).
-  nlohmann::json localization_json;
-  if (system && system->localisationMap()) {
-    std::vector<double> times;
-    std::vector<std::optional<Eigen::Isometry3d>> poses;
-    std::vector<bool> localised;
-    size_t n_ok = 0, relocs = 0;
-    long first = -1;
-    double first_t = 0;
-    for (const auto& r : records) {
-      times.push_back(r.time_s);
-      localised.push_back(r.result.has_pose);
-      poses.push_back(r.result.has_pose ? std::optional<Eigen::Isometry3d>(r.result.T_wc) : std::nullopt);
-      if (r.result.has_pose) {
-        ++n_ok;
-        if (first < 0) first = r.index, first_t = r.time_s - records.front().time_s;
-      }
-      relocs += r.result.relocalised ? 1 : 0;
-    }
-    const auto segments = classifySegments(times, poses, ctx.localization);
-    std::ofstream lcsv(fs::path(out_dir) / "localization.csv");
-    lcsv << "frame,time_s,localised,relocalised,inliers,segment,x,y,z\n";
-    for (size_t i = 0; i < records.size(); ++i) {
-      const auto& r = records[i];
-      const Eigen::Vector3d c = r.result.has_pose ? Eigen::Vector3d((r.result.T_wc * T_rect_left).translation()) : Eigen::Vector3d::Zero();
-      char line[256];
-      if (r.result.has_pose)
-        std::snprintf(line, sizeof line, "%ld,%.9f,1,%d,%d,%s,%.6f,%.6f,%.6f\n", r.index, r.time_s, r.result.relocalised ? 1 : 0,
-                      r.result.inliers, segments[i].c_str(), c.x(), c.y(), c.z());
-      else
-        std::snprintf(line, sizeof line, "%ld,%.9f,0,0,0,%s,,,\n", r.index, r.time_s, segments[i].c_str());
-      lcsv << line;
-    }
-    localization_json = {{"map_file", system->localisationMap()->path()},
-                         {"map", current_map},
-                         {"frames", records.size()},
-                         {"localised_frames", n_ok},
-                         {"rate", records.empty() ? 0.0 : static_cast<double>(n_ok) / records.size()},
-                         {"first_localised_frame", first},
-                         {"first_localised_after_s", first >= 0 ? nlohmann::json(first_t) : nlohmann::json()},
-                         {"relocalisations", relocs},
-                         {"segments", segmentRates(segments, localised)},
-                         {"segment_rule", {{"start_s", ctx.localization.start_s}, {"turn_rate_deg_s", ctx.localization.turn_rate_deg_s},
-                                           {"turn_window_s", ctx.localization.turn_window_s}}},
-                         {"file", "localization.csv"}};
-  }
+  const nlohmann::json localization_json =
+      system && system->localisationMap()
+          ? writeLocalization(out_dir, records, T_rect_left, ctx.localization, system->localisationMap()->path(), current_map)
+          : nlohmann::json();
   s.median_ms = percentile(totals, 0.5);
   s.p95_ms = percentile(totals, 0.95);
   double sum = 0;
