@@ -19,6 +19,21 @@ namespace orbis::app {
 namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void onInterrupt(int) { g_stop = true; }
+
+/** The part `run` and `localize` share: the effective config next to the outputs, Ctrl-C as a
+ * clean stop, a progress line on a terminal ("<doing>: done / total frames"). */
+pipeline::RunSummary runWithProgress(const AppConfig& cfg, const pipeline::RunConfig& rc, const std::string& input,
+                                     const std::string& output, int threads, const pipeline::RunOptions& options, const char* doing) {
+  std::filesystem::create_directories(output);
+  cfg.writeEffective((std::filesystem::path(output) / "config_effective.ini").string());
+  std::signal(SIGINT, onInterrupt);
+  const bool tty = ::isatty(STDERR_FILENO);
+  const auto s = pipeline::run(rc, input, output, &g_stop, [&](size_t done, size_t total) {
+    if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\r%s: %zu / %zu frames", doing, done, total);
+  }, threads, {}, options);
+  if (tty) std::fprintf(stderr, "\n");
+  return s;
+}
 }  // namespace
 
 Runner addRunVerb(CLI::App& app, CommonOptions& common) {
@@ -41,16 +56,9 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
   return [o, &common]() {
     AppConfig cfg(common.config_path, common.overrides);
     const pipeline::RunConfig rc = pipeline::RunConfig::load(cfg.document(), shippedVocabulary());
-    std::filesystem::create_directories(o->output);
-    cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());
-    std::signal(SIGINT, onInterrupt);
-    const bool tty = ::isatty(STDERR_FILENO);
     pipeline::RunOptions options;
     options.save_map = o->save_map;
-    const auto s = pipeline::run(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
-      if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\rtracking: %zu / %zu frames", done, total);
-    }, o->threads, {}, options);
-    if (tty) std::fprintf(stderr, "\n");
+    const auto s = runWithProgress(cfg, rc, o->input, o->output, o->threads, options, "tracking");
     std::printf("tracked %zu of %zu frames (%zu losses), %zu keyframes, %zu map points, %.1f ms/frame median\n", s.tracked,
                 s.frames, s.losses, s.keyframes, s.map_points, s.median_ms);
     std::printf("results in %s/: trajectory_tum.txt keyframes_tum.txt trajectory_kitti.txt frames.csv map_points.csv summary.json config_effective.ini\n",
@@ -77,16 +85,9 @@ Runner addLocalizeVerb(CLI::App& app, CommonOptions& common) {
     AppConfig cfg(common.config_path, common.overrides);
     const pipeline::RunConfig rc = pipeline::RunConfig::load(cfg.document(), shippedVocabulary());
     const pipeline::MapFile map = pipeline::MapFile::read(o->map);
-    std::filesystem::create_directories(o->output);
-    cfg.writeEffective((std::filesystem::path(o->output) / "config_effective.ini").string());
-    std::signal(SIGINT, onInterrupt);
-    const bool tty = ::isatty(STDERR_FILENO);
     pipeline::RunOptions options;
     options.localize_on = &map;
-    const auto s = pipeline::run(rc, o->input, o->output, &g_stop, [&](size_t done, size_t total) {
-      if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\rlocalising: %zu / %zu frames", done, total);
-    }, std::min(o->threads, 1), {}, options);
-    if (tty) std::fprintf(stderr, "\n");
+    const auto s = runWithProgress(cfg, rc, o->input, o->output, std::min(o->threads, 1), options, "localising");
     const auto& l = s.json["localization"];
     std::printf("localised %zu of %zu frames (%.1f %%) on map %d of %s\n", l.value("localised_frames", size_t{0}), s.frames,
                 100.0 * l.value("rate", 0.0), l.value("map", -1), o->map.c_str());
