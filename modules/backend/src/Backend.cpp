@@ -46,8 +46,9 @@ void BackendParams::describe(core::ParamTable& t) {
 }
 
 Backend::Backend(const BackendParams& params, const LoopClosingParams& loops, map::Atlas& atlas, const map::Camera& camera,
-                 const features::OrbExtractor& orb, bool threaded, bool use_gps)
-    : params_(params), loop_params_(loops), atlas_(atlas), camera_(camera), orb_(orb), use_gps_(use_gps && params.gps_priors),
+                 const features::OrbExtractor& orb, bool threaded, bool use_gps, double far_disparity_weight)
+    : params_(params), loop_params_(loops), atlas_(atlas), camera_(camera), orb_(orb), far_disparity_weight_(far_disparity_weight),
+      use_gps_(use_gps && params.gps_priors),
       threaded_(threaded) {
   if (threaded_) {
     worker_ = std::thread([this] {
@@ -396,7 +397,7 @@ void Backend::optimise(int map, const std::string& reason, long at_keyframe, con
     const auto inv_sigma2 = tracking::inverseLevelSigma2(orb_);
     auto ba = [&] {
       auto reader = atlas_.read(map);
-      return tracking::LocalBAProblem::buildGlobal(*reader, camera_, inv_sigma2);
+      return tracking::LocalBAProblem::buildGlobal(*reader, camera_, inv_sigma2, far_disparity_weight_);
     }();
     ba.solve(params_.global_ba_iterations);
     {

@@ -13,6 +13,8 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
+#include <map>
+#include <sstream>
 #include <optional>
 
 #include "orbis/backend/PoseGraph.h"
@@ -196,6 +198,123 @@ std::vector<Metric> trackAndEvaluate(const pipeline::RunConfig& rc, const std::s
   return m;
 }
 
+
+/** Scale error of stretches: over every window of `window_m` ground-truth path (one starting
+ * every 5 frames), |estimated displacement| / |true displacement| - 1, and the mean number of
+ * close stereo matches in it (frames.csv close_matches). Returns the mean signed and absolute
+ * error of the windows at or below the median close count (far-point-heavy) and above it. */
+struct StretchScale {
+  double far_mean = 0, far_abs = 0, near_mean = 0, near_abs = 0;
+  double median_close = 0;
+  size_t windows = 0;
+};
+StretchScale stretchScale(const io::Trajectory& gt, const io::Trajectory& est, const fs::path& frames_csv, double window_m) {
+  std::map<long long, double> close_at;  // by time in microseconds
+  {
+    std::ifstream in(frames_csv);
+    std::string line;
+    std::getline(in, line);
+    std::vector<std::string> header;
+    for (std::stringstream ss(line); std::getline(ss, line, ',');) header.push_back(line);
+    const size_t ti = std::find(header.begin(), header.end(), "time_s") - header.begin();
+    const size_t ci = std::find(header.begin(), header.end(), "close_matches") - header.begin();
+    while (std::getline(in, line)) {
+      std::vector<std::string> cells;
+      for (std::stringstream ss(line); std::getline(ss, line, ',');) cells.push_back(line);
+      if (ti < cells.size() && ci < cells.size()) close_at[std::llround(std::stod(cells[ti]) * 1e6)] = std::stod(cells[ci]);
+    }
+  }
+  std::map<long long, Eigen::Vector3d> truth;
+  for (const auto& p : gt) truth[std::llround(p.time_s * 1e6)] = p.pose.translation();
+  std::vector<Eigen::Vector3d> G, E;
+  std::vector<double> C, s;
+  for (const auto& p : est) {
+    const long long key = std::llround(p.time_s * 1e6);
+    const auto it = truth.find(key);
+    if (it == truth.end()) continue;
+    G.push_back(it->second);
+    E.push_back(p.pose.translation());
+    C.push_back(close_at.count(key) ? close_at[key] : 0.0);
+    s.push_back(s.empty() ? 0.0 : s.back() + (G.back() - G[G.size() - 2]).norm());
+  }
+  std::vector<std::pair<double, double>> windows;  // (scale error, mean close)
+  for (size_t k = 0; k < s.size(); k += 5) {
+    const size_t j = static_cast<size_t>(std::lower_bound(s.begin(), s.end(), s[k] + window_m) - s.begin());
+    if (j >= s.size()) break;
+    double close = 0;
+    for (size_t i = k; i < j; ++i) close += C[i];
+    windows.emplace_back((E[j] - E[k]).norm() / (G[j] - G[k]).norm() - 1, close / static_cast<double>(j - k));
+  }
+  StretchScale r;
+  r.windows = windows.size();
+  if (windows.empty()) return r;
+  std::vector<double> closes;
+  for (const auto& w : windows) closes.push_back(w.second);
+  std::nth_element(closes.begin(), closes.begin() + closes.size() / 2, closes.end());
+  r.median_close = closes[closes.size() / 2];
+  size_t nf = 0, nn = 0;
+  for (const auto& [e, c] : windows)
+    if (c <= r.median_close) r.far_mean += e, r.far_abs += std::abs(e), ++nf;
+    else r.near_mean += e, r.near_abs += std::abs(e), ++nn;
+  if (nf) r.far_mean /= nf, r.far_abs /= nf;
+  if (nn) r.near_mean /= nn, r.near_abs /= nn;
+  return r;
+}
+
+/** Item 1 of issue 13: the simulated highway (rawlogs/highway_stereo.ini, the whole 1.5 km road at
+ * up to 25 m/s, far features), dense maps off; far stereo matches at the default weight against
+ * ORB-SLAM2's full stereo weighting and against bearings ([tracking] far_disparity_weight 0.25, 1,
+ * 0). */
+std::vector<Metric> highwayCase(const Options& o, const fs::path& w) {
+  sim::SimConfig c = simConfig(o, "highway_stereo.ini");
+  c.sim.duration_s = 0;
+  sim::simulate(c, (w / "highway.rawlog").string());
+  const auto gt = io::readTrajectory((w / "highway_gt_camera.tum").string());
+  std::vector<Metric> m;
+  const std::vector<std::pair<std::string, double>> variants{
+      {"far matches weighted 0.25 (default)", 0.25}, {"far matches as stereo (ORB-SLAM2)", 1.0}, {"far matches as bearings", 0.0}};
+  for (const auto& [label, weight] : variants) {
+    const fs::path dir = w / ("weight_" + std::to_string(weight));
+    char extra[96];
+    std::snprintf(extra, sizeof(extra), "[mapping]\nenabled = false\n[tracking]\nfar_disparity_weight = %g\n", weight);
+    const auto s = pipeline::run(runConfig(o, "sim_highway_stereo.ini", extra), (w / "highway.rawlog").string(), dir.string());
+    const auto est = io::readTum((dir / "trajectory_tum.txt").string());
+    eval::EvalParams ep;
+    ep.align = "se3";
+    const auto report = eval::evaluate(gt, est, ep);
+    const StretchScale sc = stretchScale(gt, est, dir / "frames.csv", 100.0);
+    const bool main = label == variants.front().first;
+    m.push_back({label + ": drift from the start pose (no alignment)", "%", report.start_pose_drift_percent, main ? 1.0 : 0.0, main ? "<=" : ""});
+    if (report.kitti) m.push_back({label + ": KITTI t_rel", "%", report.kitti->translation_percent, 0, ""});
+    m.push_back({label + ": ATE RMSE (se3)", "m", report.ape.translation_m.rmse, 0, ""});
+    m.push_back({label + ": scale error, far-point-heavy 100 m stretches (mean)", "%", 100 * sc.far_mean, 0, ""});
+    m.push_back({label + ": |scale error|, far-point-heavy stretches", "%", 100 * sc.far_abs, 0, ""});
+    m.push_back({label + ": |scale error|, other stretches", "%", 100 * sc.near_abs, 0, ""});
+    m.push_back({label + ": frames tracked", "", static_cast<double>(s.tracked), static_cast<double>(s.frames), main ? ">=" : ""});
+    m.push_back({label + ": keyframes", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
+    if (main) {
+      m.push_back({"path length (ground truth)", "m", report.path_length_m, 0, ""});
+      m.push_back({"median close stereo matches per frame in a stretch (far-heavy: at or below)", "", sc.median_close, 0, ""});
+    }
+  }
+  return m;
+}
+
+/** Item 2 of issue 13: the simulated photo survey (rawlogs/uav_photo_survey.ini: nadir photos 40
+ * m apart at 100 m, heading and tilt noise, no IMU), run with the real photo sets' settings. */
+std::vector<Metric> surveyCase(const Options& o, const fs::path& w) {
+  sim::SimConfig c = simConfig(o, "uav_photo_survey.ini");
+  sim::simulate(c, (w / "survey.rawlog").string());
+  const auto s = pipeline::run(runConfig(o, "sim_uav_photo_survey.ini"), (w / "survey.rawlog").string(), (w / "run").string());
+  std::vector<Metric> m;
+  const double frames = static_cast<double>(s.frames), tracked = static_cast<double>(s.tracked);
+  m.push_back({"photos tracked", "%", frames > 0 ? 100 * tracked / frames : 0, 95.0, ">="});
+  m.push_back({"photos", "", frames, 0, ""});
+  m.push_back({"maps", "", static_cast<double>(s.maps), 1.0, "<="});
+  m.push_back({"losses", "", static_cast<double>(s.losses), 0, ""});
+  m.push_back({"keyframes in the final map", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
+  return m;
+}
 
 std::pair<double, double> acceptedLoops(const nlohmann::json& summary, const io::Trajectory& gt);
 
@@ -952,6 +1071,11 @@ std::vector<Case> cases(const Options& o) {
        [o](const fs::path& w) { return memoryCase(o, w); }},
       {"pose-graph-5000", "synthetic 5,000-keyframe pose graph with GPS priors: one solve",
        [](const fs::path&) { return poseGraphCase(); }},
+      {"highway", "simulated 1.5 km highway at up to 25 m/s, far features, no GPS, dense maps off: drift and the scale error of "
+                  "far-point-heavy stretches, far stereo matches at weight 0.25, 1 and 0 (about 45 min)",
+       [o](const fs::path& w) { return highwayCase(o, w); }},
+      {"survey-sim", "simulated UAV photo survey: nadir photos 40 m apart at 100 m with heading and tilt noise, no IMU: photos tracked",
+       [o](const fs::path& w) { return surveyCase(o, w); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
        [o](const fs::path& w) {
          sim::SimConfig c = simConfig(o, "car_stereo_gps.ini");

@@ -160,6 +160,7 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
                  : map::makeStereoFrame(index, p.time_s, left, right, r.camera, orb_, stereo_, &p.ms_extract, &p.ms_stereo);
   p.features = p.frame.size();
   for (double d : p.frame.depth_m) p.stereo += d > 0 ? 1 : 0;
+  for (bool c : p.frame.close) p.close_stereo += c ? 1 : 0;
   return p;
 }
 

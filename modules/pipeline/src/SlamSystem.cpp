@@ -54,7 +54,8 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
   if (cfg.backend.enabled && !localise_on) {
     backend::LoopClosingParams loops = cfg.loop_closing;
     if (!vocabulary) loops.enabled = false;  // loop candidates come from the bag-of-words database
-    backend_ = std::make_unique<backend::Backend>(cfg.backend, loops, atlas_, rect.camera, orb, threaded_, has_gps && cfg.gnss.enabled);
+    backend_ = std::make_unique<backend::Backend>(cfg.backend, loops, atlas_, rect.camera, orb, threaded_, has_gps && cfg.gnss.enabled,
+                                                  cfg.tracking.far_disparity_weight);
     atlas_.subscribe([b = backend_.get()](const map::Event& e) { b->onEvent(e); });
     hub_.add(backend_.get());
   }
@@ -96,6 +97,7 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   rec.time_s = s.frame.time_s;
   rec.features = s.frame.features;
   rec.stereo = s.frame.stereo;
+  rec.close_stereo = s.frame.close_stereo;
   rec.ms_extract = s.frame.ms_extract;
   rec.ms_stereo = s.frame.ms_stereo;
   if (imu_->waiting()) {  // [imu] wait_for_imu: no tracking before the first IMU sample

@@ -37,7 +37,7 @@ void checkIntervals(const std::string& text, const std::string& key, std::vector
 }  // namespace
 
 void SimParams::describe(core::ParamTable& t) {
-  t.add("scenario", scenario, "world and route family").oneOf({"car", "uav", "orchard"});
+  t.add("scenario", scenario, "world and route family").oneOf({"car", "uav", "orchard", "highway"});
   t.add("seed", seed, "random seed: same INI and seed give byte-identical output").min(0);
   t.add("duration_s", duration_s, "stop after this long (0 = the whole route)").min(0);
   t.add("start_time_s", start_time_s, "Unix time of the first sample").min(0);
@@ -61,14 +61,23 @@ void SimWorldParams::describe(core::ParamTable& t) {
   t.add("field_size_y_m", field_size_y_m, "uav: terrain size north").min(50);
   t.add("field_buildings", field_buildings, "uav: number of buildings").min(0);
   t.add("field_trees", field_trees, "uav: number of trees").min(0);
+  t.add("field_texels_per_m", field_texels_per_m, "uav: texels per metre of the field textures (12: detail for 40 m flights; about 4 for 100 m and more)").range(0.5, 200);
   t.add("orchard_rows", orchard_rows, "orchard: tree rows").range(2, 200);
   t.add("orchard_row_spacing_m", orchard_row_spacing_m, "orchard: distance between rows").min(2);
   t.add("orchard_tree_spacing_m", orchard_tree_spacing_m, "orchard: distance between trees").min(0.5);
   t.add("orchard_row_length_m", orchard_row_length_m, "orchard: row length").min(5);
+  t.add("highway_length_m", highway_length_m, "highway: road length (the route drives all of it)").min(100);
+  t.add("highway_road_width_m", highway_road_width_m, "highway: asphalt width").min(4);
+  t.add("highway_post_spacing_m", highway_post_spacing_m, "highway: roadside posts on both edges, this far apart").min(2);
+  t.add("highway_trees_per_km", highway_trees_per_km, "highway: trees 8-30 m from the road edge").min(0);
+  t.add("highway_buildings_per_km", highway_buildings_per_km, "highway: buildings 50-300 m from the road").min(0);
+  t.add("highway_hills_per_km", highway_hills_per_km, "highway: hills 150-450 m from the road").min(0);
+  t.add("highway_max_bend_deg", highway_max_bend_deg, "highway: largest heading change between straights").range(0, 60);
+  t.add("highway_bend_radius_m", highway_bend_radius_m, "highway: radius of the bends").min(20);
 }
 
 void SimRouteParams::describe(core::ParamTable& t) {
-  t.add("type", type, "car: loop | random; uav: lawnmower; orchard: rows").oneOf({"loop", "random", "lawnmower", "rows"});
+  t.add("type", type, "car: loop | random; uav: lawnmower; orchard: rows; highway: road").oneOf({"loop", "random", "lawnmower", "rows", "road"});
   t.add("laps", laps, "loop: laps around the block ring (revisits for loop closure)").range(1, 1000);
   t.add("loop_start_fraction", loop_start_fraction, "loop: start point along the ring (0..1)").range(0, 1);
   t.add("loop_clockwise", loop_clockwise, "loop: drive clockwise (a second agent in the other direction)");
@@ -83,6 +92,9 @@ void SimRouteParams::describe(core::ParamTable& t) {
   t.add("altitude_m", altitude_m, "uav: flight height above ground").min(2);
   t.add("line_spacing_m", line_spacing_m, "uav: distance between survey lines").min(2);
   t.add("fast_turns", fast_turns, "hard segments: intervals 'start_s+length_s' with 2.5x turn speed");
+  t.add("attitude_sigma_deg", attitude_sigma_deg, "roll and pitch noise about the route's attitude (a fixed wing without gimbal; 0 = none; not with the IMU)").range(0, 45);
+  t.add("heading_sigma_deg", heading_sigma_deg, "heading noise about the route's direction (crab angle, gusts; 0 = none; not with the IMU)").range(0, 45);
+  t.add("attitude_period_s", attitude_period_s, "typical period of the attitude noise").min(0.5);
 }
 
 void SimRouteParams::checkConsistency(std::vector<std::string>& problems) const {
@@ -109,6 +121,8 @@ void SimCameraParams::describe(core::ParamTable& t) {
   t.add("mount_z_m", mount_z_m, "camera position on the vehicle (up)");
   t.add("mount_pitch_down_deg", mount_pitch_down_deg, "camera tilt towards the ground").range(-90, 90);
   t.add("nadir", nadir, "camera looks straight down (UAV survey)");
+  t.add("capture_distance_m", capture_distance_m, "photo survey: one photo every this many metres along the route instead of rate_hz (0 = by rate)").min(0);
+  t.add("capture_jitter_m", capture_jitter_m, "photo survey: each capture distance varies by up to this much (irregular intervals)").min(0);
   t.add("drop_frames", drop_frames, "hard segments: intervals without frames");
   t.add("low_rate", low_rate, "hard segments: intervals keeping every 4th frame");
 }

@@ -45,10 +45,26 @@ CityLayout cityLayout(const SimWorldParams& w) {
   return L;
 }
 
+HighwayLayout highwayLayout(const SimWorldParams& w) {
+  HighwayLayout L;
+  L.length_m = w.highway_length_m;
+  L.road_width_m = w.highway_road_width_m;
+  L.post_spacing_m = w.highway_post_spacing_m;
+  L.trees_per_km = w.highway_trees_per_km;
+  L.buildings_per_km = w.highway_buildings_per_km;
+  L.hills_per_km = w.highway_hills_per_km;
+  L.max_bend_deg = w.highway_max_bend_deg;
+  L.bend_radius_m = w.highway_bend_radius_m;
+  return L;
+}
+
+uint64_t worldSeed(const SimConfig& c) { return static_cast<uint64_t>(c.sim.seed) * 1000003ULL + 17; }
+
 }  // namespace
 
 World buildWorld(const SimConfig& c) {
-  const uint64_t seed = static_cast<uint64_t>(c.sim.seed) * 1000003ULL + 17;
+  const uint64_t seed = worldSeed(c);
+  if (c.sim.scenario == "highway") return makeHighwayWorld(highwayLayout(c.world), seed, c.sim.texture_size_px);
   if (c.sim.scenario == "car") return makeCityWorld(cityLayout(c.world), seed, c.sim.texture_size_px);
   if (c.sim.scenario == "uav") {
     FieldLayout L;
@@ -56,6 +72,7 @@ World buildWorld(const SimConfig& c) {
     L.size_y_m = c.world.field_size_y_m;
     L.buildings = c.world.field_buildings;
     L.trees = c.world.field_trees;
+    L.texels_per_m = c.world.field_texels_per_m;
     return makeUavWorld(L, seed, c.sim.texture_size_px);
   }
   OrchardLayout L;
@@ -122,9 +139,27 @@ Route buildRoute(const SimConfig& c) {
       }
     }
     wp = offsetPolyline(wp, r.lane_offset_m);
+  } else if (c.sim.scenario == "highway") {
+    if (r.type != "road") throw core::ConfigError("[sim_route] type = " + r.type + ": the highway scenario drives 'road'");
+    // The centre line up to the asked length, in the right-hand lane.
+    const auto line = highwayCentreLine(highwayLayout(c.world), worldSeed(c));
+    double len = 0;
+    wp.push_back(line[0]);
+    for (size_t i = 1; i < line.size() && len < c.world.highway_length_m; ++i) {
+      const double seg = (line[i] - line[i - 1]).norm();
+      const double take = std::min(seg, c.world.highway_length_m - len);
+      wp.push_back(line[i - 1] + take * (line[i] - line[i - 1]) / seg);
+      len += take;
+    }
+    wp = offsetPolyline(wp, r.lane_offset_m);
   } else if (c.sim.scenario == "uav") {
     z = r.altitude_m;
-    const double hx = c.world.field_size_x_m / 2 - 30, hy = c.world.field_size_y_m / 2 - 30;
+    // Lines far enough inside the terrain that the camera never sees past its edge.
+    const double margin = std::max(30.0, 0.75 * r.altitude_m);
+    const double hx = c.world.field_size_x_m / 2 - margin, hy = c.world.field_size_y_m / 2 - margin;
+    if (hx <= 0 || hy <= 0)
+      throw core::ConfigError("[sim_world] field_size_x_m / field_size_y_m: the terrain is too small for survey lines " +
+                              std::to_string(margin) + " m inside its edges at altitude_m = " + std::to_string(r.altitude_m));
     bool east = true;
     for (double y = -hy; y <= hy + 1e-9; y += r.line_spacing_m) {
       wp.push_back({east ? -hx : hx, y});
@@ -142,9 +177,10 @@ Route buildRoute(const SimConfig& c) {
       east = !east;
     }
   }
-  const double radius = c.sim.scenario == "orchard" ? c.world.orchard_row_spacing_m / 2
-                        : c.sim.scenario == "uav"   ? r.line_spacing_m / 2
-                                                    : r.turn_radius_m;
+  const double radius = c.sim.scenario == "orchard"   ? c.world.orchard_row_spacing_m / 2
+                        : c.sim.scenario == "uav"     ? r.line_spacing_m / 2
+                        : c.sim.scenario == "highway" ? c.world.highway_bend_radius_m
+                                                      : r.turn_radius_m;
   return Route(wp, z, radius, limits);
 }
 
@@ -278,11 +314,74 @@ void writeStreetImages(const SimConfig& c, const World& world, const Route& rout
 }
 }  // namespace
 
+namespace {
+/** Smooth attitude noise: per axis a sum of three sinusoids with periods around `period_s` and
+ * random phases (stateless, so any time can be asked in any order), scaled to `sigma` rad. */
+class AttitudeNoise {
+ public:
+  AttitudeNoise(const SimRouteParams& r, uint64_t seed) {
+    Random rng = Random::derived(seed, 0x6666, 0);
+    const double sig[3] = {r.attitude_sigma_deg, r.attitude_sigma_deg, r.heading_sigma_deg};
+    for (int a = 0; a < 3; ++a) {
+      sigma_[a] = sig[a] * M_PI / 180;
+      for (int k = 0; k < 3; ++k) {
+        omega_[a][k] = 2 * M_PI / (r.attitude_period_s * rng.uniform(0.4, 1.6));
+        phase_[a][k] = rng.uniform(0, 2 * M_PI);
+      }
+    }
+  }
+  bool active() const { return sigma_[0] > 0 || sigma_[2] > 0; }
+  void apply(double t, KinematicState& k) const {
+    double v[3];
+    for (int a = 0; a < 3; ++a) {
+      double sum = 0;
+      for (int i = 0; i < 3; ++i) sum += std::sin(omega_[a][i] * t + phase_[a][i]);
+      v[a] = sigma_[a] * std::sqrt(2.0 / 3.0) * sum;  // a sinusoid's variance is 1/2
+    }
+    k.roll += v[0], k.pitch += v[1], k.yaw += v[2];
+  }
+
+ private:
+  double sigma_[3] = {0, 0, 0}, omega_[3][3] = {}, phase_[3][3] = {};
+};
+
+/** Photo times of a survey: when the route has covered each next capture distance (+- jitter). */
+std::vector<double> captureTimes(const SimCameraParams& cam, const Route& route, double duration, uint64_t seed) {
+  std::vector<double> times;
+  Random rng = Random::derived(seed, 0x7777, 0);
+  const double end_s = route.at(duration).s;
+  for (double s = 0; s <= end_s + 1e-9;) {
+    double lo = 0, hi = duration;  // route.at(t).s grows with t
+    for (int i = 0; i < 60 && s > 0; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (route.at(mid).s < s ? lo : hi) = mid;
+    }
+    const double t = s > 0 ? hi : 0.0;
+    if (!times.empty() && t <= times.back()) break;  // the route stopped
+    times.push_back(t);
+    s += std::max(0.5, cam.capture_distance_m + (cam.capture_jitter_m > 0 ? rng.uniform(-cam.capture_jitter_m, cam.capture_jitter_m) : 0.0));
+  }
+  return times;
+}
+}  // namespace
+
 SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std::function<void(double)>& progress) {
   const uint64_t seed = static_cast<uint64_t>(c.sim.seed);
+  if ((c.route.attitude_sigma_deg > 0 || c.route.heading_sigma_deg > 0) && c.imu.enabled)
+    throw core::ConfigError("[sim_route] attitude_sigma_deg / heading_sigma_deg: the simulated IMU does not measure attitude "
+                            "noise; set [sim_imu] enabled = false (a photo survey without IMU)");
   const World world = buildWorld(c);
   const Route route = buildRoute(c);
   const double duration = c.sim.duration_s > 0 ? std::min(c.sim.duration_s, route.duration()) : route.duration();
+  const AttitudeNoise attitude(c.route, seed);
+  // The vehicle's state at t: the route's, with the attitude noise.
+  auto stateAt = [&](double t) {
+    KinematicState k = route.at(t);
+    if (attitude.active()) attitude.apply(t, k);
+    return k;
+  };
+  const std::vector<double> captures =
+      c.camera.capture_distance_m > 0 ? captureTimes(c.camera, route, duration, seed) : std::vector<double>{};
   const CameraModel cam = cameraModel(c.camera);
   const Renderer renderer(world, cam);
   const Lighting light = lighting(c.photometry);
@@ -329,7 +428,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
     cv::Mat acc;
     for (int s = 0; s < samples; ++s) {
       const double ts = samples == 1 ? t : t - c.photometry.exposure_time_s * (0.5 - (s + 0.5) / samples);
-      renderer.render(route.at(ts).pose() * T_body_cam, light, rr);
+      renderer.render(stateAt(ts).pose() * T_body_cam, light, rr);
       if (s == 0)
         acc = rr.radiance.clone();
       else
@@ -340,11 +439,12 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
   };
 
   while (true) {
-    const double tc = cam_k * cam_dt, ti = c.imu.enabled ? imu_k * imu_dt : 1e300, tg = c.gps.enabled ? gps_k * gps_dt : 1e300;
+    const double tc = captures.empty() ? cam_k * cam_dt : cam_k < captures.size() ? captures[cam_k] : 1e300;
+    const double ti = c.imu.enabled ? imu_k * imu_dt : 1e300, tg = c.gps.enabled ? gps_k * gps_dt : 1e300;
     const double tl = lidar ? lidar_k * lidar_dt : 1e300;
     const double t = std::min({tc, ti, tg, tl});
     if (t > duration + 1e-9) break;
-    const KinematicState k = route.at(t);
+    const KinematicState k = stateAt(t);
     if (ti <= t) {
       const auto s = imu.sample(t, k, imu_k == 0 ? 0.0 : imu_dt);
       mrpt::obs::CObservationIMU obs;

@@ -1,6 +1,8 @@
 #include "orbis/sim/World.h"
 
 #include <algorithm>
+#include <cmath>
+#include <functional>
 #include <limits>
 
 #include "orbis/sim/Random.h"
@@ -99,8 +101,8 @@ World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
 World makeUavWorld(const FieldLayout& L, uint64_t seed, int tex) {
   World w;
   Random rng(seed);
-  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, groundSize(tex), 12));
-  const int soil = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 2, groundSize(tex), 14));
+  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, groundSize(tex), L.texels_per_m));
+  const int soil = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 2, groundSize(tex), L.texels_per_m * 14 / 12));
   const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 3, tex, 25));
   const int facade = w.addTexture(makeTexture(TextureKind::Facade, seed + 4, tex, tex / 24.0));
   const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 5, tex, 40));
@@ -159,6 +161,131 @@ World makeOrchardWorld(const OrchardLayout& L, uint64_t seed, int tex) {
   // Hedges at the far ends give the headland turns something to see.
   w.addBox({w.min_x + 2, w.min_y + 2, 0}, {w.max_x - 2, w.min_y + 3, 2.5}, foliage, foliage, rng.next());
   w.addBox({w.min_x + 2, w.max_y - 3, 0}, {w.max_x - 2, w.max_y - 2, 2.5}, foliage, foliage, rng.next());
+  return w;
+}
+
+namespace {
+double distanceToPolyline(const std::vector<Eigen::Vector2d>& line, const Eigen::Vector2d& p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i + 1 < line.size(); ++i) {
+    const Eigen::Vector2d d = line[i + 1] - line[i];
+    const double a = std::clamp((p - line[i]).dot(d) / std::max(d.squaredNorm(), 1e-12), 0.0, 1.0);
+    best = std::min(best, (p - line[i] - a * d).norm());
+  }
+  return best;
+}
+}  // namespace
+
+std::vector<Eigen::Vector2d> highwayCentreLine(const HighwayLayout& L, uint64_t seed) {
+  Random rng(seed + 7);
+  std::vector<Eigen::Vector2d> line{{0, 0}};
+  double heading = 0, length = 0;
+  // Long straights with gentle bends; 200 m more than asked so that the route never reaches the end
+  // of the world.
+  while (length < L.length_m + 200) {
+    const double straight = rng.uniform(250, 600);
+    line.push_back(line.back() + straight * Eigen::Vector2d(std::cos(heading), std::sin(heading)));
+    length += straight;
+    heading += rng.uniform(-L.max_bend_deg, L.max_bend_deg) * M_PI / 180;
+  }
+  // Round every corner with an arc tangent to both straights (at most half of each), sampled
+  // every ~5 m, so that the road surface, its posts and the route all follow the same curve.
+  std::vector<Eigen::Vector2d> round{line.front()};
+  for (size_t i = 1; i + 1 < line.size(); ++i) {
+    const Eigen::Vector2d din = (line[i] - line[i - 1]).normalized(), dout = (line[i + 1] - line[i]).normalized();
+    const double angle = std::atan2(din.x() * dout.y() - din.y() * dout.x(), din.dot(dout));
+    const double tangent = std::min({L.bend_radius_m * std::tan(std::abs(angle) / 2), 0.5 * (line[i] - line[i - 1]).norm(),
+                                     0.5 * (line[i + 1] - line[i]).norm()});
+    if (std::abs(angle) < 1e-6 || tangent < 1e-3) {
+      round.push_back(line[i]);
+      continue;
+    }
+    const double r = tangent / std::tan(std::abs(angle) / 2);
+    const Eigen::Vector2d a = line[i] - tangent * din, left(-din.y(), din.x());
+    const double turn = angle > 0 ? 1.0 : -1.0;
+    const Eigen::Vector2d centre = a + turn * r * left;
+    const double a0 = std::atan2(a.y() - centre.y(), a.x() - centre.x());
+    const int steps = std::max(2, static_cast<int>(std::ceil(r * std::abs(angle) / 5.0)));
+    for (int k = 0; k <= steps; ++k) {
+      const double phi = a0 + turn * std::abs(angle) * k / steps;
+      round.push_back(centre + r * Eigen::Vector2d(std::cos(phi), std::sin(phi)));
+    }
+  }
+  round.push_back(line.back());
+  return round;
+}
+
+World makeHighwayWorld(const HighwayLayout& L, uint64_t seed, int tex) {
+  World w;
+  Random rng(seed);
+  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, groundSize(tex), 40));
+  const int asphalt = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 2, groundSize(tex), 60));
+  const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 3, tex, 20));
+  const int facade = w.addTexture(makeTexture(TextureKind::Facade, seed + 4, tex, tex / 24.0));
+  const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 5, tex, 40));
+  const int bark = w.addTexture(makeTexture(TextureKind::Bark, seed + 6, tex, 60));
+  const int hill = w.addTexture(makeTexture(TextureKind::Foliage, seed + 7, tex, 6));
+  const auto line = highwayCentreLine(L, seed);
+  const double margin = 500;
+  w.min_x = w.min_y = std::numeric_limits<double>::infinity();
+  w.max_x = w.max_y = -std::numeric_limits<double>::infinity();
+  for (const auto& p : line) {
+    w.min_x = std::min(w.min_x, p.x() - margin), w.max_x = std::max(w.max_x, p.x() + margin);
+    w.min_y = std::min(w.min_y, p.y() - margin), w.max_y = std::max(w.max_y, p.y() + margin);
+  }
+  w.addGround(w.min_x, w.min_y, w.max_x, w.max_y, 0.0, grass);
+  const double half = L.road_width_m / 2;
+  double s0 = 0;
+  for (size_t i = 0; i + 1 < line.size(); ++i) {
+    const Eigen::Vector2d d = (line[i + 1] - line[i]).normalized(), n(-d.y(), d.x());
+    const double len = (line[i + 1] - line[i]).norm();
+    // The road surface a few centimetres above the fields; overlapping at the bends.
+    Quad road;
+    const Eigen::Vector2d o = line[i] - half * n - half * d;
+    road.origin = {o.x(), o.y(), 0.03};
+    road.u = Eigen::Vector3d(d.x(), d.y(), 0) * (len + 2 * half);
+    road.v = Eigen::Vector3d(n.x(), n.y(), 0) * L.road_width_m;
+    road.texture = asphalt;
+    road.tex_offset_m = {s0, 0};
+    w.quads.push_back(road);
+    // Posts on both road edges.
+    for (double s = std::fmod(L.post_spacing_m - std::fmod(s0, L.post_spacing_m), L.post_spacing_m); s < len; s += L.post_spacing_m)
+      for (double side : {-1.0, 1.0}) {
+        const Eigen::Vector2d c = line[i] + s * d + side * (half + 1.0) * n;
+        w.addBox({c.x() - 0.07, c.y() - 0.07, 0}, {c.x() + 0.07, c.y() + 0.07, 1.1}, facade, facade, rng.next());
+      }
+    s0 += len;
+  }
+  // Scatter objects by their distance band from the road, refusing any that would stand on it
+  // (the road bends, so a point beside one straight can lie on the next).
+  auto scatter = [&](double per_km, double near_m, double far_m, const std::function<void(const Eigen::Vector2d&)>& place) {
+    const int count = static_cast<int>(std::lround(per_km * s0 / 1000));
+    for (int k = 0, tries = 0; k < count && tries < 50 * count; ++tries) {
+      const double s = rng.uniform(0, s0);
+      double acc = 0;
+      size_t i = 0;
+      while (i + 2 < line.size() && acc + (line[i + 1] - line[i]).norm() < s) acc += (line[i + 1] - line[i]).norm(), ++i;
+      const Eigen::Vector2d d = (line[i + 1] - line[i]).normalized(), n(-d.y(), d.x());
+      const double side = rng.uniform() < 0.5 ? -1.0 : 1.0;
+      const Eigen::Vector2d c = line[i] + (s - acc) * d + side * (half + rng.uniform(near_m, far_m)) * n;
+      if (distanceToPolyline(line, c) < half + near_m) continue;
+      place(c);
+      ++k;
+    }
+  };
+  scatter(L.trees_per_km, 8, 30, [&](const Eigen::Vector2d& c) {
+    const double r = rng.uniform(1.5, 3.5), trunk = rng.uniform(1.5, 3);
+    w.addBox({c.x() - 0.2, c.y() - 0.2, 0}, {c.x() + 0.2, c.y() + 0.2, trunk}, bark, bark, rng.next());
+    w.addBox({c.x() - r, c.y() - r, trunk}, {c.x() + r, c.y() + r, trunk + 2 * r}, foliage, foliage, rng.next(), false);
+  });
+  scatter(L.buildings_per_km, 50, 300, [&](const Eigen::Vector2d& c) {
+    const double sx = rng.uniform(10, 40), sy = rng.uniform(10, 40), h = rng.uniform(8, 25);
+    w.addBox({c.x() - sx / 2, c.y() - sy / 2, 0}, {c.x() + sx / 2, c.y() + sy / 2, h}, facade, roof, rng.next());
+  });
+  scatter(L.hills_per_km, 150, 450, [&](const Eigen::Vector2d& c) {
+    const double sx = rng.uniform(80, 200), sy = rng.uniform(80, 200), h = rng.uniform(20, 60);
+    w.addBox({c.x() - sx / 2, c.y() - sy / 2, 0}, {c.x() + sx / 2, c.y() + sy / 2, h}, hill, hill, rng.next(), false);
+  });
   return w;
 }
 

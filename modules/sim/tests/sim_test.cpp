@@ -347,3 +347,82 @@ TEST(Simulator, StreetImagesAreGeoTaggedAlongTheRoute) {
   EXPECT_EQ(rows, static_cast<size_t>(std::floor(r.route_length_m / 5.0)) + 1);
   fs::remove_all(dir);
 }
+
+#include "orbis/core/Error.h"
+#include "orbis/io/Trajectory.h"
+
+TEST(Highway, TheRouteDrivesTheRoadAtSpeedAndNothingStandsOnIt) {
+  SimConfig c;
+  c.sim.scenario = "highway";
+  c.sim.texture_size_px = 64;
+  c.route.type = "road";
+  c.route.max_speed_m_s = 25;
+  c.route.max_turn_speed_m_s = 25;
+  c.world.highway_length_m = 1200;
+  const Route route = buildRoute(c);
+  const World world = buildWorld(c);
+  EXPECT_NEAR(route.at(route.duration()).s, 1200, 5);
+  double top = 0, far_objects = 0;
+  for (double t = 0; t < route.duration(); t += 0.5) {
+    const auto k = route.at(t);
+    top = std::max(top, k.speed);
+    // Nothing but the road and fields within 3 m of the lane (posts stand 1 m beyond the edge).
+    EXPECT_GT(world.distanceToSurface(k.position + Eigen::Vector3d(0, 0, 1.0)), 0.9) << "t " << t;
+  }
+  EXPECT_NEAR(top, 25, 1e-6);
+  // Most of the texture is far: buildings and hills lie 50-450 m from the road.
+  for (const auto& q : world.quads)
+    if ((q.u.norm() > 10 || q.v.norm() > 10) && q.origin.z() == 0 && q.u.z() == 0 && q.v.z() != 0) ++far_objects;
+  EXPECT_GT(far_objects, 20);
+  c.route.type = "loop";
+  EXPECT_THROW(buildRoute(c), core::ConfigError);
+}
+
+TEST(Survey, PhotosEveryCaptureDistanceWithAttitudeNoiseAndNoImu) {
+  SimConfig c;
+  c.sim.scenario = "uav";
+  c.sim.texture_size_px = 64;
+  c.world.field_size_x_m = 500;
+  c.world.field_size_y_m = 300;
+  c.world.field_texels_per_m = 4;
+  c.route.type = "lawnmower";
+  c.route.altitude_m = 100;
+  c.route.line_spacing_m = 60;
+  c.route.max_speed_m_s = c.route.max_turn_speed_m_s = 7;
+  c.route.attitude_sigma_deg = 4;
+  c.route.heading_sigma_deg = 6;
+  c.camera.stereo = false;
+  c.camera.nadir = true;
+  c.camera.width_px = 160;
+  c.camera.height_px = 120;
+  c.camera.fx_px = c.camera.fy_px = 120;
+  c.camera.capture_distance_m = 40;
+  c.camera.capture_jitter_m = 5;
+  c.camera.mount_x_m = 0;
+  c.camera.mount_z_m = -0.1;
+  c.sim.duration_s = 200;
+  const fs::path dir = fs::temp_directory_path() / ("orbis_sim_survey_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  // Attitude noise is not in the simulated IMU: refused with it.
+  EXPECT_THROW(simulate(c, (dir / "x.rawlog").string()), core::ConfigError);
+  c.imu.enabled = false;
+  const auto r = simulate(c, (dir / "s.rawlog").string());
+  const auto gt = io::readTum((dir / "s_gt_body.tum").string());
+  ASSERT_EQ(gt.size(), r.frames);
+  ASSERT_GT(gt.size(), 20u);
+  double max_tilt = 0, max_heading_step = 0;
+  for (size_t i = 1; i < gt.size(); ++i) {
+    const double d = (gt[i].pose.translation() - gt[i - 1].pose.translation()).norm();
+    // Along the lines photos are 35-45 m apart (shorter across the arcs of the turns).
+    EXPECT_LT(d, 45.5) << "photo " << i;
+    if (i > 1) EXPECT_GT(d, 20.0) << "photo " << i;
+    const Eigen::Vector3d up = gt[i].pose.linear().col(2);
+    max_tilt = std::max(max_tilt, std::acos(std::clamp(up.z(), -1.0, 1.0)) * 180 / M_PI);
+    const Eigen::Vector3d a = gt[i - 1].pose.linear().col(0), b = gt[i].pose.linear().col(0);
+    max_heading_step = std::max(max_heading_step, std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180 / M_PI);
+  }
+  EXPECT_GT(max_tilt, 3.0);          // the platform is not level
+  EXPECT_LT(max_tilt, 25.0);
+  EXPECT_GT(max_heading_step, 4.0);  // the heading swings between photos
+  fs::remove_all(dir);
+}

@@ -117,7 +117,7 @@ InitialisationResult Initialiser::initialiseMonocular(Frame& f, Map& map, const 
   map.updateConnections(kf1);
   map.updateConnections(kf2);
   // Two-view bundle adjustment (the first keyframe anchors it), then the scale.
-  LocalBAProblem ba = LocalBAProblem::build(kf2, map, cam_, inv_sigma2_);
+  LocalBAProblem ba = LocalBAProblem::build(kf2, map, cam_, inv_sigma2_, params_.far_disparity_weight);
   ba.solve(20);
   ba.apply(map, orb_);
   std::vector<double> depths;

@@ -27,10 +27,11 @@ void LocalMappingParams::describe(core::ParamTable& t) {
   t.add("redundant_observers", redundant_observers, "other keyframes that must see a point at the same or a finer scale").min(1);
 }
 
-LocalMapper::LocalMapper(const LocalMappingParams& p, const Camera& cam, const features::OrbExtractor& orb)
+LocalMapper::LocalMapper(const LocalMappingParams& p, const Camera& cam, const features::OrbExtractor& orb, double far_disparity_weight)
     : params_(p), cam_(cam), orb_(orb) {
   params_.validate();
   inv_sigma2_ = inverseLevelSigma2(orb);
+  far_disparity_weight_ = far_disparity_weight;
 }
 
 namespace {
@@ -80,7 +81,7 @@ LocalMappingStats LocalMapper::run(const Lock& locked, long kf, const std::vecto
     if (params_.fuse) s.fused = fuseNeighbours(map, kf);
     s.ms_fuse = ms(t);
     t_ba = clock::now();
-    if (params_.local_bundle_adjustment && map.keyframes().size() > 2) problem = LocalBAProblem::build(kf, map, cam_, inv_sigma2_);
+    if (params_.local_bundle_adjustment && map.keyframes().size() > 2) problem = LocalBAProblem::build(kf, map, cam_, inv_sigma2_, far_disparity_weight_);
   }
   if (problem) problem->solve(params_.ba_iterations, interrupt);  // the expensive part, without the lock
   auto lock = locked();

@@ -178,6 +178,34 @@ int searchKeyFrame(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
   return matchKeyFrameGroups(f, kf, map, ratio, [&](auto fn) { fn(kf_all, frame_all); });
 }
 
+int searchMutualBest(Frame& f, const std::vector<long>& points, const Map& map, double ratio, int max_distance) {
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  const size_t n = f.size();
+  // Per frame keypoint: best and second-best point; per point: best keypoint.
+  std::vector<int> best_f(n, 256), second_f(n, 256), best_f_point(n, -1);
+  std::vector<int> best_p(points.size(), 256), second_p(points.size(), 256), best_p_kp(points.size(), -1);
+  for (size_t p = 0; p < points.size(); ++p) {
+    const cv::Mat& d0 = map.point(points[p]).descriptor;
+    if (d0.empty()) continue;
+    for (size_t j = 0; j < n; ++j) {
+      const int d = features::descriptorDistance(d0, f.features.descriptors.row(static_cast<int>(j)));
+      if (d < best_p[p]) second_p[p] = best_p[p], best_p[p] = d, best_p_kp[p] = static_cast<int>(j);
+      else if (d < second_p[p]) second_p[p] = d;
+      if (d < best_f[j]) second_f[j] = best_f[j], best_f[j] = d, best_f_point[j] = static_cast<int>(p);
+      else if (d < second_f[j]) second_f[j] = d;
+    }
+  }
+  int found = 0;
+  for (size_t p = 0; p < points.size(); ++p) {
+    const int j = best_p_kp[p];
+    if (j < 0 || best_f_point[static_cast<size_t>(j)] != static_cast<int>(p) || best_p[p] > max_distance) continue;
+    if (best_p[p] >= ratio * second_p[p] || best_f[static_cast<size_t>(j)] >= ratio * second_f[static_cast<size_t>(j)]) continue;
+    f.map_points[static_cast<size_t>(j)] = points[p];
+    ++found;
+  }
+  return found;
+}
+
 int searchByBoW(Frame& f, const KeyFrame& kf, const Map& map, double ratio) {
   if (f.fv.empty() || kf.fv.empty()) return searchKeyFrame(f, kf, map, ratio);
   return matchKeyFrameGroups(f, kf, map, ratio, [&](auto fn) { forEachSharedNode(kf.fv, f.fv, fn); });

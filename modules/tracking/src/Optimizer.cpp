@@ -32,15 +32,26 @@ constexpr double kChi2Mono = core::kChi2Mono95, kChi2Stereo = core::kChi2Stereo9
 
 Intrinsics intrinsics(const Camera& c) { return {c.fx, c.fy, c.cx, c.cy, c.bf()}; }
 
+/** Chi-square of an observation; `right_weight` is its right-image residual's weight (0: a
+ * monocular observation). */
 double chi2(const Eigen::Isometry3d& T_cw, const Eigen::Vector3d& X, const Intrinsics& K, const Eigen::Vector3d& obs,
-            bool stereo, double inv_sigma2) {
+            double right_weight, double inv_sigma2) {
   double pose[6], point[3] = {X.x(), X.y(), X.z()}, p[3];
   poseToParams(T_cw, pose);
   projectStereo(pose, point, K, p);
   const Eigen::Vector3d Xc = T_cw * X;
   if (Xc.z() <= 0) return 1e9;
   const double du = p[0] - obs[0], dv = p[1] - obs[1], dr = p[2] - obs[2];
-  return inv_sigma2 * (du * du + dv * dv + (stereo ? dr * dr : 0.0));
+  return inv_sigma2 * (du * du + dv * dv + right_weight * dr * dr);
+}
+
+/** The weight of an observation's right-image residual: 1 for a close stereo match, the far
+ * weight for a far one, 0 (monocular) without a match. */
+bool isClose(const std::vector<bool>& close, int i) { return static_cast<size_t>(i) < close.size() && close[static_cast<size_t>(i)]; }
+
+double rightWeight(bool stereo, bool close, double far_disparity_weight) {
+  if (!stereo) return 0;
+  return close ? 1.0 : far_disparity_weight;
 }
 }  // namespace
 
@@ -55,12 +66,12 @@ void dropOutliers(Frame& f) {
     if (f.outlier[i]) f.map_points[i] = -1, f.outlier[i] = false;
 }
 
-int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
+int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2, double far_disparity_weight) {
   const Intrinsics K = intrinsics(cam);
   struct Edge {
     int index;
     Eigen::Vector3d obs, X;
-    bool stereo;
+    double right_w;  ///< 0: monocular
     double info;
   };
   std::vector<Edge> edges;
@@ -68,8 +79,8 @@ int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<
     const long pid = f.map_points[static_cast<size_t>(i)];
     if (pid < 0 || !map.pointIsGood(pid)) continue;
     const auto& k = f.features.keypoints[static_cast<size_t>(i)];
-    const bool stereo = f.u_right[static_cast<size_t>(i)] >= 0;
-    edges.push_back({i, Eigen::Vector3d(k.pt.x, k.pt.y, f.u_right[static_cast<size_t>(i)]), map.point(pid).position, stereo,
+    const double right_w = rightWeight(f.u_right[static_cast<size_t>(i)] >= 0, isClose(f.close, i), far_disparity_weight);
+    edges.push_back({i, Eigen::Vector3d(k.pt.x, k.pt.y, f.u_right[static_cast<size_t>(i)]), map.point(pid).position, right_w,
                      inv_sigma2[static_cast<size_t>(k.octave)]});
     f.outlier[static_cast<size_t>(i)] = false;
   }
@@ -86,9 +97,10 @@ int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<
       const auto& E = edges[e];
       const double w = std::sqrt(E.info);
       // Huber on whitened residuals, delta from the chi-square threshold; dropped in the last rounds.
-      ceres::LossFunction* loss = round < 2 ? new ceres::HuberLoss(std::sqrt(E.stereo ? kChi2Stereo : kChi2Mono)) : nullptr;
-      if (E.stereo)
-        problem.AddResidualBlock(StereoPoseFactor::create(E.obs, E.X, K, w), loss, pose);
+      const bool stereo = E.right_w > 0;
+      ceres::LossFunction* loss = round < 2 ? new ceres::HuberLoss(std::sqrt(stereo ? kChi2Stereo : kChi2Mono)) : nullptr;
+      if (stereo)
+        problem.AddResidualBlock(StereoPoseFactor::create(E.obs, E.X, K, w, std::sqrt(E.right_w)), loss, pose);
       else
         problem.AddResidualBlock(MonoPoseFactor::create(E.obs.head<2>(), E.X, K, w), loss, pose);
     }
@@ -103,8 +115,8 @@ int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<
     inliers = 0;
     for (size_t e = 0; e < edges.size(); ++e) {
       const auto& E = edges[e];
-      const double c = chi2(T, E.X, K, E.obs, E.stereo, E.info);
-      out[e] = c > (E.stereo ? kChi2Stereo : kChi2Mono);
+      const double c = chi2(T, E.X, K, E.obs, E.right_w, E.info);
+      out[e] = c > (E.right_w > 0 ? kChi2Stereo : kChi2Mono);
       if (!out[e]) ++inliers;
     }
     if (inliers < 10) break;
@@ -125,7 +137,7 @@ struct LocalBAProblem::Impl {
   struct Obs {
     long point, kf;
     int index;
-    bool stereo;
+    double right_w;  ///< 0: monocular
     Eigen::Vector3d measurement;
     double inv_sigma2;
   };
@@ -139,21 +151,23 @@ LocalBAProblem::~LocalBAProblem() = default;
 LocalBAProblem::LocalBAProblem(LocalBAProblem&&) noexcept = default;
 LocalBAProblem& LocalBAProblem::operator=(LocalBAProblem&&) noexcept = default;
 
-LocalBAProblem LocalBAProblem::build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
+LocalBAProblem LocalBAProblem::build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
+                                     double far_disparity_weight) {
   std::set<long> local{keyframe};
   for (long k : map.bestCovisible(keyframe, 20)) local.insert(k);
-  return buildOver(local, map, cam, inv_sigma2, false);
+  return buildOver(local, map, cam, inv_sigma2, false, far_disparity_weight);
 }
 
-LocalBAProblem LocalBAProblem::buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2) {
+LocalBAProblem LocalBAProblem::buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
+                                           double far_disparity_weight) {
   std::set<long> local;
   for (const auto& [id, kf] : map.keyframes())
     if (!kf.bad) local.insert(id);
-  return buildOver(local, map, cam, inv_sigma2, true);
+  return buildOver(local, map, cam, inv_sigma2, true, far_disparity_weight);
 }
 
 LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map& map, const Camera& cam,
-                                         const std::vector<double>& inv_sigma2, bool global) {
+                                         const std::vector<double>& inv_sigma2, bool global, double far_disparity_weight) {
   LocalBAProblem out;
   Impl& b = *out.impl_;
   b.K = intrinsics(cam);
@@ -180,14 +194,15 @@ LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map&
       const auto& kp = kf.features.keypoints[static_cast<size_t>(idx)];
       const double info = inv_sigma2[static_cast<size_t>(kp.octave)];
       const double w = std::sqrt(info);
-      const bool stereo = kf.u_right[static_cast<size_t>(idx)] >= 0;
+      const double right_w =
+          rightWeight(kf.u_right[static_cast<size_t>(idx)] >= 0, isClose(kf.close, idx), far_disparity_weight);
       const Eigen::Vector3d m(kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(idx)]);
-      ceres::LossFunction* loss = new ceres::HuberLoss(std::sqrt(stereo ? kChi2Stereo : kChi2Mono));
-      if (stereo)
-        b.problem.AddResidualBlock(StereoFactor::create(m, b.K, w), loss, b.poses[k].data(), b.xyz[pid].data());
+      ceres::LossFunction* loss = new ceres::HuberLoss(std::sqrt(right_w > 0 ? kChi2Stereo : kChi2Mono));
+      if (right_w > 0)
+        b.problem.AddResidualBlock(StereoFactor::create(m, b.K, w, std::sqrt(right_w)), loss, b.poses[k].data(), b.xyz[pid].data());
       else
         b.problem.AddResidualBlock(MonoFactor::create(m.head<2>(), b.K, w), loss, b.poses[k].data(), b.xyz[pid].data());
-      b.observations.push_back({pid, k, idx, stereo, m, info});
+      b.observations.push_back({pid, k, idx, right_w, m, info});
     }
   // Position priors (GPS) on the free keyframes; robust, since a fix can still be an outlier.
   for (long k : b.local) {
@@ -277,8 +292,8 @@ LocalBAStats LocalBAProblem::apply(Map& map, const features::OrbExtractor& orb) 
     if (!map.pointIsGood(o.point) || map.keyframe(o.kf).bad) continue;
     const auto obs = map.point(o.point).observations.find(o.kf);
     if (obs == map.point(o.point).observations.end() || obs->second != o.index) continue;
-    const double c = chi2(map.keyframe(o.kf).T_cw, map.point(o.point).position, b.K, o.measurement, o.stereo, o.inv_sigma2);
-    if (c > (o.stereo ? kChi2Stereo : kChi2Mono)) {
+    const double c = chi2(map.keyframe(o.kf).T_cw, map.point(o.point).position, b.K, o.measurement, o.right_w, o.inv_sigma2);
+    if (c > (o.right_w > 0 ? kChi2Stereo : kChi2Mono)) {
       map.eraseObservation(o.point, o.kf);
       ++stats.outliers_removed;
     }

@@ -73,14 +73,14 @@ Relocalisation Relocaliser::relocalise(Frame& f, Map& map, const FramePrior& pri
     std::vector<long> keep(trial.size(), -1);
     for (int k : inliers) keep[static_cast<size_t>(index[static_cast<size_t>(k)])] = trial.map_points[static_cast<size_t>(index[static_cast<size_t>(k)])];
     trial.map_points = keep;
-    int good = optimizePose(trial, map, cam_, inv_sigma2_);
+    int good = optimizePose(trial, map, cam_, inv_sigma2_, params_.far_disparity_weight);
     if (good < params_.min_inliers_after_relocalisation) {
       dropOutliers(trial);
       std::vector<long> pts;
       for (long pid : map.keyframe(kf).map_points)
         if (pid >= 0) pts.push_back(pid);
       searchByProjection(trial, pts, map, cam_, orb_, 3.0, false);
-      good = optimizePose(trial, map, cam_, inv_sigma2_);
+      good = optimizePose(trial, map, cam_, inv_sigma2_, params_.far_disparity_weight);
     }
     // GPS-SLAM: a pose far from the predicted position is a false relocalisation (repeated
     // texture, a similar place elsewhere), however many inliers it has.

@@ -10,6 +10,7 @@
 #include "orbis/core/Stats.h"
 #include "orbis/tracking/Matcher.h"
 #include "orbis/tracking/Optimizer.h"
+#include "orbis/tracking/Pnp.h"
 
 namespace orbis::tracking {
 
@@ -29,6 +30,7 @@ void TrackingParams::describe(core::ParamTable& t) {
   t.add("local_map_radius_factor", local_map_radius_factor, "local-map projection window factor").min(0.1);
   t.add("local_keyframes", local_keyframes, "largest local map, in keyframes").min(1);
   t.add("lost_new_map_s", lost_new_map_s, "lost this long: start a new map, keeping the old").min(0);
+  t.add("lost_new_map_frames", lost_new_map_frames, "...and after this many failed frames (photos seconds apart get as many tries as video)").min(1);
   t.add("relocalisation_candidates", relocalisation_candidates, "keyframes tried by relocalisation").min(1);
   t.add("ransac_seed", ransac_seed, "seed of PnP and two-view RANSAC (deterministic runs)").min(0);
   t.add("mono_keyframe_inlier_ratio", mono_keyframe_inlier_ratio, "monocular: keyframe when tracked points fall below this share of the reference keyframe's").range(0, 1);
@@ -36,6 +38,15 @@ void TrackingParams::describe(core::ParamTable& t) {
   t.add("init_search_radius_px", init_search_radius_px, "monocular initialisation: match search radius (0 = whole image, for wide baselines)").min(0);
   t.add("init_min_parallax_deg", init_min_parallax_deg, "monocular initialisation: least parallax of the triangulated points").range(0.01, 45);
   t.add("init_min_triangulated", init_min_triangulated, "monocular initialisation: least points with parallax").min(8);
+  t.add("keyframe_frame_gap_s", keyframe_frame_gap_s,
+        "a tracked frame at least this long after the previous frame is always a keyframe (photo surveys: the next photo "
+        "overlaps the map less; 0 = off)").min(0);
+  t.add("pnp_fallback_keyframes", pnp_fallback_keyframes,
+        "when the motion model, the prior and the reference keyframe all fail: match this many recent keyframes by bag of "
+        "words and solve PnP RANSAC before relocalising (photo surveys; 0 = off)").range(0, 50);
+  t.add("far_disparity_weight", far_disparity_weight,
+        "weight of a far stereo match's right-image residual in pose optimisation and bundle adjustment (beyond [stereo] "
+        "close_depth_baselines): 1 = a full stereo observation (ORB-SLAM2), 0 = a monocular bearing").range(0, 1);
   t.add("prior_consistency_factor", prior_consistency_factor, "a tracked pose farther than this many prior radii from the prior position (GPS) is a failure: relocalise (0 = off)").min(0);
   t.add("init_nadir_plane", init_nadir_plane, "monocular initialisation: of two valid homography decompositions take the plane facing the camera (nadir UAV over flat ground; ORB-SLAM refuses both)");
   t.add("init_max_frames", init_max_frames, "monocular initialisation: replace the first view after this many failed frames").min(1);
@@ -57,7 +68,7 @@ using core::msSince;
 
 Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::OrbExtractor& orb,
                  const features::Vocabulary* voc, const LocalMappingParams& mapping, Atlas* atlas, int localisation_map)
-    : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb),
+    : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb, p.far_disparity_weight),
       initialiser_(p, cam, orb, voc_), relocaliser_(p, cam, orb, voc_) {
   params_.validate();
   inv_sigma2_ = inverseLevelSigma2(orb);
@@ -127,7 +138,7 @@ bool Tracker::trackMotionModel(Frame& f, int& matches) {
     matches = searchByProjection(f, last_, *map_, cam_, orb_, 2 * params_.motion_search_radius_px);
   }
   if (matches < params_.motion_min_matches) return false;
-  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
+  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
   dropOutliers(f);
   return inliers >= params_.min_inliers_motion;
 }
@@ -166,7 +177,7 @@ bool Tracker::trackFromPrior(Frame& f, int& matches) {
                    " m from the last frame), window " + std::to_string(window_px) + " px: " + std::to_string(matches) + " matches");
   }
   if (matches < params_.motion_min_matches) return false;
-  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
+  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
   dropOutliers(f);
   return inliers >= params_.min_inliers_motion;
 }
@@ -175,11 +186,94 @@ bool Tracker::trackReferenceKeyFrame(Frame& f, int& matches) {
   if (voc_) f.computeBow(*voc_);
   matches = searchByBoW(f, map_->keyframe(reference_kf_), *map_);
   if (matches < 15) return false;
+  const std::vector<long> associations = f.map_points;
   // GPS-SLAM: start from the GPS-predicted pose rather than the last frame's.
   f.T_cw = prior_.T_cw ? *prior_.T_cw : last_.T_cw;
-  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_);
+  int inliers = optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
+  if (!prior_.T_cw && !prior_.centre && params_.pnp_fallback_keyframes > 0) {
+    // Without a prediction the last pose can be far from the frame's (photos tens of metres
+    // apart), and over flat ground the optimisation then settles on a rotation that mimics the
+    // translation. PnP RANSAC on the same matches needs no start: the one with more inliers wins.
+    Frame alt = f;
+    alt.map_points = associations;
+    const int alt_inliers = poseFromPnp(alt, 300);
+    if (alt_inliers > inliers) {
+      f = std::move(alt);
+      inliers = alt_inliers;
+    }
+  }
   dropOutliers(f);
   return inliers >= params_.min_inliers_motion;
+}
+
+int Tracker::poseFromPnp(Frame& f, int iterations) const {
+  std::vector<Eigen::Vector3d> object;
+  std::vector<cv::Point2f> image;
+  std::vector<int> index;
+  for (int i = 0; i < static_cast<int>(f.size()); ++i) {
+    const long pid = f.map_points[static_cast<size_t>(i)];
+    if (pid < 0) continue;
+    object.push_back(map_->point(pid).position);
+    image.push_back(f.features.keypoints[static_cast<size_t>(i)].pt);
+    index.push_back(i);
+  }
+  const PnpResult pnp = solvePnpRansac(object, image, cam_, params_.ransac_seed, 4.0, iterations);
+  if (!pnp.ok || static_cast<int>(pnp.inliers.size()) < params_.min_inliers_motion) return 0;
+  std::vector<long> keep(f.size(), -1);
+  for (int k : pnp.inliers) {
+    const size_t i = static_cast<size_t>(index[static_cast<size_t>(k)]);
+    keep[i] = f.map_points[i];
+  }
+  f.map_points = keep;
+  std::fill(f.outlier.begin(), f.outlier.end(), false);
+  f.T_cw = pnp.T_cw;
+  return optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
+}
+
+bool Tracker::trackRecentKeyFramesPnp(Frame& f, int& matches) {
+  // The last keyframes (the reference, the newest and their best covisible ones). First by bag
+  // of words, keyframe by keyframe and pooled, so that a frame overlapping each of them a little
+  // still has enough correspondences; then, if PnP finds no pose in those, by mutual best matches
+  // over all their points (self-similar terrain, where vocabulary nodes and a strict ratio test
+  // leave too few). The pose comes from PnP RANSAC: no prediction is needed.
+  std::vector<long> kfs;
+  auto add = [&](long k) {
+    if (k >= 0 && static_cast<int>(kfs.size()) < params_.pnp_fallback_keyframes && !map_->keyframe(k).bad &&
+        std::find(kfs.begin(), kfs.end(), k) == kfs.end())
+      kfs.push_back(k);
+  };
+  add(reference_kf_);
+  add(last_kf_);
+  for (long k : {reference_kf_, last_kf_})
+    if (k >= 0)
+      for (long c : map_->bestCovisible(k, params_.pnp_fallback_keyframes)) add(c);
+  if (voc_) f.computeBow(*voc_);
+  auto solve = [&](const char* how, int iterations) {
+    matches = 0;
+    for (long pid : f.map_points) matches += pid >= 0 ? 1 : 0;
+    if (matches < 15) return false;
+    const int inliers = poseFromPnp(f, iterations);
+    core::logDebug("frame " + std::to_string(f.id) + ": PnP on " + how + " of " + std::to_string(kfs.size()) +
+                   " recent keyframes: " + std::to_string(matches) + " matches, " + std::to_string(inliers) + " inliers");
+    dropOutliers(f);
+    return inliers >= params_.min_inliers_motion;
+  };
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  std::set<long> taken;
+  for (long k : kfs) {
+    Frame trial = f;
+    searchByBoW(trial, map_->keyframe(k), *map_, 0.75);
+    for (size_t i = 0; i < f.size(); ++i) {
+      const long pid = trial.map_points[i];
+      if (pid >= 0 && f.map_points[i] < 0 && map_->pointIsGood(pid) && taken.insert(pid).second) f.map_points[i] = pid;
+    }
+  }
+  if (solve("bag-of-words matches", 300)) return true;
+  std::vector<long> points;
+  for (long pid : map_->pointsOf(kfs))
+    if (map_->pointIsGood(pid)) points.push_back(pid);
+  searchMutualBest(f, points, *map_);
+  return solve("mutual best matches", 1000);
 }
 
 int Tracker::trackLocalMap(Frame& f) {
@@ -206,7 +300,7 @@ int Tracker::trackLocalMap(Frame& f) {
     if (pid >= 0 && map_->pointIsGood(pid)) map_->point(pid).visible++;
   const double factor = params_.local_map_radius_factor * (f.id - last_reloc_frame_ < 2 ? 5.0 : 1.0);
   searchByProjection(f, points, *map_, cam_, orb_, factor, true);
-  optimizePose(f, *map_, cam_, inv_sigma2_);
+  optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
   int inliers = 0;
   for (size_t i = 0; i < f.size(); ++i) {
     const long pid = f.map_points[i];
@@ -229,6 +323,7 @@ bool Tracker::relocalise(Frame& f, bool& near_prior) {
   if (!r.ok) return false;
   reference_kf_ = r.keyframe;
   last_reloc_frame_ = f.id;
+  last_reloc_time_s_ = f.time_s;
   near_prior = r.near_prior;
   return true;
 }
@@ -254,7 +349,11 @@ bool Tracker::needKeyFrame(const Frame& f, int inliers) const {
                        : map_->keyframes().size() < 2 ? 0.4
                                                       : params_.mono_keyframe_inlier_ratio;
   const bool c2 = (inliers < ratio * ref_matches || need_close) && inliers > 15;
-  return (c1a || c1b || c1c) && c2;
+  // Photos seconds apart: the next frame overlaps the map less than this one does, so a frame
+  // that tracked is kept whatever the ratio says.
+  const bool sparse = params_.keyframe_frame_gap_s > 0 && have_last_ && f.time_s - last_.time_s >= params_.keyframe_frame_gap_s &&
+                      inliers > 15;
+  return ((c1a || c1b || c1c) && c2) || sparse;
 }
 
 void Tracker::insertKeyFrame(Frame& f) {
@@ -408,7 +507,10 @@ TrackResult Tracker::trackLocked(Frame f) {
   int matches = 0;
   int inliers = 0;
   auto needed = [&]() {
-    return f.id - last_reloc_frame_ < 30 ? params_.min_inliers_after_relocalisation : params_.min_inliers_local_map;
+    // ORB-SLAM's stricter bar shortly after a relocalisation: within 30 frames and 3 s (photos
+    // seconds apart are not held to it for minutes).
+    const bool just_relocalised = f.id - last_reloc_frame_ < 30 && f.time_s - last_reloc_time_s_ < 3.0;
+    return just_relocalised ? params_.min_inliers_after_relocalisation : params_.min_inliers_local_map;
   };
   // The constant-velocity model is only valid when the previous frame was tracked.
   // A gap in time stamps (dropped frames, a lower frame rate) makes one frame's motion a wrong
@@ -474,6 +576,20 @@ TrackResult Tracker::trackLocked(Frame f) {
       ok = inliers >= needed();
     }
   }
+  if (!ok && params_.pnp_fallback_keyframes > 0 && !prior_.centre && reference_kf_ >= 0 && have_last_) {
+    // Photos far apart, a heading that swung: no prediction held. The recent keyframes by bag of
+    // words and PnP RANSAC, before relocalising over the whole map. Not with a position prior:
+    // relocalisation then tries the keyframes near it first, which a kidnapped frame needs.
+    std::fill(f.outlier.begin(), f.outlier.end(), false);
+    ok = trackRecentKeyFramesPnp(f, matches);
+    r.used_pnp_fallback = true;
+    if (ok) {
+      auto tl = clock::now();
+      inliers = trackLocalMap(f);
+      r.ms_local_map += msSince(tl);
+      ok = inliers >= needed();
+    }
+  }
   r.ms_motion = msSince(t0) - r.ms_local_map;
   if (ok && prior_.centre && prior_.radius_m > 0 && params_.prior_consistency_factor > 0 &&
       (f.centre() - *prior_.centre).norm() > params_.prior_consistency_factor * prior_.radius_m) {
@@ -505,6 +621,7 @@ TrackResult Tracker::trackLocked(Frame f) {
   if (ok) {
     state_ = TrackingState::Ok;
     lost_since_ = -1;
+    lost_frames_ = 0;
     f.has_pose = true;
     if (have_last_ && last_.id == f.id - 1) {
       velocity_ = f.T_cw * last_.T_wc();
@@ -530,11 +647,16 @@ TrackResult Tracker::trackLocked(Frame f) {
     if (state_ == TrackingState::Ok) {
       state_ = TrackingState::RecentlyLost;
       lost_since_ = f.time_s;
+      lost_frames_ = 0;
     } else if (lost_since_ >= 0 && f.time_s - lost_since_ > 1.0) {
       state_ = TrackingState::Lost;
     }
     have_velocity_ = false;
-    if (!localisation_ && lost_since_ >= 0 && f.time_s - lost_since_ > params_.lost_new_map_s) {
+    ++lost_frames_;
+    // A new map after lost_new_map_s and lost_new_map_frames failed frames both (photos seconds
+    // apart get as many tries as video).
+    if (!localisation_ && lost_since_ >= 0 && f.time_s - lost_since_ > params_.lost_new_map_s &&
+        lost_frames_ >= params_.lost_new_map_frames) {
       r.state = TrackingState::Lost;
       if (kf_queue_) {
         new_map_requested_ = true;

@@ -101,7 +101,12 @@ TEST(Tracker, GpsPriorBridgesAGapAndPicksRelocalisationCandidatesNearIt) {
 TEST(Tracker, PosesAndRelocalisationsFarFromThePriorPositionAreRefused) {
   const SimRig rig;
   const auto voc = features::Vocabulary::load(std::string(ORBIS_SOURCE_DIR) + "/share/orbis/vocab/orbis_k10l4.voc");
-  tracking::Tracker tracker(tracking::TrackingParams{}, rig.cam, rig.orb, &voc);
+  // Full stereo weight for far matches: with this scene's seed the wrong candidates then reach
+  // the relocalisation inlier bar, so that their refusal by the prior is what is tested (at
+  // the default 0.25 they fall short of it and are not counted as refused).
+  tracking::TrackingParams params;
+  params.far_disparity_weight = 1.0;
+  tracking::Tracker tracker(params, rig.cam, rig.orb, &voc);
   long id = 0;
   for (; id < 20; ++id) ASSERT_TRUE(tracker.track(rig.frame(id, id * 0.1, id * 0.1)).has_pose);
   // The GPS says the vehicle is 100 m away: the (correct) visual pose contradicts it, and so do

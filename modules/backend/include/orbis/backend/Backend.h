@@ -97,7 +97,7 @@ class Backend : public map::ConstraintSink {
   /** `threaded`: events are handled on the back-end's own thread. `use_gps`: the keyframes'
    * GPS fixes become priors (GPS assistance is on and [backend] gps_priors). */
   Backend(const BackendParams& params, const LoopClosingParams& loops, map::Atlas& atlas, const map::Camera& camera,
-          const features::OrbExtractor& orb, bool threaded, bool use_gps);
+          const features::OrbExtractor& orb, bool threaded, bool use_gps, double far_disparity_weight = 1.0);
   ~Backend() override;
   Backend(const Backend&) = delete;
   Backend& operator=(const Backend&) = delete;
@@ -149,6 +149,7 @@ class Backend : public map::ConstraintSink {
   map::Atlas& atlas_;
   map::Camera camera_;
   const features::OrbExtractor& orb_;
+  double far_disparity_weight_ = 1.0;  ///< global BA: as the tracker ([tracking] far_disparity_weight)
   Eigen::Vector3d antenna_camera_ = Eigen::Vector3d::Zero();
   bool use_gps_ = false;
   /** Guards states_ and stats_: held to read or update them, not while a graph is solved (the

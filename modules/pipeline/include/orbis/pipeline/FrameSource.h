@@ -36,7 +36,7 @@ struct PreparedFrame {
   long index = -1;  ///< among the camera's observations
   double time_s = 0;
   map::Frame frame;
-  size_t features = 0, stereo = 0;
+  size_t features = 0, stereo = 0, close_stereo = 0;  ///< keypoints, stereo matches, those closer than the close threshold
   double ms_extract = 0, ms_stereo = 0;
   bool first = false;  ///< the first frame: rectification() is valid from here on
 };

@@ -30,7 +30,7 @@ struct FrameRecord {
   long index = -1;
   double time_s = 0;
   tracking::TrackResult result;
-  size_t features = 0, stereo = 0;
+  size_t features = 0, stereo = 0, close_stereo = 0;
   double ms_extract = 0, ms_stereo = 0, ms_total = 0;
   double ms_dense_maps = 0;  ///< dense stereo of the frame's keyframe (sequential: inside ms_total, not tracking)
 };

@@ -26,11 +26,12 @@ struct SpeedLimits {
 struct KinematicState {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< world, body origin
   double yaw = 0;                                       ///< heading, rad (0 = +x, CCW)
+  double roll = 0, pitch = 0;                           ///< rad, about body x then y (0 on every route; attitude noise)
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();   ///< world
   Eigen::Vector3d acceleration = Eigen::Vector3d::Zero();
   double yaw_rate = 0;
   double speed = 0, s = 0;
-  Eigen::Isometry3d pose() const;  ///< body (x forward, y left, z up) to world
+  Eigen::Isometry3d pose() const;  ///< body (x forward, y left, z up) to world: Rz(yaw) Ry(pitch) Rx(roll)
 };
 
 class Route {

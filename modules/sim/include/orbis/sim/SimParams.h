@@ -20,7 +20,7 @@ std::vector<Interval> parseIntervals(const std::string& text, const std::string&
 bool inAny(const std::vector<Interval>& intervals, double t);
 
 struct SimParams : core::ParamsBase<SimParams> {
-  std::string scenario = "car";  ///< car | uav | orchard
+  std::string scenario = "car";  ///< car | uav | orchard | highway
   int seed = 1;
   double duration_s = 0;         ///< 0 = the whole route
   double start_time_s = 1700000000.0;  ///< Unix time of the first sample
@@ -40,15 +40,19 @@ struct SimWorldParams : core::ParamsBase<SimWorldParams> {
   bool city_repeated_blocks = false;
   double field_size_x_m = 400, field_size_y_m = 300;
   int field_buildings = 12, field_trees = 150;
+  double field_texels_per_m = 12;  ///< detail of the fields' textures: fewer texels per metre, coarser detail
   int orchard_rows = 6;
   double orchard_row_spacing_m = 5.0, orchard_tree_spacing_m = 3.0, orchard_row_length_m = 90;
+  double highway_length_m = 1500, highway_road_width_m = 11, highway_post_spacing_m = 50;
+  double highway_trees_per_km = 30, highway_buildings_per_km = 12, highway_hills_per_km = 8;
+  double highway_max_bend_deg = 20, highway_bend_radius_m = 400;
   std::string section() const override { return "sim_world"; }
   std::string description() const override { return "Simulated world geometry"; }
   void describe(core::ParamTable& t) override;
 };
 
 struct SimRouteParams : core::ParamsBase<SimRouteParams> {
-  std::string type = "loop";  ///< loop | random (car), lawnmower (uav), rows (orchard)
+  std::string type = "loop";  ///< loop | random (car), lawnmower (uav), rows (orchard), road (highway)
   int laps = 2;
   double loop_start_fraction = 0.05;  ///< where on the ring the loop starts (0..1 of its length)
   bool loop_clockwise = false;
@@ -58,6 +62,9 @@ struct SimRouteParams : core::ParamsBase<SimRouteParams> {
   double row_offset_m = 0;  ///< orchard: every row's path shifted north by this (a second pass beside the first)
   double altitude_m = 40, line_spacing_m = 30;
   std::string fast_turns;   ///< intervals with turn speed/lateral limits raised x2.5
+  /** Attitude noise of a fixed wing without gimbal: roll and pitch (and heading) wander about
+   * the route's attitude, smooth over `attitude_period_s`; 0 = none. */
+  double attitude_sigma_deg = 0, heading_sigma_deg = 0, attitude_period_s = 8;
   std::string section() const override { return "sim_route"; }
   std::string description() const override { return "Vehicle route and speed profile"; }
   void describe(core::ParamTable& t) override;
@@ -74,6 +81,9 @@ struct SimCameraParams : core::ParamsBase<SimCameraParams> {
   double rate_hz = 10;
   double mount_x_m = 1.5, mount_y_m = 0, mount_z_m = 1.6, mount_pitch_down_deg = 0;
   bool nadir = false;  ///< looking straight down (UAV)
+  /** A photo survey: one photo every `capture_distance_m` along the route (+- the jitter) instead
+   * of frames at `rate_hz`; 0 = by rate. */
+  double capture_distance_m = 0, capture_jitter_m = 0;
   std::string drop_frames;  ///< intervals without camera frames
   std::string low_rate;     ///< intervals where only every 4th frame is kept
   std::string section() const override { return "sim_camera"; }

@@ -63,6 +63,7 @@ struct FieldLayout {
   double size_x_m = 400, size_y_m = 300;
   int buildings = 12;
   int trees = 120;
+  double texels_per_m = 12;  ///< of the field textures
 };
 World makeUavWorld(const FieldLayout& layout, uint64_t seed, int texture_size_px);
 
@@ -72,5 +73,23 @@ struct OrchardLayout {
   double trunk_height_m = 1.0, canopy_height_m = 2.5, canopy_width_m = 2.4;
 };
 World makeOrchardWorld(const OrchardLayout& layout, uint64_t seed, int texture_size_px);
+
+/** An open road through fields (the far-feature case of KITTI's highway drives): near the road
+ * only posts every `post_spacing_m` and a few trees; buildings at 50-300 m and hills at 150-450 m
+ * carry most of the texture. The road is a polyline of long straights with gentle bends. */
+struct HighwayLayout {
+  double length_m = 1500;
+  double road_width_m = 11;
+  double post_spacing_m = 50;
+  double trees_per_km = 30;      ///< 8-30 m from the road edge
+  double buildings_per_km = 12;  ///< 50-300 m from the road
+  double hills_per_km = 8;       ///< 150-450 m from the road
+  double max_bend_deg = 20;      ///< heading change between straights
+  double bend_radius_m = 400;    ///< the bends are arcs of this radius
+};
+/** The road's centre line (the route follows it), its bends already rounded (sampled every few
+ * metres); the same seed gives the same road as makeHighwayWorld. */
+std::vector<Eigen::Vector2d> highwayCentreLine(const HighwayLayout& layout, uint64_t seed);
+World makeHighwayWorld(const HighwayLayout& layout, uint64_t seed, int texture_size_px);
 
 }  // namespace orbis::sim

@@ -31,22 +31,27 @@ inline void projectStereo(const T* pose, const T* point, const Intrinsics& K, T*
   uvr[2] = uvr[0] - T(K.bf) * inv_z;
 }
 
-/** Stereo observation; pose and point both variables (bundle adjustment). */
+/** Stereo observation; pose and point both variables (bundle adjustment). `right_scale` scales
+ * the whitening of the right-image residual alone: below 1 for far points, whose disparity of a
+ * pixel or two says little about their depth. */
 struct StereoFactor {
-  StereoFactor(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info) : obs_(obs), K_(K), w_(sqrt_info) {}
+  StereoFactor(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info, double right_scale = 1.0)
+      : obs_(obs), K_(K), w_(sqrt_info), wr_(sqrt_info * right_scale) {}
   template <typename T>
   bool operator()(const T* pose, const T* point, T* r) const {
     T p[3];
     projectStereo(pose, point, K_, p);
-    for (int i = 0; i < 3; ++i) r[i] = T(w_) * (p[i] - T(obs_[i]));
+    r[0] = T(w_) * (p[0] - T(obs_[0]));
+    r[1] = T(w_) * (p[1] - T(obs_[1]));
+    r[2] = T(wr_) * (p[2] - T(obs_[2]));
     return true;
   }
-  static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info) {
-    return new ceres::AutoDiffCostFunction<StereoFactor, 3, 6, 3>(new StereoFactor(obs, K, sqrt_info));
+  static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info, double right_scale = 1.0) {
+    return new ceres::AutoDiffCostFunction<StereoFactor, 3, 6, 3>(new StereoFactor(obs, K, sqrt_info, right_scale));
   }
   Eigen::Vector3d obs_;
   Intrinsics K_;
-  double w_;
+  double w_, wr_;
 };
 
 /** Monocular observation; pose and point both variables. */
@@ -83,9 +88,10 @@ struct FixedPointFactor {
 
 /** Pose-only stereo observation of a fixed point. */
 struct StereoPoseFactor {
-  static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w) {
+  static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w,
+                                     double right_scale = 1.0) {
     using F = FixedPointFactor<StereoFactor>;
-    return new ceres::AutoDiffCostFunction<F, 3, 6>(new F(StereoFactor(obs, K, w), X));
+    return new ceres::AutoDiffCostFunction<F, 3, 6>(new F(StereoFactor(obs, K, w, right_scale), X));
   }
 };
 

@@ -46,7 +46,9 @@ struct LocalMappingStats {
 
 class LocalMapper {
  public:
-  LocalMapper(const LocalMappingParams& params, const Camera& camera, const features::OrbExtractor& orb);
+  /** `far_disparity_weight`: how far stereo matches enter local BA (optimizePose()). */
+  LocalMapper(const LocalMappingParams& params, const Camera& camera, const features::OrbExtractor& orb,
+              double far_disparity_weight = 1.0);
   /** Sequential mode: all steps for a keyframe on a map the caller has locked. `recent_points`
    * are the points the tracker created with it, which the next keyframes check (culling). At
    * the end the keyframe is announced (KeyFrameInserted) and the keyframes local BA moved are
@@ -73,6 +75,7 @@ class LocalMapper {
   Camera cam_;
   const features::OrbExtractor& orb_;
   std::vector<double> inv_sigma2_;
+  double far_disparity_weight_ = 1.0;
   std::vector<long> recent_;
 };
 

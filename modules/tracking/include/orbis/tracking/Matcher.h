@@ -43,6 +43,13 @@ std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, con
 int fuse(long target, const std::vector<long>& points, Map& map, const Camera& cam,
          const features::OrbExtractor& orb, const std::vector<double>& inv_sigma2, double radius_px = 3.0);
 
+/** Mutual best matches between `points` and the frame's keypoints over the whole image (no pose,
+ * no vocabulary): distance <= `max_distance`, best < `ratio` x second best both ways. For a
+ * frame that no prediction reaches, with PnP RANSAC after it (wide baselines, self-similar
+ * terrain where bag-of-words nodes and a strict ratio leave too few). Fills frame.map_points. */
+int searchMutualBest(Frame& frame, const std::vector<long>& points, const Map& map, double ratio = 0.9,
+                     int max_distance = kThHigh);
+
 /** Brute-force descriptor matches from the keyframe's map points to the frame's keypoints
  * (ratio 0.7, distance <= kThLow); fills frame.map_points; returns the count. */
 int searchKeyFrame(Frame& frame, const KeyFrame& keyframe, const Map& map, double ratio = 0.7);

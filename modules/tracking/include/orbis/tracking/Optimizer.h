@@ -21,8 +21,14 @@ std::vector<double> inverseLevelSigma2(const features::OrbExtractor& orb);
 /** Forgets the associations the last pose optimisation classified as outliers. */
 void dropOutliers(Frame& frame);
 
-/** Optimises frame.T_cw; marks frame.outlier; returns the number of inliers. */
-int optimizePose(Frame& frame, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
+/** Optimises frame.T_cw; marks frame.outlier; returns the number of inliers.
+ *
+ * `far_disparity_weight`, here and in bundle adjustment: the weight of a far stereo match's
+ * right-image residual (a match beyond the close threshold, Frame::close false). 1 is ORB-SLAM2's
+ * full stereo observation; 0 makes it a monocular observation (a bearing), as ORB-SLAM2's paper
+ * treats far points: at 40+ baselines a pixel of disparity is metres of depth. */
+int optimizePose(Frame& frame, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
+                 double far_disparity_weight = 1.0);
 
 struct LocalBAStats {
   size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0, position_priors = 0, gravity_priors = 0;
@@ -36,10 +42,12 @@ struct LocalBAStats {
  * lock; apply() writes back what still exists and removes outlier observations. */
 class LocalBAProblem {
  public:
-  static LocalBAProblem build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
+  static LocalBAProblem build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
+                              double far_disparity_weight = 1.0);
   /** Global bundle adjustment (ORB-SLAM's after a loop): every good keyframe and point, the map's
    * first keyframe fixed; solved with a sparse Schur complement. */
-  static LocalBAProblem buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2);
+  static LocalBAProblem buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
+                                    double far_disparity_weight = 1.0);
   /** `stop` (optional) is asked after every iteration; true ends the solve with the current
    * iterate (ORB-SLAM interrupts local BA when a new keyframe arrives). */
   void solve(int iterations, const std::function<bool()>& stop = {});
@@ -51,7 +59,7 @@ class LocalBAProblem {
  private:
   LocalBAProblem();
   static LocalBAProblem buildOver(const std::set<long>& local, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
-                                  bool global);
+                                  bool global, double far_disparity_weight);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

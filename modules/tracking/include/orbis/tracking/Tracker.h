@@ -49,6 +49,7 @@ struct TrackResult {
   bool relocalised = false;
   bool used_reference_keyframe = false;  ///< TrackReferenceKeyFrame was called
   bool used_prior_pose = false;          ///< a FramePrior pose seeded tracking
+  bool used_pnp_fallback = false;        ///< the recent keyframes by BoW and PnP were tried (nothing else held)
   bool prior_relocalisation = false;     ///< relocalised on a candidate near the prior position
   bool prior_inconsistent = false;       ///< tracked, but too far from the prior position: rejected
   int map_index = 0;                ///< the Atlas id of the frame's map (increments when a new map is started)
@@ -104,6 +105,10 @@ class Tracker {
   bool trackMotionModel(Frame& f, int& matches);
   bool trackFromPrior(Frame& f, int& matches);
   bool trackReferenceKeyFrame(Frame& f, int& matches);
+  bool trackRecentKeyFramesPnp(Frame& f, int& matches);
+  /** Pose of `f` from its associations by PnP RANSAC, then optimised; keeps the RANSAC inliers
+   * (outliers of the optimisation marked); returns the optimised inliers (0 when PnP failed). */
+  int poseFromPnp(Frame& f, int iterations) const;
   int trackLocalMap(Frame& f);
   bool relocalise(Frame& f, bool& near_prior);
   bool needKeyFrame(const Frame& f, int inliers) const;
@@ -150,7 +155,8 @@ class Tracker {
   Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();
   double velocity_dt_s_ = 0;
   long reference_kf_ = -1, last_kf_ = -1, last_kf_frame_ = -1, last_reloc_frame_ = -1000;
-  double lost_since_ = -1;
+  double lost_since_ = -1, last_reloc_time_s_ = -1e300;
+  int lost_frames_ = 0;  ///< frames that failed since tracking was lost
   std::vector<Initialisation> initialisations_;
   int inconsistent_with_prior_ = 0;
   int gyro_predictions_ = 0;

@@ -19,6 +19,7 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   int max_frames_between_keyframes = 10;   ///< ORB-SLAM: the frame rate
   int close_tracked_min = 100, close_untracked_min = 70;
   double keyframe_inlier_ratio = 0.75;
+  double keyframe_frame_gap_s = 4.0;       ///< a tracked frame this long after the previous one is a keyframe (photo surveys; 0 = off)
   int motion_min_matches = 20;
   double motion_search_radius_px = 7;
   int min_inliers_motion = 10;
@@ -27,10 +28,13 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   int min_inliers_after_relocalisation = 50;
   double local_map_radius_factor = 1.0;
   int local_keyframes = 80;
-  double lost_new_map_s = 5.0;   ///< lost this long: start a new map
+  double lost_new_map_s = 5.0;   ///< lost this long...
+  int lost_new_map_frames = 3;   ///< ...and this many frames: start a new map
   int relocalisation_candidates = 10;
+  int pnp_fallback_keyframes = 5;            ///< when no prediction holds: BoW + PnP over this many recent keyframes (0 = off)
   int ransac_seed = 42;
   double prior_consistency_factor = 2.0;    ///< tracked poses beyond this many prior radii are failures (0 = off)
+  double far_disparity_weight = 0.25;       ///< right-residual weight of far stereo matches (optimizePose())
   // Monocular
   double mono_keyframe_inlier_ratio = 0.9;  ///< ORB-SLAM2's thRefRatio for monocular
   int init_min_matches = 100;
