@@ -14,7 +14,6 @@
 #include <fstream>
 #include <iomanip>
 #include <map>
-#include <sstream>
 #include <optional>
 
 #include "orbis/backend/PoseGraph.h"
@@ -209,21 +208,7 @@ struct StretchScale {
   size_t windows = 0;
 };
 StretchScale stretchScale(const io::Trajectory& gt, const io::Trajectory& est, const fs::path& frames_csv, double window_m) {
-  std::map<long long, double> close_at;  // by time in microseconds
-  {
-    std::ifstream in(frames_csv);
-    std::string line;
-    std::getline(in, line);
-    std::vector<std::string> header;
-    for (std::stringstream ss(line); std::getline(ss, line, ',');) header.push_back(line);
-    const size_t ti = std::find(header.begin(), header.end(), "time_s") - header.begin();
-    const size_t ci = std::find(header.begin(), header.end(), "close_matches") - header.begin();
-    while (std::getline(in, line)) {
-      std::vector<std::string> cells;
-      for (std::stringstream ss(line); std::getline(ss, line, ',');) cells.push_back(line);
-      if (ti < cells.size() && ci < cells.size()) close_at[std::llround(std::stod(cells[ti]) * 1e6)] = std::stod(cells[ci]);
-    }
-  }
+  const std::map<long long, double> close_at = eval::readFrameColumn(frames_csv.string(), "close_matches");  // by time in us
   std::map<long long, Eigen::Vector3d> truth;
   for (const auto& p : gt) truth[std::llround(p.time_s * 1e6)] = p.pose.translation();
   std::vector<Eigen::Vector3d> G, E;
@@ -234,7 +219,8 @@ StretchScale stretchScale(const io::Trajectory& gt, const io::Trajectory& est, c
     if (it == truth.end()) continue;
     G.push_back(it->second);
     E.push_back(p.pose.translation());
-    C.push_back(close_at.count(key) ? close_at[key] : 0.0);
+    const auto close = close_at.find(key);
+    C.push_back(close != close_at.end() ? close->second : 0.0);
     s.push_back(s.empty() ? 0.0 : s.back() + (G.back() - G[G.size() - 2]).norm());
   }
   std::vector<std::pair<double, double>> windows;  // (scale error, mean close)

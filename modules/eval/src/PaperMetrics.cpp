@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "orbis/core/Error.h"
 #include "orbis/eval/Metrics.h"
@@ -27,6 +28,34 @@ std::map<long long, int> readFrameMaps(const std::string& path) {
       out[std::llround(std::stod(time) * 1e6)] = std::stoi(map);
     } catch (const std::exception&) {
       throw core::InputError(path + ":" + std::to_string(n) + ": bad time or map index");
+    }
+  }
+  return out;
+}
+
+std::map<long long, double> readFrameColumn(const std::string& path, const std::string& column) {
+  std::ifstream in(path);
+  if (!in) throw core::InputError(path + ": cannot open");
+  auto split = [](const std::string& line) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+    return cells;
+  };
+  std::string line;
+  std::getline(in, line);
+  const auto header = split(line);
+  const size_t ti = static_cast<size_t>(std::find(header.begin(), header.end(), "time_s") - header.begin());
+  const size_t ci = static_cast<size_t>(std::find(header.begin(), header.end(), column) - header.begin());
+  if (ti >= header.size() || ci >= header.size()) throw core::InputError(path + ":1: no time_s or " + column + " column");
+  std::map<long long, double> out;
+  for (int n = 2; std::getline(in, line); ++n) {
+    const auto cells = split(line);
+    try {
+      if (std::max(ti, ci) >= cells.size()) throw std::out_of_range(column);
+      out[std::llround(std::stod(cells[ti]) * 1e6)] = std::stod(cells[ci]);
+    } catch (const std::exception&) {
+      throw core::InputError(path + ":" + std::to_string(n) + ": bad time_s or " + column);
     }
   }
   return out;

@@ -219,3 +219,35 @@ TEST(Report, DriftFromTheStartPoseIsNotHiddenByAlignment) {
   EXPECT_LT(r.end_point_drift_percent, 0.1 * r.start_pose_drift_percent);
   EXPECT_NEAR(eval::toJson(r)["start_pose_drift_percent"].get<double>(), r.start_pose_drift_percent, 1e-12);
 }
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "orbis/eval/PaperMetrics.h"
+
+TEST(FramesCsv, ColumnsAreReadByTheirHeaderAndBadRowsNamed) {
+  const auto path = std::filesystem::temp_directory_path() / ("orbis_frames_" + std::to_string(::getpid()) + ".csv");
+  {
+    std::ofstream out(path);
+    out << "frame,time_s,state,map,close_matches\n0,10.0,OK,0,120\n1,10.1,OK,2,95\n";
+  }
+  const auto close = orbis::eval::readFrameColumn(path.string(), "close_matches");
+  ASSERT_EQ(close.size(), 2u);
+  EXPECT_EQ(close.at(10000000), 120);
+  EXPECT_EQ(close.at(10100000), 95);
+  EXPECT_EQ(orbis::eval::readFrameMaps(path.string()).at(10100000), 2);
+  EXPECT_THROW(orbis::eval::readFrameColumn(path.string(), "ms_total"), orbis::core::InputError);
+  {
+    std::ofstream out(path, std::ios::app);
+    out << "2,10.2,OK\n";
+  }
+  try {
+    orbis::eval::readFrameColumn(path.string(), "close_matches");
+    FAIL() << "a short row was accepted";
+  } catch (const orbis::core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(":4:"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(path);
+}

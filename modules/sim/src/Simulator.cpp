@@ -367,13 +367,13 @@ std::vector<double> captureTimes(const SimCameraParams& cam, const Route& route,
 
 SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std::function<void(double)>& progress) {
   const uint64_t seed = static_cast<uint64_t>(c.sim.seed);
-  if ((c.route.attitude_sigma_deg > 0 || c.route.heading_sigma_deg > 0) && c.imu.enabled)
+  const AttitudeNoise attitude(c.route, seed);
+  if (attitude.active() && c.imu.enabled)
     throw core::ConfigError("[sim_route] attitude_sigma_deg / heading_sigma_deg: the simulated IMU does not measure attitude "
                             "noise; set [sim_imu] enabled = false (a photo survey without IMU)");
   const World world = buildWorld(c);
   const Route route = buildRoute(c);
   const double duration = c.sim.duration_s > 0 ? std::min(c.sim.duration_s, route.duration()) : route.duration();
-  const AttitudeNoise attitude(c.route, seed);
   // The vehicle's state at t: the route's, with the attitude noise.
   auto stateAt = [&](double t) {
     KinematicState k = route.at(t);

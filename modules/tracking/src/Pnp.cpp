@@ -28,4 +28,25 @@ PnpResult solvePnpRansac(const std::vector<Eigen::Vector3d>& world, const std::v
   return r;
 }
 
+bool poseFromAssociations(Frame& f, const Map& map, const Camera& cam, int seed, int min_inliers, double max_error_px,
+                          int iterations) {
+  std::vector<Eigen::Vector3d> object;
+  std::vector<cv::Point2f> image;
+  std::vector<size_t> index;
+  for (size_t i = 0; i < f.size(); ++i) {
+    const long pid = f.map_points[i];
+    if (pid < 0) continue;
+    object.push_back(map.point(pid).position);
+    image.push_back(f.features.keypoints[i].pt);
+    index.push_back(i);
+  }
+  const PnpResult pnp = solvePnpRansac(object, image, cam, seed, max_error_px, iterations);
+  if (!pnp.ok || static_cast<int>(pnp.inliers.size()) < min_inliers) return false;
+  std::vector<long> keep(f.size(), -1);
+  for (int k : pnp.inliers) keep[index[static_cast<size_t>(k)]] = f.map_points[index[static_cast<size_t>(k)]];
+  f.map_points = std::move(keep);
+  f.T_cw = pnp.T_cw;
+  return true;
+}
+
 }  // namespace orbis::tracking

@@ -56,23 +56,7 @@ Relocalisation Relocaliser::relocalise(Frame& f, Map& map, const FramePrior& pri
     const long kf = candidates[c];
     Frame trial = f;
     if (searchByBoW(trial, map.keyframe(kf), map, 0.75) < 15) continue;
-    std::vector<Eigen::Vector3d> object;
-    std::vector<cv::Point2f> image;
-    std::vector<int> index;
-    for (int i = 0; i < static_cast<int>(trial.size()); ++i) {
-      const long pid = trial.map_points[static_cast<size_t>(i)];
-      if (pid < 0) continue;
-      object.push_back(map.point(pid).position);
-      image.push_back(trial.features.keypoints[static_cast<size_t>(i)].pt);
-      index.push_back(i);
-    }
-    const PnpResult pnp = solvePnpRansac(object, image, cam_, params_.ransac_seed);
-    if (!pnp.ok || pnp.inliers.size() < 10) continue;
-    const std::vector<int>& inliers = pnp.inliers;
-    trial.T_cw = pnp.T_cw;
-    std::vector<long> keep(trial.size(), -1);
-    for (int k : inliers) keep[static_cast<size_t>(index[static_cast<size_t>(k)])] = trial.map_points[static_cast<size_t>(index[static_cast<size_t>(k)])];
-    trial.map_points = keep;
+    if (!poseFromAssociations(trial, map, cam_, params_.ransac_seed, 10)) continue;
     int good = optimizePose(trial, map, cam_, inv_sigma2_, params_.far_disparity_weight);
     if (good < params_.min_inliers_after_relocalisation) {
       dropOutliers(trial);

@@ -207,26 +207,8 @@ bool Tracker::trackReferenceKeyFrame(Frame& f, int& matches) {
 }
 
 int Tracker::poseFromPnp(Frame& f, int iterations) const {
-  std::vector<Eigen::Vector3d> object;
-  std::vector<cv::Point2f> image;
-  std::vector<int> index;
-  for (int i = 0; i < static_cast<int>(f.size()); ++i) {
-    const long pid = f.map_points[static_cast<size_t>(i)];
-    if (pid < 0) continue;
-    object.push_back(map_->point(pid).position);
-    image.push_back(f.features.keypoints[static_cast<size_t>(i)].pt);
-    index.push_back(i);
-  }
-  const PnpResult pnp = solvePnpRansac(object, image, cam_, params_.ransac_seed, 4.0, iterations);
-  if (!pnp.ok || static_cast<int>(pnp.inliers.size()) < params_.min_inliers_motion) return 0;
-  std::vector<long> keep(f.size(), -1);
-  for (int k : pnp.inliers) {
-    const size_t i = static_cast<size_t>(index[static_cast<size_t>(k)]);
-    keep[i] = f.map_points[i];
-  }
-  f.map_points = keep;
+  if (!poseFromAssociations(f, *map_, cam_, params_.ransac_seed, params_.min_inliers_motion, 4.0, iterations)) return 0;
   std::fill(f.outlier.begin(), f.outlier.end(), false);
-  f.T_cw = pnp.T_cw;
   return optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
 }
 
@@ -512,6 +494,13 @@ TrackResult Tracker::trackLocked(Frame f) {
     const bool just_relocalised = f.id - last_reloc_frame_ < 30 && f.time_s - last_reloc_time_s_ < 3.0;
     return just_relocalised ? params_.min_inliers_after_relocalisation : params_.min_inliers_local_map;
   };
+  // A pose found by one of the paths below, refined against the local map (timed as such).
+  auto refineOnLocalMap = [&]() {
+    auto tl = clock::now();
+    inliers = trackLocalMap(f);
+    r.ms_local_map += msSince(tl);
+    return inliers >= needed();
+  };
   // The constant-velocity model is only valid when the previous frame was tracked.
   // A gap in time stamps (dropped frames, a lower frame rate) makes one frame's motion a wrong
   // prediction too.
@@ -553,12 +542,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     std::fill(f.outlier.begin(), f.outlier.end(), false);
     ok = trackFromPrior(f, matches);
     r.used_prior_pose = true;
-    if (ok) {
-      auto tl = clock::now();
-      inliers = trackLocalMap(f);
-      r.ms_local_map += msSince(tl);
-      ok = inliers >= needed();
-    }
+    if (ok) ok = refineOnLocalMap();
   }
   if (!ok && reference_kf_ >= 0 && have_last_) {
     // Motion model failed (or its local map was too thin, as when a turn starts): match against
@@ -569,12 +553,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     ok = trackReferenceKeyFrame(f, matches);
     r.used_reference_keyframe = true;
     r.used_prior_pose = r.used_prior_pose || prior_.T_cw.has_value();
-    if (ok) {
-      auto tl = clock::now();
-      inliers = trackLocalMap(f);
-      r.ms_local_map += msSince(tl);
-      ok = inliers >= needed();
-    }
+    if (ok) ok = refineOnLocalMap();
   }
   if (!ok && params_.pnp_fallback_keyframes > 0 && !prior_.centre && reference_kf_ >= 0 && have_last_) {
     // Photos far apart, a heading that swung: no prediction held. The recent keyframes by bag of
@@ -583,12 +562,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     std::fill(f.outlier.begin(), f.outlier.end(), false);
     ok = trackRecentKeyFramesPnp(f, matches);
     r.used_pnp_fallback = true;
-    if (ok) {
-      auto tl = clock::now();
-      inliers = trackLocalMap(f);
-      r.ms_local_map += msSince(tl);
-      ok = inliers >= needed();
-    }
+    if (ok) ok = refineOnLocalMap();
   }
   r.ms_motion = msSince(t0) - r.ms_local_map;
   if (ok && prior_.centre && prior_.radius_m > 0 && params_.prior_consistency_factor > 0 &&
@@ -609,12 +583,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     ok = relocalise(f, r.prior_relocalisation);
     r.relocalised = ok;
     r.ms_relocalisation = msSince(tr);
-    if (ok) {
-      auto tl = clock::now();
-      inliers = trackLocalMap(f);
-      r.ms_local_map += msSince(tl);
-      ok = inliers >= needed();
-    }
+    if (ok) ok = refineOnLocalMap();
   }
   r.matches = matches;
   r.inliers = inliers;

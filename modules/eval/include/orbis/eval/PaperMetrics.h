@@ -16,6 +16,10 @@ namespace orbis::eval {
 /** frames.csv of a run: frame time (microseconds) -> map index. Throws core::InputError. */
 std::map<long long, int> readFrameMaps(const std::string& frames_csv);
 
+/** frames.csv of a run: frame time (microseconds) -> the value of the column named `column`
+ * (by its header). Throws core::InputError naming the file and line. */
+std::map<long long, double> readFrameColumn(const std::string& frames_csv, const std::string& column);
+
 /** Frames of `est` whose position error after alignment exceeds `error_m`. Each map (by
  * `map_of_time`) is aligned on its own with `align` (se3 | sim3); a map with fewer than three
  * matched frames cannot be aligned and all its frames count, as do frames without ground truth. */

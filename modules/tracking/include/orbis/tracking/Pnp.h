@@ -23,4 +23,10 @@ struct PnpResult {
 PnpResult solvePnpRansac(const std::vector<Eigen::Vector3d>& world, const std::vector<cv::Point2f>& image,
                          const Camera& cam, int seed, double max_error_px = 4.0, int iterations = 300);
 
+/** PnP RANSAC on the frame's associations (its keypoints to the map points of frame.map_points).
+ * With at least `min_inliers` inliers: sets frame.T_cw, keeps only the inliers' associations and
+ * returns true; otherwise leaves the frame as it was. */
+bool poseFromAssociations(Frame& frame, const Map& map, const Camera& cam, int seed, int min_inliers, double max_error_px = 4.0,
+                          int iterations = 300);
+
 }  // namespace orbis::tracking
