@@ -13,26 +13,6 @@
 
 namespace orbis::eval {
 
-std::map<long long, int> readFrameMaps(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw core::InputError(path + ": cannot open");
-  std::map<long long, int> out;
-  std::string line;
-  std::getline(in, line);  // frame,time_s,state,map,...
-  for (int n = 2; std::getline(in, line); ++n) {
-    std::stringstream ss(line);
-    std::string frame, time, state, map;
-    if (!std::getline(ss, frame, ',') || !std::getline(ss, time, ',') || !std::getline(ss, state, ',') || !std::getline(ss, map, ','))
-      throw core::InputError(path + ":" + std::to_string(n) + ": expected frame,time_s,state,map,...");
-    try {
-      out[std::llround(std::stod(time) * 1e6)] = std::stoi(map);
-    } catch (const std::exception&) {
-      throw core::InputError(path + ":" + std::to_string(n) + ": bad time or map index");
-    }
-  }
-  return out;
-}
-
 std::map<long long, double> readFrameColumn(const std::string& path, const std::string& column) {
   std::ifstream in(path);
   if (!in) throw core::InputError(path + ": cannot open");
@@ -58,6 +38,12 @@ std::map<long long, double> readFrameColumn(const std::string& path, const std::
       throw core::InputError(path + ":" + std::to_string(n) + ": bad time_s or " + column);
     }
   }
+  return out;
+}
+
+std::map<long long, int> readFrameMaps(const std::string& path) {
+  std::map<long long, int> out;
+  for (const auto& [time, map] : readFrameColumn(path, "map")) out[time] = static_cast<int>(map);
   return out;
 }
 
