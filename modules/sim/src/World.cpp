@@ -191,13 +191,18 @@ std::vector<Eigen::Vector2d> highwayCentreLine(const HighwayLayout& L, uint64_t 
   // Round every corner with an arc tangent to both straights (at most half of each), sampled
   // every ~5 m, so that the road surface, its posts and the route all follow the same curve.
   std::vector<Eigen::Vector2d> round{line.front()};
+  // Arcs that take all of a straight meet end to start: no zero-length segment (the road and
+  // the route divide by segment lengths).
+  auto push = [&](const Eigen::Vector2d& p) {
+    if ((p - round.back()).norm() > 1e-6) round.push_back(p);
+  };
   for (size_t i = 1; i + 1 < line.size(); ++i) {
     const Eigen::Vector2d din = (line[i] - line[i - 1]).normalized(), dout = (line[i + 1] - line[i]).normalized();
     const double angle = std::atan2(din.x() * dout.y() - din.y() * dout.x(), din.dot(dout));
     const double tangent = std::min({L.bend_radius_m * std::tan(std::abs(angle) / 2), 0.5 * (line[i] - line[i - 1]).norm(),
                                      0.5 * (line[i + 1] - line[i]).norm()});
     if (std::abs(angle) < 1e-6 || tangent < 1e-3) {
-      round.push_back(line[i]);
+      push(line[i]);
       continue;
     }
     const double r = tangent / std::tan(std::abs(angle) / 2);
@@ -208,10 +213,10 @@ std::vector<Eigen::Vector2d> highwayCentreLine(const HighwayLayout& L, uint64_t 
     const int steps = std::max(2, static_cast<int>(std::ceil(r * std::abs(angle) / 5.0)));
     for (int k = 0; k <= steps; ++k) {
       const double phi = a0 + turn * std::abs(angle) * k / steps;
-      round.push_back(centre + r * Eigen::Vector2d(std::cos(phi), std::sin(phi)));
+      push(centre + r * Eigen::Vector2d(std::cos(phi), std::sin(phi)));
     }
   }
-  round.push_back(line.back());
+  push(line.back());
   return round;
 }
 

@@ -374,6 +374,11 @@ TEST(Highway, TheRouteDrivesTheRoadAtSpeedAndNothingStandsOnIt) {
   for (const auto& q : world.quads)
     if ((q.u.norm() > 10 || q.v.norm() > 10) && q.origin.z() == 0 && q.u.z() == 0 && q.v.z() != 0) ++far_objects;
   EXPECT_GT(far_objects, 20);
+  // Bends so wide that their arcs take whole straights: arcs meet end to start, nothing degenerates.
+  c.world.highway_bend_radius_m = 1e5;
+  const Route wide = buildRoute(c);
+  for (double t = 0; t < wide.duration(); t += 1.0) EXPECT_TRUE(wide.at(t).position.allFinite()) << "t " << t;
+  for (const auto& q : buildWorld(c).quads) EXPECT_TRUE(q.origin.allFinite() && q.u.allFinite() && q.v.allFinite());
   c.route.type = "loop";
   EXPECT_THROW(buildRoute(c), core::ConfigError);
 }
