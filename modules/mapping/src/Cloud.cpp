@@ -169,22 +169,32 @@ std::vector<std::vector<int>> nearestNeighbours(const PointCloud& cloud, int k, 
   std::unordered_map<VoxelKey, std::vector<int>, VoxelHash> cells;
   cells.reserve(cloud.size());
   for (size_t i = 0; i < cloud.size(); ++i) cells[keyOf(cloud.xyz[i], radius)].push_back(static_cast<int>(i));
+  // Cell by cell: the 27 cells around a cell are looked up once for all of its points.
+  std::vector<const std::vector<int>*> around;
   std::vector<std::pair<float, int>> cand;
-  for (size_t i = 0; i < cloud.size(); ++i) {
-    const VoxelKey c = keyOf(cloud.xyz[i], radius);
-    cand.clear();
+  for (const auto& [c, members] : cells) {
+    around.clear();
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
           auto it = cells.find({c.x + dx, c.y + dy, c.z + dz});
-          if (it == cells.end()) continue;
-          for (int j : it->second)
-            if (j != static_cast<int>(i)) cand.emplace_back((cloud.xyz[static_cast<size_t>(j)] - cloud.xyz[i]).squaredNorm(), j);
+          if (it != cells.end()) around.push_back(&it->second);
         }
-    const size_t n = std::min(cand.size(), static_cast<size_t>(k));
-    std::partial_sort(cand.begin(), cand.begin() + static_cast<long>(n), cand.end());
-    out[i].reserve(n);
-    for (size_t m = 0; m < n; ++m) out[i].push_back(cand[m].second);
+    for (int i : members) {
+      const Eigen::Vector3f& p = cloud.xyz[static_cast<size_t>(i)];
+      cand.clear();
+      for (const auto* cell : around)
+        for (int j : *cell)
+          if (j != i) cand.emplace_back((cloud.xyz[static_cast<size_t>(j)] - p).squaredNorm(), j);
+      const size_t n = std::min(cand.size(), static_cast<size_t>(k));
+      // The n smallest (distance, index) pairs in order: the same as a partial sort (pairs are
+      // distinct), at a fraction of its cost over a few hundred candidates.
+      if (n < cand.size()) std::nth_element(cand.begin(), cand.begin() + static_cast<long>(n), cand.end());
+      std::sort(cand.begin(), cand.begin() + static_cast<long>(n));
+      auto& o = out[static_cast<size_t>(i)];
+      o.reserve(n);
+      for (size_t m = 0; m < n; ++m) o.push_back(cand[m].second);
+    }
   }
   return out;
 }

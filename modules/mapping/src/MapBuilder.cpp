@@ -22,6 +22,8 @@ void MappingParams::describe(core::ParamTable& t) {
   t.add("save_cloud", save_cloud, "write the assembled coloured cloud map/cloud.ply");
   t.add("lidar_min_distance_m", lidar_min_distance_m, "LiDAR scans: keep one once the vehicle moved this far since the last kept scan...").min(0);
   t.add("lidar_min_rotation_deg", lidar_min_rotation_deg, "...or turned this much (0 and 0: every scan)").min(0);
+  t.add("background", background,
+        "make keyframe clouds on a worker thread (the same maps: each depends on its keyframe's images only; no frame waits for them)");
 }
 
 void OctomapParams::describe(core::ParamTable& t) {
@@ -70,30 +72,100 @@ MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, 
 
 MapBuilder::MapBuilder(const MappingParams& mapping, const CloudParams& cloud, const GridParams& grid, const OctomapParams& octomap,
                        const map::Camera& camera)
-    : mapping_(mapping), cloud_(cloud), grid_(grid), octomap_(octomap), camera_(camera) {}
+    : mapping_(mapping), cloud_(cloud), grid_(grid), octomap_(octomap), camera_(camera) {
+  if (mapping_.enabled && mapping_.background && !camera_.monocular()) worker_ = std::thread([this] { workerLoop(); });
+}
+
+MapBuilder::~MapBuilder() {
+  {
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    stopping_ = true;
+  }
+  queue_cv_.notify_all();
+  if (worker_.joinable()) worker_.join();
+}
+
+namespace {
+constexpr size_t kQueuedClouds = 4;  ///< keyframes waiting for the worker before onEvent waits (memory: their images)
+}
 
 void MapBuilder::onEvent(const map::Event& e) {
   if (!mapping_.enabled || e.kind != map::EventKind::KeyFrameInserted || e.keyframes.empty()) return;
   if (e.left.empty() || e.right.empty() || camera_.monocular()) return;
-  const auto t0 = std::chrono::steady_clock::now();
-  KeyFrameCloud k;
-  const PointCloud raw = stereoCloud(e.left, e.right, camera_, cloud_);
-  const PointCloud voxel = voxelDownsample(raw, cloud_.voxel_m);
-  k.cloud = removeStatisticalOutliers(voxel, cloud_.outlier_k, cloud_.outlier_std, cloud_.neighbour_radius_m);
-  k.normals = estimateNormals(k.cloud, nearestNeighbours(k.cloud, cloud_.normal_k, cloud_.neighbour_radius_m), Eigen::Vector3f::Zero());
   // The accelerometer's mean specific force over the keyframe's frame (vehicle frame).
   Eigen::Vector3d force = Eigen::Vector3d::Zero();
   int samples = 0;
   for (const auto& s : e.sensors.imu)
     if (s.has_accel && s.accel_m_s2.allFinite()) force += s.R_vehicle_imu * s.accel_m_s2, ++samples;
+  if (samples > 0 && force.norm() > 1e-6) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    specific_force_[{e.map, e.keyframes.front().id}] = force / samples;
+  }
+  if (!worker_.joinable()) {
+    makeCloud(e.map, e.keyframes.front().id, e.left, e.right);
+    return;
+  }
+  std::unique_lock<std::mutex> lock(queue_mutex_);
+  queue_cv_.wait(lock, [this] { return jobs_.size() < kQueuedClouds || worker_error_; });
+  if (worker_error_) std::rethrow_exception(worker_error_);  // the run ends at this frame
+  jobs_.push_back({e.map, e.keyframes.front().id, e.left, e.right});
+  lock.unlock();
+  queue_cv_.notify_all();
+}
+
+void MapBuilder::workerLoop() {
+  for (;;) {
+    CloudJob job;
+    {
+      std::unique_lock<std::mutex> lock(queue_mutex_);
+      queue_cv_.wait(lock, [this] { return stopping_ || !jobs_.empty(); });
+      if (jobs_.empty()) return;  // stopping, nothing left
+      job = std::move(jobs_.front());
+      jobs_.pop_front();
+      ++busy_;
+    }
+    queue_cv_.notify_all();  // room in the queue
+    std::exception_ptr error;
+    try {
+      makeCloud(job.map, job.keyframe, job.left, job.right);
+    } catch (...) {
+      error = std::current_exception();
+    }
+    {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      --busy_;
+      if (error && !worker_error_) worker_error_ = error;
+      if (worker_error_) jobs_.clear();
+    }
+    queue_cv_.notify_all();
+  }
+}
+
+void MapBuilder::finish() const {
+  if (!worker_.joinable()) return;
+  std::unique_lock<std::mutex> lock(queue_mutex_);
+  queue_cv_.wait(lock, [this] { return (jobs_.empty() && busy_ == 0) || worker_error_; });
+  if (worker_error_) {
+    const std::exception_ptr e = worker_error_;
+    worker_error_ = nullptr;  // reported once
+    std::rethrow_exception(e);
+  }
+}
+
+void MapBuilder::makeCloud(int map, long keyframe, const cv::Mat& left, const cv::Mat& right) {
+  const auto t0 = std::chrono::steady_clock::now();
+  KeyFrameCloud k;
+  const PointCloud raw = stereoCloud(left, right, camera_, cloud_);
+  const PointCloud voxel = voxelDownsample(raw, cloud_.voxel_m);
+  k.cloud = removeStatisticalOutliers(voxel, cloud_.outlier_k, cloud_.outlier_std, cloud_.neighbour_radius_m);
+  k.normals = estimateNormals(k.cloud, nearestNeighbours(k.cloud, cloud_.normal_k, cloud_.neighbour_radius_m), Eigen::Vector3f::Zero());
   const double ms = msSince(t0);
   std::lock_guard<std::mutex> lock(mutex_);
-  if (samples > 0 && force.norm() > 1e-6) specific_force_[{e.map, e.keyframes.front().id}] = force / samples;
   raw_points_ += raw.size();
   voxel_points_ += voxel.size();
   filtered_points_ += k.cloud.size();
   ms_per_keyframe_.push_back(ms);
-  clouds_[{e.map, e.keyframes.front().id}] = std::move(k);
+  clouds_[{map, keyframe}] = std::move(k);
 }
 
 namespace {
@@ -116,6 +188,7 @@ PointCloud readCloud(core::BinaryReader& r) {
 }  // namespace
 
 void MapBuilder::save(core::BinaryWriter& w) const {
+  finish();
   std::lock_guard<std::mutex> lock(mutex_);
   w.u64(clouds_.size());
   for (const auto& [key, k] : clouds_) {
@@ -169,6 +242,7 @@ void MapBuilder::load(core::BinaryReader& r) {
     sc.cloud = readCloud(r);
   }
   const size_t raw = r.u64("point counter"), voxel = r.u64("point counter"), filtered = r.u64("point counter");
+  finish();
   std::lock_guard<std::mutex> lock(mutex_);
   clouds_ = std::move(clouds);
   specific_force_ = std::move(forces);
@@ -213,6 +287,7 @@ void MapBuilder::addScan(double time_s, const Eigen::Isometry3d& T_vehicle_senso
 }
 
 std::optional<Eigen::Vector3d> MapBuilder::upInWorld(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera) const {
+  finish();
   std::lock_guard<std::mutex> lock(mutex_);
   // The accelerometer measures f = a - g: up is along f - a, with the vehicle's acceleration a
   // from the keyframes' final positions (central differences over at least 0.5 s on each side).
@@ -263,6 +338,7 @@ double MapBuilder::msTotal() const {
 }
 
 size_t MapBuilder::keyframeClouds() const {
+  finish();
   std::lock_guard<std::mutex> lock(mutex_);
   return clouds_.size();
 }
@@ -325,6 +401,7 @@ std::vector<MapBuilder::Placed> MapBuilder::place(const map::Map& m, const MapFr
 }
 
 MapBuilder::Assembled MapBuilder::assemble(const map::Map& m, const MapFrame& frame) const {
+  finish();
   std::lock_guard<std::mutex> lock(mutex_);
   return assemble(place(m, frame));
 }
@@ -402,6 +479,7 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
   }
   fs::create_directories(dir);
   const auto t0 = std::chrono::steady_clock::now();
+  finish();
   std::lock_guard<std::mutex> lock(mutex_);
   // Every cloud and scan placed once, for the cloud, the grid and the OctoMap.
   const std::vector<Placed> placed = place(m, frame);

@@ -293,3 +293,38 @@ TEST(MapBuilder, LidarScansAreKeptByTravelNotByRate) {
   EXPECT_EQ(b.scans(), kept);
   EXPECT_EQ(b.scans() + b.scansSkipped(), 20u + 10u + 31u + 1u);
 }
+
+TEST(MapBuilder, TheBackgroundWorkerMakesTheSameMapsAsTheFrameThread) {
+  // Ten keyframes 0.3 m apart, more than the worker's queue holds: the same clouds, in the same
+  // order, whether they are made on the caller's thread or on the worker.
+  Scene s;
+  std::vector<long> kfs{s.kf};
+  for (long i = 1; i < 10; ++i) {
+    Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
+    T_wc.translation().x() = 0.3 * static_cast<double>(i);
+    kfs.push_back(s.atlas.write(s.m)->addKeyFrame(keyframe(i, T_wc)));
+  }
+  auto build = [&](bool background) {
+    mapping::MappingParams mp = s.mp;
+    mp.background = background;
+    auto b = std::make_unique<mapping::MapBuilder>(mp, s.cp, s.gp, s.op, camera());
+    EXPECT_EQ(b->background(), background);
+    for (long k : kfs) {
+      map::Event e = s.inserted();
+      e.keyframes.front().id = k;
+      b->onEvent(e);
+    }
+    return b;
+  };
+  const auto inline_builder = build(false), worker_builder = build(true);
+  EXPECT_EQ(worker_builder->keyframeClouds(), kfs.size());  // waits for the worker
+  const auto frame = mapping::mapFrame(*s.atlas.read(s.m), vehicleCamera(), std::nullopt);
+  const auto a = inline_builder->assemble(*s.atlas.read(s.m), frame), b = worker_builder->assemble(*s.atlas.read(s.m), frame);
+  ASSERT_GT(a.cloud.size(), 500u);
+  ASSERT_EQ(a.cloud.size(), b.cloud.size());
+  for (size_t i = 0; i < a.cloud.size(); ++i) ASSERT_EQ(a.cloud.xyz[i], b.cloud.xyz[i]) << i;
+  ASSERT_EQ(a.grid.width(), b.grid.width());
+  ASSERT_EQ(a.grid.height(), b.grid.height());
+  for (int y = 0; y < a.grid.height(); ++y)
+    for (int x = 0; x < a.grid.width(); ++x) ASSERT_EQ(a.grid.probability(x, y), b.grid.probability(x, y));
+}

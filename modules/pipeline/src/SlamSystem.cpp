@@ -104,9 +104,10 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
     rec.ms_total = rec.ms_extract + rec.ms_stereo;
     return rec;
   }
-  // Sequential: the keyframe's dense cloud is made while its events are delivered (inside track()
-  // or the flush below); that time is the maps', not tracking's.
-  const double dense_before = mapper_ && !threaded_ ? mapper_->msTotal() : 0;
+  // Sequential without [mapping] background: the keyframe's dense cloud is made while its events
+  // are delivered (inside track() or the flush below); that time is the maps', not tracking's.
+  const bool dense_inline = mapper_ && !threaded_ && !mapper_->background();
+  const double dense_before = dense_inline ? mapper_->msTotal() : 0;
   tracking::FramePrior prior = assist_->prior(rec.time_s);
   imu_->fillPrior(rec.time_s, prior);
   rec.result = tracker_->track(std::move(s.frame.frame), prior);
@@ -115,7 +116,7 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   // Sequential: every event of the frame has been delivered; a subscriber's error ends the run
   // here, at its frame (real-time: when the dispatcher stops).
   if (!threaded_) atlas_.flush();
-  if (mapper_ && !threaded_) rec.ms_dense_maps = mapper_->msTotal() - dense_before;
+  if (dense_inline) rec.ms_dense_maps = mapper_->msTotal() - dense_before;
   // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
   rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return rec;
@@ -131,6 +132,7 @@ void SlamSystem::finish() {
     backend_->finish();  // its last corrections' events are delivered on this thread
     atlas_.flush();
   }
+  if (mapper_) mapper_->finish();  // the last keyframe clouds; a worker's error is reported here
 }
 
 }  // namespace orbis::pipeline

@@ -11,11 +11,15 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <condition_variable>
+#include <deque>
+#include <exception>
 #include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "orbis/core/Binary.h"
@@ -32,6 +36,7 @@ struct MappingParams : core::ParamsBase<MappingParams> {
   bool save_cloud = true;    ///< map/cloud.ply
   double lidar_min_distance_m = 0.5;   ///< keep a LiDAR scan only once the vehicle moved this far...
   double lidar_min_rotation_deg = 5.0; ///< ...or turned this much since the last kept one (memory grows with the path, not the scan rate)
+  bool background = true;    ///< keyframe clouds on a worker thread: the same maps, no frame waits for them
   std::string section() const override { return "mapping"; }
   std::string description() const override { return "maps from the keyframes: dense cloud, occupancy grid, OctoMap (sections [cloud], [grid], [octomap])"; }
   void describe(core::ParamTable& t) override;
@@ -69,8 +74,17 @@ class MapBuilder {
  public:
   MapBuilder(const MappingParams& mapping, const CloudParams& cloud, const GridParams& grid, const OctomapParams& octomap,
              const map::Camera& camera);
-  /** Atlas subscriber: computes the dense cloud of each new stereo keyframe. */
+  ~MapBuilder();
+  MapBuilder(const MapBuilder&) = delete;
+  MapBuilder& operator=(const MapBuilder&) = delete;
+  /** Atlas subscriber: computes the dense cloud of each new stereo keyframe, on the worker
+   * thread with [mapping] background (each keyframe's cloud depends on its own images only, so
+   * the maps are the same either way; a few keyframes wait in a queue, then the caller does). */
   void onEvent(const map::Event& e);
+  /** Waits until every queued keyframe cloud is made; rethrows the worker's error. Every reader
+   * below waits itself. */
+  void finish() const;
+  bool background() const { return mapping_.background; }
   /** Assembles map `m` (read after the run: no lock needed then) in `frame` and writes the files
    * under `dir` (created). Returns the summary's "maps" object. */
   nlohmann::json write(const map::Map& m, const MapFrame& frame, const std::string& dir) const;
@@ -129,6 +143,22 @@ class MapBuilder {
     const KeyFrameCloud* source = nullptr;
   };
   std::vector<Placed> place(const map::Map& m, const MapFrame& frame) const;
+  /** The cloud of one keyframe's images (any thread), stored under mutex_. */
+  void makeCloud(int map, long keyframe, const cv::Mat& left, const cv::Mat& right);
+  struct CloudJob {
+    int map = 0;
+    long keyframe = -1;
+    cv::Mat left, right;
+  };
+  void workerLoop();
+  // The worker (background): its own lock, never held while a cloud is made.
+  mutable std::mutex queue_mutex_;
+  mutable std::condition_variable queue_cv_;
+  std::deque<CloudJob> jobs_;
+  size_t busy_ = 0;        ///< jobs taken, not yet stored
+  bool stopping_ = false;
+  mutable std::exception_ptr worker_error_;
+  std::thread worker_;
   Assembled assemble(const std::vector<Placed>& placed) const;  ///< the caller holds mutex_
   struct Scan {
     double time_s = 0;
