@@ -25,6 +25,18 @@ void LocalMappingParams::describe(core::ParamTable& t) {
   t.add("keyframe_culling", keyframe_culling, "cull keyframes whose points other keyframes see");
   t.add("redundant_ratio", redundant_ratio, "share of a keyframe's close points seen elsewhere that makes it redundant").range(0.1, 1);
   t.add("redundant_observers", redundant_observers, "other keyframes that must see a point at the same or a finer scale").min(1);
+  t.add("ba_deferred_frames", ba_deferred_frames,
+        "sequential mode: local BA solves on a worker thread while this many next frames are tracked on the map as it was; "
+        "its result is applied after them, or before the next keyframe (the same results run to run; 0: solved inside the "
+        "keyframe's frame, which then waits for it)")
+      .range(0, 10);
+}
+
+void addCompletion(LocalMappingStats& into, const LocalMappingStats& done) {
+  if (done.ba.keyframes > 0) into.ba = done.ba;
+  into.ms_bundle_adjustment += done.ms_bundle_adjustment;
+  into.culled_keyframes += done.culled_keyframes;
+  into.ms_keyframe_culling += done.ms_keyframe_culling;
 }
 
 LocalMapper::LocalMapper(const LocalMappingParams& p, const Camera& cam, const features::OrbExtractor& orb, double far_disparity_weight)
@@ -61,11 +73,38 @@ LocalMappingStats LocalMapper::processConcurrently(map::Atlas& atlas, int map, l
   return run(AtlasLock{atlas, map}, kf, recent, interrupt);
 }
 
+std::optional<LocalBAProblem> LocalMapper::stepsBeforeBA(Map& map, long kf, LocalMappingStats& s) {
+  using clock = std::chrono::steady_clock;
+  auto ms = [](clock::time_point t0) { return std::chrono::duration<double, std::milli>(clock::now() - t0).count(); };
+  s.culled_points = cullPoints(map, kf);
+  auto t = clock::now();
+  if (params_.triangulation && !map.keyframe(kf).fv.empty()) s.triangulated = triangulate(map, kf);
+  s.ms_triangulation = ms(t);
+  t = clock::now();
+  if (params_.fuse) s.fused = fuseNeighbours(map, kf);
+  s.ms_fuse = ms(t);
+  if (params_.local_bundle_adjustment && map.keyframes().size() > 2)
+    return LocalBAProblem::build(kf, map, cam_, inv_sigma2_, far_disparity_weight_);
+  return std::nullopt;
+}
+
+void LocalMapper::stepsAfterBA(Map& map, long kf, std::optional<LocalBAProblem>& problem, LocalMappingStats& s) {
+  using clock = std::chrono::steady_clock;
+  if (problem) s.ba = problem->apply(map, orb_);
+  const auto t = clock::now();
+  if (params_.keyframe_culling && !map.keyframe(kf).bad) s.culled_keyframes = cullKeyFrames(map, kf);
+  s.ms_keyframe_culling = std::chrono::duration<double, std::milli>(clock::now() - t).count();
+  if (!map.keyframe(kf).bad) {
+    for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
+    map.updateConnections(kf);
+  }
+  map.announceKeyFrame(kf);  // delivered when the caller's (or our) lock is released
+}
+
 template <class Lock>
 LocalMappingStats LocalMapper::run(const Lock& locked, long kf, const std::vector<long>& recent, const std::function<bool()>& interrupt) {
   LocalMappingStats s;
   using clock = std::chrono::steady_clock;
-  auto ms = [](clock::time_point t0) { return std::chrono::duration<double, std::milli>(clock::now() - t0).count(); };
   std::optional<LocalBAProblem> problem;
   clock::time_point t_ba;
   recent_.insert(recent_.end(), recent.begin(), recent.end());
@@ -73,29 +112,54 @@ LocalMappingStats LocalMapper::run(const Lock& locked, long kf, const std::vecto
     auto lock = locked();
     Map& map = *lock;
     if (!map.keyframes().count(kf) || map.keyframe(kf).bad) return s;
-    s.culled_points = cullPoints(map, kf);
-    auto t = clock::now();
-    if (params_.triangulation && !map.keyframe(kf).fv.empty()) s.triangulated = triangulate(map, kf);
-    s.ms_triangulation = ms(t);
-    t = clock::now();
-    if (params_.fuse) s.fused = fuseNeighbours(map, kf);
-    s.ms_fuse = ms(t);
+    problem = stepsBeforeBA(map, kf, s);
     t_ba = clock::now();
-    if (params_.local_bundle_adjustment && map.keyframes().size() > 2) problem = LocalBAProblem::build(kf, map, cam_, inv_sigma2_, far_disparity_weight_);
   }
   if (problem) problem->solve(params_.ba_iterations, interrupt);  // the expensive part, without the lock
   auto lock = locked();
   Map& map = *lock;
-  if (problem) s.ba = problem->apply(map, orb_);
-  s.ms_bundle_adjustment = ms(t_ba);
-  const auto t = clock::now();
-  if (params_.keyframe_culling && !map.keyframe(kf).bad) s.culled_keyframes = cullKeyFrames(map, kf);
-  s.ms_keyframe_culling = ms(t);
-  if (!map.keyframe(kf).bad) {
-    for (long k : map.bestCovisible(kf, 20)) map.updateConnections(k);
-    map.updateConnections(kf);
+  stepsAfterBA(map, kf, problem, s);
+  s.ms_bundle_adjustment = std::chrono::duration<double, std::milli>(clock::now() - t_ba).count() - s.ms_keyframe_culling;
+  return s;
+}
+
+LocalMappingStats LocalMapper::begin(Map& map, long kf, const std::vector<long>& recent) {
+  LocalMappingStats s = complete(map);  // one at a time, in keyframe order
+  recent_.insert(recent_.end(), recent.begin(), recent.end());
+  if (!map.keyframes().count(kf) || map.keyframe(kf).bad) return s;
+  LocalMappingStats before;
+  std::optional<LocalBAProblem> problem = stepsBeforeBA(map, kf, before);
+  s.culled_points += before.culled_points, s.triangulated += before.triangulated, s.fused += before.fused;
+  s.ms_triangulation += before.ms_triangulation, s.ms_fuse += before.ms_fuse;
+  deferred_.emplace();
+  deferred_->keyframe = kf;
+  deferred_->problem = std::move(problem);
+  if (deferred_->problem) {
+    LocalBAProblem* p = &*deferred_->problem;  // stays put in deferred_ until complete() has waited
+    const int iterations = params_.ba_iterations;
+    deferred_->solving = std::async(std::launch::async, [p, iterations] { p->solve(iterations); });
   }
-  map.announceKeyFrame(kf);  // delivered when the caller's (or our) lock is released
+  return s;
+}
+
+LocalMappingStats LocalMapper::complete(Map& map) {
+  LocalMappingStats s;
+  if (!deferred_) return s;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::exception_ptr error;
+  if (deferred_->solving.valid()) {
+    try {
+      deferred_->solving.get();  // waits: only then may the problem move
+    } catch (...) {
+      error = std::current_exception();
+    }
+  }
+  Deferred d = std::move(*deferred_);
+  deferred_.reset();
+  if (error) std::rethrow_exception(error);
+  if (map.keyframes().count(d.keyframe)) stepsAfterBA(map, d.keyframe, d.problem, s);
+  // What the caller's frame paid: the wait for the solve and the write-back.
+  s.ms_bundle_adjustment = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() - s.ms_keyframe_culling;
   return s;
 }
 

@@ -71,6 +71,7 @@ Tracker::Tracker(const TrackingParams& p, const Camera& cam, const features::Orb
     : params_(p), cam_(cam), orb_(orb), voc_(voc && !voc->empty() ? voc : nullptr), mapper_(mapping, cam, orb, p.far_disparity_weight),
       initialiser_(p, cam, orb, voc_), relocaliser_(p, cam, orb, voc_) {
   params_.validate();
+  ba_deferred_frames_ = mapping.local_bundle_adjustment ? mapping.ba_deferred_frames : 0;
   inv_sigma2_ = inverseLevelSigma2(orb);
   if (!atlas) {
     own_atlas_ = std::make_unique<Atlas>();
@@ -371,19 +372,34 @@ void Tracker::insertKeyFrame(Frame& f) {
   reference_kf_ = kf;
 }
 
-LocalMappingStats Tracker::mapKeyFrame() {
-  // Sequential: local mapping now, under the lock track() holds. Real-time: queued, pushed by
-  // track() once the lock is released.
+LocalMappingStats Tracker::mapKeyFrame(bool may_defer) {
+  // Sequential: local mapping now, under the lock track() holds, its BA perhaps deferred to the
+  // next frames. Real-time: queued, pushed by track() once the lock is released.
   KeyFrameJob job{last_kf_, std::move(pending_recent_)};
   pending_recent_.clear();
   if (kf_queue_) {
     pending_push_ = std::move(job);
     return {};
   }
-  return mapper_.process(*map_, job.keyframe, job.recent_points);
+  if (may_defer && ba_deferred_frames_ > 0) {
+    deferred_frames_left_ = ba_deferred_frames_;
+    deferred_started_ = true;
+    return mapper_.begin(*map_, job.keyframe, job.recent_points);
+  }
+  const LocalMappingStats done = mapper_.complete(*map_);
+  LocalMappingStats s = mapper_.process(*map_, job.keyframe, job.recent_points);
+  addCompletion(s, done);
+  return s;
+}
+
+LocalMappingStats Tracker::completeDeferredBA() {
+  deferred_started_ = false;
+  deferred_frames_left_ = 0;
+  return mapper_.complete(*map_);
 }
 
 void Tracker::startNewMap() {
+  if (mapper_.deferred()) completeDeferredBA();  // on the old map, before it is left
   openMap();
   state_ = TrackingState::NotInitialized;
   have_velocity_ = have_last_ = false;
@@ -393,7 +409,7 @@ void Tracker::startNewMap() {
   pending_recent_.clear();
 }
 
-Tracker::~Tracker() { finishMapping(); }
+Tracker::~Tracker() { stopMapperThread(); }  // a deferred BA's solve is waited for, not applied
 
 void Tracker::startConcurrentMapping(size_t capacity) {
   queue_capacity_ = std::max<size_t>(1, capacity);
@@ -417,6 +433,14 @@ void Tracker::launchMapper() {
 }
 
 void Tracker::finishMapping() {
+  if (mapper_.deferred()) {
+    auto w = atlas_->write(map_id_);
+    completeDeferredBA();
+  }
+  stopMapperThread();
+}
+
+void Tracker::stopMapperThread() {
   if (!kf_queue_) return;
   kf_queue_->close();  // pop() drains what is queued, then ends
   if (mapper_thread_.joinable()) mapper_thread_.join();
@@ -437,6 +461,17 @@ TrackResult Tracker::track(Frame f, const FramePrior& prior) {
     Atlas::Writer w = atlas_->write(map_id_);
     followCorrections();
     r = trackLocked(std::move(f));
+    // Sequential, deferred BA: applied after ba_deferred_frames frames tracked on the map as it
+    // was (a keyframe or a new map applies it earlier, inside trackLocked).
+    if (mapper_.deferred()) {
+      if (deferred_started_) {
+        deferred_started_ = false;
+      } else if (--deferred_frames_left_ <= 0) {
+        const auto t = std::chrono::steady_clock::now();
+        addCompletion(r.mapping, completeDeferredBA());
+        r.ms_mapping += msSince(t);
+      }
+    }
   }
   if (pending_push_) {
     // May wait for the mapper (it needs the lock just released); false if the mapper failed:
@@ -468,7 +503,7 @@ TrackResult Tracker::trackLocked(Frame f) {
         // As ORB-SLAM, the initial keyframes go through local mapping: triangulation over all
         // pyramid levels densifies the two-view map before the next frame needs it.
         auto tm = clock::now();
-        r.mapping = mapKeyFrame();
+        r.mapping = mapKeyFrame(false);
         r.ms_mapping = msSince(tm);
       }
       r.inliers = static_cast<int>(map_->goodPoints());
@@ -604,8 +639,10 @@ TrackResult Tracker::trackLocked(Frame f) {
     const bool room = !kf_queue_ || kf_queue_->size() < kf_queue_->capacity();
     if (!localisation_ && needKeyFrame(f, inliers) && (room || inliers < params_.weak_tracking_inliers)) {
       auto tm = clock::now();
+      const LocalMappingStats done = mapper_.deferred() ? completeDeferredBA() : LocalMappingStats{};  // keyframe order
       insertKeyFrame(f);
       r.mapping = mapKeyFrame();
+      addCompletion(r.mapping, done);
       r.keyframe = true;
       r.ms_mapping = msSince(tm);
     }

@@ -11,7 +11,9 @@
 #pragma once
 
 #include <functional>
+#include <future>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "orbis/core/Params.h"
@@ -33,6 +35,7 @@ struct LocalMappingParams : core::ParamsBase<LocalMappingParams> {
   bool keyframe_culling = true;
   double redundant_ratio = 0.9;
   int redundant_observers = 3;
+  int ba_deferred_frames = 1;          ///< sequential mode: frames tracked while local BA solves (0: inside the keyframe's frame)
   std::string section() const override { return "local_mapping"; }
   std::string description() const override { return "Local mapping per keyframe: point culling, triangulation, fusion, local BA, keyframe culling (ORB-SLAM2 defaults)"; }
   void describe(core::ParamTable& t) override;
@@ -43,6 +46,9 @@ struct LocalMappingStats {
   double ms_triangulation = 0, ms_fuse = 0, ms_bundle_adjustment = 0, ms_keyframe_culling = 0;
   LocalBAStats ba;
 };
+
+/** Adds the stats of a deferred BA's completion (complete()) to a frame's local mapping stats. */
+void addCompletion(LocalMappingStats& into, const LocalMappingStats& done);
 
 class LocalMapper {
  public:
@@ -59,6 +65,16 @@ class LocalMapper {
    * `interrupt_ba` ends the solve early when true. */
   LocalMappingStats processConcurrently(map::Atlas& atlas, int map, long keyframe, const std::vector<long>& recent_points,
                                         const std::function<bool()>& interrupt_ba = {});
+  /** Sequential mode, deferred BA: the steps before local BA (culling, triangulation, fusion)
+   * now, then the BA solve starts on a worker thread, on its own copy of the local keyframes and
+   * points; complete() applies it. Meanwhile the caller may track frames on the map as it was
+   * (reading it), but not change it. Deterministic: complete() waits for the solve, so the map
+   * only changes where the caller calls it, never by the solve's timing. */
+  LocalMappingStats begin(Map& map, long keyframe, const std::vector<long>& recent_points = {});
+  /** The deferred solve's result written to the map, then keyframe culling, the covisibility
+   * update and the keyframe's announcement (the steps process() ends with). No-op without one. */
+  LocalMappingStats complete(Map& map);
+  bool deferred() const { return deferred_.has_value(); }
   void reset() { recent_.clear(); }
 
  private:
@@ -70,6 +86,16 @@ class LocalMapper {
   template <class Lock>
   LocalMappingStats run(const Lock& lock, long keyframe, const std::vector<long>& recent_points,
                         const std::function<bool()>& interrupt_ba);
+  /** The steps before local BA; returns the BA problem when there is one to solve. */
+  std::optional<LocalBAProblem> stepsBeforeBA(Map& map, long keyframe, LocalMappingStats& s);
+  /** Applying the BA (if any) and the steps after it. */
+  void stepsAfterBA(Map& map, long keyframe, std::optional<LocalBAProblem>& problem, LocalMappingStats& s);
+  struct Deferred {
+    long keyframe = -1;
+    std::optional<LocalBAProblem> problem;
+    std::future<void> solving;
+  };
+  std::optional<Deferred> deferred_;
 
   LocalMappingParams params_;
   Camera cam_;

@@ -117,8 +117,15 @@ class Tracker {
   void openMap();
   /** Re-anchors the last frame (and the motion model) after corrections of the map. */
   void followCorrections();
-  /** Local mapping of the keyframe just inserted: now (sequential) or queued (real-time). */
-  LocalMappingStats mapKeyFrame();
+  /** Local mapping of the keyframe just inserted: now (sequential), with its BA deferred to the
+   * next frames ([local_mapping] ba_deferred_frames, when `may_defer`), or queued (real-time). */
+  LocalMappingStats mapKeyFrame(bool may_defer = true);
+  /** Sequential, deferred BA: applies it now (the map locked by the caller); its stats. */
+  LocalMappingStats completeDeferredBA();
+  void stopMapperThread();
+  int ba_deferred_frames_ = 0;
+  int deferred_frames_left_ = 0;
+  bool deferred_started_ = false;  ///< the deferral began in the frame being tracked
 
   TrackingParams params_;
   Camera cam_;
