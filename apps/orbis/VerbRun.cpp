@@ -40,15 +40,16 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
   auto* cmd = app.add_subcommand("run", "Track a stereo or monocular rawlog (GPS-assisted when it has GPS) and write the trajectory, keyframes, map points and per-frame statistics");
   struct Options {
     std::string input, output, save_map;
-    int threads = 0;
+    int threads = 1;
   };
   auto o = std::make_shared<Options>();
   cmd->add_option("-i,--input", o->input, "rawlog")->required();
   cmd->add_option("-o,--output", o->output, "output folder")->required();
   cmd->add_option("--threads", o->threads,
-                  "threaded mode. 1: log reading and feature extraction run ahead of tracking through a bounded queue of "
-                  "2 frames (results identical to sequential). 2 or more: also local mapping on its own thread, fed by a "
-                  "bounded keyframe queue (real-time mode, like ORB-SLAM; not deterministic)");
+                  "0: everything on this thread, in order (sequential). 1 (default): log reading and feature extraction run "
+                  "ahead of tracking through a bounded queue of 2 frames (results identical to sequential; left and right "
+                  "ORB, dense clouds and the deferred local BA use other cores in both). 2 or more: also local mapping on "
+                  "its own thread, fed by a bounded keyframe queue (real-time mode, like ORB-SLAM; not deterministic)");
   cmd->add_option("--save-map", o->save_map,
                   "also save the maps (keyframes, map points, descriptors, keyframe database, covisibility, spanning tree, "
                   "geo-alignment, vocabulary identity, dense maps) to this .orbismap file, for orbis localize and orbis inspect");
@@ -73,13 +74,13 @@ Runner addLocalizeVerb(CLI::App& app, CommonOptions& common) {
                                              "per-frame localised flag and success rate per segment");
   struct Options {
     std::string map, input, output;
-    int threads = 0;
+    int threads = 1;
   };
   auto o = std::make_shared<Options>();
   cmd->add_option("-m,--map", o->map, "the .orbismap file")->required();
   cmd->add_option("-i,--input", o->input, "rawlog")->required();
   cmd->add_option("-o,--output", o->output, "output folder")->required();
-  cmd->add_option("--threads", o->threads, "1: log reading and feature extraction ahead of tracking (same results)");
+  cmd->add_option("--threads", o->threads, "0: sequential; 1 (default): log reading and feature extraction ahead of tracking (same results)");
   addCommonOptions(cmd, common);
   return [o, &common]() {
     AppConfig cfg(common.config_path, common.overrides);

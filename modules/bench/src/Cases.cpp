@@ -299,6 +299,13 @@ std::vector<Metric> surveyCase(const Options& o, const fs::path& w) {
   m.push_back({"maps", "", static_cast<double>(s.maps), 1.0, "<="});
   m.push_back({"losses", "", static_cast<double>(s.losses), 0, ""});
   m.push_back({"keyframes in the final map", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
+  // The same flight over the low-flight grass texture (sparse speckles on flat grey from 100 m).
+  sim::SimConfig g = simConfig(o, "uav_photo_survey.ini", "[sim_world]\nfield_texture = grass\n");
+  sim::simulate(g, (w / "grass.rawlog").string());
+  const auto sg = pipeline::run(runConfig(o, "sim_uav_photo_survey.ini"), (w / "grass.rawlog").string(), (w / "grass").string());
+  m.push_back({"photos tracked, grass texture", "%", sg.frames > 0 ? 100.0 * static_cast<double>(sg.tracked) / static_cast<double>(sg.frames) : 0,
+               0, ""});
+  m.push_back({"maps, grass texture", "", static_cast<double>(sg.maps), 0, ""});
   return m;
 }
 
@@ -1004,6 +1011,28 @@ std::vector<Metric> orbVersusOpenCvCase(const Options& o, const fs::path&) {
   return m;
 }
 
+/** Issue 13's KITTI targets: accuracy (ATE, drift from the start pose) and speed in the sequential
+ * mode (--threads 0: tracking median, p95 per frame), then the same log with --threads 1 (the
+ * default, same results) and --threads 2 (real-time), with the dense maps on and off. */
+std::vector<Metric> kittiSnippetCase(const Options& o, const fs::path& w) {
+  const std::string rawlog = (w / "kitti.rawlog").string();
+  auto m = trackAndEvaluate(runConfig(o, "kitti_stereo.ini"), rawlog, (w / "gt.tum").string(), w, 0.05, 0, false);
+  for (auto& x : m) {
+    if (x.name == "drift from the start pose (no alignment)") x.target = 0.5, x.comparison = "<=";
+    if (x.name == "median ms tracking (no mapping)") x.target = 25.0;
+    if (x.name == "p95 ms per frame") x.target = 80.0, x.comparison = "<=";
+    if (x.name == "pipeline frames per second") x.name = "frames per second, --threads 0", x.target = 0, x.comparison = "";
+  }
+  auto fps = [&](int threads, const std::string& extra, const std::string& name) {
+    const auto s = pipeline::run(runConfig(o, "kitti_stereo.ini", extra), rawlog, (w / name).string(), nullptr, {}, threads);
+    return s.json["frames_per_second"].get<double>();
+  };
+  m.push_back({"frames per second, --threads 1 (default)", "1/s", fps(1, "", "threads1"), 0, ""});
+  m.push_back({"frames per second, --threads 2", "1/s", fps(2, "", "threads2"), 25.0, ">="});
+  m.push_back({"frames per second, --threads 2, dense maps off", "1/s", fps(2, "[mapping]\nenabled = false\n", "threads2_nomaps"), 0, ""});
+  return m;
+}
+
 std::vector<Case> cases(const Options& o) {
   return {
       {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
@@ -1011,8 +1040,7 @@ std::vector<Case> cases(const Options& o) {
          const auto src = fs::path(o.datasets_dir) / "kitti_odometry_snippet";
          if (!fs::exists(src)) throw core::InputError(src.string() + " not found (../shared/datasets)");
          io::importKitti(src.string(), (w / "kitti.rawlog").string(), (w / "gt.tum").string(), io::ImportParams{});
-         return trackAndEvaluate(runConfig(o, "kitti_stereo.ini"), (w / "kitti.rawlog").string(), (w / "gt.tum").string(), w,
-                                 0.15, 1.0, false);
+         return kittiSnippetCase(o, w);
        }},
       {"orb-vs-opencv", "ORB extraction: Orbis's extractor against OpenCV's cv::ORB on the KITTI snippet's left images, one thread each",
        [o](const fs::path& w) { return orbVersusOpenCvCase(o, w); }},
@@ -1060,7 +1088,7 @@ std::vector<Case> cases(const Options& o) {
       {"highway", "simulated 1.5 km highway at up to 25 m/s, far features, no GPS, dense maps off: drift and the scale error of "
                   "far-point-heavy stretches, far stereo matches at weight 0.25, 1 and 0 (about 45 min)",
        [o](const fs::path& w) { return highwayCase(o, w); }},
-      {"survey-sim", "simulated UAV photo survey: nadir photos 40 m apart at 100 m with heading and tilt noise, no IMU: photos tracked",
+      {"survey-sim", "simulated UAV photo survey: nadir photos 40 m apart at 100 m with heading and tilt noise, no IMU, farmland texture: photos tracked (and over the grass texture)",
        [o](const fs::path& w) { return surveyCase(o, w); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
        [o](const fs::path& w) {

@@ -61,6 +61,10 @@ void SimWorldParams::describe(core::ParamTable& t) {
   t.add("field_size_y_m", field_size_y_m, "uav: terrain size north").min(50);
   t.add("field_buildings", field_buildings, "uav: number of buildings").min(0);
   t.add("field_trees", field_trees, "uav: number of trees").min(0);
+  t.add("field_texture", field_texture,
+        "uav: grass (grass and soil patches, for low flights) or crops (farmland: cover varying at every scale, wheel "
+        "tracks, patches and clumps, as survey photos from 100 m show)")
+      .oneOf({"grass", "crops"});
   t.add("field_texels_per_m", field_texels_per_m, "uav: texels per metre of the field textures (12: detail for 40 m flights; about 4 for 100 m and more)").range(0.5, 200);
   t.add("orchard_rows", orchard_rows, "orchard: tree rows").range(2, 200);
   t.add("orchard_row_spacing_m", orchard_row_spacing_m, "orchard: distance between rows").min(2);

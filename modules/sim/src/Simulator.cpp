@@ -73,6 +73,7 @@ World buildWorld(const SimConfig& c) {
     L.buildings = c.world.field_buildings;
     L.trees = c.world.field_trees;
     L.texels_per_m = c.world.field_texels_per_m;
+    L.crops = c.world.field_texture == "crops";
     return makeUavWorld(L, seed, c.sim.texture_size_px);
   }
   OrchardLayout L;

@@ -99,6 +99,30 @@ cv::Mat organic(Random& rng, int size, double base, double contrast, int blob_co
   return img;
 }
 
+/** Farmland seen from above: cover density varying at every scale from tens of metres to a few
+ * texels (nearly flat noise spectrum, as aerial photos of fields have), wheel tracks, bare or
+ * wet patches, and clumps (stones, weeds, bushes). */
+cv::Mat crops(Random& rng, int size) {
+  // Octave sums average out: stretched back to aerial-photo contrast (std ~0.2), fine octaves
+  // nearly as strong as coarse ones.
+  cv::Mat img = (octaves(rng, size, 6, 9, 0.9) - 0.5) * 2.2 + 0.45;
+  blobs(img, rng, size / 24, 5, 40, 0.15f, 0.65f);  // bare, wet or weedy patches
+  for (int i = 0; i < size / 96; ++i) {  // wheel tracks: gently curving dark lines
+    cv::Point2d p(rng.uniform(0, size), rng.uniform(0, size));
+    double heading = rng.uniform(0, 2 * M_PI);
+    const float shade = static_cast<float>(rng.uniform(0.1, 0.3));
+    const int width = rng.uniformInt(1, 2);
+    for (int k = 0; k < 40; ++k) {
+      heading += rng.uniform(-0.08, 0.08);
+      const cv::Point2d q = p + 12.0 * cv::Point2d(std::cos(heading), std::sin(heading));
+      cv::line(img, p, q, cv::Scalar(shade), width, cv::LINE_AA);
+      p = q;
+    }
+  }
+  blobs(img, rng, size * 2, 1, 3, 0.05f, 0.85f);  // clumps, stones, weeds
+  return img;
+}
+
 std::vector<cv::Mat> pyramid(const cv::Mat& base) {
   std::vector<cv::Mat> levels{base};
   while (levels.back().cols > 4) {
@@ -149,6 +173,7 @@ Texture makeTexture(TextureKind kind, uint64_t seed, int size, double ppm) {
     case TextureKind::Bark: img = organic(rng, size, 0.3, 0.2, size * 2, 5); break;
     case TextureKind::Foliage: img = organic(rng, size, 0.35, 0.25, size * 4, 6); break;
     case TextureKind::Flat: img = cv::Mat(size, size, CV_32F, cv::Scalar(0.5)); break;
+    case TextureKind::Crops: img = crops(rng, size); break;
     case TextureKind::Checkerboard: return makeCheckerboard(8, 1.0, size / 8);
   }
   cv::GaussianBlur(img, img, cv::Size(3, 3), 0.6);  // camera-like band limit, no jaggies

@@ -101,8 +101,9 @@ World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
 World makeUavWorld(const FieldLayout& L, uint64_t seed, int tex) {
   World w;
   Random rng(seed);
-  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, groundSize(tex), L.texels_per_m));
-  const int soil = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 2, groundSize(tex), L.texels_per_m * 14 / 12));
+  const int grass = w.addTexture(makeTexture(L.crops ? TextureKind::Crops : TextureKind::Grass, seed + 1, groundSize(tex), L.texels_per_m));
+  const int soil = w.addTexture(makeTexture(L.crops ? TextureKind::Crops : TextureKind::Asphalt, seed + 2, groundSize(tex),
+                                            L.texels_per_m * 14 / 12));
   const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 3, tex, 25));
   const int facade = w.addTexture(makeTexture(TextureKind::Facade, seed + 4, tex, tex / 24.0));
   const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 5, tex, 40));

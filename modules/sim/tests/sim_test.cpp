@@ -431,3 +431,63 @@ TEST(Survey, PhotosEveryCaptureDistanceWithAttitudeNoiseAndNoImu) {
   EXPECT_GT(max_heading_step, 4.0);  // the heading swings between photos
   fs::remove_all(dir);
 }
+
+TEST(Survey, FarmlandTextureGivesMatchablePhotosFortyMetresApart) {
+  // Two nadir photos 40 m apart from 100 m, 3 degrees of tilt between them: ORB matches
+  // (mutual best, ratio 0.8) checked against the true ground point of each keypoint. The farmland
+  // texture must give many right matches; the low-flight grass texture, speckles on flat grey at
+  // this height, gives few (why the photo-survey scenario uses crops).
+  auto rightMatches = [](const std::string& texture) {
+    SimConfig c;
+    c.sim.scenario = "uav";
+    c.sim.texture_size_px = 512;
+    c.world.field_size_x_m = 400;
+    c.world.field_size_y_m = 300;
+    c.world.field_texels_per_m = 4;
+    c.world.field_texture = texture;
+    c.camera.nadir = true;
+    c.camera.width_px = 640;
+    c.camera.height_px = 480;
+    c.camera.fx_px = c.camera.fy_px = 480;
+    const World world = buildWorld(c);
+    const CameraModel cam = cameraModel(c.camera);
+    const Renderer renderer(world, cam);
+    const Lighting light = lighting(c.photometry);
+    // Camera looking straight down (z down), x along the flight.
+    Eigen::Isometry3d A = Eigen::Isometry3d::Identity();
+    A.linear() << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+    A.translation() = Eigen::Vector3d(-20, 0, 100);
+    Eigen::Isometry3d B = A;
+    B.translation() = Eigen::Vector3d(20, 0, 100);
+    B.linear() = B.linear() * Eigen::AngleAxisd(3 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    RenderResult ra, rb;
+    renderer.render(A, light, ra);
+    renderer.render(B, light, rb);
+    Random rng(5);
+    const cv::Mat ia = exposeImage(ra.radiance, 1.0, 1.0, 2.0, rng), ib = exposeImage(rb.radiance, 1.0, 1.0, 2.0, rng);
+    auto orb = cv::ORB::create(2000);
+    std::vector<cv::KeyPoint> ka, kb;
+    cv::Mat da, db;
+    orb->detectAndCompute(ia, cv::noArray(), ka, da);
+    orb->detectAndCompute(ib, cv::noArray(), kb, db);
+    cv::BFMatcher matcher(cv::NORM_HAMMING);
+    std::vector<std::vector<cv::DMatch>> ab;
+    matcher.knnMatch(da, db, ab, 2);
+    int right = 0;
+    for (const auto& m : ab) {
+      if (m.size() < 2 || m[0].distance > 0.8 * m[1].distance) continue;
+      const cv::Point2f p = ka[static_cast<size_t>(m[0].queryIdx)].pt;
+      const float z = ra.depth.at<float>(static_cast<int>(p.y), static_cast<int>(p.x));
+      if (!std::isfinite(z)) continue;
+      const Eigen::Vector3d Xc((p.x - cam.cx) / cam.fx * z, (p.y - cam.cy) / cam.fy * z, z);
+      const Eigen::Vector2d q = cam.project(B.inverse() * (A * Xc));
+      const cv::Point2f qb = kb[static_cast<size_t>(m[0].trainIdx)].pt;
+      if (std::hypot(q.x() - qb.x, q.y() - qb.y) < 3.0) ++right;
+    }
+    std::printf("%s: %zu and %zu keypoints, %d right matches\n", texture.c_str(), ka.size(), kb.size(), right);
+    return right;
+  };
+  const int crops = rightMatches("crops"), grass = rightMatches("grass");
+  EXPECT_GT(crops, 150);
+  EXPECT_GT(crops, 2 * grass);
+}

@@ -198,3 +198,46 @@ TEST(Tracker, CorrectionsMoveTheMapAndTrackingContinuesInTheNewFrame) {
   EXPECT_THROW(atlas.apply(map::PoseCorrection::wholeMap(m, 0, core::Sim3(2.0, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), "test")),
                core::Error);
 }
+
+TEST(Tracker, DeferredLocalBAGivesTheSameResultsEveryRunAndIsApplied) {
+  // Sequential mode with local BA handed to the next frame (the default) against BA inside the
+  // keyframe's frame: both track the car; the deferred one gives bit-identical poses run to run
+  // (its solve's timing never reaches the map), and its BA results land in later frames.
+  const SimRig rig;
+  const int frames = 80;
+  std::vector<tracking::Frame> input;
+  for (int i = 0; i < frames; ++i) input.push_back(rig.frame(i, i / rig.c.camera.rate_hz, i / rig.c.camera.rate_hz));
+  struct Run {
+    std::vector<Eigen::Matrix4d> poses;
+    int ok = 0, ba_in_keyframe_frames = 0, ba_in_other_frames = 0;
+    double final_err = 0;
+  };
+  auto run = [&](int deferred_frames) {
+    tracking::LocalMappingParams lm;
+    lm.ba_deferred_frames = deferred_frames;
+    tracking::Tracker tracker(tracking::TrackingParams{}, rig.cam, rig.orb, nullptr, lm);
+    Run out;
+    for (int i = 0; i < frames; ++i) {
+      const auto res = tracker.track(input[static_cast<size_t>(i)]);
+      out.poses.push_back(res.T_wc.matrix());
+      if (res.state == tracking::TrackingState::Ok) ++out.ok;
+      if (res.mapping.ba.keyframes > 0) ++(res.keyframe ? out.ba_in_keyframe_frames : out.ba_in_other_frames);
+      out.final_err = (res.T_wc.translation() - rig.truth(i / rig.c.camera.rate_hz).translation()).norm();
+    }
+    tracker.finishMapping();
+    return out;
+  };
+  const Run a = run(1), b = run(1), inline_ba = run(0);
+  std::printf("deferred BA: %d/%d OK, BA applied in %d keyframe frames and %d others, final error %.3f m (inline: %.3f m)\n", a.ok,
+              frames, a.ba_in_keyframe_frames, a.ba_in_other_frames, a.final_err, inline_ba.final_err);
+  EXPECT_EQ(a.ok, frames);
+  EXPECT_EQ(inline_ba.ok, frames);
+  ASSERT_EQ(a.poses.size(), b.poses.size());
+  for (size_t i = 0; i < a.poses.size(); ++i) ASSERT_EQ(a.poses[i], b.poses[i]) << "frame " << i;
+  EXPECT_GT(a.ba_in_other_frames, 0);          // applied after the keyframe's frame...
+  EXPECT_EQ(inline_ba.ba_in_other_frames, 0);  // ...where inline BA is always in it
+  EXPECT_GT(inline_ba.ba_in_keyframe_frames, 0);
+  const double travelled = rig.route.at((frames - 1) / rig.c.camera.rate_hz).s;
+  EXPECT_LT(a.final_err, 0.01 * travelled);
+  EXPECT_LT(a.final_err, inline_ba.final_err + 0.005 * travelled);
+}

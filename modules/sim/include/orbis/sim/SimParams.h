@@ -41,6 +41,7 @@ struct SimWorldParams : core::ParamsBase<SimWorldParams> {
   double field_size_x_m = 400, field_size_y_m = 300;
   int field_buildings = 12, field_trees = 150;
   double field_texels_per_m = 12;  ///< detail of the fields' textures: fewer texels per metre, coarser detail
+  std::string field_texture = "grass";  ///< "grass" (grass and soil patches) or "crops" (farmland seen from survey heights)
   int orchard_rows = 6;
   double orchard_row_spacing_m = 5.0, orchard_tree_spacing_m = 3.0, orchard_row_length_m = 90;
   double highway_length_m = 1500, highway_road_width_m = 11, highway_post_spacing_m = 50;

@@ -12,7 +12,7 @@
 
 namespace orbis::sim {
 
-enum class TextureKind { Facade, Asphalt, Grass, Roof, Bark, Foliage, Checkerboard, Flat };
+enum class TextureKind { Facade, Asphalt, Grass, Roof, Bark, Foliage, Checkerboard, Flat, Crops };
 
 struct Texture {
   std::vector<cv::Mat> levels;  ///< CV_32F in [0, 1]; level 0 is full resolution

@@ -64,6 +64,7 @@ struct FieldLayout {
   int buildings = 12;
   int trees = 120;
   double texels_per_m = 12;  ///< of the field textures
+  bool crops = false;        ///< farmland texture (TextureKind::Crops) instead of grass and soil
 };
 World makeUavWorld(const FieldLayout& layout, uint64_t seed, int texture_size_px);
 
