@@ -308,7 +308,8 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
   return out;
 }
 
-int descriptorDistance(const cv::Mat& a, const cv::Mat& b) {
+// The hardware popcount where the CPU has one (chosen at load time; the same distances either way).
+__attribute__((target_clones("popcnt", "default"))) int descriptorDistance(const cv::Mat& a, const cv::Mat& b) {
   const uint64_t* pa = a.ptr<uint64_t>();
   const uint64_t* pb = b.ptr<uint64_t>();
   int d = 0;

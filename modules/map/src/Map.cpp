@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <set>
+#include <unordered_set>
 
 #include "orbis/core/Error.h"
 #include "orbis/map/Events.h"
@@ -281,10 +282,11 @@ void Map::clear() {
 
 std::vector<long> Map::pointsOf(const std::vector<long>& keyframes) const {
   std::vector<long> out;
-  std::set<long> seen;
+  std::unordered_set<long> seen;  // membership only: the order is the keyframes' own
+  seen.reserve(keyframes.size() * 512);
   for (long kf : keyframes)
     for (long pid : keyframes_.at(kf).map_points)
-      if (pid >= 0 && pointIsGood(pid) && seen.insert(pid).second) out.push_back(pid);
+      if (pid >= 0 && seen.insert(pid).second && pointIsGood(pid)) out.push_back(pid);
   return out;
 }
 

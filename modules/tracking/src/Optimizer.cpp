@@ -27,6 +27,58 @@ Eigen::Isometry3d paramsToPose(const double* p) {
   return T;
 }
 
+void evaluateReprojection(const double* pose, const double* X, const Intrinsics& K, const double* obs, double w, double w_right,
+                          int n, double* residuals, double* J_pose, double* J_point) {
+  const Eigen::Map<const Eigen::Vector3d> r(pose), t(pose + 3), Xw(X);
+  const double theta2 = r.squaredNorm();
+  Eigen::Matrix3d R;
+  if (theta2 > 1e-20) {
+    const double theta = std::sqrt(theta2);
+    R = Eigen::AngleAxisd(theta, r / theta).toRotationMatrix();
+  } else {
+    R = Eigen::Matrix3d::Identity();  // first order, as ceres::AngleAxisRotatePoint
+    R(0, 1) = -r.z(), R(0, 2) = r.y(), R(1, 0) = r.z(), R(1, 2) = -r.x(), R(2, 0) = -r.y(), R(2, 1) = r.x();
+  }
+  const Eigen::Vector3d Xc = R * Xw + t;
+  const double inv_z = 1.0 / Xc.z();
+  const double u = K.fx * Xc.x() * inv_z + K.cx, v = K.fy * Xc.y() * inv_z + K.cy;
+  residuals[0] = w * (u - obs[0]);
+  residuals[1] = w * (v - obs[1]);
+  if (n == 3) residuals[2] = w_right * (u - K.bf * inv_z - obs[2]);
+  if (!J_pose && !J_point) return;
+  // d residual / d Xc, whitened.
+  Eigen::Matrix<double, 3, 3> D;
+  const double inv_z2 = inv_z * inv_z;
+  D << w * K.fx * inv_z, 0, -w * K.fx * Xc.x() * inv_z2,  //
+      0, w * K.fy * inv_z, -w * K.fy * Xc.y() * inv_z2,   //
+      w_right * K.fx * inv_z, 0, w_right * (-K.fx * Xc.x() * inv_z2 + K.bf * inv_z2);
+  if (J_point) {
+    const Eigen::Matrix3d JX = D * R;
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < 3; ++j) J_point[3 * i + j] = JX(i, j);
+  }
+  if (J_pose) {
+    // Right Jacobian of SO(3) at r.
+    Eigen::Matrix3d S;
+    S << 0, -r.z(), r.y(), r.z(), 0, -r.x(), -r.y(), r.x(), 0;
+    Eigen::Matrix3d Jr = Eigen::Matrix3d::Identity();
+    if (theta2 > 1e-12) {
+      const double theta = std::sqrt(theta2);
+      Jr += -(1 - std::cos(theta)) / theta2 * S + (theta - std::sin(theta)) / (theta2 * theta) * S * S;
+    } else {
+      Jr += -0.5 * S + S * S / 6.0;
+    }
+    Eigen::Matrix3d Xx;
+    Xx << 0, -Xw.z(), Xw.y(), Xw.z(), 0, -Xw.x(), -Xw.y(), Xw.x(), 0;
+    const Eigen::Matrix3d Jr_rot = D * (-R * Xx * Jr);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < 3; ++j) {
+        J_pose[6 * i + j] = Jr_rot(i, j);
+        J_pose[6 * i + 3 + j] = D(i, j);
+      }
+  }
+}
+
 namespace {
 constexpr double kChi2Mono = core::kChi2Mono95, kChi2Stereo = core::kChi2Stereo95;
 
@@ -89,8 +141,11 @@ int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<
   poseToParams(f.T_cw, pose);
   std::vector<bool> out(edges.size(), false);
   int inliers = 0;
+  ceres::HuberLoss huber_mono(std::sqrt(kChi2Mono)), huber_stereo(std::sqrt(kChi2Stereo));  // shared, not owned
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   for (int round = 0; round < 4; ++round) {
-    ceres::Problem problem;
+    ceres::Problem problem(problem_options);
     problem.AddParameterBlock(pose, 6);
     for (size_t e = 0; e < edges.size(); ++e) {
       if (out[e]) continue;
@@ -98,7 +153,7 @@ int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<
       const double w = std::sqrt(E.info);
       // Huber on whitened residuals, delta from the chi-square threshold; dropped in the last rounds.
       const bool stereo = E.right_w > 0;
-      ceres::LossFunction* loss = round < 2 ? new ceres::HuberLoss(std::sqrt(stereo ? kChi2Stereo : kChi2Mono)) : nullptr;
+      ceres::LossFunction* loss = round >= 2 ? nullptr : stereo ? static_cast<ceres::LossFunction*>(&huber_stereo) : &huber_mono;
       if (stereo)
         problem.AddResidualBlock(StereoPoseFactor::create(E.obs, E.X, K, w, std::sqrt(E.right_w)), loss, pose);
       else
@@ -143,7 +198,14 @@ struct LocalBAProblem::Impl {
   };
   std::vector<Obs> observations;
   size_t priors = 0, gravity_priors = 0;
-  ceres::Problem problem;
+  // One robust kernel per threshold for every residual (the problem does not own them; declared
+  // before it, so they outlive it): no allocation per observation.
+  ceres::HuberLoss huber_mono{std::sqrt(kChi2Mono)}, huber_stereo{std::sqrt(kChi2Stereo)};
+  ceres::Problem problem{[] {
+    ceres::Problem::Options o;
+    o.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    return o;
+  }()};
 };
 
 LocalBAProblem::LocalBAProblem() : impl_(std::make_unique<Impl>()) {}
@@ -197,7 +259,7 @@ LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map&
       const double right_w =
           rightWeight(kf.u_right[static_cast<size_t>(idx)] >= 0, isClose(kf.close, idx), far_disparity_weight);
       const Eigen::Vector3d m(kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(idx)]);
-      ceres::LossFunction* loss = new ceres::HuberLoss(std::sqrt(right_w > 0 ? kChi2Stereo : kChi2Mono));
+      ceres::LossFunction* loss = right_w > 0 ? static_cast<ceres::LossFunction*>(&b.huber_stereo) : &b.huber_mono;
       if (right_w > 0)
         b.problem.AddResidualBlock(StereoFactor::create(m, b.K, w, std::sqrt(right_w)), loss, b.poses[k].data(), b.xyz[pid].data());
       else
@@ -209,7 +271,7 @@ LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map&
     const auto& kf = map.keyframe(k);
     if (k == b.first || !kf.has_position_prior || !(kf.prior_sigma > 0)) continue;
     b.problem.AddResidualBlock(PositionPriorFactor::create(kf.prior_lever, kf.prior_position, 1.0 / kf.prior_sigma),
-                               new ceres::HuberLoss(std::sqrt(kChi2Stereo)), b.poses[k].data());
+                               &b.huber_stereo, b.poses[k].data());
     ++b.priors;
   }
   // Gravity priors (IMU) on the free keyframes, against the map's consensus down direction: the
@@ -225,7 +287,7 @@ LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map&
       const auto& kf = map.keyframe(k);
       if (k == b.first || !kf.has_gravity_prior || !(kf.prior_gravity_sigma_rad > 0)) continue;
       b.problem.AddResidualBlock(GravityPoseFactor::create(down_world, kf.prior_down_camera, 1.0 / kf.prior_gravity_sigma_rad),
-                                 new ceres::HuberLoss(std::sqrt(kChi2Stereo)), b.poses[k].data());
+                                 &b.huber_stereo, b.poses[k].data());
       ++b.gravity_priors;
     }
   for (auto& [k, p] : b.poses)

@@ -108,3 +108,42 @@ TEST(Factors, GravityPoseMeasuresTiltButNotHeading) {
   const double tilt = M_PI / 180;
   EXPECT_NEAR(residualNorm(Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitY()).toRotationMatrix() * R_wc), tilt / sigma, 1e-3);
 }
+
+TEST(Factors, AnalyticJacobiansEqualAutomaticDifferentiation) {
+  // The analytic costs the optimisers use against the jet-differentiated functors, down to
+  // rotations of 1e-9 rad (the small-angle branches) and with a far match's right-image scale.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  auto compare = [](ceres::CostFunction* a, ceres::CostFunction* b, std::vector<std::vector<double>> params) {
+    std::unique_ptr<ceres::CostFunction> ca(a), cb(b);
+    const int n = a->num_residuals();
+    std::vector<const double*> p;
+    for (auto& v : params) p.push_back(v.data());
+    std::vector<double> ra(static_cast<size_t>(n)), rb(static_cast<size_t>(n));
+    std::vector<std::vector<double>> ja, jb;
+    std::vector<double*> pa, pb;
+    for (auto& v : params) {
+      ja.emplace_back(static_cast<size_t>(n) * v.size());
+      jb.emplace_back(static_cast<size_t>(n) * v.size());
+    }
+    for (size_t i = 0; i < params.size(); ++i) pa.push_back(ja[i].data()), pb.push_back(jb[i].data());
+    ASSERT_TRUE(a->Evaluate(p.data(), ra.data(), pa.data()));
+    ASSERT_TRUE(b->Evaluate(p.data(), rb.data(), pb.data()));
+    for (int i = 0; i < n; ++i) EXPECT_NEAR(ra[static_cast<size_t>(i)], rb[static_cast<size_t>(i)], 1e-9 * (1 + std::abs(rb[static_cast<size_t>(i)])));
+    for (size_t k = 0; k < ja.size(); ++k)
+      // 1e-6: below 1e-8 rad ceres::AngleAxisRotatePoint switches to its first-order form, whose
+      // jets drop terms of order angle x |X| that the analytic right Jacobian keeps.
+      for (size_t i = 0; i < ja[k].size(); ++i) EXPECT_NEAR(ja[k][i], jb[k][i], 1e-6 * (1 + std::abs(jb[k][i]))) << "block " << k << " entry " << i;
+  };
+  for (int trial = 0; trial < 30; ++trial) {
+    const double angle_scale = trial < 10 ? 0.5 : (trial < 20 ? 1e-5 : 1e-9);
+    std::vector<double> pose{angle_scale * u(rng), angle_scale * u(rng), angle_scale * u(rng), u(rng), u(rng), u(rng)};
+    std::vector<double> point{3 * u(rng), 2 * u(rng), 8 + 4 * u(rng)};
+    const Eigen::Vector3d obs(600 + 50 * u(rng), 180 + 40 * u(rng), 560 + 30 * u(rng));
+    const Eigen::Vector3d X(point[0], point[1], point[2]);
+    compare(StereoFactor::create(obs, K, 0.8, 0.5), StereoFactor::createAutoDiff(obs, K, 0.8, 0.5), {pose, point});
+    compare(MonoFactor::create(obs.head<2>(), K, 0.7), MonoFactor::createAutoDiff(obs.head<2>(), K, 0.7), {pose, point});
+    compare(StereoPoseFactor::create(obs, X, K, 1.0, 0.25), StereoPoseFactor::createAutoDiff(obs, X, K, 1.0, 0.25), {pose});
+    compare(MonoPoseFactor::create(obs.head<2>(), X, K, 1.0), MonoPoseFactor::createAutoDiff(obs.head<2>(), X, K, 1.0), {pose});
+  }
+}

@@ -31,6 +31,48 @@ inline void projectStereo(const T* pose, const T* point, const Intrinsics& K, T*
   uvr[2] = uvr[0] - T(K.bf) * inv_z;
 }
 
+/** Reprojection residuals (n = 3: u, v, u_right; n = 2: u, v) of point X seen from `pose`, with
+ * analytic Jacobians (row-major n x 6 and n x 3; either may be null): d(R X)/dr = -R [X]x J_r(r)
+ * with J_r the right Jacobian of SO(3) at the angle-axis r. The same values as the templated
+ * factors below, several times cheaper than differentiating them with jets. */
+void evaluateReprojection(const double* pose, const double* X, const Intrinsics& K, const double* obs, double w, double w_right,
+                          int n, double* residuals, double* J_pose, double* J_point);
+
+/** Analytic-Jacobian cost of a reprojection: N residuals (3 stereo, 2 mono), the point a variable
+ * (bundle adjustment) or a constant (`FixedPoint`: pose-only optimisation). */
+template <int N, bool FixedPoint>
+class ReprojectionCost;
+template <int N>
+class ReprojectionCost<N, false> : public ceres::SizedCostFunction<N, 6, 3> {
+ public:
+  ReprojectionCost(const Eigen::Vector3d& obs, const Intrinsics& K, double w, double w_right) : obs_(obs), K_(K), w_(w), wr_(w_right) {}
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    evaluateReprojection(params[0], params[1], K_, obs_.data(), w_, wr_, N, residuals, jacobians ? jacobians[0] : nullptr,
+                         jacobians ? jacobians[1] : nullptr);
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d obs_;
+  Intrinsics K_;
+  double w_, wr_;
+};
+template <int N>
+class ReprojectionCost<N, true> : public ceres::SizedCostFunction<N, 6> {
+ public:
+  ReprojectionCost(const Eigen::Vector3d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w, double w_right)
+      : obs_(obs), X_(X), K_(K), w_(w), wr_(w_right) {}
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    evaluateReprojection(params[0], X_.data(), K_, obs_.data(), w_, wr_, N, residuals, jacobians ? jacobians[0] : nullptr, nullptr);
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d obs_, X_;
+  Intrinsics K_;
+  double w_, wr_;
+};
+
 /** Stereo observation; pose and point both variables (bundle adjustment). `right_scale` scales
  * the whitening of the right-image residual alone: below 1 for far points, whose disparity of a
  * pixel or two says little about their depth. */
@@ -47,6 +89,10 @@ struct StereoFactor {
     return true;
   }
   static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info, double right_scale = 1.0) {
+    return new ReprojectionCost<3, false>(obs, K, sqrt_info, sqrt_info * right_scale);
+  }
+  /** The same with Jacobians from automatic differentiation (the reference the tests compare). */
+  static ceres::CostFunction* createAutoDiff(const Eigen::Vector3d& obs, const Intrinsics& K, double sqrt_info, double right_scale = 1.0) {
     return new ceres::AutoDiffCostFunction<StereoFactor, 3, 6, 3>(new StereoFactor(obs, K, sqrt_info, right_scale));
   }
   Eigen::Vector3d obs_;
@@ -66,6 +112,9 @@ struct MonoFactor {
     return true;
   }
   static ceres::CostFunction* create(const Eigen::Vector2d& obs, const Intrinsics& K, double sqrt_info) {
+    return new ReprojectionCost<2, false>(Eigen::Vector3d(obs.x(), obs.y(), 0), K, sqrt_info, 0);
+  }
+  static ceres::CostFunction* createAutoDiff(const Eigen::Vector2d& obs, const Intrinsics& K, double sqrt_info) {
     return new ceres::AutoDiffCostFunction<MonoFactor, 2, 6, 3>(new MonoFactor(obs, K, sqrt_info));
   }
   Eigen::Vector2d obs_;
@@ -90,6 +139,10 @@ struct FixedPointFactor {
 struct StereoPoseFactor {
   static ceres::CostFunction* create(const Eigen::Vector3d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w,
                                      double right_scale = 1.0) {
+    return new ReprojectionCost<3, true>(obs, X, K, w, w * right_scale);
+  }
+  static ceres::CostFunction* createAutoDiff(const Eigen::Vector3d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w,
+                                             double right_scale = 1.0) {
     using F = FixedPointFactor<StereoFactor>;
     return new ceres::AutoDiffCostFunction<F, 3, 6>(new F(StereoFactor(obs, K, w, right_scale), X));
   }
@@ -98,6 +151,9 @@ struct StereoPoseFactor {
 /** Pose-only monocular observation of a fixed point. */
 struct MonoPoseFactor {
   static ceres::CostFunction* create(const Eigen::Vector2d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w) {
+    return new ReprojectionCost<2, true>(Eigen::Vector3d(obs.x(), obs.y(), 0), X, K, w, 0);
+  }
+  static ceres::CostFunction* createAutoDiff(const Eigen::Vector2d& obs, const Eigen::Vector3d& X, const Intrinsics& K, double w) {
     using F = FixedPointFactor<MonoFactor>;
     return new ceres::AutoDiffCostFunction<F, 2, 6>(new F(MonoFactor(obs, K, w), X));
   }
