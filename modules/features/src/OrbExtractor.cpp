@@ -3,6 +3,9 @@
 #include <opencv2/features2d.hpp>
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #endif
 #include <opencv2/imgproc.hpp>
 
@@ -75,6 +78,40 @@ OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
   for (const auto& pt : pattern) pattern_x_.push_back(pt.x), pattern_y_.push_back(pt.y);
 }
 
+#if defined(__x86_64__)
+namespace {
+/** Half-away-from-zero rounding of four doubles, exact (the SSE2 path's). */
+__attribute__((target("avx2"))) inline __m128i roundHalfAway4(__m256d f, __m256d half, __m256d mhalf, __m256d one) {
+  const __m256d t = _mm256_round_pd(f, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC);
+  const __m256d rest = _mm256_sub_pd(f, t);  // exact
+  const __m256d adj = _mm256_sub_pd(_mm256_and_pd(_mm256_cmp_pd(rest, half, _CMP_GE_OQ), one),
+                                    _mm256_and_pd(_mm256_cmp_pd(rest, mhalf, _CMP_LE_OQ), one));
+  return _mm256_cvttpd_epi32(_mm256_add_pd(t, adj));  // an integer already: exact
+}
+
+/** rotatePattern's loop four points at a time (AVX2), with the same double operations in the
+ * same order (no fused multiply-add) and the same exact rounding: bit-identical offsets. Returns
+ * how many points it did (a multiple of 4). */
+__attribute__((target("avx2"))) size_t rotatePatternAvx2(const double* px, const double* py, size_t n, double ca, double sa,
+                                                          int step, int* offset) {
+  const __m256d vca = _mm256_set1_pd(ca), vsa = _mm256_set1_pd(sa), half = _mm256_set1_pd(0.5), mhalf = _mm256_set1_pd(-0.5),
+                one = _mm256_set1_pd(1.0);
+  const __m128i vstep = _mm_set1_epi32(step);
+  size_t j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const __m256d X = _mm256_loadu_pd(px + j), Y = _mm256_loadu_pd(py + j);
+    const __m256d fx = _mm256_sub_pd(_mm256_mul_pd(X, vca), _mm256_mul_pd(Y, vsa));
+    const __m256d fy = _mm256_add_pd(_mm256_mul_pd(X, vsa), _mm256_mul_pd(Y, vca));
+    const __m128i o = _mm_add_epi32(_mm_mullo_epi32(roundHalfAway4(fy, half, mhalf, one), vstep), roundHalfAway4(fx, half, mhalf, one));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(offset + j), o);
+  }
+  return j;
+}
+
+const bool kHasAvx2 = __builtin_cpu_supports("avx2");
+}  // namespace
+#endif
+
 void OrbExtractor::rotatePattern(double ca, double sa, int step, int* offset) const {
   // x = lround(px ca - py sa), y = lround(px sa + py ca), offset = y step + x: the same products,
   // difference and sum as the scalar expression (no fused multiply-add), then an exact
@@ -82,7 +119,11 @@ void OrbExtractor::rotatePattern(double ca, double sa, int step, int* offset) co
   const double* px = pattern_x_.data();
   const double* py = pattern_y_.data();
   const size_t n = pattern_x_.size();
+#if defined(__x86_64__)
+  size_t j = kHasAvx2 ? rotatePatternAvx2(px, py, n, ca, sa, step, offset) : 0;
+#else
   size_t j = 0;
+#endif
 #if defined(__SSE2__)
   alignas(16) int xs[4], ys[4];
   const __m128d vca = _mm_set1_pd(ca), vsa = _mm_set1_pd(sa), half = _mm_set1_pd(0.5), mhalf = _mm_set1_pd(-0.5);

@@ -1,6 +1,9 @@
 #include "orbis/mapping/MapBuilder.h"
 
 #include <octomap/OcTree.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -114,6 +117,9 @@ void MapBuilder::onEvent(const map::Event& e) {
 }
 
 void MapBuilder::workerLoop() {
+  // Below the tracker's threads: on a busy machine the clouds take the idle time and the frames
+  // keep theirs (Linux: a thread's own nice value; the maps do not depend on it).
+  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::syscall(SYS_gettid)), 10);
   for (;;) {
     CloudJob job;
     {
