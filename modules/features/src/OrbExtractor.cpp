@@ -108,7 +108,11 @@ __attribute__((target("avx2"))) size_t rotatePatternAvx2(const double* px, const
   return j;
 }
 
-const bool kHasAvx2 = __builtin_cpu_supports("avx2");
+// A static initialiser may run before libgcc's CPU detection: initialise it first.
+const bool kHasAvx2 = [] {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") != 0;
+}();
 }  // namespace
 #endif
 
