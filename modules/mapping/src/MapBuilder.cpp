@@ -110,7 +110,11 @@ void MapBuilder::onEvent(const map::Event& e) {
   }
   std::unique_lock<std::mutex> lock(queue_mutex_);
   queue_cv_.wait(lock, [this] { return jobs_.size() < kQueuedClouds || worker_error_; });
-  if (worker_error_) std::rethrow_exception(worker_error_);  // the run ends at this frame
+  if (worker_error_) {  // the run ends at this frame; reported once
+    const std::exception_ptr error = worker_error_;
+    worker_error_ = nullptr;
+    std::rethrow_exception(error);
+  }
   jobs_.push_back({e.map, e.keyframes.front().id, e.left, e.right});
   lock.unlock();
   queue_cv_.notify_all();

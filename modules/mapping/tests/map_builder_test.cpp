@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "orbis/core/Error.h"
 #include "orbis/map/Atlas.h"
 #include "orbis/mapping/MapBuilder.h"
 
@@ -327,4 +328,24 @@ TEST(MapBuilder, TheBackgroundWorkerMakesTheSameMapsAsTheFrameThread) {
   ASSERT_EQ(a.grid.height(), b.grid.height());
   for (int y = 0; y < a.grid.height(); ++y)
     for (int x = 0; x < a.grid.width(); ++x) ASSERT_EQ(a.grid.probability(x, y), b.grid.probability(x, y));
+}
+
+TEST(MapBuilder, TheBackgroundWorkersErrorReachesTheCallerOnce) {
+  // A keyframe whose right image has another size: the worker's error is reported by the next
+  // call that waits for it (here finish()), once, and the builder goes on with later keyframes.
+  Scene s;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, camera());
+  ASSERT_TRUE(b.background());
+  map::Event bad = s.inserted();
+  cv::resize(bad.right, bad.right, cv::Size(160, 120));
+  b.onEvent(bad);
+  try {
+    b.finish();
+    FAIL() << "the worker's error was not reported";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("differ in size"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(b.finish());  // reported once
+  b.onEvent(s.inserted());
+  EXPECT_EQ(b.keyframeClouds(), 1u);
 }
