@@ -484,3 +484,24 @@ TEST(Cli, SavedMapLocalisesItsOwnLogAndRefusesBadMaps) {
   EXPECT_NE(novoc.rc, 0);
   EXPECT_NE(novoc.output.find("car.orbismap: the map was built with vocabulary orbis_k10l4.voc"), std::string::npos) << novoc.output;
 }
+
+TEST(Cli, PhotoSurveyIsTrackedPhotoToPhoto) {
+  // The first line of the simulated photo survey (rawlogs/uav_photo_survey.ini: nadir photos 40 m
+  // apart at 100 m, attitude noise, no IMU): two photos share 55-65 % of their ground, three only
+  // 10-30 %. With the two-view fallback (sim_uav_photo_survey.ini) every photo after the first
+  // pair is tracked, and right once the map is Sim3-aligned. Measured: 25 of 26 photos, RMSE
+  // 3.0 m (without the fallback: 16 photos, 156 m).
+  test::TempDir d("photo_survey");
+  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/uav_photo_survey.ini -o " +
+                           d / "s.rawlog --set sim.duration_s=150");
+  ASSERT_EQ(s.rc, 0) << s.output;
+  ASSERT_EQ(test::runTracker("sim_uav_photo_survey.ini", d / "s.rawlog", d / "out").rc, 0);
+  const auto e = test::run(test::orbis() + " eval --json --align sim3 --gt " + test::quote(d / "s_gt_camera.tum") + " --est " +
+                           test::quote(d / "out/trajectory_tum.txt"));
+  ASSERT_EQ(e.rc, 0) << e.output;
+  const auto j = nlohmann::json::parse(e.output.substr(e.output.find('{')));
+  std::printf("photo survey, two-view fallback: %d of %d photos, Sim3 RMSE %.2f m\n", j["matched_poses"].get<int>(),
+              j["gt_poses"].get<int>(), j["ape"]["translation_m"]["rmse"].get<double>());
+  EXPECT_GE(j["matched_poses"].get<int>(), 24);
+  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 8.0);
+}

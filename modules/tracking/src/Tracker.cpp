@@ -1,4 +1,5 @@
 #include "orbis/tracking/Tracker.h"
+#include "orbis/tracking/TwoView.h"
 
 #include <algorithm>
 #include <chrono>
@@ -44,6 +45,10 @@ void TrackingParams::describe(core::ParamTable& t) {
   t.add("pnp_fallback_keyframes", pnp_fallback_keyframes,
         "when the motion model, the prior and the reference keyframe all fail: match this many recent keyframes by bag of "
         "words and solve PnP RANSAC before relocalising (photo surveys; 0 = off)").range(0, 50);
+  t.add("two_view_fallback", two_view_fallback,
+        "monocular, when the motion model, the prior and the reference keyframe fail: the relative pose to the last keyframe "
+        "from their own keypoint matches (two-view geometry, as the initialisation), scaled by the keyframe's map points among "
+        "them, before the recent-keyframe PnP fallback (photo surveys whose photos overlap two by two but little three by three)");
   t.add("far_disparity_weight", far_disparity_weight,
         "weight of a far stereo match's right-image residual in pose optimisation and bundle adjustment (beyond [stereo] "
         "close_depth_baselines): 1 = a full stereo observation (ORB-SLAM2), 0 = a monocular bearing").range(0, 1);
@@ -115,6 +120,7 @@ bool Tracker::initialise(Frame& f) {
   InitialisationResult r = initialiser_.initialise(f, *map_, prior_);
   if (!r.ok) return false;
   reference_kf_ = last_kf_ = r.last_keyframe;
+  if (prior_.position_m) keyframe_gps_m_[last_kf_] = *prior_.position_m;
   last_kf_frame_ = f.id;
   pending_recent_.insert(pending_recent_.end(), r.created_points.begin(), r.created_points.end());
   initialisations_.push_back(r.record);
@@ -259,6 +265,78 @@ bool Tracker::trackRecentKeyFramesPnp(Frame& f, int& matches) {
   return solve("mutual best matches", 1000);
 }
 
+bool Tracker::trackTwoViewFromKeyFrame(Frame& f, int& matches) {
+  matches = 0;
+  if (last_kf_ < 0 || map_->keyframe(last_kf_).bad) return false;
+  const KeyFrame& kf = map_->keyframe(last_kf_);
+  Frame view;  // the keyframe's keypoints as a frame: matchForInitialisation reads only its features
+  view.features = kf.features;
+  const auto pairs = matchForInitialisation(view, f, 0);
+  matches = static_cast<int>(pairs.size());
+  if (matches < params_.init_min_matches) return false;
+  std::vector<cv::Point2f> p1, p2;
+  for (const auto& [i1, i2] : pairs) {
+    p1.push_back(kf.features.keypoints[static_cast<size_t>(i1)].pt);
+    p2.push_back(f.features.keypoints[static_cast<size_t>(i2)].pt);
+  }
+  TwoViewOptions o;
+  o.min_parallax_deg = params_.init_min_parallax_deg;
+  o.min_triangulated = params_.init_min_triangulated;
+  o.seed = static_cast<uint64_t>(params_.ransac_seed);
+  o.prefer_fronto_parallel_plane = params_.init_nadir_plane;
+  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, o);
+  // The scale: depths of the keyframe's own map points over their two-view depths (|t| = 1).
+  std::vector<double> ratios;
+  if (tv.ok)
+    for (size_t m = 0; m < pairs.size(); ++m) {
+      const long pid = kf.map_points[static_cast<size_t>(pairs[m].first)];
+      if (!tv.good[m] || pid < 0 || !map_->pointIsGood(pid)) continue;
+      const double z_map = (kf.T_cw * map_->point(pid).position).z();
+      if (z_map > 0 && tv.points[m].z() > 0) ratios.push_back(z_map / tv.points[m].z());
+    }
+  core::logDebug("frame " + std::to_string(f.id) + ": two-view from keyframe " + std::to_string(kf.frame_id) + ": " +
+                 std::to_string(matches) + " matches, " + (tv.ok ? tv.model + ", " + std::to_string(tv.triangulated) + " triangulated, " +
+                                                                   std::to_string(ratios.size()) + " with map points"
+                                                             : tv.reason));
+  if (!tv.ok) return false;
+  double scale = 0;
+  if (ratios.size() >= 10) {
+    std::nth_element(ratios.begin(), ratios.begin() + static_cast<long>(ratios.size() / 2), ratios.end());
+    scale = ratios[ratios.size() / 2];
+  } else {
+    // Too few of the keyframe's points among the matches: the GPS baseline (a monocular map
+    // takes its metres from GPS at initialisation).
+    const auto g = keyframe_gps_m_.find(last_kf_);
+    if (g == keyframe_gps_m_.end() || !prior_.position_m) return false;
+    scale = (*prior_.position_m - g->second).norm();
+    if (!(scale > 3 * std::max(prior_.position_sigma_m, 1.0))) return false;
+  }
+  Eigen::Isometry3d T_21 = tv.T_21;
+  T_21.translation() *= scale;
+  f.T_cw = T_21 * kf.T_cw;
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  std::fill(f.outlier.begin(), f.outlier.end(), false);
+  // The pair's own points: the keyframe's existing map points where it has them, else new points
+  // triangulated by the two views (scaled, in the world), observed by the keyframe and matched in
+  // this frame; culled later as recent points if nothing else sees them.
+  const Eigen::Isometry3d T_wk = kf.T_cw.inverse();
+  const long kf_id = last_kf_;
+  for (size_t m = 0; m < pairs.size(); ++m) {
+    if (!tv.good[m]) continue;
+    const size_t i1 = static_cast<size_t>(pairs[m].first), i2 = static_cast<size_t>(pairs[m].second);
+    long pid = map_->keyframe(kf_id).map_points[i1];
+    if (pid < 0 || !map_->pointIsGood(pid)) {
+      pid = map_->addMapPoint(T_wk * (scale * tv.points[m]), kf_id, static_cast<int>(i1));
+      map_->updatePoint(pid, orb_);
+      pending_recent_.push_back(pid);
+    }
+    f.map_points[i2] = pid;
+  }
+  const int inliers = optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
+  dropOutliers(f);
+  return inliers >= params_.min_inliers_motion;
+}
+
 int Tracker::trackLocalMap(Frame& f) {
   // Local keyframes: those seeing the frame's points, plus their best covisible ones.
   std::map<long, int> votes;
@@ -370,6 +448,7 @@ void Tracker::insertKeyFrame(Frame& f) {
   last_kf_ = kf;
   last_kf_frame_ = f.id;
   reference_kf_ = kf;
+  if (prior_.position_m) keyframe_gps_m_[kf] = *prior_.position_m;
 }
 
 LocalMappingStats Tracker::mapKeyFrame(bool may_defer) {
@@ -577,6 +656,12 @@ TrackResult Tracker::trackLocked(Frame f) {
     std::fill(f.outlier.begin(), f.outlier.end(), false);
     ok = trackFromPrior(f, matches);
     r.used_prior_pose = true;
+    if (ok) ok = refineOnLocalMap();
+  }
+  if (!ok && params_.two_view_fallback && cam_.monocular() && reference_kf_ >= 0 && have_last_) {
+    std::fill(f.outlier.begin(), f.outlier.end(), false);
+    ok = trackTwoViewFromKeyFrame(f, matches);
+    r.used_pnp_fallback = true;
     if (ok) ok = refineOnLocalMap();
   }
   if (!ok && reference_kf_ >= 0 && have_last_) {

@@ -21,6 +21,7 @@
 #include <atomic>
 #include <exception>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <thread>
@@ -106,6 +107,11 @@ class Tracker {
   bool trackFromPrior(Frame& f, int& matches);
   bool trackReferenceKeyFrame(Frame& f, int& matches);
   bool trackRecentKeyFramesPnp(Frame& f, int& matches);
+  /** Monocular photos whose ground three views share little: the relative pose to the last
+   * keyframe from their own keypoints (two-view geometry, as the initialisation), its scale from
+   * the keyframe's map points among the matches (depth ratio, median), then the map points of
+   * the matched keyframe keypoints as associations. */
+  bool trackTwoViewFromKeyFrame(Frame& f, int& matches);
   /** Pose of `f` from its associations by PnP RANSAC, then optimised; keeps the RANSAC inliers
    * (outliers of the optimisation marked); returns the optimised inliers (0 when PnP failed). */
   int poseFromPnp(Frame& f, int iterations) const;
@@ -150,6 +156,7 @@ class Tracker {
   };
   std::unique_ptr<core::BoundedQueue<KeyFrameJob>> kf_queue_;
   std::vector<long> pending_recent_;
+  std::map<long, Eigen::Vector3d> keyframe_gps_m_;  ///< the outside (GPS) position of each keyframe's frame: two-view scale
   std::thread mapper_thread_;
   size_t queue_capacity_ = 0;
   bool new_map_requested_ = false;

@@ -32,6 +32,7 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   int lost_new_map_frames = 3;   ///< ...and this many frames: start a new map
   int relocalisation_candidates = 10;
   int pnp_fallback_keyframes = 5;            ///< when no prediction holds: BoW + PnP over this many recent keyframes (0 = off)
+  bool two_view_fallback = false;            ///< monocular: the relative pose from the last keyframe's keypoints (two-view), scaled by its map points
   int ransac_seed = 42;
   double prior_consistency_factor = 2.0;    ///< tracked poses beyond this many prior radii are failures (0 = off)
   double far_disparity_weight = 0.25;       ///< right-residual weight of far stereo matches (optimizePose())
