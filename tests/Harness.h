@@ -81,9 +81,10 @@ inline RunResult runTracker(const std::string& config, const std::string& rawlog
              quote(rawlog) + " -o " + quote(out) + (extra.empty() ? "" : " " + extra));
 }
 
-/** `orbis eval --json` of an estimate against ground truth; null (and a failure) if it fails. */
-inline nlohmann::json evalJson(const std::string& gt, const std::string& est) {
-  const auto e = run(orbis() + " eval --json --gt " + quote(gt) + " --est " + quote(est));
+/** `orbis eval --json` of an estimate against ground truth (`align`: se3 / sim3 / none, empty for
+ * the config's); null (and a failure) if it fails. */
+inline nlohmann::json evalJson(const std::string& gt, const std::string& est, const std::string& align = "") {
+  const auto e = run(orbis() + " eval --json" + (align.empty() ? "" : " --align " + align) + " --gt " + quote(gt) + " --est " + quote(est));
   if (e.rc != 0) {
     ADD_FAILURE() << e.output;
     return {};

@@ -496,10 +496,8 @@ TEST(Cli, PhotoSurveyIsTrackedPhotoToPhoto) {
                            d / "s.rawlog --set sim.duration_s=150");
   ASSERT_EQ(s.rc, 0) << s.output;
   ASSERT_EQ(test::runTracker("sim_uav_photo_survey.ini", d / "s.rawlog", d / "out").rc, 0);
-  const auto e = test::run(test::orbis() + " eval --json --align sim3 --gt " + test::quote(d / "s_gt_camera.tum") + " --est " +
-                           test::quote(d / "out/trajectory_tum.txt"));
-  ASSERT_EQ(e.rc, 0) << e.output;
-  const auto j = nlohmann::json::parse(e.output.substr(e.output.find('{')));
+  const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
+  ASSERT_FALSE(j.is_null());
   std::printf("photo survey, two-view fallback: %d of %d photos, Sim3 RMSE %.2f m\n", j["matched_poses"].get<int>(),
               j["gt_poses"].get<int>(), j["ape"]["translation_m"]["rmse"].get<double>());
   EXPECT_GE(j["matched_poses"].get<int>(), 24);

@@ -301,12 +301,17 @@ std::vector<Metric> surveyCase(const Options& o, const fs::path& w) {
   m.push_back({"keyframes in the final map", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
   // Tracked is not right: the photos whose pose is within 5 m of the truth once each map is
   // aligned on its own (Sim3), and the geo-referenced keyframes against the true positions.
-  const auto gt = io::readTrajectory((w / "survey_gt_camera.tum").string());
-  const double wrong = static_cast<double>(eval::erroneousFrames(gt, io::readTum((w / "run" / "trajectory_tum.txt").string()),
-                                                                 eval::readFrameMaps((w / "run" / "frames.csv").string()), "sim3", 5.0));
-  m.push_back({"photos tracked within 5 m of the truth (each map Sim3-aligned)", "%", frames > 0 ? 100 * (tracked - wrong) / frames : 0, 0, ""});
+  auto rightPercent = [&](const std::string& stem, const std::string& run, const pipeline::RunSummary& r) {
+    const auto truth = io::readTrajectory((w / (stem + "_gt_camera.tum")).string());
+    const double wrong = static_cast<double>(eval::erroneousFrames(truth, io::readTum((w / run / "trajectory_tum.txt").string()),
+                                                                   eval::readFrameMaps((w / run / "frames.csv").string()), "sim3", 5.0));
+    return r.frames > 0 ? 100.0 * (static_cast<double>(r.tracked) - wrong) / static_cast<double>(r.frames) : 0.0;
+  };
+  m.push_back({"photos tracked within 5 m of the truth (each map Sim3-aligned)", "%", rightPercent("survey", "run", s), 0, ""});
   m.push_back({"geo-referenced keyframes, horizontal RMSE to the truth", "m",
-               eval::geoKeyframeRmse((w / "run" / "keyframes_geo.csv").string(), (w / "survey_origin.txt").string(), gt), 0, ""});
+               eval::geoKeyframeRmse((w / "run" / "keyframes_geo.csv").string(), (w / "survey_origin.txt").string(),
+                                     io::readTrajectory((w / "survey_gt_camera.tum").string())),
+               0, ""});
   // The same flight over the low-flight grass texture (sparse speckles on flat grey from 100 m).
   sim::SimConfig g = simConfig(o, "uav_photo_survey.ini", "[sim_world]\nfield_texture = grass\n");
   sim::simulate(g, (w / "grass.rawlog").string());
@@ -314,11 +319,7 @@ std::vector<Metric> surveyCase(const Options& o, const fs::path& w) {
   m.push_back({"photos tracked, grass texture", "%", sg.frames > 0 ? 100.0 * static_cast<double>(sg.tracked) / static_cast<double>(sg.frames) : 0,
                0, ""});
   m.push_back({"maps, grass texture", "", static_cast<double>(sg.maps), 0, ""});
-  const auto gt_grass = io::readTrajectory((w / "grass_gt_camera.tum").string());
-  const double wrong_grass = static_cast<double>(eval::erroneousFrames(
-      gt_grass, io::readTum((w / "grass" / "trajectory_tum.txt").string()), eval::readFrameMaps((w / "grass" / "frames.csv").string()), "sim3", 5.0));
-  m.push_back({"photos tracked within 5 m of the truth, grass texture", "%",
-               sg.frames > 0 ? 100.0 * (static_cast<double>(sg.tracked) - wrong_grass) / static_cast<double>(sg.frames) : 0, 0, ""});
+  m.push_back({"photos tracked within 5 m of the truth, grass texture", "%", rightPercent("grass", "grass", sg), 0, ""});
   return m;
 }
 

@@ -10,6 +10,15 @@
 
 namespace orbis::tracking {
 
+TwoViewOptions twoViewOptions(const TrackingParams& p) {
+  TwoViewOptions o;
+  o.min_parallax_deg = p.init_min_parallax_deg;
+  o.min_triangulated = p.init_min_triangulated;
+  o.seed = static_cast<uint64_t>(p.ransac_seed);
+  o.prefer_fronto_parallel_plane = p.init_nadir_plane;
+  return o;
+}
+
 Initialiser::Initialiser(const TrackingParams& p, const Camera& cam, const features::OrbExtractor& orb,
                          const features::Vocabulary* voc)
     : params_(p), cam_(cam), orb_(orb), voc_(voc) {
@@ -66,10 +75,7 @@ InitialisationResult Initialiser::initialiseMonocular(Frame& f, Map& map, const 
     return result;
   }
   std::vector<cv::Point2f> p1, p2;
-  for (const auto& [i1, i2] : pairs) {
-    p1.push_back(init_ref_->features.keypoints[static_cast<size_t>(i1)].pt);
-    p2.push_back(f.features.keypoints[static_cast<size_t>(i2)].pt);
-  }
+  pairPixels(init_ref_->features.keypoints, f.features.keypoints, pairs, p1, p2);
   // GPS-SLAM: the GPS baseline between the views becomes the map's scale, but only once it stands
   // out of the fixes' noise; until then (up to init_max_frames) wait for a longer baseline.
   double gps_baseline = 0, gps_required = 0;
@@ -84,12 +90,7 @@ InitialisationResult Initialiser::initialiseMonocular(Frame& f, Map& map, const 
       return result;
     }
   }
-  TwoViewOptions o;
-  o.min_parallax_deg = params_.init_min_parallax_deg;
-  o.min_triangulated = params_.init_min_triangulated;
-  o.seed = static_cast<uint64_t>(params_.ransac_seed);
-  o.prefer_fronto_parallel_plane = params_.init_nadir_plane;
-  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, o);
+  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, twoViewOptions(params_));
   if (!tv.ok) {
     init_failure_ = tv.reason;
     core::logDebug("monocular initialisation, frames " + std::to_string(init_ref_->id) + "-" + std::to_string(f.id) + ": " +

@@ -275,16 +275,8 @@ bool Tracker::trackTwoViewFromKeyFrame(Frame& f, int& matches) {
   matches = static_cast<int>(pairs.size());
   if (matches < params_.init_min_matches) return false;
   std::vector<cv::Point2f> p1, p2;
-  for (const auto& [i1, i2] : pairs) {
-    p1.push_back(kf.features.keypoints[static_cast<size_t>(i1)].pt);
-    p2.push_back(f.features.keypoints[static_cast<size_t>(i2)].pt);
-  }
-  TwoViewOptions o;
-  o.min_parallax_deg = params_.init_min_parallax_deg;
-  o.min_triangulated = params_.init_min_triangulated;
-  o.seed = static_cast<uint64_t>(params_.ransac_seed);
-  o.prefer_fronto_parallel_plane = params_.init_nadir_plane;
-  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, o);
+  pairPixels(kf.features.keypoints, f.features.keypoints, pairs, p1, p2);
+  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, twoViewOptions(params_));
   // The scale: depths of the keyframe's own map points over their two-view depths (|t| = 1).
   std::vector<double> ratios;
   if (tv.ok)

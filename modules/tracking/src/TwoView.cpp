@@ -223,6 +223,16 @@ std::vector<std::pair<int, int>> matchForInitialisation(const Frame& f1, const F
   return out;
 }
 
+void pairPixels(const std::vector<cv::KeyPoint>& k1, const std::vector<cv::KeyPoint>& k2, const std::vector<std::pair<int, int>>& pairs,
+                std::vector<cv::Point2f>& p1, std::vector<cv::Point2f>& p2) {
+  p1.clear();
+  p2.clear();
+  for (const auto& [i1, i2] : pairs) {
+    p1.push_back(k1[static_cast<size_t>(i1)].pt);
+    p2.push_back(k2[static_cast<size_t>(i2)].pt);
+  }
+}
+
 TwoViewResult reconstructTwoView(const std::vector<cv::Point2f>& q1, const std::vector<cv::Point2f>& q2,
                                  const Camera& cam, const TwoViewOptions& o) {
   TwoViewResult r;

@@ -14,6 +14,7 @@
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/Vocabulary.h"
 #include "orbis/tracking/TrackingParams.h"
+#include "orbis/tracking/TwoView.h"
 #include "orbis/tracking/Types.h"
 
 namespace orbis::tracking {
@@ -36,6 +37,10 @@ struct InitialisationResult {
   std::vector<long> created_points;              ///< monocular: the two-view points (for point culling)
   Initialisation record;
 };
+
+/** The two-view reconstruction settings of monocular initialisation (also the tracker's two-view
+ * fallback): parallax, triangulated points, RANSAC seed, nadir-plane preference. */
+TwoViewOptions twoViewOptions(const TrackingParams& p);
 
 class Initialiser {
  public:

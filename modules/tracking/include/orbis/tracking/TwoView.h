@@ -56,6 +56,10 @@ struct TwoViewResult {
 std::vector<std::pair<int, int>> matchForInitialisation(const Frame& f1, const Frame& f2, double radius_px,
                                                         double ratio = 0.9);
 
+/** The pixel positions of matched keypoint pairs (index in `k1`, index in `k2`), in pair order. */
+void pairPixels(const std::vector<cv::KeyPoint>& k1, const std::vector<cv::KeyPoint>& k2, const std::vector<std::pair<int, int>>& pairs,
+                std::vector<cv::Point2f>& p1, std::vector<cv::Point2f>& p2);
+
 /** Reconstructs the relative motion and the points from pixel correspondences (undistorted,
  * pinhole `cam`). */
 TwoViewResult reconstructTwoView(const std::vector<cv::Point2f>& p1, const std::vector<cv::Point2f>& p2,
