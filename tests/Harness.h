@@ -7,6 +7,10 @@
 #include <unistd.h>
 
 #include <array>
+#include <chrono>
+#include <csignal>
+#include <functional>
+#include <thread>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -90,6 +94,69 @@ inline nlohmann::json evalJson(const std::string& gt, const std::string& est, co
     return {};
   }
   return nlohmann::json::parse(e.output.substr(e.output.find('{')));
+}
+
+/** A command started in the background (its own process group, output to `log`), for tests that
+ * signal it mid-run. */
+struct Background {
+  pid_t pid = -1;
+  int status_ = 0;
+  bool reaped_ = false;
+  Background(const std::string& command, const std::string& log) {
+    pid = ::fork();
+    if (pid == 0) {
+      ::setpgid(0, 0);
+      const std::string c = "exec " + command + " > " + quote(log) + " 2>&1";
+      ::execl("/bin/sh", "sh", "-c", c.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+  }
+  /** Waits until `ready()` holds (polling every 50 ms) or `timeout_s` passes; false on timeout or
+   * when the process ended first. */
+  bool waitFor(const std::function<bool()>& ready, double timeout_s) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    while (std::chrono::steady_clock::now() < end) {
+      if (ready()) return true;
+      if (::waitpid(pid, &status_, WNOHANG) == pid) {
+        pid = -1;
+        reaped_ = true;
+        return ready();
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return false;
+  }
+  void signal(int sig) {
+    if (pid > 0) ::kill(pid, sig);
+  }
+  /** The exit code, or 128 + the signal that ended it (as a shell reports it). */
+  int wait() {
+    if (pid > 0) {
+      ::waitpid(pid, &status_, 0);
+      pid = -1;
+      reaped_ = true;
+    }
+    if (!reaped_) return -1;
+    const int status = status_;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : WIFSIGNALED(status) ? 128 + WTERMSIG(status) : -1;
+  }
+  Background(const Background&) = delete;
+  Background& operator=(const Background&) = delete;
+  ~Background() {
+    if (pid > 0) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+/** Lines in a file (0 when it is absent). */
+inline size_t lineCount(const std::string& path) {
+  std::ifstream in(path);
+  size_t n = 0;
+  std::string line;
+  while (std::getline(in, line)) ++n;
+  return n;
 }
 
 inline bool haveRawlogEdit() { return run("command -v rawlog-edit").rc == 0; }

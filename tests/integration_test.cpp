@@ -1,9 +1,12 @@
 // The orbis program end to end on the bundled sample log and on files made here.
+#include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CObservationStereoImages.h>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
 
 #include "Harness.h"
+#include "orbis/io/Rawlog.h"
 #include "orbis/io/Trajectory.h"
 
 using namespace orbis;
@@ -259,19 +262,34 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   EXPECT_TRUE(nlohmann::json::parse(std::ifstream(d / "out3/summary.json"))["concurrent_mapping"].get<bool>());
 }
 
-TEST(Cli, RunKeepsFramesTrackedBeforeAMissingImage) {
+TEST(Cli, AMissingImageCostsItsFrameAndAMissingFolderIsNamed) {
   test::TempDir d("run_missing");
   ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=2 --set sim_imu.enabled=false --set sim_gps.enabled=false")
+                      d / "car.rawlog --set sim.duration_s=2 --set sim_gps.enabled=false")
                 .rc,
             0);
   fs::remove(d.path / "car_Images" / "000012_left.png");
+  // The default: the frame is skipped with a warning that starts with the file, the run goes on.
   const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out");
-  EXPECT_EQ(r.rc, 1) << r.output;
-  EXPECT_NE(r.output.find("000012_left.png"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("results for the 12 frames before it were written"), std::string::npos) << r.output;
-  EXPECT_EQ(io::readTum(d / "out/trajectory_tum.txt").size(), 12u);
-  EXPECT_TRUE(fs::exists(d.path / "out/summary.json"));
+  EXPECT_EQ(r.rc, 0) << r.output;
+  const auto line = r.output.substr(r.output.find("orbis: warning: "));
+  EXPECT_EQ(line.find((d.path / "car_Images" / "000012_left.png").string() + ": image file missing"), 16u) << r.output;
+  const auto traj = io::readTum(d / "out/trajectory_tum.txt");
+  EXPECT_EQ(traj.size(), 20u);  // 21 frames, one skipped
+  const auto s = nlohmann::json::parse(std::ifstream(d / "out/summary.json"));
+  EXPECT_EQ(s["frames_skipped_missing_image"]["count"], 1);
+  EXPECT_EQ(s["frames"], 20);
+  // [run] missing_images = stop: the run ends there, with the results of the frames before it.
+  const auto stop = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "stop", "--set run.missing_images=stop");
+  EXPECT_EQ(stop.rc, 1) << stop.output;
+  EXPECT_NE(stop.output.find("000012_left.png: image file missing"), std::string::npos) << stop.output;
+  EXPECT_NE(stop.output.find("results for the 12 frames before it were written"), std::string::npos) << stop.output;
+  EXPECT_EQ(io::readTum(d / "stop/trajectory_tum.txt").size(), 12u);
+  // No image folder at all: one error naming the folder, not the first image.
+  fs::rename(d.path / "car_Images", d.path / "elsewhere");
+  const auto none = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "none");
+  EXPECT_EQ(none.rc, 1) << none.output;
+  EXPECT_NE(none.output.find("the folder of the log's external images does not exist"), std::string::npos) << none.output;
 }
 
 TEST(Cli, RunRejectsLogsWithoutStereo) {
@@ -502,4 +520,160 @@ TEST(Cli, PhotoSurveyIsTrackedPhotoToPhoto) {
               j["gt_poses"].get<int>(), j["ape"]["translation_m"]["rmse"].get<double>());
   EXPECT_GE(j["matched_poses"].get<int>(), 24);
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 8.0);
+}
+
+namespace {
+nlohmann::json readSummary(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return {};
+  return nlohmann::json::parse(in, nullptr, false);
+}
+}  // namespace
+
+TEST(Cli, StopSignalsWriteTheOutputsAndAKillKeepsTheFramesSoFar) {
+  test::TempDir d("signals");
+  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                      d / "car.rawlog --set sim.duration_s=12")
+                .rc,
+            0);
+  const std::string cmd = test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " +
+                          d / "car.rawlog --threads 0 -o ";
+  auto rowsAtLeast = [&](const std::string& out, size_t n) { return [&d, out, n] { return test::lineCount(d / (out + "/frames.csv")) > n; }; };
+  // SIGTERM (a scheduler's or systemd's stop) as Ctrl-C: every output, status "interrupted".
+  {
+    test::Background run(cmd + d / "term", d / "term.log");
+    ASSERT_TRUE(run.waitFor(rowsAtLeast("term", 15), 120)) << "no frames were written as the run went";
+    run.signal(SIGTERM);
+    EXPECT_EQ(run.wait(), 143);
+    const auto s = readSummary(d / "term/summary.json");
+    ASSERT_FALSE(s.is_null());
+    EXPECT_EQ(s["status"], "interrupted");
+    EXPECT_TRUE(s["interrupted"].get<bool>());
+    const size_t frames = s["frames"].get<size_t>();
+    EXPECT_GE(frames, 15u);
+    EXPECT_LT(frames, 121u) << "the run did not stop";
+    EXPECT_EQ(test::lineCount(d / "term/frames.csv"), frames + 1);
+    EXPECT_EQ(io::readTum(d / "term/trajectory_tum.txt").size(), s["tracked_frames"].get<size_t>());
+  }
+  // SIGKILL (out of memory, a power cut): nothing can be finished, but every frame processed
+  // before it is in frames.csv and trajectory_tum.txt (poses as tracked), and summary.json says
+  // the run did not finish.
+  {
+    test::Background run(cmd + d / "kill", d / "kill.log");
+    ASSERT_TRUE(run.waitFor(rowsAtLeast("kill", 15), 120));
+    run.signal(SIGKILL);
+    EXPECT_EQ(run.wait(), 128 + SIGKILL);
+    const size_t rows = test::lineCount(d / "kill/frames.csv");
+    EXPECT_GE(rows, 16u);
+    const auto traj = io::readTum(d / "kill/trajectory_tum.txt");
+    EXPECT_GE(traj.size() + 2, rows - 1);  // every row tracked, one frame maybe between the two writes
+    const auto s = readSummary(d / "kill/summary.json");
+    ASSERT_FALSE(s.is_null());
+    EXPECT_EQ(s["status"], "running");
+    // Those poses are the real ones: within the ATE bound of the full run.
+    const auto j = test::evalJson(d / "car_gt_camera.tum", d / "kill/trajectory_tum.txt");
+    ASSERT_FALSE(j.is_null());
+    EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.5);
+  }
+}
+
+TEST(Cli, SimulateAndVocabTrainStopOnSignals) {
+  test::TempDir d("sim_signals");
+  {
+    test::Background sim(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                             d / "car.rawlog --set sim.duration_s=200",
+                         d / "sim.log");
+    auto images = [&] {
+      size_t n = 0;
+      std::error_code ec;
+      for (fs::directory_iterator it(d.path / "car_Images", ec), end; !ec && it != end; it.increment(ec)) ++n;
+      return n;
+    };
+    ASSERT_TRUE(sim.waitFor([&] { return images() >= 20; }, 120));
+    sim.signal(SIGHUP);
+    EXPECT_EQ(sim.wait(), 129);
+    std::ifstream log(d / "sim.log");
+    const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+    EXPECT_NE(text.find("interrupted"), std::string::npos) << text;
+    // A consistent shorter log: every frame in it has its ground truth.
+    const auto gt = io::readTum(d / "car_gt_camera.tum");
+    EXPECT_GE(gt.size(), 10u);
+    EXPECT_LT(gt.size(), 2000u);
+    const auto inspect = test::run(test::orbis() + " inspect --json " + d / "car.rawlog");
+    ASSERT_EQ(inspect.rc, 0) << inspect.output;
+    EXPECT_NE(inspect.output.find("\"count\": " + std::to_string(gt.size())), std::string::npos) << inspect.output.substr(0, 2000);
+  }
+  {
+    // Training on many images (the folder given 40 times): interrupted, no vocabulary file.
+    std::string inputs;
+    for (int i = 0; i < 40; ++i) inputs += " " + d / "car_Images";
+    test::Background voc(test::orbis() + " vocab train --every 1 -o " + d / "voc.bin" + inputs, d / "voc.log");
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    voc.signal(SIGINT);
+    EXPECT_EQ(voc.wait(), 130);
+    EXPECT_FALSE(fs::exists(d.path / "voc.bin"));
+  }
+}
+
+TEST(Cli, ASecondRunIntoAFolderLeavesNoneOfTheFirstRunsOutputs) {
+  test::TempDir d("rerun");
+  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                      d / "car.rawlog --set sim.duration_s=10")
+                .rc,
+            0);
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out").rc, 0);
+  ASSERT_TRUE(fs::exists(d.path / "out/trajectory_geo.csv"));
+  std::ofstream(d / "out/notes.txt") << "the user's own file\n";
+  // Without GPS assistance and without dense maps: no geo files, no map folder.
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out", "--set gnss.enabled=false --set mapping.enabled=false");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("outputs of an earlier run"), std::string::npos) << r.output;
+  for (const char* stale : {"trajectory_geo.csv", "keyframes_geo.csv", "trajectory.kml", "trajectory.geojson", "map/cloud.ply"})
+    EXPECT_FALSE(fs::exists(d.path / "out" / stale)) << stale;
+  EXPECT_TRUE(fs::exists(d.path / "out/notes.txt"));
+  EXPECT_EQ(readSummary(d / "out/summary.json")["status"], "complete");
+  // A run that fails before its first frame says so in summary.json.
+  const auto bad = test::run(test::orbis() + " run -i " + d / "nothing.rawlog -o " + d / "failed");
+  EXPECT_NE(bad.rc, 0);
+  const auto s = readSummary(d / "failed/summary.json");
+  ASSERT_FALSE(s.is_null()) << bad.output;
+  EXPECT_EQ(s["status"], "failed");
+  EXPECT_NE(s["error"].get<std::string>().find("nothing.rawlog"), std::string::npos) << s.dump();
+}
+
+TEST(Cli, FramesOutOfTimeOrderAndNonFiniteImuSamplesAreSkippedAndCounted) {
+  test::TempDir d("time_order");
+  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                      d / "car.rawlog --set sim.duration_s=3")
+                .rc,
+            0);
+  // A copy of the log in which the 10th frame's camera clock jumps back 0.5 s and one IMU sample
+  // reads NaN (the images are shared through a link to the folder).
+  fs::create_directories(d.path / "b");
+  fs::create_directory_symlink(d.path / "car_Images", d.path / "b" / "car_Images");
+  {
+    io::RawlogReader in(d / "car.rawlog");
+    io::RawlogWriter out(d / "b/car.rawlog");
+    io::RawlogItem item;
+    int frames = 0, imu = 0;
+    while (in.next(item)) {
+      if (!item.observation) continue;
+      auto& o = *item.observation;
+      if (dynamic_cast<mrpt::obs::CObservationStereoImages*>(&o) && ++frames == 10) o.timestamp -= std::chrono::milliseconds(500);
+      if (auto* s = dynamic_cast<mrpt::obs::CObservationIMU*>(&o); s && ++imu == 40) s->set(mrpt::obs::IMU_WX, std::nan(""));
+      out.write(o);
+    }
+  }
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "b/car.rawlog", d / "out");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("is not after the previous frame's"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("non-finite reading"), std::string::npos) << r.output;
+  const auto s = nlohmann::json::parse(std::ifstream(d / "out/summary.json"));
+  EXPECT_EQ(s["frames_skipped_time_order"]["count"], 1);
+  EXPECT_EQ(s["imu"]["samples_not_finite"], 1);
+  EXPECT_EQ(s["frames"], 30);
+  // The trajectory is in time order: orbis eval takes it.
+  const auto j = test::evalJson(d / "car_gt_camera.tum", d / "out/trajectory_tum.txt");
+  ASSERT_FALSE(j.is_null());
+  EXPECT_EQ(j["matched_poses"], 30);
 }

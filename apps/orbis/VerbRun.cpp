@@ -4,12 +4,12 @@
 
 #include <algorithm>
 #include <atomic>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 
 #include "AppConfig.h"
+#include "Interrupt.h"
 #include "Verbs.h"
 #include "orbis/core/Error.h"
 #include "orbis/pipeline/MapFile.h"
@@ -17,18 +17,15 @@
 
 namespace orbis::app {
 namespace {
-std::atomic<bool> g_stop{false};
-extern "C" void onInterrupt(int) { g_stop = true; }
-
-/** The part `run` and `localize` share: the effective config next to the outputs, Ctrl-C as a
- * clean stop, a progress line on a terminal ("<doing>: done / total frames"). */
+/** The part `run` and `localize` share: the effective config next to the outputs, Ctrl-C, SIGTERM
+ * and SIGHUP as a clean stop, a progress line on a terminal ("<doing>: done / total frames"). */
 pipeline::RunSummary runWithProgress(const AppConfig& cfg, const pipeline::RunConfig& rc, const std::string& input,
                                      const std::string& output, int threads, const pipeline::RunOptions& options, const char* doing) {
   std::filesystem::create_directories(output);
   cfg.writeEffective((std::filesystem::path(output) / "config_effective.ini").string());
-  std::signal(SIGINT, onInterrupt);
+  installStopHandlers();
   const bool tty = ::isatty(STDERR_FILENO);
-  const auto s = pipeline::run(rc, input, output, &g_stop, [&](size_t done, size_t total) {
+  const auto s = pipeline::run(rc, input, output, &stopFlag(), [&](size_t done, size_t total) {
     if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\r%s: %zu / %zu frames", doing, done, total);
   }, threads, {}, options);
   if (tty) std::fprintf(stderr, "\n");
@@ -65,7 +62,7 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
     std::printf("results in %s/: trajectory_tum.txt keyframes_tum.txt trajectory_kitti.txt frames.csv map_points.csv summary.json config_effective.ini\n",
                 o->output.c_str());
     if (!o->save_map.empty()) std::printf("map saved to %s\n", o->save_map.c_str());
-    return g_stop ? 130 : 0;
+    return stopExitCode();
   };
 }
 
@@ -99,7 +96,7 @@ Runner addLocalizeVerb(CLI::App& app, CommonOptions& common) {
     }
     std::printf("results in %s/: trajectory_tum.txt trajectory_kitti.txt localization.csv frames.csv summary.json config_effective.ini\n",
                 o->output.c_str());
-    return g_stop ? 130 : 0;
+    return stopExitCode();
   };
 }
 

@@ -7,6 +7,7 @@
 #include <iostream>
 
 #include "AppConfig.h"
+#include "Interrupt.h"
 #include "Verbs.h"
 #include "orbis/sim/Simulator.h"
 
@@ -30,9 +31,13 @@ Runner addSimulateVerb(CLI::App& app, CommonOptions& common) {
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     const bool tty = ::isatty(STDERR_FILENO);
     const auto start = std::chrono::steady_clock::now();
-    const auto result = sim::simulate(config, o->output, [&](double f) {
-      if (tty) std::fprintf(stderr, "\rsimulating %s: %3.0f%%", config.sim.scenario.c_str(), 100 * f);
-    });
+    installStopHandlers();
+    const auto result = sim::simulate(
+        config, o->output,
+        [&](double f) {
+          if (tty) std::fprintf(stderr, "\rsimulating %s: %3.0f%%", config.sim.scenario.c_str(), 100 * f);
+        },
+        &stopFlag());
     if (tty) std::fprintf(stderr, "\n");
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const std::string effective = (out.parent_path() / (out.stem().string() + ".config_effective.ini")).string();
@@ -43,6 +48,11 @@ Runner addSimulateVerb(CLI::App& app, CommonOptions& common) {
                 result.imu_samples, result.gps_fixes, result.lidar_scans);
     for (const auto& f : result.files) std::printf("  %s\n", f.c_str());
     std::printf("  effective config -> %s\n", effective.c_str());
+    if (result.interrupted) {
+      std::fprintf(stderr, "orbis simulate: interrupted: the log ends at %.1f s (every file above is complete up to there)\n",
+                   result.duration_s);
+      return stopExitCode();
+    }
     return 0;
   };
 }

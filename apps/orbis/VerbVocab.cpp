@@ -11,6 +11,7 @@
 #include <iostream>
 
 #include "AppConfig.h"
+#include "Interrupt.h"
 #include "Verbs.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/Strings.h"
@@ -41,6 +42,10 @@ Runner addVocabVerb(CLI::App& app, CommonOptions& common) {
     const auto orb_params = cfg.get<features::OrbParams>();
     const auto voc_params = cfg.get<features::VocabularyParams>();
     features::OrbExtractor orb(orb_params);
+    installStopHandlers();
+    auto checkStop = [] {
+      if (stopRequested()) throw core::Interrupted("interrupted while reading the images: no vocabulary written");
+    };
     std::vector<cv::Mat> descriptors;
     size_t images = 0;
     auto use = [&](const cv::Mat& img) {
@@ -59,6 +64,7 @@ Runner addVocabVerb(CLI::App& app, CommonOptions& common) {
         }
         std::sort(files.begin(), files.end());
         for (const auto& f : files) {
+          checkStop();
           const cv::Mat img = cv::imread(f.string(), cv::IMREAD_GRAYSCALE);
           if (img.empty()) throw core::InputError(f.string() + ": cannot read image");
           use(img);
@@ -67,6 +73,7 @@ Runner addVocabVerb(CLI::App& app, CommonOptions& common) {
         io::RawlogReader reader(in);
         io::RawlogItem item;
         while (reader.next(item)) {
+          checkStop();
           const mrpt::img::CImage* img = nullptr;
           if (auto st = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(item.observation)) img = &st->imageLeft;
           if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation)) img = &im->image;
@@ -81,7 +88,7 @@ Runner addVocabVerb(CLI::App& app, CommonOptions& common) {
     for (const auto& d : descriptors) n += static_cast<size_t>(d.rows);
     std::fprintf(stderr, "vocab train: %zu images, %zu descriptors, k=%d, depth=%d...\n", descriptors.size(), n,
                  voc_params.branching, voc_params.depth);
-    const auto voc = features::Vocabulary::train(descriptors, voc_params);
+    const auto voc = features::Vocabulary::train(descriptors, voc_params, &stopFlag());
     const fs::path out(o->output);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     voc.save(o->output);

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 
+#include "Interrupt.h"
 #include "Verbs.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
@@ -65,6 +66,9 @@ int main(int argc, char** argv) {
   for (auto* sub : app.get_subcommands()) verb = sub->get_name();
   try {
     return runners.at(verb)();
+  } catch (const core::Interrupted& e) {
+    std::cerr << "orbis " << verb << ": " << e.what() << "\n";
+    return app::stopExitCode() > 0 ? app::stopExitCode() : 130;
   } catch (const core::ConfigError& e) {
     std::cerr << "orbis " << verb << ": config error: " << e.what() << "\n";
     return 2;

@@ -32,7 +32,8 @@ uint64_t next(uint64_t& s) { return core::splitMix64(s); }
 double uniform(uint64_t& s) { return core::splitMixUniform(s); }
 }  // namespace
 
-void Vocabulary::cluster(int node, const std::vector<const uint8_t*>& members, int level, uint64_t& rng, int iterations) {
+void Vocabulary::cluster(int node, const std::vector<const uint8_t*>& members, int level, uint64_t& rng, int iterations,
+                         const std::atomic<bool>* stop) {
   if (level >= depth_ || members.size() <= 1) return;
   const int k = std::min<int>(branching_, static_cast<int>(members.size()));
   // k-means++ seeding with Hamming distance.
@@ -63,6 +64,7 @@ void Vocabulary::cluster(int node, const std::vector<const uint8_t*>& members, i
   }
   std::vector<int> assign(members.size(), 0);
   for (int it = 0; it < iterations; ++it) {
+    if (stop && stop->load()) throw core::Interrupted("vocabulary training interrupted: no vocabulary written");
     bool changed = false;
     for (size_t i = 0; i < members.size(); ++i) {
       int best = 0, best_d = 257;
@@ -101,11 +103,11 @@ void Vocabulary::cluster(int node, const std::vector<const uint8_t*>& members, i
     nodes_.push_back(child);
     const int id = static_cast<int>(nodes_.size()) - 1;
     nodes_[static_cast<size_t>(node)].children.push_back(id);
-    cluster(id, groups[j], level + 1, rng, iterations);
+    cluster(id, groups[j], level + 1, rng, iterations, stop);
   }
 }
 
-Vocabulary Vocabulary::train(const std::vector<cv::Mat>& images, const VocabularyParams& p) {
+Vocabulary Vocabulary::train(const std::vector<cv::Mat>& images, const VocabularyParams& p, const std::atomic<bool>* stop) {
   p.validate();
   Vocabulary v;
   v.branching_ = p.branching;
@@ -121,7 +123,7 @@ Vocabulary Vocabulary::train(const std::vector<cv::Mat>& images, const Vocabular
       if (k % stride == 0) all.push_back(m.ptr<uint8_t>(r));
   v.nodes_.push_back(Node{});
   uint64_t rng = static_cast<uint64_t>(p.seed) * 0x9e3779b97f4a7c15ULL + 7;
-  v.cluster(0, all, 0, rng, p.kmeans_iterations);
+  v.cluster(0, all, 0, rng, p.kmeans_iterations, stop);
   for (size_t i = 0; i < v.nodes_.size(); ++i)
     if (v.nodes_[i].children.empty() && i != 0) {
       v.nodes_[i].word = static_cast<int>(v.word_nodes_.size());

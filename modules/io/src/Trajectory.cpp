@@ -199,17 +199,18 @@ std::ofstream openForWrite(const std::string& path) {
 }
 }  // namespace
 
+std::string tumLine(double time_s, const Eigen::Isometry3d& pose) {
+  const Eigen::Quaterniond q(pose.linear());
+  const Eigen::Vector3d t = pose.translation();
+  char buf[256];
+  std::snprintf(buf, sizeof(buf), "%.9f %.9g %.9g %.9g %.9g %.9g %.9g %.9g\n", time_s, t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w());
+  return buf;
+}
+
 void writeTum(const std::string& path, const Trajectory& trajectory) {
   auto out = openForWrite(path);
   out << "# timestamp tx ty tz qx qy qz qw\n";
-  char buf[256];
-  for (const auto& p : trajectory) {
-    const Eigen::Quaterniond q(p.pose.linear());
-    const Eigen::Vector3d t = p.pose.translation();
-    std::snprintf(buf, sizeof(buf), "%.9f %.9g %.9g %.9g %.9g %.9g %.9g %.9g\n", p.time_s, t.x(),
-                  t.y(), t.z(), q.x(), q.y(), q.z(), q.w());
-    out << buf;
-  }
+  for (const auto& p : trajectory) out << tumLine(p.time_s, p.pose);
 }
 
 void writeKitti(const std::string& path, const Trajectory& trajectory) {

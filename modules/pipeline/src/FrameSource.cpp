@@ -8,7 +8,12 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
 #include "orbis/core/Error.h"
+#include "orbis/core/Log.h"
 #include "orbis/io/PoseConversions.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Time.h"
@@ -100,7 +105,32 @@ Rectification calibrateMono(const mrpt::obs::CObservationImage& obs, const std::
   return r;
 }
 
-cv::Mat grey(const mrpt::img::CImage& img, const std::string& where) {
+/** An image file of the log that is not there; `folder`: not even its folder. */
+struct MissingImage : core::InputError {
+  MissingImage(const std::string& what, bool whole_folder) : core::InputError(what), folder(whole_folder) {}
+  bool folder;
+};
+
+/** Before MRPT tries to load an external image: its file must exist, and the error starts with
+ * the path. `images_dir`: the log's `<stem>_Images` folder; `loaded_before`: an external image of
+ * the log was found before (then a missing file is that file's problem, not the folder's). */
+void checkExternalImage(const mrpt::img::CImage& img, const std::string& where, const std::string& images_dir, bool loaded_before) {
+  if (!img.isExternallyStored()) return;
+  const std::filesystem::path file = img.getExternalStorageFileAbsolutePath();
+  std::error_code ec;
+  if (std::filesystem::exists(file, ec)) return;
+  const std::filesystem::path dir = file.parent_path();
+  if (!loaded_before && (!std::filesystem::is_directory(images_dir, ec) || !std::filesystem::is_directory(dir, ec)))
+    throw MissingImage((std::filesystem::is_directory(images_dir, ec) ? dir.string() : images_dir) +
+                           ": the folder of the log's external images does not exist (" + where + " refers to " +
+                           img.getExternalStorageFile() + "; Orbis looks in <log name>_Images/ beside the log, else in the log's own folder)",
+                       true);
+  throw MissingImage(file.string() + ": image file missing (" + where + ")", false);
+}
+
+cv::Mat grey(const mrpt::img::CImage& img, const std::string& where, const std::string& images_dir, bool& loaded_before) {
+  checkExternalImage(img, where, images_dir, loaded_before);
+  if (img.isExternallyStored()) loaded_before = true;
   cv::Mat m;
   try {
     m = img.asCvMat<cv::Mat>(mrpt::img::SHALLOW_COPY);
@@ -126,6 +156,16 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
   auto obs = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(observation);
   auto mono_obs = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(observation);
   PreparedFrame p;
+  // The images first: a frame skipped for a missing image does not count as the first one.
+  const std::string images_dir = io::defaultImagesDir(rawlog_);
+  cv::Mat left = grey(mono ? mono_obs->image : obs->imageLeft, where, images_dir, external_found_), right;
+  if (mono) {
+    mono_obs->image.unload();
+  } else {
+    right = grey(obs->imageRight, where, images_dir, external_found_);
+    obs->imageLeft.unload();
+    obs->imageRight.unload();
+  }
   if (!calibrated_) {
     rect_ = mono ? calibrateMono(*mono_obs, where) : calibrate(*obs, where);
     rect_.T_vehicle_left = mono ? io::toEigen(mono_obs->cameraPose) : io::toEigen(mrpt::poses::CPose3D(obs->cameraPose));
@@ -133,14 +173,6 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
     p.first = true;
   }
   const Rectification& r = rect_;
-  cv::Mat left = grey(mono ? mono_obs->image : obs->imageLeft, where), right;
-  if (mono) {
-    mono_obs->image.unload();
-  } else {
-    right = grey(obs->imageRight, where);
-    obs->imageLeft.unload();
-    obs->imageRight.unload();
-  }
   if (left.cols != r.camera.width || left.rows != r.camera.height)
     throw core::InputError(where + ": image size " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
                            " differs from the calibration's " + std::to_string(r.camera.width) + "x" +
@@ -205,8 +237,32 @@ void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
     ++index;
     if (index < options_.skip_frames) continue;
     if (options_.max_frames > 0 && produced >= options_.max_frames) return;
-    PreparedFrame p = prepare(o, index, rawlog_ + ": object #" + std::to_string(item.object_index));
+    const double t = io::toUnixSeconds(o->timestamp);
+    if (!std::isfinite(t) || t <= last_frame_time_s_) {
+      // A camera clock that jumped back (or repeats): such a frame cannot be put in time order
+      // with the others (a trajectory must have increasing times), so it is left out.
+      char times[128];
+      std::snprintf(times, sizeof(times), " time %.6f s is not after the previous frame's (%.6f s)", t, last_frame_time_s_);
+      const std::string what = rawlog_ + ": object #" + std::to_string(item.object_index) + ": frame " + std::to_string(index) + times;
+      if (skipped_time_order_.size() < 5) core::logWarn(what + ": frame skipped" + (skipped_time_order_.size() == 4 ? " (further ones are counted in summary.json)" : ""));
+      skipped_time_order_.push_back(what);
+      continue;
+    }
+    PreparedFrame p;
+    try {
+      p = prepare(o, index, rawlog_ + ": object #" + std::to_string(item.object_index));
+    } catch (const MissingImage& e) {
+      // One lost image file costs its frame, not the run (the tracker sees a gap in time); a
+      // missing folder, or [run] missing_images = stop, ends it.
+      if (e.folder || !options_.skip_missing_images) throw;
+      skipped_images_.push_back(e.what());
+      if (skipped_images_.size() <= 5)
+        core::logWarn(std::string(e.what()) + ": frame " + std::to_string(index) + " skipped" +
+                      (skipped_images_.size() == 5 ? " (further ones are counted in summary.json)" : ""));
+      continue;
+    }
     ++produced;
+    last_frame_time_s_ = t;
     if (!h.frame(std::move(p))) return;
   }
 }

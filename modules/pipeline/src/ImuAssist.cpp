@@ -2,6 +2,8 @@
 
 #include "orbis/core/Log.h"
 
+#include <cmath>
+
 namespace orbis::pipeline {
 
 ImuAssist::ImuAssist(const inertial::ImuParams& params, const Rectification& rect, bool has_imu)
@@ -11,6 +13,21 @@ ImuAssist::ImuAssist(const inertial::ImuParams& params, const Rectification& rec
 }
 
 void ImuAssist::addImu(const inertial::ImuSample& s) {
+  ++samples_;
+  const bool finite = std::isfinite(s.time_s) && (!s.has_accel || s.accel_m_s2.allFinite()) && (!s.has_gyro || s.gyro_rad_s.allFinite());
+  if (!finite) {
+    if (samples_not_finite_++ == 0)
+      core::logWarn("IMU sample at " + std::to_string(s.time_s) + " s has a non-finite reading: dropped (such samples are counted "
+                    "in summary.json imu.samples_not_finite)");
+    return;
+  }
+  if (s.time_s <= last_sample_s_) {
+    if (samples_out_of_order_++ == 0)
+      core::logWarn("IMU sample at " + std::to_string(s.time_s) + " s is not after the one before (" + std::to_string(last_sample_s_) +
+                    " s): dropped (counted in summary.json imu.samples_out_of_order)");
+    return;
+  }
+  last_sample_s_ = s.time_s;
   if (!active_) return;
   gyro_.add(s);
   if (!params_.gravity_priors || !s.has_accel || !s.has_gyro || !s.accel_m_s2.allFinite() || !s.gyro_rad_s.allFinite()) return;
@@ -112,6 +129,9 @@ void ImuAssist::tryGravity(std::deque<Recent>& q, int map, map::ConstraintSink& 
 nlohmann::json ImuAssist::json() const {
   return {{"enabled", params_.enabled},
           {"active", active_},
+          {"samples", samples_},
+          {"samples_not_finite", samples_not_finite_},
+          {"samples_out_of_order", samples_out_of_order_},
           {"gyro_samples", gyro_.added()},
           {"frames_with_gyro_rotation", frames_with_rotation_},
           {"keyframes", frames_},

@@ -62,6 +62,8 @@ class ImuAssist {
   size_t frames_with_rotation_ = 0, keyframes_with_gravity_ = 0, keyframes_accelerating_ = 0, keyframes_without_imu_ = 0;
   size_t keyframes_turning_ = 0, keyframes_off_one_g_ = 0;
   size_t frames_synchronised_ = 0, frames_ = 0;
+  size_t samples_ = 0, samples_not_finite_ = 0, samples_out_of_order_ = 0;  ///< every sample of the log's IMU
+  double last_sample_s_ = -1e300;
 };
 
 }  // namespace orbis::pipeline

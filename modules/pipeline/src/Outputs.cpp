@@ -210,6 +210,79 @@ nlohmann::json writeLocalization(const std::string& dir, const std::vector<Frame
 
 }  // namespace
 
+const std::vector<std::string>& runOutputNames() {
+  static const std::vector<std::string> names = {
+      "trajectory_tum.txt", "keyframes_tum.txt", "trajectory_kitti.txt", "frames.csv", "map_points.csv", "summary.json",
+      "trajectory_geo.csv", "keyframes_geo.csv", "trajectory.kml", "trajectory.geojson", "pose_graph.g2o", "localization.csv",
+      "map/cloud.ply", "map/octomap.bt", "map/grid.pgm", "map/grid.yaml", "map/grid.gridmap"};
+  return names;
+}
+
+std::vector<std::string> removeEarlierOutputs(const std::string& out_dir) {
+  std::vector<std::string> removed;
+  for (const auto& name : runOutputNames()) {
+    std::error_code ec;
+    if (fs::remove(fs::path(out_dir) / name, ec)) removed.push_back(name);
+    else if (ec && ec != std::errc::no_such_file_or_directory)
+      throw core::InputError((fs::path(out_dir) / name).string() + ": cannot remove the earlier run's output: " + ec.message());
+  }
+  std::error_code ec;
+  if (fs::is_directory(fs::path(out_dir) / "map", ec) && fs::is_empty(fs::path(out_dir) / "map", ec)) fs::remove(fs::path(out_dir) / "map", ec);
+  return removed;
+}
+
+void writeStatusSummary(const std::string& out_dir, const std::string& status, const std::string& rawlog, const std::string& error) {
+  nlohmann::json j = {{"status", status}, {"rawlog", rawlog}};
+  if (status == "running")
+    j["note"] = "the run has not finished: frames.csv and trajectory_tum.txt hold the frames processed so far (poses as tracked, "
+                "before later corrections); the other outputs are written at the end";
+  if (!error.empty()) j["error"] = error;
+  const fs::path path = fs::path(out_dir) / "summary.json", tmp = fs::path(out_dir) / "summary.json.tmp";
+  {
+    std::ofstream out(tmp);
+    out << j.dump(2) << "\n";
+    if (!out) throw core::InputError(tmp.string() + ": cannot write");
+  }
+  fs::rename(tmp, path);
+}
+
+std::string frameCsvHeader() {
+  return "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
+         "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"
+         "ms_triangulation,ms_fuse,ms_bundle_adjustment,ms_keyframe_culling,ms_relocalisation,ms_total,ms_dense_maps,"
+         "close_matches\n";
+}
+
+std::string frameCsvRow(const FrameRecord& r) {
+  char line[512];
+  std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%zu\n", r.index,
+                r.time_s, tracking::toString(r.result.state).c_str(), r.result.map_index, r.features, r.stereo,
+                r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0,
+                r.result.mapping.triangulated, r.result.mapping.fused, r.result.mapping.culled_keyframes, r.ms_extract,
+                r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping,
+                r.result.mapping.ms_triangulation, r.result.mapping.ms_fuse, r.result.mapping.ms_bundle_adjustment,
+                r.result.mapping.ms_keyframe_culling, r.result.ms_relocalisation,
+                r.ms_total, r.ms_dense_maps, r.close_stereo);
+  return line;
+}
+
+LiveOutputs::LiveOutputs(const std::string& out_dir)
+    : frames_(fs::path(out_dir) / "frames.csv"), trajectory_(fs::path(out_dir) / "trajectory_tum.txt") {
+  if (!frames_ || !trajectory_) throw core::InputError(out_dir + ": cannot write frames.csv / trajectory_tum.txt");
+  frames_ << frameCsvHeader() << std::flush;
+  trajectory_ << "# timestamp tx ty tz qx qy qz qw (as tracked: the run has not finished)\n" << std::flush;
+}
+
+void LiveOutputs::add(const FrameRecord& r, const Eigen::Isometry3d& T_rect_left) {
+  frames_ << frameCsvRow(r) << std::flush;
+  if (r.result.has_pose) trajectory_ << io::tumLine(r.time_s, r.result.T_wc * T_rect_left) << std::flush;
+}
+
+void LiveOutputs::close() {
+  frames_.close();
+  trajectory_.close();
+}
+
 RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>& records, SlamSystem* system) {
   const std::string& out_dir = ctx.out_dir;
   const std::string& rawlog = ctx.rawlog;
@@ -295,22 +368,10 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
     gnss_json["frames_geo_referenced"] = geo_frames;
   }
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
-  csv << "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
-         "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"
-         "ms_triangulation,ms_fuse,ms_bundle_adjustment,ms_keyframe_culling,ms_relocalisation,ms_total,ms_dense_maps,"
-         "close_matches\n";
+  csv << frameCsvHeader();
   std::vector<double> totals, tracking_ms;
   for (const auto& r : records) {
-    char line[512];
-    std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%zu\n", r.index,
-                  r.time_s, tracking::toString(r.result.state).c_str(), r.result.map_index, r.features, r.stereo,
-                  r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0,
-                  r.result.mapping.triangulated, r.result.mapping.fused, r.result.mapping.culled_keyframes, r.ms_extract,
-                  r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping,
-                  r.result.mapping.ms_triangulation, r.result.mapping.ms_fuse, r.result.mapping.ms_bundle_adjustment,
-                  r.result.mapping.ms_keyframe_culling, r.result.ms_relocalisation,
-                  r.ms_total, r.ms_dense_maps, r.close_stereo);
-    csv << line;
+    csv << frameCsvRow(r);
     totals.push_back(r.ms_total);
     tracking_ms.push_back(r.ms_total - r.result.ms_mapping - r.ms_dense_maps);
   }
@@ -472,7 +533,14 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
             {"threads", threads},
             {"concurrent_mapping", threads >= 2},
             {"frames_per_second", wall > 0 ? s.frames / wall : 0},
+            {"status", !error.empty() ? "stopped by an input error" : ctx.interrupted ? "interrupted" : "complete"},
             {"interrupted", ctx.interrupted},
+            {"frames_skipped_missing_image",
+             {{"count", ctx.skipped_images.size()},
+              {"first", ctx.skipped_images.empty() ? nlohmann::json() : nlohmann::json(ctx.skipped_images.front())}}},
+            {"frames_skipped_time_order",
+             {{"count", ctx.skipped_time_order.size()},
+              {"first", ctx.skipped_time_order.empty() ? nlohmann::json() : nlohmann::json(ctx.skipped_time_order.front())}}},
             {"localization", localization_json.is_null() ? nlohmann::json{{"enabled", false}} : localization_json},
             {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};
   std::ofstream(fs::path(out_dir) / "summary.json") << s.json.dump(2) << "\n";

@@ -38,6 +38,10 @@ void RunParams::describe(core::ParamTable& t) {
   t.add("max_frames", max_frames, "stop after this many stereo frames (0 = all)").min(0);
   t.add("skip_frames", skip_frames, "skip this many stereo frames at the start").min(0);
   t.add("vocabulary_file", vocabulary_file, "bag-of-words vocabulary (empty: the shipped one; none: brute-force matching, no triangulation)");
+  t.add("missing_images", missing_images,
+        "a stereo or camera frame whose image file is missing: skip (a warning, the frame is left out and counted in "
+        "summary.json) or stop (the run ends there, with the results of the frames before it)")
+      .oneOf({"skip", "stop"});
 }
 
 RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipped_vocabulary) {
@@ -64,9 +68,11 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
   return c;
 }
 
-RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
-               const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach,
-               const RunOptions& options) {
+namespace {
+
+RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
+                  const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach,
+                  const RunOptions& options, bool& outputs_written) {
   const MapFile* saved = options.localize_on;
   if (saved && !options.save_map.empty()) throw core::ConfigError("--save-map: a localisation run adds nothing to the map it localises on");
   // The label scan: sensor roles and the frame count for progress (no data is kept).
@@ -102,6 +108,7 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   so.imu_label = roles.labelFor("imu");
   so.skip_frames = cfg.run.skip_frames;
   so.max_frames = cfg.run.max_frames;
+  so.skip_missing_images = cfg.run.missing_images == "skip";
   size_t total = 0;
   for (const auto& l : labels)
     if (l.label == so.camera_label) total = l.count;
@@ -122,7 +129,7 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   }
   features::OrbExtractor orb(cfg.orb);
   features::StereoMatcher stereo(cfg.stereo, orb);
-  fs::create_directories(out_dir);
+  LiveOutputs live(out_dir);
   std::unique_ptr<SlamSystem> system;
   std::vector<FrameRecord> records;
   std::string error;
@@ -138,8 +145,17 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
     std::string error;   ///< the producer's InputError, reported after the frames before it
   };
   std::atomic<bool> cancel{false};
+  std::vector<std::string> skipped_images, skipped_time_order;  // written by the producer, read after it ended
   auto produce = [&](const std::function<bool(Item&&)>& emit) {
     FrameSource source(rawlog, so, orb, stereo);
+    struct KeepSkipped {  // on every way out of the producer
+      const FrameSource& source;
+      std::vector<std::string>&images, &time_order;
+      ~KeepSkipped() {
+        images = source.skippedImages();
+        time_order = source.skippedTimeOrder();
+      }
+    } keep{source, skipped_images, skipped_time_order};
     // Without GPS assistance nothing needs the fixes after a frame: hold frames only for the
     // log's disorder (IMU samples up to the frame), not for the GPS lookahead (memory: frames
     // carry their images).
@@ -196,6 +212,11 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
                                             saved ? (cfg.localization.map >= 0 ? cfg.localization.map : saved->currentMap()) : -1);
     }
     records.push_back(system->process(std::move(it.frame)));
+    {
+      Eigen::Isometry3d T_rect_left = Eigen::Isometry3d::Identity();
+      T_rect_left.linear() = system->rectification().R_rect_left;
+      live.add(records.back(), T_rect_left);
+    }
     if (progress) progress(records.size(), total);
     return !(stop && stop->load());
   };
@@ -243,7 +264,17 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   ctx.threads = threads;
   ctx.interrupted = stop && stop->load();
   ctx.error = error;
+  ctx.skipped_images = skipped_images;
+  ctx.skipped_time_order = skipped_time_order;
+  if (!skipped_time_order.empty())
+    core::logWarn(rawlog + ": " + std::to_string(skipped_time_order.size()) + " frames skipped for time stamps out of order (first: " +
+                  skipped_time_order.front() + ")");
+  if (!skipped_images.empty())
+    core::logWarn(rawlog + ": " + std::to_string(skipped_images.size()) + " frames skipped for missing image files (first: " +
+                  skipped_images.front() + ")");
+  live.close();
   RunSummary s = writeOutputs(ctx, records, system.get());
+  outputs_written = true;
   if (!options.save_map.empty()) {
     if (!system) throw core::InputError(rawlog + ": no frame was read: no map to save in " + options.save_map);
     MapFileSource src;
@@ -264,6 +295,33 @@ RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::strin
   if (!error.empty())
     throw core::InputError(error + " (results for the " + std::to_string(records.size()) + " frames before it were written)");
   return s;
+}
+
+}  // namespace
+
+RunSummary run(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
+               const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach,
+               const RunOptions& options) {
+  fs::create_directories(out_dir);
+  const auto removed = removeEarlierOutputs(out_dir);
+  if (!removed.empty())
+    core::logWarn(out_dir + ": removed " + std::to_string(removed.size()) + " outputs of an earlier run (" + removed.front() +
+                  (removed.size() > 1 ? ", ..." : "") + ")");
+  writeStatusSummary(out_dir, "running", rawlog);
+  bool outputs_written = false;
+  try {
+    return runLog(cfg, rawlog, out_dir, stop, progress, threads, attach, options, outputs_written);
+  } catch (const std::exception& e) {
+    // An error before the outputs (an unreadable log, no camera, a bad vocabulary): the folder
+    // says so rather than holding only the effective config.
+    if (!outputs_written) {
+      try {
+        writeStatusSummary(out_dir, "failed", rawlog, e.what());
+      } catch (const std::exception&) {  // the first error is the one to report
+      }
+    }
+    throw;
+  }
 }
 
 }  // namespace orbis::pipeline

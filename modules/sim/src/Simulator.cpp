@@ -366,7 +366,8 @@ std::vector<double> captureTimes(const SimCameraParams& cam, const Route& route,
 }
 }  // namespace
 
-SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std::function<void(double)>& progress) {
+SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std::function<void(double)>& progress,
+                   const std::atomic<bool>* stop) {
   const uint64_t seed = static_cast<uint64_t>(c.sim.seed);
   const AttitudeNoise attitude(c.route, seed);
   if (attitude.active() && c.imu.enabled)
@@ -445,6 +446,12 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
     const double tl = lidar ? lidar_k * lidar_dt : 1e300;
     const double t = std::min({tc, ti, tg, tl});
     if (t > duration + 1e-9) break;
+    if (stop && stop->load()) {
+      result.interrupted = true;
+      result.duration_s = t;
+      result.route_length_m = route.at(t).s;
+      break;
+    }
     const KinematicState k = stateAt(t);
     if (ti <= t) {
       const auto s = imu.sample(t, k, imu_k == 0 ? 0.0 : imu_dt);
@@ -557,6 +564,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
   }
   result.files = {stem + "_gt_camera.tum", stem + "_gt_body.tum", stem + "_gps_truth.csv", stem + "_origin.txt"};
   writeGrid(world, stem, result.files);
+  if (result.interrupted) return result;  // the street images of the whole route are not wanted then
   if (c.street.enabled) writeStreetImages(c, world, route, duration, cam, stem, result.files);
   if (progress) progress(1.0);
   return result;

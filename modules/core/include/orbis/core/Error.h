@@ -27,6 +27,13 @@ class InputError : public Error {
   using Error::Error;
 };
 
+/** The user asked the work to stop (Ctrl-C, SIGTERM, SIGHUP) where it cannot end early with a
+ * partial result; the application exits with 128 + the signal's number. */
+class Interrupted : public Error {
+ public:
+  using Error::Error;
+};
+
 /** Formats "file:line: message" (line omitted when <= 0, file omitted when empty). */
 std::string where(const std::string& file, int line);
 

@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -37,7 +38,9 @@ using FeatureVector = std::map<int, std::vector<int>>;   ///< node id -> feature
 class Vocabulary {
  public:
   /** `images`: one descriptor matrix (N x 32, CV_8U) per training image. */
-  static Vocabulary train(const std::vector<cv::Mat>& images, const VocabularyParams& params);
+  /** `stop` (may be null): when it turns true, training ends with core::Interrupted. */
+  static Vocabulary train(const std::vector<cv::Mat>& images, const VocabularyParams& params,
+                          const std::atomic<bool>* stop = nullptr);
   /** Binary format: magic "ORBISVOC", version, branching, depth, node count, nodes. Throws
    * InputError naming the file on a bad or truncated file. */
   static Vocabulary load(const std::string& path);
@@ -67,7 +70,8 @@ class Vocabulary {
     int word = -1;
     double idf = 0;
   };
-  void cluster(int node, const std::vector<const uint8_t*>& members, int level, uint64_t& rng, int iterations);
+  void cluster(int node, const std::vector<const uint8_t*>& members, int level, uint64_t& rng, int iterations,
+               const std::atomic<bool>* stop);
   int leafOf(const uint8_t* d, int levels_up, int* node_at_level) const;
   std::vector<Node> nodes_;
   std::vector<int> word_nodes_;

@@ -33,6 +33,8 @@ Trajectory readEurocGroundTruth(const std::string& path);
 Trajectory readTrajectory(const std::string& path);
 
 void writeTum(const std::string& path, const Trajectory& trajectory);
+/** One TUM line ("time tx ty tz qx qy qz qw\n"), as writeTum writes it. */
+std::string tumLine(double time_s, const Eigen::Isometry3d& pose);
 void writeKitti(const std::string& path, const Trajectory& trajectory);
 void writeEurocGroundTruth(const std::string& path, const Trajectory& trajectory);
 

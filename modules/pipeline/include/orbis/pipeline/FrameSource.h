@@ -13,6 +13,7 @@
 #include <atomic>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "orbis/features/OrbExtractor.h"
 #include "orbis/features/StereoMatcher.h"
@@ -45,6 +46,7 @@ struct SourceOptions {
   std::string camera_label, gps_label, imu_label;
   bool monocular = false;
   int skip_frames = 0, max_frames = 0;  ///< max 0 = all
+  bool skip_missing_images = true;      ///< a frame whose image file is missing is skipped (else an InputError)
 };
 
 class FrameSource {
@@ -62,6 +64,10 @@ class FrameSource {
   void stream(const Handlers& handlers, const std::atomic<bool>* stop = nullptr);
   /** Valid once the first frame was produced. */
   const Rectification& rectification() const { return rect_; }
+  /** The frames skipped because an image file was missing: one message (path first) each. */
+  const std::vector<std::string>& skippedImages() const { return skipped_images_; }
+  /** The frames skipped because their time was not after the previous frame's. */
+  const std::vector<std::string>& skippedTimeOrder() const { return skipped_time_order_; }
 
  private:
   PreparedFrame prepare(const mrpt::obs::CObservation::Ptr& obs, long index, const std::string& where);
@@ -71,6 +77,9 @@ class FrameSource {
   const features::StereoMatcher& stereo_;
   Rectification rect_;
   bool calibrated_ = false;
+  std::vector<std::string> skipped_images_, skipped_time_order_;
+  double last_frame_time_s_ = -1e300;
+  bool external_found_ = false;  ///< an external image file of the log was found
 };
 
 }  // namespace orbis::pipeline

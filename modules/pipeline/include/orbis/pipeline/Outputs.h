@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <optional>
 
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,41 @@ struct OutputContext {
   int threads = 0;
   bool interrupted = false;
   std::string error;  ///< the input error that ended the run early ("" when none)
+  std::vector<std::string> skipped_images;  ///< frames skipped for a missing image file (FrameSource::skippedImages)
+  std::vector<std::string> skipped_time_order;  ///< frames skipped for a time not after the previous one
+};
+
+/** Every file a run or a localisation writes into its folder (besides config_effective.ini),
+ * "map/..." for those of its dense-map folder. */
+const std::vector<std::string>& runOutputNames();
+
+/** Removes the outputs of an earlier run from `out_dir` (runOutputNames(): a second run into one
+ * folder must not leave the first one's geo files beside its own). Returns the names removed. */
+std::vector<std::string> removeEarlierOutputs(const std::string& out_dir);
+
+/** summary.json for a run that has not (yet) written its outputs: status "running" (as the run
+ * starts) or "failed" (an error before any output), with the error. */
+void writeStatusSummary(const std::string& out_dir, const std::string& status, const std::string& rawlog,
+                        const std::string& error = {});
+
+/** frames.csv's header line and one frame's row. */
+std::string frameCsvHeader();
+std::string frameCsvRow(const FrameRecord& r);
+
+/** Outputs written as the run goes, so that a run killed without a chance to finish (SIGKILL, out
+ * of memory, a power cut) keeps every frame processed before: frames.csv gets one flushed row
+ * per frame and trajectory_tum.txt each tracked frame's pose as it was tracked (before the later
+ * corrections of local BA, loops and GPS). writeOutputs replaces both at the end. */
+class LiveOutputs {
+ public:
+  explicit LiveOutputs(const std::string& out_dir);
+  /** `T_rect_left`: the rectified to the original left camera (Rectification::R_rect_left). */
+  void add(const FrameRecord& r, const Eigen::Isometry3d& T_rect_left);
+  /** Closes both files (before writeOutputs rewrites them). */
+  void close();
+
+ private:
+  std::ofstream frames_, trajectory_;
 };
 
 /** Writes every output into ctx.out_dir; `system` is null when no frame was read. The maps are

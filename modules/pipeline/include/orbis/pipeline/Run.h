@@ -35,6 +35,7 @@ struct RunParams : core::ParamsBase<RunParams> {
   int max_frames = 0;        ///< 0 = all
   int skip_frames = 0;
   std::string vocabulary_file;  ///< "" = the shipped vocabulary, "none" = brute-force matching
+  std::string missing_images = "skip";  ///< skip: a frame whose image file is missing is skipped; stop: the run ends there
   std::string section() const override { return "run"; }
   std::string description() const override { return "orbis run: which frames to process"; }
   void describe(core::ParamTable& t) override;

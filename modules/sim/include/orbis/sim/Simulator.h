@@ -5,6 +5,7 @@
  */
 #pragma once
 
+#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
@@ -29,13 +30,15 @@ struct SimResult {
   size_t frames = 0, imu_samples = 0, gps_fixes = 0, lidar_scans = 0;
   double duration_s = 0, route_length_m = 0;
   std::vector<std::string> files;  ///< every file written besides the rawlog and its images
+  bool interrupted = false;        ///< `stop` ended it early: a shorter log, complete up to duration_s
 };
 
 /** Writes `out_rawlog` and its companions (`<stem>_gt_camera.tum`, `<stem>_gt_body.tum`,
  * `<stem>_gps_truth.csv`, `<stem>_origin.txt`, `<stem>_grid.pgm/.yaml`). `progress` gets the
- * fraction done. */
+ * fraction done. When `stop` (may be null) turns true, the log ends there: every file is
+ * still written and consistent (the ground truth covers the frames written). */
 SimResult simulate(const SimConfig& config, const std::string& out_rawlog,
-                   const std::function<void(double)>& progress = {});
+                   const std::function<void(double)>& progress = {}, const std::atomic<bool>* stop = nullptr);
 
 /** Turns a radiance render into an 8-bit image: exposure gain, contrast, Gaussian noise. */
 cv::Mat exposeImage(const cv::Mat& radiance, double gain, double contrast, double noise_sigma_dn, Random& rng);
