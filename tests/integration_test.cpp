@@ -1,4 +1,5 @@
 // The orbis program end to end on the bundled sample log and on files made here.
+#include <mrpt/obs/CObservationGPS.h>
 #include <mrpt/obs/CObservationIMU.h>
 #include <mrpt/obs/CObservationStereoImages.h>
 #include <nlohmann/json.hpp>
@@ -676,4 +677,77 @@ TEST(Cli, FramesOutOfTimeOrderAndNonFiniteImuSamplesAreSkippedAndCounted) {
   const auto j = test::evalJson(d / "car_gt_camera.tum", d / "out/trajectory_tum.txt");
   ASSERT_FALSE(j.is_null());
   EXPECT_EQ(j["matched_poses"], 30);
+}
+
+TEST(Cli, BadGpsFixesAreCountedAndTheRunStaysGeoReferenced) {
+  test::TempDir d("bad_gps");
+  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                      d / "car.rawlog --set sim.duration_s=20")
+                .rc,
+            0);
+  // One fix in ten spoilt, each way a receiver or a logger spoils them: NaN, 0/0, a 100 m jump,
+  // a repeated (stale) time stamp.
+  fs::create_directories(d.path / "b");
+  fs::create_directory_symlink(d.path / "car_Images", d.path / "b" / "car_Images");
+  int spoilt = 0;
+  {
+    io::RawlogReader in(d / "car.rawlog");
+    io::RawlogWriter out(d / "b/car.rawlog");
+    io::RawlogItem item;
+    int fixes = 0;
+    mrpt::Clock::time_point previous{};
+    while (in.next(item)) {
+      if (!item.observation) continue;
+      auto& o = *item.observation;
+      if (auto* g = dynamic_cast<mrpt::obs::CObservationGPS*>(&o); g && g->hasMsgClass<mrpt::obs::gnss::Message_NMEA_GGA>()) {
+        auto& f = g->getMsgByClass<mrpt::obs::gnss::Message_NMEA_GGA>().fields;
+        const int k = fixes++ % 40;
+        if (k == 3) f.latitude_degrees = std::nan(""), ++spoilt;
+        if (k == 13) f.latitude_degrees = f.longitude_degrees = 0, ++spoilt;
+        if (k == 23) f.latitude_degrees += 100.0 / 111320.0, ++spoilt;
+        if (k == 33) g->timestamp = previous, ++spoilt;
+        if (g->hasMsgClass<mrpt::obs::gnss::Message_NMEA_RMC>()) {
+          auto& r = g->getMsgByClass<mrpt::obs::gnss::Message_NMEA_RMC>().fields;
+          r.latitude_degrees = f.latitude_degrees;
+          r.longitude_degrees = f.longitude_degrees;
+        }
+        previous = g->timestamp;
+      }
+      out.write(o);
+    }
+  }
+  ASSERT_GE(spoilt, 8);
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "b/car.rawlog", d / "out");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto s = nlohmann::json::parse(std::ifstream(d / "out/summary.json"));
+  const auto& g = s["gnss"];
+  // Each spoilt fix counted under its own reason (3 + 3 + 2 + 2 of 101), the rest accepted.
+  EXPECT_EQ(g["rejected"]["no_position"], 3) << g.dump(2);
+  EXPECT_EQ(g["rejected"]["zero_coordinates"], 3) << g.dump(2);
+  EXPECT_EQ(g["rejected"]["jump"], 2) << g.dump(2);
+  EXPECT_EQ(g["rejected"]["stale_or_duplicated_time"], 2) << g.dump(2);
+  EXPECT_EQ(g["accepted"], 91) << g.dump(2);
+  // The run stays on the GPS track: a valid alignment and every frame geo-referenced.
+  EXPECT_TRUE(g["alignment"]["valid"].get<bool>()) << g.dump(2);
+  EXPECT_LT(g["alignment"]["rmse_horizontal_m"].get<double>(), 4.0) << g.dump(2);
+  EXPECT_EQ(g["frames_geo_referenced"], s["tracked_frames"]);
+  EXPECT_EQ(test::lineCount(d / "out/trajectory_geo.csv"), s["tracked_frames"].get<size_t>() + 1);
+  EXPECT_EQ(r.output.find("not geo-referenced"), std::string::npos) << r.output;
+}
+
+TEST(Cli, ARunWithoutAValidGpsAlignmentSaysWhy) {
+  test::TempDir d("no_alignment");
+  // 3 s from rest: too little track for an alignment.
+  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                      d / "car.rawlog --set sim.duration_s=3")
+                .rc,
+            0);
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("31 of 31 tracked frames are not geo-referenced"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("map 0 (31 frames): not enough pairs"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(d.path / "out/trajectory_geo.csv"));
+  // The results line lists what was written, and only that.
+  EXPECT_NE(r.output.find("pose_graph.g2o"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("trajectory.kml"), std::string::npos) << r.output;
 }

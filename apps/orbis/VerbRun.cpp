@@ -13,6 +13,7 @@
 #include "Verbs.h"
 #include "orbis/core/Error.h"
 #include "orbis/pipeline/MapFile.h"
+#include "orbis/pipeline/Outputs.h"
 #include "orbis/pipeline/Run.h"
 
 namespace orbis::app {
@@ -30,6 +31,13 @@ pipeline::RunSummary runWithProgress(const AppConfig& cfg, const pipeline::RunCo
   }, threads, {}, options);
   if (tty) std::fprintf(stderr, "\n");
   return s;
+}
+/** "results in dir/: ..." with the files the run wrote. */
+void printResults(const std::string& dir) {
+  std::string files;
+  for (const auto& name : pipeline::runOutputNames())
+    if (std::filesystem::exists(std::filesystem::path(dir) / name)) files += " " + name;
+  std::printf("results in %s/:%s config_effective.ini\n", dir.c_str(), files.c_str());
 }
 }  // namespace
 
@@ -59,8 +67,7 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common) {
     const auto s = runWithProgress(cfg, rc, o->input, o->output, o->threads, options, "tracking");
     std::printf("tracked %zu of %zu frames (%zu losses), %zu keyframes, %zu map points, %.1f ms/frame median\n", s.tracked,
                 s.frames, s.losses, s.keyframes, s.map_points, s.median_ms);
-    std::printf("results in %s/: trajectory_tum.txt keyframes_tum.txt trajectory_kitti.txt frames.csv map_points.csv summary.json config_effective.ini\n",
-                o->output.c_str());
+    printResults(o->output);
     if (!o->save_map.empty()) std::printf("map saved to %s\n", o->save_map.c_str());
     return stopExitCode();
   };
@@ -94,8 +101,7 @@ Runner addLocalizeVerb(CLI::App& app, CommonOptions& common) {
       if (g.value("frames", size_t{0}) > 0)
         std::printf("  %-9s %5zu frames, %5.1f %% localised\n", seg, g.value("frames", size_t{0}), 100.0 * g["rate"].get<double>());
     }
-    std::printf("results in %s/: trajectory_tum.txt trajectory_kitti.txt localization.csv frames.csv summary.json config_effective.ini\n",
-                o->output.c_str());
+    printResults(o->output);
     return stopExitCode();
   };
 }

@@ -105,8 +105,10 @@ void importOne(const std::string& path, const ImportParams& params,
       fix.sigma_east_m = number("sigma_east_m").value_or(NAN);
       fix.sigma_north_m = number("sigma_north_m").value_or(NAN);
       fix.sigma_up_m = number("sigma_up_m").value_or(NAN);
-      if (!std::isfinite(fix.latitude_deg) || !std::isfinite(fix.longitude_deg)) {
-        // A receiver without a fix: recorded as such (GGA quality 0), as a real log would be.
+      if (!std::isfinite(fix.latitude_deg) || !std::isfinite(fix.longitude_deg) ||
+          (fix.latitude_deg == 0 && fix.longitude_deg == 0)) {
+        // A receiver without a fix: recorded as such (GGA quality 0), as a real log would be
+        // (0/0 is what many loggers write for "no position", never a place anyone surveys).
         fix.fix_quality = kFixInvalid;
         fix.latitude_deg = fix.longitude_deg = 0;
         ++without_fix;

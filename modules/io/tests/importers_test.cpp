@@ -29,6 +29,21 @@ TEST(ImportCsv, GpsAndImuMergedInTimeOrder) {
   EXPECT_EQ(order, (std::vector<std::string>{"GPS", "IMU", "GPS", "IMU", "GPS"}));
 }
 
+TEST(ImportCsv, ZeroZeroRowsAreFixesWithoutPosition) {
+  test::TempDir d("import_csv_zero");
+  std::ofstream(d / "gps.csv") << "time_s,latitude_deg,longitude_deg,altitude_m,fix_quality\n"
+                                  "10.0,36.7,-4.4,20,1\n10.5,0,0,0,1\n11.0,0.0,-4.4,20,1\n";
+  const auto r = io::importCsv({d / "gps.csv"}, d / "out.rawlog", io::ImportParams{});
+  EXPECT_EQ(r.count_by_label.at("GPS"), 3u);
+  io::RawlogReader reader(d / "out.rawlog");
+  io::RawlogItem item;
+  std::vector<int> quality;
+  while (reader.next(item))
+    if (auto g = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(item.observation)) quality.push_back(io::extractGpsFix(*g)->fix_quality);
+  // 0/0 is "no position"; a point on the equator (latitude 0 alone) is a place.
+  EXPECT_EQ(quality, (std::vector<int>{1, 0, 1}));
+}
+
 TEST(ImportCsv, ErrorsNameFileAndLine) {
   test::TempDir d("import_csv_bad");
   std::ofstream(d / "bad.csv") << "time_s,latitude_deg,longitude_deg\n1,36.7,-4.4\n2,36.7,oops\n";

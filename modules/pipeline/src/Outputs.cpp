@@ -366,6 +366,22 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
     for (const auto& [m, a] : alignments) per_map[std::to_string(m)] = alignmentJson(a);
     gnss_json["alignments_per_map"] = per_map;
     gnss_json["frames_geo_referenced"] = geo_frames;
+    if (geo_frames < traj.size()) {
+      // Say which maps could not be put on the GPS track, and why, rather than leaving files out
+      // without a word.
+      std::map<int, size_t> frames_of;
+      for (int m : frame_maps) frames_of[m]++;
+      std::string why;
+      for (const auto& [m, n] : frames_of) {
+        const auto a = alignments.find(m);
+        if (a != alignments.end() && a->second.valid) continue;
+        why += (why.empty() ? "" : "; ") + std::string("map ") + std::to_string(m) + " (" + std::to_string(n) + " frames): " +
+               (a == alignments.end() || a->second.status.empty() ? std::string("no alignment") : a->second.status);
+      }
+      core::logWarn(std::to_string(traj.size() - geo_frames) + " of " + std::to_string(traj.size()) +
+                    " tracked frames are not geo-referenced (no valid SLAM-to-GPS alignment for their map" +
+                    (geo_frames == 0 ? ", so no trajectory_geo.csv, KML or GeoJSON" : "") + "): " + why);
+    }
   }
   std::ofstream csv(fs::path(out_dir) / "frames.csv");
   csv << frameCsvHeader();
