@@ -2,6 +2,7 @@
 
 #include <mrpt/config/config_parser.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -32,7 +33,14 @@ std::string readWholeFile(const std::string& path) {
 void expandIncludes(const std::string& text, const std::string& file, const fs::path& base_dir,
                     std::vector<std::string>& stack, std::vector<SourceLine>& out) {
   if (stack.size() > 16) throw ConfigError(where(file, 0) + ": @include nested too deeply");
-  std::istringstream in(text);
+  constexpr size_t kMaxBytes = 1 << 20;
+  if (text.size() > kMaxBytes)
+    throw ConfigError(file + ": " + std::to_string(text.size()) + " bytes is not a config file (the limit is 1 MiB)");
+  if (const size_t nul = text.find('\0'); nul != std::string::npos)
+    throw ConfigError(file + ": binary data (a NUL byte at offset " + std::to_string(nul) + "), not a text config file");
+  // A UTF-8 byte-order mark (Windows editors write one) is not part of the first line.
+  const bool bom = text.size() >= 3 && text.compare(0, 3, "\xEF\xBB\xBF") == 0;
+  std::istringstream in(bom ? text.substr(3) : text);
   std::string line;
   int number = 0;
   while (std::getline(in, line)) {
@@ -60,6 +68,24 @@ void expandIncludes(const std::string& text, const std::string& file, const fs::
     }
     out.push_back({line, file, number});
   }
+}
+
+/** A piece of the input fit for an error message: at most 60 characters, control and non-ASCII
+ * bytes escaped (binary input is not echoed whole). */
+std::string excerpt(const std::string& text) {
+  std::string out;
+  for (size_t i = 0; i < text.size() && out.size() < 60; ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      char hex[8];
+      std::snprintf(hex, sizeof(hex), "\\x%02x", c);
+      out += hex;
+    }
+  }
+  if (out.size() >= 60 && text.size() > 60) out += "...";
+  return out;
 }
 
 /** Removes a trailing comment: `;` or `#` anywhere after whitespace, `//` after whitespace. */
@@ -116,7 +142,7 @@ IniDocument IniDocument::parse(const std::string& text, const std::string& sourc
     if (t[0] == '[') {
       const size_t close = t.find(']');
       if (close == std::string::npos)
-        throw ConfigError(where(file, number) + ": section header without ']': " + t);
+        throw ConfigError(where(file, number) + ": section header without ']': " + excerpt(t));
       const std::string name = trim(t.substr(1, close - 1));
       if (name.empty()) throw ConfigError(where(file, number) + ": empty section name");
       current = &doc.sectionForWrite(name);
@@ -128,16 +154,21 @@ IniDocument IniDocument::parse(const std::string& text, const std::string& sourc
     }
     const size_t eq = t.find('=');
     if (eq == std::string::npos)
-      throw ConfigError(where(file, number) + ": expected 'key = value', got: " + t);
+      throw ConfigError(where(file, number) + ": expected 'key = value', got: " + excerpt(t));
     const std::string key = trim(t.substr(0, eq));
     if (key.empty()) throw ConfigError(where(file, number) + ": missing key before '='");
     if (!current)
-      throw ConfigError(where(file, number) + ": key '" + key + "' outside of any [section]");
+      throw ConfigError(where(file, number) + ": key '" + excerpt(key) + "' outside of any [section]");
     IniEntry entry{key, stripComment(t.substr(eq + 1)), file, number};
     bool replaced = false;
     for (auto& e : current->entries)
       if (e.key == key) {
-        e = entry;  // later value wins, as in MRPT
+        // The same key twice in one file is a mistake (MRPT would take the last one silently);
+        // a file may override what it @included.
+        if (e.file == file && number > 0)
+          throw ConfigError(where(file, number) + ": [" + current->name + "] " + key + " is set twice (first at line " +
+                            std::to_string(e.line) + "); set each key once");
+        e = entry;
         replaced = true;
       }
     if (!replaced) current->entries.push_back(entry);

@@ -158,8 +158,8 @@ bool Params::isValid(std::string* error) const {
     if (s.kind == ParamTable::Kind::Double || s.kind == ParamTable::Kind::Int) {
       const double v = s.kind == ParamTable::Kind::Double ? *static_cast<double*>(s.target)
                                                           : *static_cast<int*>(s.target);
-      if (s.kind == ParamTable::Kind::Double && !std::isfinite(v) &&
-          !(std::isinf(v) && !s.has_max && v > 0)) {
+      // Infinity is never a setting (a bound that is only a minimum is not an invitation).
+      if (s.kind == ParamTable::Kind::Double && !std::isfinite(v)) {
         problems.push_back(head + ": must be finite");
         continue;
       }

@@ -76,3 +76,45 @@ TEST(Ini, SetAndMergeOverride) {
   a.set("s", "k", "9");
   EXPECT_EQ(a.section("s")->find("k")->value, "9");
 }
+
+TEST(Ini, AKeySetTwiceInOneFileIsAnErrorButMayOverrideAnInclude) {
+  try {
+    IniDocument::parse("[a]\nx = 1\ny = 2\nx = 3\n", "twice.ini");
+    FAIL() << "no throw";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("twice.ini:4: [a] x is set twice (first at line 2)"), std::string::npos) << e.what();
+  }
+  const fs::path d = tempDir();
+  writeFile(d / "base.ini", "[a]\nx = 1\n");
+  writeFile(d / "mine.ini", "@include base.ini\n[a]\nx = 2\n");
+  EXPECT_EQ(IniDocument::loadFile((d / "mine.ini").string()).section("a")->find("x")->value, "2");
+  fs::remove_all(d);
+}
+
+TEST(Ini, ByteOrderMarkBinaryAndHugeInput) {
+  // A UTF-8 BOM (Notepad) is not part of the first section name.
+  const auto doc = IniDocument::parse("\xEF\xBB\xBF[a]\nx = 1\n", "bom.ini");
+  ASSERT_TRUE(doc.section("a"));
+  EXPECT_EQ(doc.section("a")->find("x")->value, "1");
+  // Binary input: one short message, not the bytes.
+  std::string binary = "[a]\n";
+  for (int i = 0; i < 5000; ++i) binary += static_cast<char>(i % 256);
+  try {
+    IniDocument::parse(binary, "image.png");
+    FAIL() << "no throw";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("image.png: binary data"), std::string::npos) << e.what();
+    EXPECT_LT(std::string(e.what()).size(), 200u);
+  }
+  // Control bytes without NUL and a very long bad line: escaped and cut.
+  try {
+    IniDocument::parse("[a]\n\x1b[31m" + std::string(100000, 'z') + "\n", "ctl.ini");
+    FAIL() << "no throw";
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("ctl.ini:2"), std::string::npos) << what;
+    EXPECT_NE(what.find("\\x1b"), std::string::npos) << what;
+    EXPECT_LT(what.size(), 200u);
+  }
+  EXPECT_THROW(IniDocument::parse("[a]\n; " + std::string(2 << 20, 'c') + "\n", "big.ini"), ConfigError);
+}

@@ -102,3 +102,14 @@ TEST(Params, SchemaRejectsUnknownSection) {
   EXPECT_THROW(schema.checkDocument(IniDocument::parse("[demo]\nnum_levels=-1\n", "s.ini")),
                ConfigError);
 }
+
+TEST(Params, InfinityIsNeverASetting) {
+  // lo_m has no bound at all and max_angle_deg only bounds; neither takes inf.
+  for (const char* text : {"[demo]\nlo_m = inf\n", "[demo]\nhi_m = -inf\n", "[demo]\nmax_angle_deg = inf\n"}) {
+    DemoParams p;
+    p.load(IniDocument::parse(text, "inf.ini"));
+    std::string err;
+    EXPECT_FALSE(p.isValid(&err)) << text;
+    EXPECT_NE(err.find("must be finite"), std::string::npos) << err;
+  }
+}
