@@ -751,3 +751,38 @@ TEST(Cli, ARunWithoutAValidGpsAlignmentSaysWhy) {
   EXPECT_NE(r.output.find("pose_graph.g2o"), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("trajectory.kml"), std::string::npos) << r.output;
 }
+
+TEST(Cli, AnEmptyLogAndAnImplausibleCalibrationAreProblems) {
+  test::TempDir d("bad_calibration");
+  std::ofstream(d / "empty.rawlog").close();
+  const auto empty = test::run(test::orbis() + " inspect " + d / "empty.rawlog");
+  EXPECT_NE(empty.output.find("PROBLEM: the log holds no objects"), std::string::npos) << empty.output;
+  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                      d / "car.rawlog --set sim.duration_s=1 --set sim_gps.enabled=false --set sim_imu.enabled=false")
+                .rc,
+            0);
+  // The calibration's image size as 0xFFFFFFFF (a corrupt or hand-edited log).
+  fs::create_directories(d.path / "b");
+  fs::create_directory_symlink(d.path / "car_Images", d.path / "b" / "car_Images");
+  {
+    io::RawlogReader in(d / "car.rawlog");
+    io::RawlogWriter out(d / "b/car.rawlog");
+    io::RawlogItem item;
+    while (in.next(item)) {
+      if (!item.observation) continue;
+      if (auto* s = dynamic_cast<mrpt::obs::CObservationStereoImages*>(item.observation.get()))
+        s->leftCamera.ncols = s->leftCamera.nrows = 0xFFFFFFFFu;
+      out.write(*item.observation);
+    }
+  }
+  const auto inspect = test::run(test::orbis() + " inspect --json " + d / "b/car.rawlog");
+  ASSERT_EQ(inspect.rc, 0) << inspect.output;
+  const auto j = nlohmann::json::parse(inspect.output.substr(inspect.output.find('{')));
+  ASSERT_EQ(j["problems"].size(), 1u) << j["problems"];
+  EXPECT_NE(j["problems"][0].get<std::string>().find("image size 4294967295x4294967295 is not a camera's"), std::string::npos)
+      << j["problems"];
+  const auto r = test::runTracker("sim_car_stereo.ini", d / "b/car.rawlog", d / "out");
+  EXPECT_EQ(r.rc, 1) << r.output;
+  EXPECT_NE(r.output.find("left camera calibration: image size 4294967295x4294967295"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("-1x-1"), std::string::npos) << r.output;
+}

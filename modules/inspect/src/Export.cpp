@@ -94,7 +94,7 @@ void writeGpsTrackPng(const LogSummary& s, const std::string& path) {
 bool writeContactSheet(const LogSummary& s, const InspectParams& params, const std::string& path) {
   size_t total = 0;
   for (const auto& l : s.labels)
-    if (l.image_width > 0) total += l.count;
+    if (l.camera) total += l.count;
   if (total == 0) return false;
   const size_t wanted = std::min<size_t>(total, static_cast<size_t>(params.contact_sheet_images));
   std::vector<size_t> picks;

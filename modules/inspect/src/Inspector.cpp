@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "orbis/core/Error.h"
+#include "orbis/io/Calibration.h"
 #include "orbis/io/Gps.h"
 #include "orbis/io/LocalFrame.h"
 #include "orbis/io/Rawlog.h"
@@ -52,9 +53,11 @@ void checkImage(const mrpt::img::CImage& img, LabelSummary& l) {
   if (!fs::exists(img.getExternalStorageFileAbsolutePath())) ++l.images_missing;
 }
 
-void firstCameraInfo(const mrpt::img::TCamera& cam, LabelSummary& l, const std::string& extra) {
-  l.image_width = static_cast<int>(cam.ncols);
-  l.image_height = static_cast<int>(cam.nrows);
+void firstCameraInfo(const mrpt::img::TCamera& cam, LabelSummary& l, const std::string& extra, const std::string& which) {
+  l.camera = true;
+  l.image_width = cam.ncols;
+  l.image_height = cam.nrows;
+  if (const std::string problem = io::calibrationProblem(cam, which); !problem.empty()) l.problems.push_back(problem);
   char buf[256];
   std::snprintf(buf, sizeof(buf), "fx %.3f fy %.3f cx %.3f cy %.3f px, distortion %s%s", cam.fx(),
                 cam.fy(), cam.cx(), cam.cy(),
@@ -66,6 +69,14 @@ void firstCameraInfo(const mrpt::img::TCamera& cam, LabelSummary& l, const std::
 }
 
 }  // namespace
+
+std::vector<std::string> LogSummary::problems() const {
+  std::vector<std::string> out;
+  if (objects == 0 && error.empty()) out.push_back("the log holds no objects (an empty file, or not a rawlog)");
+  for (const auto& l : labels)
+    for (const auto& p : l.problems) out.push_back("[" + l.label + "] " + p);
+  return out;
+}
 
 LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
                          const io::SensorParams& sensors) {
@@ -152,12 +163,13 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
         char extra[128];
         std::snprintf(extra, sizeof(extra), ", baseline %.4f m%s", st->rightCameraPose.x(),
                       st->hasImageRight ? "" : " (no right image)");
-        firstCameraInfo(st->leftCamera, l, extra);
+        firstCameraInfo(st->leftCamera, l, extra, "left camera");
+        if (const std::string problem = io::calibrationProblem(st->rightCamera, "right camera"); !problem.empty()) l.problems.push_back(problem);
       }
       checkImage(st->imageLeft, l);
       if (st->hasImageRight) checkImage(st->imageRight, l);
     } else if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(obs)) {
-      if (l.count == 1) firstCameraInfo(im->cameraParams, l, "");
+      if (l.count == 1) firstCameraInfo(im->cameraParams, l, "", "camera");
       checkImage(im->image, l);
     } else if (auto g = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(obs)) {
       const auto fix = io::extractGpsFix(*g);
@@ -244,6 +256,7 @@ nlohmann::json toJson(const LogSummary& s) {
   j["duration_s"] = s.duration();
   j["time_order_violations"] = s.global_time_order_violations;
   j["error"] = s.error.empty() ? nlohmann::json() : nlohmann::json(s.error);
+  j["problems"] = s.problems();
   nlohmann::json roles = nlohmann::json::object();
   for (const auto& [role, label] : s.roles.label_of_role) roles[role] = label;
   j["roles"] = roles;
@@ -266,7 +279,8 @@ nlohmann::json toJson(const LogSummary& s) {
       o["sensor_pose"] = l.sensor_pose;
       o["sensor_pose_from_config"] = l.sensor_pose_overridden;
     }
-    if (l.image_width > 0) {
+    if (!l.problems.empty()) o["problems"] = l.problems;
+    if (l.camera) {
       o["image_width"] = l.image_width;
       o["image_height"] = l.image_height;
       o["calibration"] = l.calibration;
@@ -319,8 +333,8 @@ std::string toText(const LogSummary& s) {
     }
     if (l.time_order_violations)
       out << "      " << l.time_order_violations << " time stamps not after the previous one\n";
-    if (l.image_width > 0) {
-      std::snprintf(buf, sizeof(buf), "      images %dx%d, %s\n", l.image_width, l.image_height,
+    if (l.camera) {
+      std::snprintf(buf, sizeof(buf), "      images %ux%u, %s\n", l.image_width, l.image_height,
                     l.calibration.c_str());
       out << buf;
       if (l.images_missing) out << "      " << l.images_missing << " external image files missing\n";
@@ -351,6 +365,7 @@ std::string toText(const LogSummary& s) {
   out << "\n";
   for (const auto& n : s.roles.notes) out << "    " << n << "\n";
   if (!s.error.empty()) out << "  ERROR: " << s.error << "\n";
+  for (const auto& p : s.problems()) out << "  PROBLEM: " << p << "\n";
   return out.str();
 }
 

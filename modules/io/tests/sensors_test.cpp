@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include "orbis/core/Error.h"
+#include "orbis/io/Calibration.h"
 #include "orbis/io/Sensors.h"
 
 using namespace orbis;
@@ -41,4 +42,33 @@ TEST(Sensors, PoseOverrideParsesAndValidates) {
   std::string err;
   EXPECT_FALSE(p.isValid(&err));
   EXPECT_NE(err.find("imu_pose"), std::string::npos) << err;
+}
+
+TEST(Calibration, ImplausibleCalibrationsAreNamedWithTheirValues) {
+  mrpt::img::TCamera c;
+  c.ncols = 640;
+  c.nrows = 480;
+  c.fx(500);
+  c.fy(500);
+  c.cx(320);
+  c.cy(240);
+  EXPECT_EQ(io::calibrationProblem(c), "");
+  auto sized = [&](uint32_t w, uint32_t h) {
+    mrpt::img::TCamera b = c;
+    b.ncols = w;
+    b.nrows = h;
+    return io::calibrationProblem(b, "left camera");
+  };
+  EXPECT_NE(sized(0, 0).find("left camera calibration: image size 0x0 is not a camera's"), std::string::npos) << sized(0, 0);
+  EXPECT_NE(sized(100000, 100000).find("100000x100000"), std::string::npos);
+  EXPECT_NE(sized(0xFFFFFFFFu, 0xFFFFFFFFu).find("4294967295x4294967295"), std::string::npos) << sized(0xFFFFFFFFu, 0xFFFFFFFFu);
+  mrpt::img::TCamera f = c;
+  f.fx(std::nan(""));
+  EXPECT_NE(io::calibrationProblem(f).find("focal length"), std::string::npos);
+  f = c;
+  f.cx(5000);
+  EXPECT_NE(io::calibrationProblem(f).find("principal point"), std::string::npos);
+  f = c;
+  f.dist[0] = INFINITY;
+  EXPECT_NE(io::calibrationProblem(f).find("distortion"), std::string::npos);
 }

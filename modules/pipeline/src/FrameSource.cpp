@@ -14,6 +14,7 @@
 
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
+#include "orbis/io/Calibration.h"
 #include "orbis/io/PoseConversions.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Time.h"
@@ -42,6 +43,11 @@ Rectification calibrate(const mrpt::obs::CObservationStereoImages& obs, const st
   const bool rotated = std::abs(T_lr.yaw()) > 1e-9 || std::abs(T_lr.pitch()) > 1e-9 || std::abs(T_lr.roll()) > 1e-9 ||
                        std::abs(T_lr.y()) > 1e-6 || std::abs(T_lr.z()) > 1e-6;
   if (!obs.hasImageRight) throw core::InputError(where + ": stereo observation without a right image");
+  for (const auto& [cam, which] : {std::pair{&L, "left camera"}, std::pair{&R, "right camera"}})
+    if (const std::string problem = io::calibrationProblem(*cam, which); !problem.empty()) throw core::InputError(where + ": " + problem);
+  if (L.ncols != R.ncols || L.nrows != R.nrows)
+    throw core::InputError(where + ": left and right calibrations have different image sizes (" + std::to_string(L.ncols) + "x" +
+                           std::to_string(L.nrows) + ", " + std::to_string(R.ncols) + "x" + std::to_string(R.nrows) + ")");
   if (L.distortion == mrpt::img::DistortionModel::kannala_brandt)
     throw core::InputError(where + ": fisheye (Kannala-Brandt) stereo is not supported yet");
   r.camera.width = static_cast<int>(L.ncols);
@@ -85,8 +91,7 @@ Rectification calibrateMono(const mrpt::obs::CObservationImage& obs, const std::
   const auto& C = obs.cameraParams;
   if (C.distortion == mrpt::img::DistortionModel::kannala_brandt)
     throw core::InputError(where + ": fisheye (Kannala-Brandt) cameras are not supported yet");
-  if (!(C.fx() > 0 && C.fy() > 0) || C.ncols == 0 || C.nrows == 0)
-    throw core::InputError(where + ": camera calibration has no focal length or image size");
+  if (const std::string problem = io::calibrationProblem(C, "camera"); !problem.empty()) throw core::InputError(where + ": " + problem);
   r.camera.width = static_cast<int>(C.ncols);
   r.camera.height = static_cast<int>(C.nrows);
   r.camera.fx = C.fx();

@@ -47,8 +47,10 @@ struct LabelSummary {
   std::string sensor_pose;       ///< first observation's pose on the vehicle (after INI override)
   bool sensor_pose_overridden = false;
   // Cameras
-  int image_width = 0, image_height = 0;
+  bool camera = false;           ///< a camera (stereo or monocular images)
+  unsigned image_width = 0, image_height = 0;  ///< as the calibration states them
   std::string calibration;       ///< one-line description of intrinsics / baseline
+  std::vector<std::string> problems;  ///< what `run` would refuse (an implausible calibration)
   size_t images_missing = 0;     ///< external image files that do not exist
   // GNSS
   std::map<int, size_t> fix_quality_histogram;
@@ -71,6 +73,9 @@ struct LogSummary {
   std::vector<LabelSummary> labels;  ///< in order of first appearance
   io::SensorRoles roles;
   std::string error;                 ///< non-empty when the log is corrupt/truncated
+  /** What makes the log unusable or suspect besides a corrupt body (an empty file, a camera
+   * calibration that `run` refuses), "[label] ..." for a sensor's. */
+  std::vector<std::string> problems() const;
   double duration() const { return last_s - first_s; }
 };
 
