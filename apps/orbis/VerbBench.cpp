@@ -73,7 +73,7 @@ Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
   };
   auto o = std::make_shared<Options>();
   cmd->add_option("--case", o->only, "run only these cases (repeatable)");
-  cmd->add_option("--out", o->out, "folder for results.md and results.json");
+  cmd->add_option("-o,--output,--out", o->out, "folder for results.md and results.json");
   cmd->add_flag("--list", o->list, "list the cases");
   cmd->add_flag("--keep", o->keep, "keep the generated data under <out>/work");
   cmd->add_option("--repeats", o->repeats, "interleaved repeats (A, B, A, B, ...) for timing ratios")->check(CLI::PositiveNumber);

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include "Interrupt.h"
 #include "Verbs.h"
 #include "orbis/core/Error.h"
+#include "orbis/core/Log.h"
 #include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/Outputs.h"
 #include "orbis/pipeline/Run.h"
@@ -25,11 +27,26 @@ pipeline::RunSummary runWithProgress(const AppConfig& cfg, const pipeline::RunCo
   std::filesystem::create_directories(output);
   cfg.writeEffective((std::filesystem::path(output) / "config_effective.ini").string());
   installStopHandlers();
+  // The progress line: on a terminal every 10 frames, with the rate and the time left; else
+  // (a log file, a batch job) one line every 30 s. -q: none.
   const bool tty = ::isatty(STDERR_FILENO);
+  const bool show = core::logLevel() >= core::LogLevel::Warn;
+  const auto start = std::chrono::steady_clock::now();
+  auto last_line = start;
   const auto s = pipeline::run(rc, input, output, &stopFlag(), [&](size_t done, size_t total) {
-    if (tty && (done % 10 == 0 || done == total)) std::fprintf(stderr, "\r%s: %zu / %zu frames", doing, done, total);
+    if (!show) return;
+    const auto now = std::chrono::steady_clock::now();
+    const bool due = tty ? done % 10 == 0 || done == total : now - last_line >= std::chrono::seconds(30);
+    if (!due) return;
+    last_line = now;
+    const double elapsed = std::chrono::duration<double>(now - start).count();
+    const double fps = elapsed > 0 ? done / elapsed : 0;
+    char eta[64] = "";
+    if (fps > 0 && total > done) std::snprintf(eta, sizeof(eta), ", %.0f s left", (total - done) / fps);
+    std::fprintf(stderr, tty ? "\r%s: %zu / %zu frames, %.1f frames/s%s   " : "%s: %zu / %zu frames, %.1f frames/s%s\n", doing, done,
+                 total, fps, eta);
   }, threads, {}, options);
-  if (tty) std::fprintf(stderr, "\n");
+  if (tty && show) std::fprintf(stderr, "\n");
   return s;
 }
 /** "results in dir/: ..." with the files the run wrote. */

@@ -16,6 +16,7 @@ struct CommonOptions {
   std::string config_path;
   std::vector<std::string> overrides;
   int verbosity = 0;
+  bool quiet = false;  ///< errors only
 };
 
 using Runner = std::function<int()>;

@@ -12,6 +12,7 @@
 #include "Verbs.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
+#include "orbis/core/Strings.h"
 
 namespace {
 /** Caps the address space (default: half the physical memory; ORBIS_MEMORY_LIMIT_MB overrides,
@@ -33,6 +34,55 @@ void limitAddressSpace() {
   if (lim.rlim_cur != RLIM_INFINITY && lim.rlim_cur <= wanted) return;
   lim.rlim_cur = lim.rlim_max == RLIM_INFINITY ? wanted : std::min(wanted, lim.rlim_max);
   ::setrlimit(RLIMIT_AS, &lim);
+}
+/** A parse error, said the way a user needs it: an unknown verb with the nearest one, an unknown
+ * option before a missing required one (CLI11 reports the latter first). Returns the exit code,
+ * or -1 to let CLI11 report the error itself. */
+int explainParseError(CLI::App& app, int argc, char** argv) {
+  std::vector<std::string> verbs;
+  for (const auto* sub : app.get_subcommands([](const CLI::App*) { return true; })) verbs.push_back(sub->get_name());
+  if (argc < 2 || argv[1][0] == '-') return -1;
+  const std::string verb = argv[1];
+  CLI::App* cmd = nullptr;
+  try {
+    cmd = app.get_subcommand(verb);
+  } catch (const CLI::OptionNotFound&) {
+  }
+  if (!cmd) {
+    std::string list;
+    for (const auto& v : verbs) list += (list.empty() ? "" : ", ") + v;
+    std::cerr << "orbis: unknown verb '" << verb << "'" << orbis::core::didYouMean(verb, verbs) << " (verbs: " << list
+              << "; orbis <verb> --help)\n";
+    return 2;
+  }
+  // The deepest subcommand named on the line (orbis vocab train).
+  std::string path = verb;
+  for (int i = 2; i < argc; ++i) {
+    if (argv[i][0] == '-') break;
+    try {
+      cmd = cmd->get_subcommand(argv[i]);
+      path += " " + std::string(argv[i]);
+    } catch (const CLI::OptionNotFound&) {
+      break;
+    }
+  }
+  std::vector<std::string> names;
+  for (const auto* o : cmd->get_options()) {
+    for (const auto& l : o->get_lnames()) names.push_back("--" + l);
+    for (const auto& sn : o->get_snames()) names.push_back("-" + sn);
+  }
+  for (int i = 2; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--") break;
+    if (a.size() < 2 || a[0] != '-' || (a[1] >= '0' && a[1] <= '9') || a[1] == '.') continue;  // values, negative numbers
+    a = a.substr(0, a.find('='));
+    if (a.size() > 2 && a[1] != '-') a = a.substr(0, 2);  // -vv, -ofile
+    if (cmd->get_option_no_throw(a)) continue;
+    std::cerr << "orbis " << path << ": unknown option '" << a << "'" << orbis::core::didYouMean(a, names) << " (orbis " << path
+              << " --help)\n";
+    return 2;
+  }
+  return -1;
 }
 }  // namespace
 
@@ -57,9 +107,14 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() != 0) {  // not --help or --version
+      const int rc = explainParseError(app, argc, argv);
+      if (rc >= 0) return rc;
+    }
     return app.exit(e);
   }
-  core::setLogLevel(common.verbosity >= 2   ? core::LogLevel::Debug
+  core::setLogLevel(common.quiet             ? core::LogLevel::Error
+                    : common.verbosity >= 2   ? core::LogLevel::Debug
                     : common.verbosity == 1 ? core::LogLevel::Info
                                             : core::LogLevel::Warn);
   std::string verb;

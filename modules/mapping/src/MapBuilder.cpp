@@ -3,9 +3,11 @@
 #include <octomap/OcTree.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <chrono>
 #include <functional>
 #include <cmath>
@@ -531,7 +533,20 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
     }
     tree.updateInnerOccupancy();
     const std::string bt = (fs::path(dir) / "octomap.bt").string();
-    if (!tree.writeBinary(bt)) throw core::Error(bt + ": cannot write");
+    bool written = false;
+    {
+      // OctoMap's writer prints " done." on the C stderr (OCTOMAP_DEBUG); Orbis's console is its
+      // own (-q means quiet). Nothing else writes at this point of the run.
+      std::fflush(stderr);
+      const int saved = ::dup(STDERR_FILENO), null = ::open("/dev/null", O_WRONLY);
+      if (saved >= 0 && null >= 0) ::dup2(null, STDERR_FILENO);
+      written = tree.writeBinary(bt);
+      std::fflush(stderr);
+      if (saved >= 0 && null >= 0) ::dup2(saved, STDERR_FILENO);
+      if (saved >= 0) ::close(saved);
+      if (null >= 0) ::close(null);
+    }
+    if (!written) throw core::Error(bt + ": cannot write");
     files["octomap.bt"] = size(bt);
     size_t occupied = 0;
     for (auto it = tree.begin_leafs(); it != tree.end_leafs(); ++it) occupied += tree.isNodeOccupied(*it) ? 1 : 0;
