@@ -9,8 +9,11 @@ ORBIS=./build/bin/orbis
 OUT=out
 mkdir -p "$OUT"
 
-if [[ ! -f "$OUT/car/car.rawlog" ]]; then
-  "$ORBIS" simulate -c rawlogs/car_stereo_gps.ini -o "$OUT/car/car.rawlog"
+# The sample's 20 s start before a corner (loop_start_fraction 0.2): a straight stretch alone
+# would leave the roll about it free in the evaluation's alignment.
+if [[ ! -f "$OUT/car/car.rawlog" || ! -f "$OUT/car/.turning" ]]; then
+  "$ORBIS" simulate -c rawlogs/car_stereo_gps.ini -o "$OUT/car/car.rawlog" --set sim_route.loop_start_fraction=0.2
+  touch "$OUT/car/.turning"
 fi
 "$ORBIS" inspect "$OUT/car/car.rawlog" -o "$OUT/car/inspect"
 "$ORBIS" run -c share/orbis/config/sim_car_stereo.ini -i "$OUT/car/car.rawlog" -o "$OUT/car/run"

@@ -624,12 +624,33 @@ TEST(Cli, ASecondRunIntoAFolderLeavesNoneOfTheFirstRunsOutputs) {
             0);
   ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out").rc, 0);
   ASSERT_TRUE(fs::exists(d.path / "out/trajectory_geo.csv"));
+  // For evo: one KITTI row per frame, and the geo-referenced frames in ENU (TUM), which lie on
+  // the simulator's ENU truth up to the origins' offset (the run's origin is its first fix).
+  {
+    const auto first = readSummary(d / "out/summary.json");
+    EXPECT_EQ(test::lineCount(d / "out/trajectory_kitti.txt"), first["frames"].get<size_t>());
+    const auto enu = io::readTum(d / "out/trajectory_enu_tum.txt");
+    EXPECT_EQ(enu.size(), first["gnss"]["frames_geo_referenced"].get<size_t>());
+    const auto gt = io::readTum(d / "car_gt_camera.tum");
+    ASSERT_EQ(gt.size(), enu.size());
+    const Eigen::Vector3d offset = gt.front().pose.translation() - enu.front().pose.translation();
+    double worst = 0, worst_deg = 0;
+    for (size_t i = 0; i < gt.size(); ++i) {
+      worst = std::max(worst, (gt[i].pose.translation() - enu[i].pose.translation() - offset).head<2>().norm());
+      // The heading of the optical axis (a 10 s street leaves the roll about it loosely known).
+      const Eigen::Vector3d a = gt[i].pose.linear().col(2), b = enu[i].pose.linear().col(2);
+      worst_deg = std::max(worst_deg, std::abs(std::remainder(std::atan2(a.y(), a.x()) - std::atan2(b.y(), b.x()), 2 * M_PI)) * 180 / M_PI);
+    }
+    EXPECT_LT(worst, 8.0);      // the first fix's noise and the alignment's error
+    EXPECT_LT(worst_deg, 3.0);  // the heading comes from the alignment
+  }
   std::ofstream(d / "out/notes.txt") << "the user's own file\n";
   // Without GPS assistance and without dense maps: no geo files, no map folder.
   const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out", "--set gnss.enabled=false --set mapping.enabled=false");
   ASSERT_EQ(r.rc, 0) << r.output;
   EXPECT_NE(r.output.find("outputs of an earlier run"), std::string::npos) << r.output;
-  for (const char* stale : {"trajectory_geo.csv", "keyframes_geo.csv", "trajectory.kml", "trajectory.geojson", "map/cloud.ply"})
+  for (const char* stale : {"trajectory_geo.csv", "keyframes_geo.csv", "trajectory.kml", "trajectory.geojson", "trajectory_enu_tum.txt",
+                            "map/cloud.ply"})
     EXPECT_FALSE(fs::exists(d.path / "out" / stale)) << stale;
   EXPECT_TRUE(fs::exists(d.path / "out/notes.txt"));
   EXPECT_EQ(readSummary(d / "out/summary.json")["status"], "complete");

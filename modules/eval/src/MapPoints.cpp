@@ -17,7 +17,7 @@ std::vector<MapPointRecord> readMapPoints(const std::string& path) {
   std::vector<MapPointRecord> out;
   std::string line;
   for (int n = 1; std::getline(in, line); ++n) {
-    if (line.empty() || line[0] == '#') continue;
+    if (line.empty() || line[0] == '#' || line.rfind("id,", 0) == 0) continue;  // the header (older files: "# id,...")
     std::replace(line.begin(), line.end(), ',', ' ');
     std::istringstream ss(line);
     MapPointRecord r;

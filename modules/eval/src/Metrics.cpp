@@ -1,5 +1,6 @@
 #include "orbis/eval/Metrics.h"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 
 #include <algorithm>
@@ -95,6 +96,38 @@ ApeResult computeApe(const io::Trajectory& gt, const io::Trajectory& est, const 
   if (align != "none") {
     if (matches.size() < 3) throw core::InputError("alignment needs at least 3 matched poses");
     r.alignment = umeyama(src, dst, align == "sim3");
+    // Positions nearly on a line fix no rotation about it: take that angle from the orientations.
+    const Eigen::Vector3d c = dst.rowwise().mean();
+    const Eigen::Matrix3Xd centred = dst.colwise() - c;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(centred * centred.transpose() / static_cast<double>(matches.size()));
+    r.extent_m = std::sqrt(std::max(0.0, eig.eigenvalues()(2)));
+    r.lateral_m = std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
+    if (r.extent_m > 0 && r.lateral_m < 0.02 * r.extent_m) {
+      r.degenerate = true;
+      const Eigen::Vector3d u = eig.eigenvectors().col(2).normalized();
+      Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+      for (const auto& [gi, ei] : matches) sum += gt[gi].pose.linear() * (r.alignment.R * est[ei].pose.linear()).transpose();
+      const Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      Eigen::Matrix3d mean = svd.matrixU() * svd.matrixV().transpose();
+      if (mean.determinant() < 0) {
+        Eigen::Matrix3d U = svd.matrixU();
+        U.col(2) *= -1;
+        mean = U * svd.matrixV().transpose();
+      }
+      // Swing-twist: the part of the mean residual rotation about u.
+      const Eigen::Quaterniond q(mean);
+      const double angle = 2 * std::atan2(q.vec().dot(u), q.w());
+      const Eigen::Matrix3d Q = Eigen::AngleAxisd(angle, u).toRotationMatrix();
+      r.alignment.R = Q * r.alignment.R;
+      r.alignment.t = Q * (r.alignment.t - c) + c;
+      char buf[320];
+      std::snprintf(buf, sizeof(buf),
+                    "the ground truth is nearly a straight line (%.3f m across %.1f m): the position alignment leaves the rotation "
+                    "about it free, so that rotation (%.1f deg) was taken from the orientations; the rotation APE is then "
+                    "about the other two axes and the orientations' own noise",
+                    r.lateral_m, r.extent_m, angle * 180 / M_PI);
+      r.warning = buf;
+    }
   }
   std::vector<double> terr, rerr;
   for (size_t k = 0; k < matches.size(); ++k) {

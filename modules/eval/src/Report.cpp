@@ -67,6 +67,9 @@ nlohmann::json toJson(const EvalReport& r) {
                       {a.R(2, 0), a.R(2, 1), a.R(2, 2)}}}};
   j["ape"] = {{"translation_m", statsJson(r.ape.translation_m)},
               {"rotation_deg", statsJson(r.ape.rotation_deg)}};
+  j["alignment_degenerate"] = r.ape.degenerate;
+  j["gt_extent_m"] = {r.ape.extent_m, r.ape.lateral_m};
+  if (!r.ape.warning.empty()) j["warning"] = r.ape.warning;
   j["rpe_frames"] = rpeJson(r.rpe_frames);
   if (r.rpe_distance) j["rpe_distance"] = rpeJson(*r.rpe_distance);
   j["path_length_m"] = r.path_length_m;
@@ -99,7 +102,9 @@ std::string toText(const EvalReport& r) {
     std::snprintf(buf, sizeof(buf), ", scale %.6f", r.ape.alignment.scale);
     out << buf;
   }
-  out << "\nAPE\n";
+  out << "\n";
+  if (!r.ape.warning.empty()) out << "warning: " << r.ape.warning << "\n";
+  out << "APE\n";
   row("translation", r.ape.translation_m, "m");
   row("rotation", r.ape.rotation_deg, "deg");
   out << "RPE over " << r.rpe_frames.delta << " (" << r.rpe_frames.pairs << " pairs)\n";

@@ -114,6 +114,31 @@ TEST(Ape, RigidAndScaledCopiesAlignToZero) {
   EXPECT_GT(eval::computeApe(gt, scaled, m, "se3").translation_m.rmse, 1.0);
 }
 
+TEST(Ape, AStraightLineTakesTheRotationAboutItFromTheOrientations) {
+  // Ground truth along x; the estimate is the same path turned 40 deg about x (what a
+  // position-only alignment cannot see) plus a rigid motion.
+  io::Trajectory gt, est;
+  const Eigen::Matrix3d roll = Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  for (int i = 0; i < 60; ++i) {
+    io::StampedPose g = makePose(0.1 * i, {1.0 * i, 0, 0}, 0.3 * std::sin(0.2 * i));
+    gt.push_back(g);
+    io::StampedPose e = g;
+    e.pose.linear() = R * roll * g.pose.linear();
+    e.pose.translation() = R * g.pose.translation() + Eigen::Vector3d(3, 4, 5);
+    est.push_back(e);
+  }
+  const auto a = eval::computeApe(gt, est, identityMatches(gt.size()), "se3");
+  EXPECT_TRUE(a.degenerate);
+  EXPECT_NE(a.warning.find("nearly a straight line"), std::string::npos) << a.warning;
+  EXPECT_LT(a.translation_m.rmse, 1e-6);
+  EXPECT_LT(a.rotation_deg.max, 1e-6);  // not 40 deg
+  // A path that turns is not degenerate, and its rotation needs no help.
+  const auto w = eval::computeApe(wiggle(80), wiggle(80), identityMatches(80), "se3");
+  EXPECT_FALSE(w.degenerate);
+  EXPECT_TRUE(w.warning.empty());
+}
+
 TEST(Ape, KnownAlternatingErrors) {
   // Errors +d and -d along z alternate: without alignment every error is d; rmse = mean = d.
   const auto gt = wiggle(60);

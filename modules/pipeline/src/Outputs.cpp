@@ -100,7 +100,7 @@ std::map<int, gnss::Alignment> writeGeo(const std::string& dir, const io::Trajec
 void writeMapPoints(const std::string& path, const tracking::Map& map) {
   std::ofstream out(path);
   if (!out) throw core::Error(path + ": cannot write");
-  out << "# id,x,y,z,observations,reference_keyframe_time_s\n";
+  out << "id,x,y,z,observations,reference_keyframe_time_s\n";
   char line[256];
   for (const auto& [id, p] : map.points()) {
     if (p.bad || p.observations.empty()) continue;
@@ -212,7 +212,7 @@ nlohmann::json writeLocalization(const std::string& dir, const std::vector<Frame
 
 const std::vector<std::string>& runOutputNames() {
   static const std::vector<std::string> names = {
-      "trajectory_tum.txt", "keyframes_tum.txt", "trajectory_kitti.txt", "frames.csv", "map_points.csv", "summary.json",
+      "trajectory_tum.txt", "keyframes_tum.txt", "trajectory_kitti.txt", "trajectory_enu_tum.txt", "frames.csv", "map_points.csv", "summary.json",
       "trajectory_geo.csv", "keyframes_geo.csv", "trajectory.kml", "trajectory.geojson", "pose_graph.g2o", "localization.csv",
       "map/cloud.ply", "map/octomap.bt", "map/grid.pgm", "map/grid.yaml", "map/grid.gridmap"};
   return names;
@@ -343,7 +343,18 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   s.maps = tracker ? tracker->atlas().mapIds().size() : 0;
   io::writeTum((fs::path(out_dir) / "trajectory_tum.txt").string(), traj);
   io::writeTum((fs::path(out_dir) / "keyframes_tum.txt").string(), kfs);
-  io::writeKitti((fs::path(out_dir) / "trajectory_kitti.txt").string(), traj);
+  {
+    // KITTI's format has no time stamps and evo's KITTI mode pairs rows with ground truth by
+    // index: one row per frame. A frame without a pose repeats the last pose (the first tracked
+    // one before it), as ORB-SLAM2 does; frames.csv says which frames were tracked.
+    io::Trajectory per_frame;
+    size_t k = 0;
+    for (const auto& r : records) {
+      if (r.result.has_pose && k < traj.size()) ++k;
+      if (!traj.empty()) per_frame.push_back({r.time_s, traj[k > 0 ? k - 1 : 0].pose});
+    }
+    io::writeKitti((fs::path(out_dir) / "trajectory_kitti.txt").string(), per_frame);
+  }
   nlohmann::json gnss_json = assist.json();
   gnss_json["label"] = gps_label;
   gnss_json["imu_label"] = imu_label;
@@ -366,6 +377,20 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
     for (const auto& [m, a] : alignments) per_map[std::to_string(m)] = alignmentJson(a);
     gnss_json["alignments_per_map"] = per_map;
     gnss_json["frames_geo_referenced"] = geo_frames;
+    {
+      // The geo-referenced frames in the local ENU frame of the GPS origin (orbis inspect and the
+      // simulator's truth use the same one): evo against GPS or ENU ground truth, TUM format.
+      io::Trajectory enu;
+      for (size_t i = 0; i < traj.size(); ++i) {
+        const auto a = alignments.find(frame_maps[i]);
+        if (a == alignments.end() || !a->second.valid) continue;
+        Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+        T.linear() = a->second.R * traj[i].pose.linear();
+        T.translation() = a->second.toEnu(traj[i].pose.translation());
+        enu.push_back({traj[i].time_s, T});
+      }
+      if (!enu.empty()) io::writeTum((fs::path(out_dir) / "trajectory_enu_tum.txt").string(), enu);
+    }
     if (geo_frames < traj.size()) {
       // Say which maps could not be put on the GPS track, and why, rather than leaving files out
       // without a word.

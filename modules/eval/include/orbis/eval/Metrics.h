@@ -58,6 +58,13 @@ struct ApeResult {
   std::vector<double> times_s;          ///< matched estimate times
   std::vector<double> errors_m;         ///< per matched pose
   std::vector<Eigen::Vector3d> gt_xyz, est_xyz_aligned;
+  /** The ground-truth positions are nearly on a line (their second principal standard deviation
+   * under 2 % of the first): a position alignment leaves the rotation about that line free, so
+   * it was taken from the orientations instead (the mean residual rotation's twist about the
+   * line), and `warning` says so. */
+  bool degenerate = false;
+  double extent_m = 0, lateral_m = 0;  ///< first and second principal standard deviations of the ground truth
+  std::string warning;
 };
 
 /** `align`: "se3", "sim3" or "none". */
