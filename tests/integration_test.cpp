@@ -4,9 +4,12 @@
 #include <mrpt/obs/CObservationStereoImages.h>
 #include <nlohmann/json.hpp>
 
+#include <sys/resource.h>
+
 #include <cmath>
 
 #include "Harness.h"
+#include "orbis/io/AllocationBudget.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Trajectory.h"
 
@@ -192,6 +195,27 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
     EXPECT_NE(r.output.find("corrupt rawlog at object #"), std::string::npos) << r.output;
   }
   EXPECT_EQ(n, 3u);
+  // Without the program's address-space cap: the reader's allocation budget stops each of them
+  // before MRPT allocates (they took 3.2 GB / 28 s, 1.1 GB / 5 s under a 4 GB cap before it).
+  if (!io::AllocationBudget::enforced()) GTEST_SKIP() << "allocation budget off in this build (sanitizer)";
+  for (const auto& e : fs::directory_iterator(dir)) {
+    rusage before{};
+    getrusage(RUSAGE_SELF, &before);
+    const auto start = std::chrono::steady_clock::now();
+    io::RawlogReader reader(e.path().string());
+    io::RawlogItem item;
+    EXPECT_THROW(
+        {
+          while (reader.next(item)) {
+          }
+        },
+        io::RawlogError)
+        << e.path();
+    rusage after{};
+    getrusage(RUSAGE_SELF, &after);
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 3.0) << e.path();
+    EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 300 * 1024) << e.path() << ": KB more at peak";
+  }
 }
 
 TEST(Cli, SimulateWritesALogThatInspectAndRawlogEditRead) {

@@ -9,6 +9,7 @@
 #include "AppConfig.h"
 #include "Interrupt.h"
 #include "Verbs.h"
+#include "orbis/core/Strings.h"
 #include "orbis/sim/Simulator.h"
 
 namespace fs = std::filesystem;
@@ -32,7 +33,7 @@ Runner addSimulateVerb(CLI::App& app, CommonOptions& common) {
                    "orbis simulate: no -c: the default scenario (%s, the whole %s route%s); rawlogs/*.ini hold the "
                    "samples, --set sim.duration_s=N shortens it\n",
                    config.sim.scenario.c_str(), config.route.type.c_str(),
-                   config.sim.duration_s > 0 ? (", first " + std::to_string(static_cast<int>(config.sim.duration_s)) + " s").c_str() : "");
+                   config.sim.duration_s > 0 ? (", first " + core::formatDouble(config.sim.duration_s) + " s").c_str() : "");
     const fs::path out(o->output);
     if (out.has_parent_path()) fs::create_directories(out.parent_path());
     const bool tty = ::isatty(STDERR_FILENO);

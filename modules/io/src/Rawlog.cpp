@@ -1,5 +1,10 @@
 #include "orbis/io/Rawlog.h"
 
+#include "orbis/io/AllocationBudget.h"
+
+#include <algorithm>
+#include <cstdint>
+
 #include <mrpt/img/CImage.h>
 #include <mrpt/io/CFileGZInputStream.h>
 #include <mrpt/io/CFileGZOutputStream.h>
@@ -64,6 +69,11 @@ RawlogReader::RawlogReader(const std::string& path, const std::string& images_di
   }
   file_ = std::make_unique<mrpt::io::CFileGZInputStream>();
   if (!file_->open(path)) throw core::InputError(path + ": cannot open rawlog");
+  {
+    std::error_code ec;
+    const auto size = fs::file_size(path, ec);
+    file_bytes_ = ec ? 0 : static_cast<uint64_t>(size);
+  }
   archive_ = std::make_unique<mrpt::serialization::CArchiveStreamBase<mrpt::io::CFileGZInputStream>>(
       *file_);
   if (!images_dir.empty()) {
@@ -82,6 +92,12 @@ bool RawlogReader::readObject() {
   const uint64_t offset = file_->getPosition();
   mrpt::serialization::CSerializable::Ptr object;
   try {
+    // What the rest of the file can hold bounds what reading one object may allocate: a plain
+    // file its bytes left, a gzip file deflate's largest ratio (1032:1) times its size. Lengths
+    // and counts beyond that are corrupt, and fail before MRPT allocates for them.
+    const uint64_t left = compressed_ ? file_bytes_ * 1100 : (file_bytes_ > offset ? file_bytes_ - offset : 0);
+    const uint64_t single = std::min<uint64_t>(4 * left + (8u << 20), SIZE_MAX / 4);
+    AllocationBudget budget(static_cast<size_t>(single), static_cast<size_t>(2 * single + (32u << 20)));
     object = archive_->ReadObject();
   } catch (const mrpt::serialization::CExceptionEOF&) {
     finished_ = true;
@@ -90,6 +106,11 @@ bool RawlogReader::readObject() {
                           " starting at byte offset " + std::to_string(offset) +
                           " ends prematurely (" + std::to_string(objects_read_) +
                           " complete objects were read)",
+                      objects_read_, offset);
+  } catch (const std::bad_alloc&) {
+    finished_ = true;
+    throw RawlogError(path_ + ": corrupt rawlog at object #" + std::to_string(objects_read_) + ", byte offset " + std::to_string(offset) +
+                          ": a length or count in it asks for more memory than the rest of the file can hold",
                       objects_read_, offset);
   } catch (const std::exception& e) {
     finished_ = true;

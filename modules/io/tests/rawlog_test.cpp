@@ -1,15 +1,22 @@
 #include <gtest/gtest.h>
 
+#include <mrpt/io/CFileOutputStream.h>
 #include <mrpt/obs/CActionCollection.h>
+#include <mrpt/serialization/CArchive.h>
 #include <mrpt/obs/CActionRobotMovement2D.h>
+#include <mrpt/obs/CObservationComment.h>
 #include <mrpt/obs/CObservationIMU.h>
 #include <mrpt/obs/CObservationOdometry.h>
 #include <mrpt/obs/CSensoryFrame.h>
 
+#include <sys/resource.h>
+
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
 #include "TestUtil.h"
+#include "orbis/io/AllocationBudget.h"
 #include "orbis/io/Gps.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/io/Time.h"
@@ -189,4 +196,46 @@ TEST(Rawlog, EverySupportedClassRoundTripsWithItsRole) {
   EXPECT_EQ(classes[4], "mrpt::obs::CObservationPointCloud");
   EXPECT_EQ(roles, (std::vector<std::string>{"stereo", "camera", "imu", "gps", "lidar", "lidar",
                                              "lidar", "lidar", "odometry"}));
+}
+
+TEST(Rawlog, ADeclaredLengthBeyondTheFileFailsBeforeItIsAllocated) {
+  if (!io::AllocationBudget::enforced()) GTEST_SKIP() << "allocation budget off in this build (sanitizer)";
+  test::TempDir d("rawlog_length");
+  const std::string marker = "orbis-comment-text";
+  {
+    mrpt::io::CFileOutputStream f(d / "c.rawlog");  // plain, not gzip: the bytes can be edited
+    auto archive = mrpt::serialization::archiveFrom(f);
+    mrpt::obs::CObservationComment c;
+    c.sensorLabel = "NOTE";
+    c.text = marker;
+    archive.WriteObject(&c);
+  }
+  std::string bytes;
+  {
+    std::ifstream in(d / "c.rawlog", std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  ASSERT_FALSE(bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0x1f) << "expected a plain file";
+  const size_t at = bytes.find(marker);
+  ASSERT_NE(at, std::string::npos);
+  ASSERT_GE(at, 4u);
+  // The string's uint32 length (little endian) just before it: 2 GiB declared in a file of bytes.
+  const uint32_t huge = 0x7ffffff0u;
+  std::memcpy(&bytes[at - 4], &huge, 4);
+  std::ofstream(d / "bad.rawlog", std::ios::binary) << bytes;
+  rusage before{};
+  getrusage(RUSAGE_SELF, &before);
+  io::RawlogReader r(d / "bad.rawlog");
+  io::RawlogItem item;
+  try {
+    while (r.next(item)) {
+    }
+    FAIL() << "no error";
+  } catch (const io::RawlogError& e) {
+    EXPECT_NE(std::string(e.what()).find("corrupt rawlog at object #0"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("more memory than the rest of the file can hold"), std::string::npos) << e.what();
+  }
+  rusage after{};
+  getrusage(RUSAGE_SELF, &after);
+  EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 100 * 1024) << "KB more at peak";  // not 2 GiB
 }

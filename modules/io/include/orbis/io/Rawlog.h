@@ -84,6 +84,7 @@ class RawlogReader {
   size_t frames_ = 0;
   bool finished_ = false;
   bool compressed_ = false;
+  uint64_t file_bytes_ = 0;  ///< the file's size on disk (bounds what an object may allocate)
 };
 
 /** Writes an observations-only rawlog (gzip, as rawlog-grabber does), with an external image
