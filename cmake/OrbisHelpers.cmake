@@ -1,7 +1,7 @@
-# orbis_add_module(NAME <name> SOURCES ... DEPENDS ... [PRIVATE_DEPENDS ...] [TESTS ...])
+# orbis_add_module(NAME <name> SOURCES ... DEPENDS ... [PRIVATE_DEPENDS ...] [TESTS ...] [TEST_DEPENDS ...])
 # Creates library orbis_<name> (alias orbis::<name>) from modules/<name>/{include,src,tests}.
 function(orbis_add_module)
-  cmake_parse_arguments(M "" "NAME" "SOURCES;DEPENDS;PRIVATE_DEPENDS;TESTS" ${ARGN})
+  cmake_parse_arguments(M "" "NAME" "SOURCES;DEPENDS;PRIVATE_DEPENDS;TESTS;TEST_DEPENDS" ${ARGN})
   set(target orbis_${M_NAME})
   add_library(${target} STATIC ${M_SOURCES})
   add_library(orbis::${M_NAME} ALIAS ${target})
@@ -13,7 +13,7 @@ function(orbis_add_module)
   if(ORBIS_BUILD_TESTS AND M_TESTS)
     set(test_target ${target}_tests)
     add_executable(${test_target} ${M_TESTS})
-    target_link_libraries(${test_target} PRIVATE ${target} GTest::gtest GTest::gtest_main)
+    target_link_libraries(${test_target} PRIVATE ${target} ${M_TEST_DEPENDS} GTest::gtest GTest::gtest_main)
     target_include_directories(${test_target} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
     target_compile_options(${test_target} PRIVATE -Wall -Wextra)
     target_compile_definitions(${test_target} PRIVATE
