@@ -5,6 +5,6 @@ orbis_add_module(NAME io
           src/Exif.cpp src/Calibration.cpp src/AllocationBudget.cpp
   DEPENDS orbis::core mrpt::obs mrpt::maps mrpt::io mrpt::img mrpt::poses mrpt::serialization
           orbis::opencv Eigen3::Eigen
-  PRIVATE_DEPENDS orbis::geographiclib orbis::exif
+  PRIVATE_DEPENDS orbis::geographiclib orbis::exif nlohmann_json::nlohmann_json
   TESTS tests/time_test.cpp tests/rawlog_test.cpp tests/gps_test.cpp tests/trajectory_test.cpp
         tests/sensors_test.cpp tests/importers_test.cpp)

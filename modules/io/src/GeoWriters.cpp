@@ -1,6 +1,10 @@
 #include "orbis/io/GeoWriters.h"
 
+#include <nlohmann/json.hpp>
+
+#include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 
 #include "orbis/core/Error.h"
@@ -25,14 +29,18 @@ std::string xmlEscape(const std::string& s) {
   }
   return out;
 }
-std::string jsonEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    if (static_cast<unsigned char>(c) < 0x20) continue;
-    out += c;
-  }
-  return out;
+/** ISO 8601 UTC with milliseconds (KML's <when>). */
+std::string isoTime(double unix_s) {
+  const double whole = std::floor(unix_s);
+  const std::time_t t = static_cast<std::time_t>(whole);
+  std::tm utc{};
+  gmtime_r(&t, &utc);
+  int ms = static_cast<int>(std::lround((unix_s - whole) * 1000));
+  if (ms > 999) ms = 999;
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", utc.tm_year + 1900, utc.tm_mon + 1, utc.tm_mday,
+                utc.tm_hour, utc.tm_min, utc.tm_sec, ms);
+  return buf;
 }
 }  // namespace
 
@@ -56,8 +64,10 @@ void writeGeoCsv(const std::string& path, const std::vector<GeoPoint>& points) {
 
 void writeKml(const std::string& path, const std::string& name, const std::vector<GeoPoint>& points) {
   auto out = openForWrite(path);
+  // The path as a LineString (every KML reader, GDAL's included) and as a gx:Track with each
+  // point's time (Google Earth's time slider).
   out << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-      << "<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n"
+      << "<kml xmlns=\"http://www.opengis.net/kml/2.2\" xmlns:gx=\"http://www.google.com/kml/ext/2.2\">\n<Document>\n"
       << "<name>" << xmlEscape(name) << "</name>\n"
       << "<Style id=\"track\"><LineStyle><color>ff0000ff</color><width>3</width></LineStyle>"
          "</Style>\n"
@@ -69,28 +79,37 @@ void writeKml(const std::string& path, const std::string& name, const std::vecto
                   p.altitude_m);
     out << buf;
   }
-  out << "</coordinates>\n</LineString>\n</Placemark>\n</Document>\n</kml>\n";
+  out << "</coordinates>\n</LineString>\n</Placemark>\n";
+  if (!points.empty()) {
+    out << "<Placemark>\n<name>" << xmlEscape(name) << " (timed)</name>\n<styleUrl>#track</styleUrl>\n<visibility>0</visibility>\n"
+        << "<gx:Track>\n<altitudeMode>absolute</altitudeMode>\n";
+    for (const auto& p : points) out << "<when>" << isoTime(p.time_s) << "</when>\n";
+    for (const auto& p : points) {
+      std::snprintf(buf, sizeof(buf), "<gx:coord>%.9f %.9f %.3f</gx:coord>\n", p.longitude_deg, p.latitude_deg, p.altitude_m);
+      out << buf;
+    }
+    out << "</gx:Track>\n</Placemark>\n";
+  }
+  out << "</Document>\n</kml>\n";
 }
 
 void writeGeoJson(const std::string& path, const std::string& name,
                   const std::vector<GeoPoint>& points) {
   auto out = openForWrite(path);
-  out << "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\",\"properties\":"
-      << "{\"name\":\"" << jsonEscape(name) << "\",\"points\":" << points.size();
+  nlohmann::json coordinates = nlohmann::json::array(), times = nlohmann::json::array();
+  for (const auto& p : points) {
+    coordinates.push_back({p.longitude_deg, p.latitude_deg, p.altitude_m});
+    times.push_back(p.time_s);
+  }
+  nlohmann::json properties = {{"name", name}, {"points", points.size()}, {"times_s", times}};
   if (!points.empty()) {
-    char buf[96];
-    std::snprintf(buf, sizeof(buf), ",\"start_time_s\":%.6f,\"end_time_s\":%.6f",
-                  points.front().time_s, points.back().time_s);
-    out << buf;
+    properties["start_time_s"] = points.front().time_s;
+    properties["end_time_s"] = points.back().time_s;
   }
-  out << "},\"geometry\":{\"type\":\"LineString\",\"coordinates\":[";
-  char buf[128];
-  for (size_t i = 0; i < points.size(); ++i) {
-    std::snprintf(buf, sizeof(buf), "%s[%.9f,%.9f,%.3f]", i ? "," : "", points[i].longitude_deg,
-                  points[i].latitude_deg, points[i].altitude_m);
-    out << buf;
-  }
-  out << "]}}]}\n";
+  const nlohmann::json doc = {
+      {"type", "FeatureCollection"},
+      {"features", {{{"type", "Feature"}, {"properties", properties}, {"geometry", {{"type", "LineString"}, {"coordinates", coordinates}}}}}}};
+  out << doc.dump() << "\n";
 }
 
 }  // namespace orbis::io

@@ -1,7 +1,12 @@
 #include <gtest/gtest.h>
 
-#include <cmath>
+#include <nlohmann/json.hpp>
 
+#include <cmath>
+#include <fstream>
+
+#include "TestUtil.h"
+#include "orbis/io/GeoWriters.h"
 #include "orbis/io/Gps.h"
 #include "orbis/io/LocalFrame.h"
 
@@ -66,4 +71,31 @@ TEST(LocalFrame, ForwardReverseIsExact) {
   EXPECT_LT((f.toEnu(geo.x(), geo.y(), geo.z()) - enu).norm(), 1e-8);
   // 1 degree of latitude at 36.7 deg is about 110.9 km.
   EXPECT_NEAR(f.toEnu(37.7213, -4.4214, 20.0).y(), 110950, 200);
+}
+
+TEST(GeoWriters, KmlHasATimedTrackAndGeoJsonIsValidJson) {
+  using namespace orbis;
+  test::TempDir d("geo_writers");
+  std::vector<io::GeoPoint> pts(3);
+  for (int i = 0; i < 3; ++i) {
+    pts[i].time_s = 1700000000.25 + i;
+    pts[i].latitude_deg = 36.7 + 1e-5 * i;
+    pts[i].longitude_deg = -4.4;
+    pts[i].altitude_m = 20;
+  }
+  io::writeKml(d / "t.kml", "a \"name\" <&>", pts);
+  io::writeGeoJson(d / "t.geojson", "a \"name\" <&>", pts);
+  std::ifstream kin(d / "t.kml");
+  const std::string kml((std::istreambuf_iterator<char>(kin)), std::istreambuf_iterator<char>());
+  EXPECT_NE(kml.find("<when>2023-11-14T22:13:20.250Z</when>"), std::string::npos) << kml;
+  EXPECT_NE(kml.find("<gx:coord>-4.400000000 36.700020000 20.000</gx:coord>"), std::string::npos) << kml;
+  EXPECT_NE(kml.find("a &quot;name&quot; &lt;&amp;&gt;"), std::string::npos);
+  const auto j = nlohmann::json::parse(std::ifstream(d / "t.geojson"));
+  EXPECT_EQ(j["type"], "FeatureCollection");
+  const auto& f = j["features"].at(0);
+  EXPECT_EQ(f["properties"]["name"], "a \"name\" <&>");
+  EXPECT_EQ(f["geometry"]["type"], "LineString");
+  ASSERT_EQ(f["geometry"]["coordinates"].size(), 3u);
+  EXPECT_DOUBLE_EQ(f["geometry"]["coordinates"][2][1].get<double>(), 36.70002);
+  EXPECT_DOUBLE_EQ(f["properties"]["times_s"][1].get<double>(), 1700000001.25);
 }
