@@ -629,9 +629,9 @@ TEST(Cli, SimulateAndVocabTrainStopOnSignals) {
     EXPECT_NE(inspect.output.find("\"count\": " + std::to_string(gt.size())), std::string::npos) << inspect.output.substr(0, 2000);
   }
   {
-    // Training on many images (the folder given 40 times): interrupted, no vocabulary file.
+    // Training on many images (the folder given 100 times): interrupted, no vocabulary file.
     std::string inputs;
-    for (int i = 0; i < 40; ++i) inputs += " " + d / "car_Images";
+    for (int i = 0; i < 100; ++i) inputs += " " + d / "car_Images";
     test::Background voc(test::orbis() + " vocab train --every 1 -o " + d / "voc.bin" + inputs, d / "voc.log");
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));
     voc.signal(SIGINT);
