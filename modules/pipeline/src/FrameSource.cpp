@@ -201,6 +201,13 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
   return p;
 }
 
+void FrameSource::skip(std::vector<std::string>& list, std::string what, long index) {
+  list.push_back(std::move(what));
+  if (list.size() <= 5)
+    core::logWarn(list.back() + ": frame " + std::to_string(index) + " skipped" +
+                  (list.size() == 5 ? " (further ones are counted in summary.json)" : ""));
+}
+
 void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
   io::RawlogReader reader(rawlog_);
   io::RawlogItem item;
@@ -247,10 +254,8 @@ void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
       // A camera clock that jumped back (or repeats): such a frame cannot be put in time order
       // with the others (a trajectory must have increasing times), so it is left out.
       char times[128];
-      std::snprintf(times, sizeof(times), " time %.6f s is not after the previous frame's (%.6f s)", t, last_frame_time_s_);
-      const std::string what = rawlog_ + ": object #" + std::to_string(item.object_index) + ": frame " + std::to_string(index) + times;
-      if (skipped_time_order_.size() < 5) core::logWarn(what + ": frame skipped" + (skipped_time_order_.size() == 4 ? " (further ones are counted in summary.json)" : ""));
-      skipped_time_order_.push_back(what);
+      std::snprintf(times, sizeof(times), ": time %.6f s is not after the previous frame's (%.6f s)", t, last_frame_time_s_);
+      skip(skipped_.time_order, rawlog_ + ": object #" + std::to_string(item.object_index) + times, index);
       continue;
     }
     PreparedFrame p;
@@ -260,10 +265,7 @@ void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
       // One lost image file costs its frame, not the run (the tracker sees a gap in time); a
       // missing folder, or [run] missing_images = stop, ends it.
       if (e.folder || !options_.skip_missing_images) throw;
-      skipped_images_.push_back(e.what());
-      if (skipped_images_.size() <= 5)
-        core::logWarn(std::string(e.what()) + ": frame " + std::to_string(index) + " skipped" +
-                      (skipped_images_.size() == 5 ? " (further ones are counted in summary.json)" : ""));
+      skip(skipped_.missing_image, e.what(), index);
       continue;
     }
     ++produced;

@@ -32,6 +32,10 @@ using core::percentile;
 
 namespace {
 
+nlohmann::json skippedJson(const std::vector<std::string>& list) {
+  return {{"count", list.size()}, {"first", list.empty() ? nlohmann::json() : nlohmann::json(list.front())}};
+}
+
 /** Writes <dir>/trajectory_geo.csv|kml|geojson (every frame of every map, each through its own
  * map's final alignment; frames of maps without a valid alignment are left out) and
  * keyframes_geo.csv (the current map's keyframes). Returns each map's alignment. */
@@ -576,12 +580,8 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
             {"frames_per_second", wall > 0 ? s.frames / wall : 0},
             {"status", !error.empty() ? "stopped by an input error" : ctx.interrupted ? "interrupted" : "complete"},
             {"interrupted", ctx.interrupted},
-            {"frames_skipped_missing_image",
-             {{"count", ctx.skipped_images.size()},
-              {"first", ctx.skipped_images.empty() ? nlohmann::json() : nlohmann::json(ctx.skipped_images.front())}}},
-            {"frames_skipped_time_order",
-             {{"count", ctx.skipped_time_order.size()},
-              {"first", ctx.skipped_time_order.empty() ? nlohmann::json() : nlohmann::json(ctx.skipped_time_order.front())}}},
+            {"frames_skipped_missing_image", skippedJson(ctx.skipped.missing_image)},
+            {"frames_skipped_time_order", skippedJson(ctx.skipped.time_order)},
             {"localization", localization_json.is_null() ? nlohmann::json{{"enabled", false}} : localization_json},
             {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};
   std::ofstream(fs::path(out_dir) / "summary.json") << s.json.dump(2) << "\n";

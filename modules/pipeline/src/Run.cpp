@@ -145,17 +145,14 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
     std::string error;   ///< the producer's InputError, reported after the frames before it
   };
   std::atomic<bool> cancel{false};
-  std::vector<std::string> skipped_images, skipped_time_order;  // written by the producer, read after it ended
+  SkippedFrames skipped;  // written by the producer, read after it ended
   auto produce = [&](const std::function<bool(Item&&)>& emit) {
     FrameSource source(rawlog, so, orb, stereo);
     struct KeepSkipped {  // on every way out of the producer
       const FrameSource& source;
-      std::vector<std::string>&images, &time_order;
-      ~KeepSkipped() {
-        images = source.skippedImages();
-        time_order = source.skippedTimeOrder();
-      }
-    } keep{source, skipped_images, skipped_time_order};
+      SkippedFrames& out;
+      ~KeepSkipped() { out = source.skipped(); }
+    } keep{source, skipped};
     // Without GPS assistance nothing needs the fixes after a frame: hold frames only for the
     // log's disorder (IMU samples up to the frame), not for the GPS lookahead (memory: frames
     // carry their images).
@@ -264,14 +261,10 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
   ctx.threads = threads;
   ctx.interrupted = stop && stop->load();
   ctx.error = error;
-  ctx.skipped_images = skipped_images;
-  ctx.skipped_time_order = skipped_time_order;
-  if (!skipped_time_order.empty())
-    core::logWarn(rawlog + ": " + std::to_string(skipped_time_order.size()) + " frames skipped for time stamps out of order (first: " +
-                  skipped_time_order.front() + ")");
-  if (!skipped_images.empty())
-    core::logWarn(rawlog + ": " + std::to_string(skipped_images.size()) + " frames skipped for missing image files (first: " +
-                  skipped_images.front() + ")");
+  ctx.skipped = skipped;
+  for (const auto& [list, why] : {std::pair{&skipped.time_order, "time stamps out of order"}, std::pair{&skipped.missing_image, "missing image files"}})
+    if (!list->empty())
+      core::logWarn(rawlog + ": " + std::to_string(list->size()) + " frames skipped for " + why + " (first: " + list->front() + ")");
   live.close();
   RunSummary s = writeOutputs(ctx, records, system.get());
   outputs_written = true;

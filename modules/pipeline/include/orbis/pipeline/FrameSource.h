@@ -42,6 +42,12 @@ struct PreparedFrame {
   bool first = false;  ///< the first frame: rectification() is valid from here on
 };
 
+/** Frames the source left out, one message each (its path or log object first). */
+struct SkippedFrames {
+  std::vector<std::string> missing_image;  ///< an image file was missing
+  std::vector<std::string> time_order;     ///< the time was not after the previous frame's
+};
+
 struct SourceOptions {
   std::string camera_label, gps_label, imu_label;
   bool monocular = false;
@@ -64,10 +70,7 @@ class FrameSource {
   void stream(const Handlers& handlers, const std::atomic<bool>* stop = nullptr);
   /** Valid once the first frame was produced. */
   const Rectification& rectification() const { return rect_; }
-  /** The frames skipped because an image file was missing: one message (path first) each. */
-  const std::vector<std::string>& skippedImages() const { return skipped_images_; }
-  /** The frames skipped because their time was not after the previous frame's. */
-  const std::vector<std::string>& skippedTimeOrder() const { return skipped_time_order_; }
+  const SkippedFrames& skipped() const { return skipped_; }
 
  private:
   PreparedFrame prepare(const mrpt::obs::CObservation::Ptr& obs, long index, const std::string& where);
@@ -77,7 +80,9 @@ class FrameSource {
   const features::StereoMatcher& stereo_;
   Rectification rect_;
   bool calibrated_ = false;
-  std::vector<std::string> skipped_images_, skipped_time_order_;
+  /** Records a skipped frame; the first five are also warnings. */
+  static void skip(std::vector<std::string>& list, std::string what, long index);
+  SkippedFrames skipped_;
   double last_frame_time_s_ = -1e300;
   bool external_found_ = false;  ///< an external image file of the log was found
 };

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "orbis/pipeline/FrameSource.h"
 #include "orbis/pipeline/Run.h"
 #include "orbis/pipeline/Localization.h"
 #include "orbis/pipeline/SlamSystem.h"
@@ -32,8 +33,7 @@ struct OutputContext {
   int threads = 0;
   bool interrupted = false;
   std::string error;  ///< the input error that ended the run early ("" when none)
-  std::vector<std::string> skipped_images;  ///< frames skipped for a missing image file (FrameSource::skippedImages)
-  std::vector<std::string> skipped_time_order;  ///< frames skipped for a time not after the previous one
+  SkippedFrames skipped;  ///< frames the source left out (missing image files, time stamps out of order)
 };
 
 /** Every file a run or a localisation writes into its folder (besides config_effective.ini),
