@@ -7,6 +7,7 @@
 #include <sys/resource.h>
 
 #include <cmath>
+#include <functional>
 
 #include "Harness.h"
 #include "orbis/io/AllocationBudget.h"
@@ -18,6 +19,28 @@ namespace fs = std::filesystem;
 
 namespace {
 const std::string kSample = std::string(ORBIS_SOURCE_DIR) + "/rawlogs/sample_gps_imu.rawlog";
+
+/** `orbis simulate` of the car sample (rawlogs/car_stereo_gps.ini) into d/car.rawlog, `sets`
+ * ("--set section.key=value ...") on top. */
+std::string simulateCarCommand(const test::TempDir& d, const std::string& sets) {
+  return test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " + d / "car.rawlog " + sets;
+}
+test::RunResult simulateCar(const test::TempDir& d, const std::string& sets) { return test::run(simulateCarCommand(d, sets)); }
+
+/** A copy of d/car.rawlog as d/b/car.rawlog, each observation passed through `edit` first; the
+ * images are shared through a link to the folder. */
+void copyCarLog(const test::TempDir& d, const std::function<void(mrpt::obs::CObservation&)>& edit) {
+  fs::create_directories(d.path / "b");
+  fs::create_directory_symlink(d.path / "car_Images", d.path / "b" / "car_Images");
+  io::RawlogReader in(d / "car.rawlog");
+  io::RawlogWriter out(d / "b/car.rawlog");
+  io::RawlogItem item;
+  while (in.next(item)) {
+    if (!item.observation) continue;
+    edit(*item.observation);
+    out.write(*item.observation);
+  }
+}
 }
 
 TEST(Cli, EveryVerbHasHelp) {
@@ -254,8 +277,7 @@ TEST(Cli, SimulateWritesALogThatInspectAndRawlogEditRead) {
 TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   test::TempDir d("run_sim");
   // 20 s of the car sample (201 stereo frames, ~165 m of street, accelerating from rest).
-  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                           d / "car.rawlog --set sim.duration_s=20");
+  const auto s = simulateCar(d, "--set sim.duration_s=20");
   ASSERT_EQ(s.rc, 0) << s.output;
   const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out");
   ASSERT_EQ(r.rc, 0) << r.output;
@@ -289,8 +311,7 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
 
 TEST(Cli, AMissingImageCostsItsFrameAndAMissingFolderIsNamed) {
   test::TempDir d("run_missing");
-  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=2 --set sim_gps.enabled=false")
+  ASSERT_EQ(simulateCar(d, "--set sim.duration_s=2 --set sim_gps.enabled=false")
                 .rc,
             0);
   fs::remove(d.path / "car_Images" / "000012_left.png");
@@ -363,8 +384,7 @@ TEST(Cli, RunMonocularGpsOnASimulatedUavSurvey) {
 TEST(Cli, LoopClosingOnARevisitedBlock) {
   // Two laps around one 40 m block (743 stereo frames): the second lap closes the loop.
   test::TempDir d("loop");
-  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                           d / "car.rawlog --set sim.duration_s=0 --set sim_world.city_blocks_x=1 --set sim_world.city_blocks_y=1"
+  const auto s = simulateCar(d, "--set sim.duration_s=0 --set sim_world.city_blocks_x=1 --set sim_world.city_blocks_y=1"
                                " --set sim_world.city_block_m=40");
   ASSERT_EQ(s.rc, 0) << s.output;
   ASSERT_EQ(test::runTracker("sim_car_stereo_nogps.ini", d / "car.rawlog", d / "on").rc, 0);
@@ -408,8 +428,7 @@ TEST(Cli, LoopClosingOnARevisitedBlock) {
 TEST(Cli, DenseMapsOpenInTheirOwnTools) {
   // 10 s of the simulated city street with GPS: the maps land in ENU under run/map/.
   test::TempDir d("maps");
-  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                           d / "car.rawlog --set sim.duration_s=10");
+  const auto s = simulateCar(d, "--set sim.duration_s=10");
   ASSERT_EQ(s.rc, 0) << s.output;
   ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "run").rc, 0);
   const auto j = nlohmann::json::parse(std::ifstream(d / "run/summary.json"))["maps"];
@@ -458,8 +477,7 @@ TEST(Cli, SavedMapLocalisesItsOwnLogAndRefusesBadMaps) {
   // 10 s of the simulated street with GPS (geo-aligned from 10 s on): mapped and saved,
   // described, then localised on.
   test::TempDir d("localize");
-  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                           d / "car.rawlog --set sim.duration_s=10");
+  const auto s = simulateCar(d, "--set sim.duration_s=10");
   ASSERT_EQ(s.rc, 0) << s.output;
   const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "run", "--save-map " + d / "car.orbismap");
   ASSERT_EQ(r.rc, 0) << r.output;
@@ -557,8 +575,7 @@ nlohmann::json readSummary(const std::string& path) {
 
 TEST(Cli, StopSignalsWriteTheOutputsAndAKillKeepsTheFramesSoFar) {
   test::TempDir d("signals");
-  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=12")
+  ASSERT_EQ(simulateCar(d, "--set sim.duration_s=12")
                 .rc,
             0);
   const std::string cmd = test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " +
@@ -605,8 +622,7 @@ TEST(Cli, StopSignalsWriteTheOutputsAndAKillKeepsTheFramesSoFar) {
 TEST(Cli, SimulateAndVocabTrainStopOnSignals) {
   test::TempDir d("sim_signals");
   {
-    test::Background sim(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                             d / "car.rawlog --set sim.duration_s=200",
+    test::Background sim(simulateCarCommand(d, "--set sim.duration_s=200"),
                          d / "sim.log");
     auto images = [&] {
       size_t n = 0;
@@ -642,8 +658,7 @@ TEST(Cli, SimulateAndVocabTrainStopOnSignals) {
 
 TEST(Cli, ASecondRunIntoAFolderLeavesNoneOfTheFirstRunsOutputs) {
   test::TempDir d("rerun");
-  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=10")
+  ASSERT_EQ(simulateCar(d, "--set sim.duration_s=10")
                 .rc,
             0);
   ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out").rc, 0);
@@ -689,27 +704,16 @@ TEST(Cli, ASecondRunIntoAFolderLeavesNoneOfTheFirstRunsOutputs) {
 
 TEST(Cli, FramesOutOfTimeOrderAndNonFiniteImuSamplesAreSkippedAndCounted) {
   test::TempDir d("time_order");
-  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=3")
+  ASSERT_EQ(simulateCar(d, "--set sim.duration_s=3")
                 .rc,
             0);
   // A copy of the log in which the 10th frame's camera clock jumps back 0.5 s and one IMU sample
-  // reads NaN (the images are shared through a link to the folder).
-  fs::create_directories(d.path / "b");
-  fs::create_directory_symlink(d.path / "car_Images", d.path / "b" / "car_Images");
-  {
-    io::RawlogReader in(d / "car.rawlog");
-    io::RawlogWriter out(d / "b/car.rawlog");
-    io::RawlogItem item;
-    int frames = 0, imu = 0;
-    while (in.next(item)) {
-      if (!item.observation) continue;
-      auto& o = *item.observation;
-      if (dynamic_cast<mrpt::obs::CObservationStereoImages*>(&o) && ++frames == 10) o.timestamp -= std::chrono::milliseconds(500);
-      if (auto* s = dynamic_cast<mrpt::obs::CObservationIMU*>(&o); s && ++imu == 40) s->set(mrpt::obs::IMU_WX, std::nan(""));
-      out.write(o);
-    }
-  }
+  // reads NaN.
+  int frames = 0, imu = 0;
+  copyCarLog(d, [&](mrpt::obs::CObservation& o) {
+    if (dynamic_cast<mrpt::obs::CObservationStereoImages*>(&o) && ++frames == 10) o.timestamp -= std::chrono::milliseconds(500);
+    if (auto* s = dynamic_cast<mrpt::obs::CObservationIMU*>(&o); s && ++imu == 40) s->set(mrpt::obs::IMU_WX, std::nan(""));
+  });
   const auto r = test::runTracker("sim_car_stereo.ini", d / "b/car.rawlog", d / "out");
   ASSERT_EQ(r.rc, 0) << r.output;
   EXPECT_NE(r.output.find("is not after the previous frame's"), std::string::npos) << r.output;
@@ -726,41 +730,29 @@ TEST(Cli, FramesOutOfTimeOrderAndNonFiniteImuSamplesAreSkippedAndCounted) {
 
 TEST(Cli, BadGpsFixesAreCountedAndTheRunStaysGeoReferenced) {
   test::TempDir d("bad_gps");
-  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=20")
+  ASSERT_EQ(simulateCar(d, "--set sim.duration_s=20")
                 .rc,
             0);
   // One fix in ten spoilt, each way a receiver or a logger spoils them: NaN, 0/0, a 100 m jump,
   // a repeated (stale) time stamp.
-  fs::create_directories(d.path / "b");
-  fs::create_directory_symlink(d.path / "car_Images", d.path / "b" / "car_Images");
-  int spoilt = 0;
-  {
-    io::RawlogReader in(d / "car.rawlog");
-    io::RawlogWriter out(d / "b/car.rawlog");
-    io::RawlogItem item;
-    int fixes = 0;
-    mrpt::Clock::time_point previous{};
-    while (in.next(item)) {
-      if (!item.observation) continue;
-      auto& o = *item.observation;
-      if (auto* g = dynamic_cast<mrpt::obs::CObservationGPS*>(&o); g && g->hasMsgClass<mrpt::obs::gnss::Message_NMEA_GGA>()) {
-        auto& f = g->getMsgByClass<mrpt::obs::gnss::Message_NMEA_GGA>().fields;
-        const int k = fixes++ % 40;
-        if (k == 3) f.latitude_degrees = std::nan(""), ++spoilt;
-        if (k == 13) f.latitude_degrees = f.longitude_degrees = 0, ++spoilt;
-        if (k == 23) f.latitude_degrees += 100.0 / 111320.0, ++spoilt;
-        if (k == 33) g->timestamp = previous, ++spoilt;
-        if (g->hasMsgClass<mrpt::obs::gnss::Message_NMEA_RMC>()) {
-          auto& r = g->getMsgByClass<mrpt::obs::gnss::Message_NMEA_RMC>().fields;
-          r.latitude_degrees = f.latitude_degrees;
-          r.longitude_degrees = f.longitude_degrees;
-        }
-        previous = g->timestamp;
-      }
-      out.write(o);
+  int spoilt = 0, fixes = 0;
+  mrpt::Clock::time_point previous{};
+  copyCarLog(d, [&](mrpt::obs::CObservation& o) {
+    auto* g = dynamic_cast<mrpt::obs::CObservationGPS*>(&o);
+    if (!g || !g->hasMsgClass<mrpt::obs::gnss::Message_NMEA_GGA>()) return;
+    auto& f = g->getMsgByClass<mrpt::obs::gnss::Message_NMEA_GGA>().fields;
+    const int k = fixes++ % 40;
+    if (k == 3) f.latitude_degrees = std::nan(""), ++spoilt;
+    if (k == 13) f.latitude_degrees = f.longitude_degrees = 0, ++spoilt;
+    if (k == 23) f.latitude_degrees += 100.0 / 111320.0, ++spoilt;
+    if (k == 33) g->timestamp = previous, ++spoilt;
+    if (g->hasMsgClass<mrpt::obs::gnss::Message_NMEA_RMC>()) {
+      auto& r = g->getMsgByClass<mrpt::obs::gnss::Message_NMEA_RMC>().fields;
+      r.latitude_degrees = f.latitude_degrees;
+      r.longitude_degrees = f.longitude_degrees;
     }
-  }
+    previous = g->timestamp;
+  });
   ASSERT_GE(spoilt, 8);
   const auto r = test::runTracker("sim_car_stereo.ini", d / "b/car.rawlog", d / "out");
   ASSERT_EQ(r.rc, 0) << r.output;
@@ -783,8 +775,7 @@ TEST(Cli, BadGpsFixesAreCountedAndTheRunStaysGeoReferenced) {
 TEST(Cli, ARunWithoutAValidGpsAlignmentSaysWhy) {
   test::TempDir d("no_alignment");
   // 3 s from rest: too little track for an alignment.
-  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=3")
+  ASSERT_EQ(simulateCar(d, "--set sim.duration_s=3")
                 .rc,
             0);
   const auto r = test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out");
@@ -802,24 +793,13 @@ TEST(Cli, AnEmptyLogAndAnImplausibleCalibrationAreProblems) {
   std::ofstream(d / "empty.rawlog").close();
   const auto empty = test::run(test::orbis() + " inspect " + d / "empty.rawlog");
   EXPECT_NE(empty.output.find("PROBLEM: the log holds no objects"), std::string::npos) << empty.output;
-  ASSERT_EQ(test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
-                      d / "car.rawlog --set sim.duration_s=1 --set sim_gps.enabled=false --set sim_imu.enabled=false")
+  ASSERT_EQ(simulateCar(d, "--set sim.duration_s=1 --set sim_gps.enabled=false --set sim_imu.enabled=false")
                 .rc,
             0);
   // The calibration's image size as 0xFFFFFFFF (a corrupt or hand-edited log).
-  fs::create_directories(d.path / "b");
-  fs::create_directory_symlink(d.path / "car_Images", d.path / "b" / "car_Images");
-  {
-    io::RawlogReader in(d / "car.rawlog");
-    io::RawlogWriter out(d / "b/car.rawlog");
-    io::RawlogItem item;
-    while (in.next(item)) {
-      if (!item.observation) continue;
-      if (auto* s = dynamic_cast<mrpt::obs::CObservationStereoImages*>(item.observation.get()))
-        s->leftCamera.ncols = s->leftCamera.nrows = 0xFFFFFFFFu;
-      out.write(*item.observation);
-    }
-  }
+  copyCarLog(d, [](mrpt::obs::CObservation& o) {
+    if (auto* s = dynamic_cast<mrpt::obs::CObservationStereoImages*>(&o)) s->leftCamera.ncols = s->leftCamera.nrows = 0xFFFFFFFFu;
+  });
   const auto inspect = test::run(test::orbis() + " inspect --json " + d / "b/car.rawlog");
   ASSERT_EQ(inspect.rc, 0) << inspect.output;
   const auto j = nlohmann::json::parse(inspect.output.substr(inspect.output.find('{')));
