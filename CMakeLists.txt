@@ -45,13 +45,9 @@ set(ORBIS_DATASETS_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/datasets" CACHE PA
 
 add_subdirectory(modules)
 add_subdirectory(apps)
+include(OrbisInstall)
 if(ORBIS_BUILD_TESTS)
   add_subdirectory(tests)
-endif()
-set(ORBIS_SANITIZE "" CACHE STRING "Build every Orbis target with these sanitizers (address,undefined or thread; scripts/sanitize.sh)")
-if(ORBIS_SANITIZE)
-  add_compile_options(-fsanitize=${ORBIS_SANITIZE} -fno-omit-frame-pointer -g)
-  add_link_options(-fsanitize=${ORBIS_SANITIZE})
 endif()
 
 if(ORBIS_BUILD_FUZZERS)

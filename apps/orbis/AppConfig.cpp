@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "orbis/core/Error.h"
+#include "orbis/core/Paths.h"
 #include "orbis/eval/Metrics.h"
 #include "orbis/inspect/Inspector.h"
 #include "orbis/io/Importers.h"
@@ -15,7 +16,7 @@
 
 namespace orbis::app {
 
-std::string shippedVocabulary() { return std::string(ORBIS_SOURCE_DIR) + "/share/orbis/vocab/orbis_k10l4.voc"; }
+std::string shippedVocabulary() { return core::dataDir() + "/vocab/orbis_k10l4.voc"; }
 
 core::ConfigSchema makeSchema() {
   core::ConfigSchema s;

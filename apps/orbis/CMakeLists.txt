@@ -3,4 +3,3 @@ add_executable(orbis main.cpp AppConfig.cpp Interrupt.cpp VerbCommon.cpp VerbCon
 target_link_libraries(orbis PRIVATE orbis::io orbis::sim orbis::eval orbis::inspect orbis::pipeline orbis::bench CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(orbis PRIVATE -Wall -Wextra)
 set_target_properties(orbis PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
-target_compile_definitions(orbis PRIVATE ORBIS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

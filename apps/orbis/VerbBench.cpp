@@ -70,10 +70,12 @@ Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
     bool list = false;
     bool keep = false;
     int repeats = 3;
+    std::string datasets;
   };
   auto o = std::make_shared<Options>();
   cmd->add_option("--case", o->only, "run only these cases (repeatable)");
   cmd->add_option("-o,--output,--out", o->out, "folder for results.md and results.json");
+  cmd->add_option("--datasets", o->datasets, "folder of the real dataset extracts (default: ORBIS_DATASETS_DIR, else the build tree's link share/orbis/datasets)");
   cmd->add_flag("--list", o->list, "list the cases");
   cmd->add_flag("--keep", o->keep, "keep the generated data under <out>/work");
   cmd->add_option("--repeats", o->repeats, "interleaved repeats (A, B, A, B, ...) for timing ratios")->check(CLI::PositiveNumber);
@@ -82,6 +84,7 @@ Runner addBenchVerb(CLI::App& app, CommonOptions& common) {
     bench::Options options = bench::defaultOptions();
     options.vocabulary = shippedVocabulary();
     options.repeats = o->repeats;
+    if (!o->datasets.empty()) options.datasets_dir = o->datasets;
     // --set section.key=value: merged into every run configuration of the cases.
     for (const auto& ov : common.overrides) {
       const auto eq = ov.find('='), dot = ov.find('.');

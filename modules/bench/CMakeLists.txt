@@ -3,4 +3,3 @@ orbis_add_module(NAME bench
   DEPENDS orbis::pipeline orbis::eval orbis::sim orbis::io orbis::features
   PRIVATE_DEPENDS orbis::opencv
   TESTS tests/bench_test.cpp)
-target_compile_definitions(orbis_bench PRIVATE ORBIS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,4 +1,5 @@
 #include "orbis/bench/Bench.h"
+#include "orbis/core/Paths.h"
 
 #include <mrpt/maps/COccupancyGridMap2D.h>
 #include <mrpt/obs/CObservationGPS.h>
@@ -66,9 +67,12 @@ Spread spread(std::vector<double> v) {
 
 Options defaultOptions() {
   Options o;
-  o.source_dir = ORBIS_SOURCE_DIR;
-  o.datasets_dir = o.source_dir + "/../shared/datasets";
-  o.vocabulary = o.source_dir + "/share/orbis/vocab/orbis_k10l4.voc";
+  o.data_dir = core::dataDir();
+  // The extracts are not shipped: ORBIS_DATASETS_DIR, else the build tree's link to the folder
+  // CMake was told (cases that need them skip loudly when it is absent).
+  const char* env = std::getenv("ORBIS_DATASETS_DIR");
+  o.datasets_dir = env && *env ? env : o.data_dir + "/datasets";
+  o.vocabulary = o.data_dir + "/vocab/orbis_k10l4.voc";
   return o;
 }
 
@@ -89,7 +93,7 @@ std::vector<Metric> simulateCase(const std::string& ini_text, const fs::path& wo
 
 /** A simulator configuration: rawlogs/<sim_ini> with `extra` (INI text) merged over it. */
 sim::SimConfig simConfig(const Options& o, const std::string& sim_ini, const std::string& extra = "") {
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/rawlogs/" + sim_ini);
+  auto doc = core::IniDocument::loadFile(o.data_dir + "/rawlogs/" + sim_ini);
   if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
   sim::SimConfig c;
   c.load(doc);
@@ -97,7 +101,7 @@ sim::SimConfig simConfig(const Options& o, const std::string& sim_ini, const std
 }
 
 pipeline::RunConfig runConfig(const Options& o, const std::string& share_ini, const std::string& extra = "") {
-  auto doc = core::IniDocument::loadFile(o.source_dir + "/share/orbis/config/" + share_ini);
+  auto doc = core::IniDocument::loadFile(o.data_dir + "/config/" + share_ini);
   if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
   if (!o.run_overrides.empty()) doc.merge(core::IniDocument::parse(o.run_overrides, "--set"));
   return pipeline::RunConfig::load(doc, o.vocabulary);
@@ -1134,7 +1138,7 @@ std::vector<Case> cases(const Options& o) {
          const auto src = fs::path(o.datasets_dir) / "uav_caliterra" / "images";
          if (!fs::exists(src)) throw core::InputError(src.string() + " not found (../shared/datasets)");
          io::ImportParams ip;
-         ip.loadAndValidate(core::IniDocument::loadFile(o.source_dir + "/share/orbis/config/import_uav_photos.ini"));
+         ip.loadAndValidate(core::IniDocument::loadFile(o.data_dir + "/config/import_uav_photos.ini"));
          io::importImages(src.string(), (w / "uav.rawlog").string(), ip);
          const auto s = pipeline::run(runConfig(o, "uav_photos_mono.ini"), (w / "uav.rawlog").string(), (w / "run").string());
          const auto& a = s.json["gnss"]["alignment"];

@@ -1,8 +1,13 @@
 #include "orbis/io/Sensors.h"
 
+#include <mrpt/config/CConfigFile.h>
 #include <mrpt/core/bits_math.h>
 
+#include <filesystem>
+
 #include "orbis/core/Error.h"
+#include "orbis/core/Ini.h"
+#include "orbis/io/Calibration.h"
 #include "orbis/core/Strings.h"
 
 namespace orbis::io {
@@ -23,6 +28,65 @@ void SensorParams::describe(core::ParamTable& t) {
   t.add("imu_pose", imu_pose, std::string("IMU ") + pose_comment);
   t.add("gps_pose", gps_pose, std::string("GNSS antenna ") + pose_comment);
   t.add("lidar_pose", lidar_pose, std::string("LiDAR ") + pose_comment);
+  t.add("stereo_left", stereo_left,
+        "a stereo pair recorded as two cameras (two CObservationImage, as two rawlog-grabber CCameraSensor "
+        "sections record it): label of the left one; set stereo_right too");
+  t.add("stereo_right", stereo_right, "label of the right camera of such a pair");
+  t.add("stereo_pair_tolerance_ms", stereo_pair_tolerance_ms,
+        "a left and a right image at most this far apart in time form a frame (others are counted as unpaired)")
+      .min(0, false)
+      .max(1000);
+  t.add("calibration_file", calibration_file,
+        "the camera's calibration in MRPT's INI format, replacing the log's (rawlog-grabber records none): stereo as "
+        "TStereoCamera (sections <prefix>_LEFT, <prefix>_RIGHT with resolution, fx, fy, cx, cy, dist, and "
+        "<prefix>_LEFT2RIGHT_POSE with pose_quaternion), monocular as TCamera (section <prefix>); empty: the log's "
+        "own calibration (for a pair of two images: theirs and the two cameras' recorded poses)");
+  t.add("calibration_prefix", calibration_prefix, "section (prefix) of the calibration in calibration_file");
+}
+
+namespace {
+
+/** Checks that `file` has the sections, then lets MRPT's loader read them; its errors (several
+ * lines with a backtrace) become one line naming the file. */
+template <class Camera>
+Camera loadCalibration(const std::string& file, const std::string& prefix, const std::vector<std::string>& sections,
+                       const std::string& kind) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) throw core::InputError(file + ": calibration file not found ([sensors] calibration_file)");
+  const auto doc = core::IniDocument::loadFile(file);  // our parser first: its errors name the line
+  for (const auto& s : sections)
+    if (!doc.section(s))
+      throw core::InputError(file + ": no section [" + s + "] (a " + kind + " calibration in MRPT's format; [sensors] calibration_prefix = " +
+                             prefix + ")");
+  Camera cam;
+  try {
+    mrpt::config::CConfigFile cfg(file);
+    cam.loadFromConfigFile(prefix, cfg);
+  } catch (const std::exception& e) {
+    std::string what = e.what();
+    const auto m = what.find("Message:");
+    if (m != std::string::npos) what = what.substr(m + 8);
+    what = core::trim(what.substr(0, what.find('\n')));
+    throw core::InputError(file + ": cannot read the " + kind + " calibration [" + prefix + (sections.size() > 1 ? "_*" : "") + "]: " +
+                           what.substr(0, 200));
+  }
+  return cam;
+}
+
+}  // namespace
+
+mrpt::img::TStereoCamera loadStereoCalibration(const std::string& file, const std::string& prefix) {
+  const auto cam = loadCalibration<mrpt::img::TStereoCamera>(file, prefix, {prefix + "_LEFT", prefix + "_RIGHT", prefix + "_LEFT2RIGHT_POSE"},
+                                                             "stereo");
+  for (const auto& [c, which] : {std::pair{&cam.leftCamera, "left camera"}, std::pair{&cam.rightCamera, "right camera"}})
+    if (const std::string problem = calibrationProblem(*c, which); !problem.empty()) throw core::InputError(file + ": " + problem);
+  return cam;
+}
+
+mrpt::img::TCamera loadCameraCalibration(const std::string& file, const std::string& section) {
+  const auto cam = loadCalibration<mrpt::img::TCamera>(file, section, {section}, "camera");
+  if (const std::string problem = calibrationProblem(cam, "camera"); !problem.empty()) throw core::InputError(file + ": " + problem);
+  return cam;
 }
 
 mrpt::poses::CPose3D parsePose6(const std::string& text, const std::string& key) {
@@ -43,6 +107,13 @@ mrpt::poses::CPose3D parsePose6(const std::string& text, const std::string& key)
 }
 
 void SensorParams::checkConsistency(std::vector<std::string>& problems) const {
+  if (stereo_left.empty() != stereo_right.empty())
+    problems.push_back("stereo_left and stereo_right: set both (the labels of the pair's two cameras) or neither");
+  if (pairedStereo() && stereo_left == stereo_right)
+    problems.push_back("stereo_left = stereo_right = " + stereo_left + ": the pair needs two cameras");
+  if (pairedStereo() && !stereo.empty())
+    problems.push_back("stereo = " + stereo + " and stereo_left/stereo_right: choose one stereo camera");
+
   const std::pair<const char*, const std::string*> poses[] = {{"stereo_pose", &stereo_pose},
                                                               {"camera_pose", &camera_pose},
                                                               {"imu_pose", &imu_pose},

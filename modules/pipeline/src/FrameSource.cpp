@@ -171,7 +171,16 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
     obs->imageLeft.unload();
     obs->imageRight.unload();
   }
+  if (!mono && options_.stereo_calibration) {
+    obs->leftCamera = options_.stereo_calibration->leftCamera;
+    obs->rightCamera = options_.stereo_calibration->rightCamera;
+    obs->rightCameraPose = mrpt::poses::CPose3DQuat(mrpt::poses::CPose3D(options_.stereo_calibration->rightCameraPose));
+  }
+  if (mono && options_.mono_calibration) mono_obs->cameraParams = *options_.mono_calibration;
   if (!calibrated_) {
+    if (!((mono ? mono_obs->cameraParams : obs->leftCamera).fx() > 0))
+      throw core::InputError(where + ": camera " + observation->sensorLabel + " has no calibration in the log (fx = 0, as "
+                             "rawlog-grabber records a CCameraSensor): give one in [sensors] calibration_file");
     rect_ = mono ? calibrateMono(*mono_obs, where) : calibrate(*obs, where);
     rect_.T_vehicle_left = mono ? io::toEigen(mono_obs->cameraPose) : io::toEigen(mrpt::poses::CPose3D(obs->cameraPose));
     calibrated_ = true;
@@ -201,10 +210,49 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
   return p;
 }
 
+mrpt::obs::CObservation::Ptr FrameSource::pairImage(const mrpt::obs::CObservationImage::Ptr& image, bool left, const std::string& where) {
+  (left ? pending_left_ : pending_right_) = image;
+  (left ? pending_left_where_ : pending_right_where_) = where;
+  if (!pending_left_ || !pending_right_) return nullptr;
+  const double tl = io::toUnixSeconds(pending_left_->timestamp), tr = io::toUnixSeconds(pending_right_->timestamp);
+  if (!(std::abs(tl - tr) <= options_.pair_tolerance_s)) {
+    // The older one can no longer be paired (the log is in time order): count it, keep the newer.
+    const bool drop_left = tl < tr;
+    char gap[96];
+    std::snprintf(gap, sizeof(gap), ": %s image %.1f ms from the nearest %s one", drop_left ? "left" : "right",
+                  1000 * std::abs(tl - tr), drop_left ? "right" : "left");
+    skip(skipped_.unpaired, (drop_left ? pending_left_where_ : pending_right_where_) + gap + " (beyond [sensors] stereo_pair_tolerance_ms)", -1);
+    (drop_left ? pending_left_ : pending_right_).reset();
+    return nullptr;
+  }
+  auto stereo = mrpt::obs::CObservationStereoImages::Create();
+  stereo->sensorLabel = pending_left_->sensorLabel;
+  stereo->timestamp = pending_left_->timestamp;
+  stereo->imageLeft = pending_left_->image;
+  stereo->imageRight = pending_right_->image;
+  stereo->hasImageRight = true;
+  stereo->cameraPose = mrpt::poses::CPose3DQuat(pending_left_->cameraPose);
+  if (!options_.stereo_calibration) {
+    for (const auto* img : {&pending_left_, &pending_right_})
+      if (!((*img)->cameraParams.fx() > 0))
+        throw core::InputError(((*img == pending_left_) ? pending_left_where_ : pending_right_where_) + ": camera " +
+                               (*img)->sensorLabel + " has no calibration in the log (fx = 0, as rawlog-grabber records a "
+                               "CCameraSensor): give one in [sensors] calibration_file");
+    // (With a calibration file, prepare() puts it in.)
+    stereo->leftCamera = pending_left_->cameraParams;
+    stereo->rightCamera = pending_right_->cameraParams;
+    // The right camera in the left one's frame, from the poses the two cameras were recorded with.
+    stereo->rightCameraPose = mrpt::poses::CPose3DQuat(pending_right_->cameraPose - pending_left_->cameraPose);
+  }
+  pending_left_.reset();
+  pending_right_.reset();
+  return stereo;
+}
+
 void FrameSource::skip(std::vector<std::string>& list, std::string what, long index) {
   list.push_back(std::move(what));
   if (list.size() <= 5)
-    core::logWarn(list.back() + ": frame " + std::to_string(index) + " skipped" +
+    core::logWarn(list.back() + (index >= 0 ? ": frame " + std::to_string(index) + " skipped" : std::string(": left out")) +
                   (list.size() == 5 ? " (further ones are counted in summary.json)" : ""));
 }
 
@@ -217,10 +265,11 @@ void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
   while (reader.next(item)) {
     if (stop && stop->load()) return;
     if (!item.observation) continue;
-    const auto& o = item.observation;
+    mrpt::obs::CObservation::Ptr o = item.observation;
     if (h.time) h.time(io::toUnixSeconds(o->timestamp));
-    const std::string& label = o->sensorLabel;
-    if (label != options_.camera_label) {
+    const std::string label = o->sensorLabel;
+    const bool paired = !options_.right_label.empty();
+    if (label != options_.camera_label && !(paired && label == options_.right_label)) {
       if (label == options_.gps_label && h.gps) {
         if (auto gps = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(o)) {
           io::GpsFix fix;
@@ -242,6 +291,13 @@ void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
         }
       }
       continue;
+    }
+    if (paired) {
+      // Two monocular cameras make the stereo pair: a frame once both images of one instant came.
+      auto image = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(o);
+      if (!image) continue;
+      o = pairImage(image, label == options_.camera_label, rawlog_ + ": object #" + std::to_string(item.object_index));
+      if (!o) continue;
     }
     const bool is_camera = mono ? static_cast<bool>(std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(o))
                                 : static_cast<bool>(std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(o));
@@ -272,6 +328,8 @@ void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
     last_frame_time_s_ = t;
     if (!h.frame(std::move(p))) return;
   }
+  for (const auto& [img, where] : {std::pair{&pending_left_, &pending_left_where_}, std::pair{&pending_right_, &pending_right_where_}})
+    if (*img) skip(skipped_.unpaired, *where + ": the log ends before its partner image", -1);
 }
 
 }  // namespace orbis::pipeline

@@ -553,6 +553,8 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
             {"mode", mono ? "monocular" : "stereo"},
             {"stereo_label", mono ? std::string() : label},
             {"camera_label", label},
+            {"right_camera_label", ctx.right_label.empty() ? nlohmann::json() : nlohmann::json(ctx.right_label)},
+            {"vocabulary", ctx.vocabulary.empty() ? nlohmann::json() : nlohmann::json(ctx.vocabulary)},
             {"initialisations", initialisations},
             {"frames", s.frames},
             {"tracked_frames", s.tracked},
@@ -582,6 +584,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
             {"interrupted", ctx.interrupted},
             {"frames_skipped_missing_image", skippedJson(ctx.skipped.missing_image)},
             {"frames_skipped_time_order", skippedJson(ctx.skipped.time_order)},
+            {"stereo_images_unpaired", skippedJson(ctx.skipped.unpaired)},
             {"localization", localization_json.is_null() ? nlohmann::json{{"enabled", false}} : localization_json},
             {"error", error.empty() ? nlohmann::json() : nlohmann::json(error)}};
   std::ofstream(fs::path(out_dir) / "summary.json") << s.json.dump(2) << "\n";

@@ -24,6 +24,7 @@
 #include "orbis/pipeline/SlamSystem.h"
 #include "orbis/core/BoundedQueue.h"
 #include "orbis/core/Error.h"
+#include "orbis/core/Strings.h"
 #include "orbis/io/Gps.h"
 #include "orbis/io/PoseConversions.h"
 #include "orbis/io/Rawlog.h"
@@ -95,9 +96,32 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
   const auto roles = io::resolveRoles(cfg.sensors, labels);
   // A stereo camera when the log has one (or [sensors] stereo names it); else a monocular one.
   SourceOptions so;
-  so.camera_label = roles.labelFor("stereo");
-  so.monocular = so.camera_label.empty() && !roles.labelFor("camera").empty();
-  if (so.monocular) so.camera_label = roles.labelFor("camera");
+  if (cfg.sensors.pairedStereo()) {
+    // A stereo pair recorded as two cameras: both labels must be CObservationImage of the log.
+    std::vector<std::string> all;
+    for (const auto& l : labels) all.push_back(l.label);
+    for (const auto& [key, want] : {std::pair{"stereo_left", &cfg.sensors.stereo_left}, std::pair{"stereo_right", &cfg.sensors.stereo_right}}) {
+      const auto it = std::find_if(labels.begin(), labels.end(), [&](const io::LabelInfo& l) { return l.label == *want; });
+      if (it == labels.end())
+        throw core::InputError(rawlog + ": [sensors] " + key + " = " + *want + ": no such sensor label in the log" + core::didYouMean(*want, all));
+      if (io::roleOfClass(it->class_name) != "camera")
+        throw core::InputError(rawlog + ": [sensors] " + key + " = " + *want + ": that label is a " + it->class_name +
+                               ", not a camera image (CObservationImage)");
+    }
+    so.camera_label = cfg.sensors.stereo_left;
+    so.right_label = cfg.sensors.stereo_right;
+    so.pair_tolerance_s = 1e-3 * cfg.sensors.stereo_pair_tolerance_ms;
+  } else {
+    so.camera_label = roles.labelFor("stereo");
+    so.monocular = so.camera_label.empty() && !roles.labelFor("camera").empty();
+    if (so.monocular) so.camera_label = roles.labelFor("camera");
+  }
+  if (const auto& file = cfg.sensors.calibration_file; !file.empty()) {
+    if (so.monocular)
+      so.mono_calibration = io::loadCameraCalibration(file, cfg.sensors.calibration_prefix);
+    else
+      so.stereo_calibration = io::loadStereoCalibration(file, cfg.sensors.calibration_prefix);
+  }
   if (so.camera_label.empty())
     throw core::InputError(rawlog + ": no camera found: no stereo camera (CObservationStereoImages) or monocular camera "
                            "(CObservationImage), or several of one kind: set [sensors] stereo or camera");
@@ -251,6 +275,8 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
   ctx.out_dir = out_dir;
   ctx.monocular = so.monocular;
   ctx.camera_label = so.camera_label;
+  ctx.right_label = so.right_label;
+  ctx.vocabulary = cfg.vocabulary_path;
   ctx.gps_label = so.gps_label;
   ctx.imu_label = so.imu_label;
   ctx.lidar_label = roles.labelFor("lidar");
@@ -262,9 +288,11 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
   ctx.interrupted = stop && stop->load();
   ctx.error = error;
   ctx.skipped = skipped;
-  for (const auto& [list, why] : {std::pair{&skipped.time_order, "time stamps out of order"}, std::pair{&skipped.missing_image, "missing image files"}})
+  for (const auto& [list, why] : {std::pair{&skipped.time_order, "frames skipped for time stamps out of order"},
+                                  std::pair{&skipped.missing_image, "frames skipped for missing image files"},
+                                  std::pair{&skipped.unpaired, "stereo images left out without a partner"}})
     if (!list->empty())
-      core::logWarn(rawlog + ": " + std::to_string(list->size()) + " frames skipped for " + why + " (first: " + list->front() + ")");
+      core::logWarn(rawlog + ": " + std::to_string(list->size()) + " " + why + " (first: " + list->front() + ")");
   live.close();
   RunSummary s = writeOutputs(ctx, records, system.get());
   outputs_written = true;
@@ -286,7 +314,8 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
     saveMapFile(options.save_map, src);
   }
   if (!error.empty())
-    throw core::InputError(error + " (results for the " + std::to_string(records.size()) + " frames before it were written)");
+    throw core::InputError(error + (records.empty() ? std::string(" (no frame before it; summary.json says so)")
+                                                    : " (results for the " + std::to_string(records.size()) + " frames before it were written)"));
   return s;
 }
 

@@ -129,6 +129,14 @@ void SimCameraParams::describe(core::ParamTable& t) {
   t.add("capture_jitter_m", capture_jitter_m, "photo survey: each capture distance varies by up to this much (irregular intervals)").min(0);
   t.add("drop_frames", drop_frames, "hard segments: intervals without frames");
   t.add("low_rate", low_rate, "hard segments: intervals keeping every 4th frame");
+  t.add("stereo_as_two_images", stereo_as_two_images,
+        "write the stereo pair as two CObservationImage labelled <label>_LEFT and <label>_RIGHT, as two rawlog-grabber "
+        "cameras record it (run it with [sensors] stereo_left / stereo_right)");
+  t.add("right_delay_ms", right_delay_ms, "two images: the right image's time stamp this much after the left one's").range(0, 100);
+  t.add("calibration_in_log", calibration_in_log,
+        "false leaves the images' calibration empty (as rawlog-grabber records them) and writes <stem>_calibration.ini "
+        "(MRPT's TStereoCamera INI with prefix CAMERA, or a TCamera section CAMERA when monocular) for "
+        "[sensors] calibration_file");
 }
 
 void SimPhotometryParams::describe(core::ParamTable& t) {

@@ -2,6 +2,8 @@
 
 #include <mrpt/obs/CObservationGPS.h>
 #include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/config/CConfigFileMemory.h>
+#include <mrpt/img/TStereoCamera.h>
 #include <mrpt/obs/CObservationImage.h>
 #include <mrpt/obs/CObservationStereoImages.h>
 #include <mrpt/poses/CPose3DQuat.h>
@@ -520,17 +522,31 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       const std::string ln = std::string(name) + "_left.png", rn = std::string(name) + "_right.png";
       if (!cv::imwrite((fs::path(images_dir) / ln).string(), left, png) || !cv::imwrite((fs::path(images_dir) / rn).string(), right, png))
         throw core::Error(images_dir + ": cannot write images");
+      if (c.camera.stereo_as_two_images) {
+        mrpt::obs::CObservationImage l, r;
+        l.sensorLabel = c.camera.label + "_LEFT";
+        r.sensorLabel = c.camera.label + "_RIGHT";
+        l.timestamp = stamp;
+        r.timestamp = io::fromUnixSeconds(t0 + t + 1e-3 * c.camera.right_delay_ms);
+        l.image.setExternalStorage(ln);
+        r.image.setExternalStorage(rn);
+        if (c.camera.calibration_in_log) l.cameraParams = r.cameraParams = tcam;
+        l.cameraPose = io::toMrptPose(T_body_left);
+        r.cameraPose = io::toMrptPose(T_body_left * T_left_right);
+        writer.write(l);
+        writer.write(r);
+      } else {
       mrpt::obs::CObservationStereoImages obs;
       obs.sensorLabel = c.camera.label;
       obs.timestamp = stamp;
       obs.imageLeft.setExternalStorage(ln);
       obs.imageRight.setExternalStorage(rn);
       obs.hasImageRight = true;
-      obs.leftCamera = tcam;
-      obs.rightCamera = tcam;
+      if (c.camera.calibration_in_log) obs.leftCamera = obs.rightCamera = tcam;
       obs.cameraPose = mrpt::poses::CPose3DQuat(io::toMrptPose(T_body_left));
       obs.rightCameraPose = mrpt::poses::CPose3DQuat(io::toMrptPose(T_left_right));
       writer.write(obs);
+      }
     } else {
       Random rng = Random::derived(seed, 0x3333, 2 * index);
       const cv::Mat img = renderAt(t, T_body_left, rng, gain, contrast);
@@ -540,7 +556,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       obs.sensorLabel = c.camera.label;
       obs.timestamp = stamp;
       obs.image.setExternalStorage(n);
-      obs.cameraParams = tcam;
+      if (c.camera.calibration_in_log) obs.cameraParams = tcam;
       obs.cameraPose = io::toMrptPose(T_body_left);
       writer.write(obs);
     }
@@ -563,6 +579,25 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
     origin << "# latitude_deg longitude_deg altitude_m of the ENU origin (x east, y north, z up)\n" << buf;
   }
   result.files = {stem + "_gt_camera.tum", stem + "_gt_body.tum", stem + "_gps_truth.csv", stem + "_origin.txt"};
+  if (!c.camera.calibration_in_log) {
+    // The calibration as a calibration tool saves it, for [sensors] calibration_file.
+    mrpt::config::CConfigFileMemory cfg;
+    if (c.camera.stereo) {
+      mrpt::img::TStereoCamera calib;
+      calib.leftCamera = calib.rightCamera = tcam;
+      calib.rightCameraPose = mrpt::math::TPose3DQuat(mrpt::poses::CPose3DQuat(io::toMrptPose(T_left_right)).asTPose());
+      calib.saveToConfigFile("CAMERA", cfg);
+    } else {
+      tcam.saveToConfigFile("CAMERA", cfg);
+    }
+    const std::string file = stem + "_calibration.ini";
+    std::ofstream f(file);
+    f << "# Calibration of the camera " << c.camera.label << " of " << fs::path(stem).filename().string() << ".rawlog (MRPT's "
+      << (c.camera.stereo ? "TStereoCamera" : "TCamera") << " format)\n"
+      << cfg.getContent();
+    if (!f) throw core::Error(file + ": cannot write");
+    result.files.push_back(file);
+  }
   writeGrid(world, stem, result.files);
   if (result.interrupted) return result;  // the street images of the whole route are not wanted then
   if (c.street.enabled) writeStreetImages(c, world, route, duration, cam, stem, result.files);

@@ -420,7 +420,9 @@ TEST(Survey, PhotosEveryCaptureDistanceWithAttitudeNoiseAndNoImu) {
     const double d = (gt[i].pose.translation() - gt[i - 1].pose.translation()).norm();
     // Along the lines photos are 35-45 m apart (shorter across the arcs of the turns).
     EXPECT_LT(d, 45.5) << "photo " << i;
-    if (i > 1) EXPECT_GT(d, 20.0) << "photo " << i;
+    if (i > 1) {
+      EXPECT_GT(d, 20.0) << "photo " << i;
+    }
     const Eigen::Vector3d up = gt[i].pose.linear().col(2);
     max_tilt = std::max(max_tilt, std::acos(std::clamp(up.z(), -1.0, 1.0)) * 180 / M_PI);
     const Eigen::Vector3d a = gt[i - 1].pose.linear().col(0), b = gt[i].pose.linear().col(0);

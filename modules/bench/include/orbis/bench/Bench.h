@@ -43,8 +43,8 @@ struct Spread {
 Spread spread(std::vector<double> values);
 
 struct Options {
-  std::string source_dir;    ///< the source tree (share/, rawlogs/)
-  std::string datasets_dir;  ///< ../shared/datasets
+  std::string data_dir;      ///< Orbis's data folder (config/, vocab/, rawlogs/): core::dataDir()
+  std::string datasets_dir;  ///< the real dataset extracts (../shared/datasets beside the sources)
   std::string vocabulary;    ///< the shipped vocabulary
   int repeats = 3;           ///< interleaved repeats for timing ratios
   std::string run_overrides; ///< INI text merged last into every run configuration (orbis bench --set)
@@ -57,7 +57,7 @@ struct Case {
 
 /** Every case, in the order they run. */
 std::vector<Case> cases(const Options& options);
-/** Options for this source tree (the compiled-in source folder). */
+/** Options from the data folder core::dataDir() finds, and the dataset extracts' folder. */
 Options defaultOptions();
 
 }  // namespace orbis::bench

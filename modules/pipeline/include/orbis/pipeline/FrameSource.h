@@ -10,7 +10,11 @@
 #include <mrpt/obs/CObservation.h>
 #include <opencv2/core.hpp>
 
+#include <mrpt/img/TStereoCamera.h>
+#include <mrpt/obs/CObservationImage.h>
+
 #include <atomic>
+#include <optional>
 #include <functional>
 #include <string>
 #include <vector>
@@ -46,10 +50,21 @@ struct PreparedFrame {
 struct SkippedFrames {
   std::vector<std::string> missing_image;  ///< an image file was missing
   std::vector<std::string> time_order;     ///< the time was not after the previous frame's
+  std::vector<std::string> unpaired;       ///< a pair's image without its partner within the tolerance
 };
 
 struct SourceOptions {
   std::string camera_label, gps_label, imu_label;
+  /** A stereo pair recorded as two CObservationImage: camera_label is the left camera's,
+   * right_label the right one's (empty: camera_label is a stereo or a monocular camera). A left
+   * and a right image within pair_tolerance_s make a frame at the left image's time. */
+  std::string right_label;
+  double pair_tolerance_s = 0.005;
+  /** [sensors] calibration_file: replaces the stereo observations' own calibration (or, for a
+   * pair of two images, the images' calibration and the cameras' recorded poses)... */
+  std::optional<mrpt::img::TStereoCamera> stereo_calibration;
+  /** ... or the monocular images'. */
+  std::optional<mrpt::img::TCamera> mono_calibration;
   bool monocular = false;
   int skip_frames = 0, max_frames = 0;  ///< max 0 = all
   bool skip_missing_images = true;      ///< a frame whose image file is missing is skipped (else an InputError)
@@ -74,6 +89,11 @@ class FrameSource {
 
  private:
   PreparedFrame prepare(const mrpt::obs::CObservation::Ptr& obs, long index, const std::string& where);
+  /** Paired stereo: keeps `image` as the latest left or right one; returns the stereo observation
+   * when it completes a pair (the older unpaired image is counted). */
+  mrpt::obs::CObservation::Ptr pairImage(const mrpt::obs::CObservationImage::Ptr& image, bool left, const std::string& where);
+  mrpt::obs::CObservationImage::Ptr pending_left_, pending_right_;
+  std::string pending_left_where_, pending_right_where_;
   std::string rawlog_;
   SourceOptions options_;
   const features::OrbExtractor& orb_;

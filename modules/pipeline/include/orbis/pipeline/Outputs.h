@@ -25,6 +25,8 @@ struct OutputContext {
   std::string rawlog, out_dir;
   bool monocular = false;
   std::string camera_label, gps_label, imu_label;
+  std::string right_label;  ///< a stereo pair of two cameras: the right one's label (camera_label is the left's)
+  std::string vocabulary;   ///< the vocabulary file used ("" = none)
   std::string lidar_label;  ///< LiDAR scans of this label feed the dense maps ("" = none)
   std::optional<Eigen::Isometry3d> lidar_pose;  ///< [sensors] lidar_pose override of the scans' sensor pose
   gnss::GnssParams gnss;

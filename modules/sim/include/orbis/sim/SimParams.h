@@ -87,6 +87,14 @@ struct SimCameraParams : core::ParamsBase<SimCameraParams> {
   double capture_distance_m = 0, capture_jitter_m = 0;
   std::string drop_frames;  ///< intervals without camera frames
   std::string low_rate;     ///< intervals where only every 4th frame is kept
+  /** The stereo pair as two CObservationImage labelled <label>_LEFT and <label>_RIGHT (as two
+   * rawlog-grabber CCameraSensor sections record it), the right one `right_delay_ms` later. */
+  bool stereo_as_two_images = false;
+  double right_delay_ms = 0;
+  /** false: the images carry no calibration (as rawlog-grabber's CCameraSensor writes them) and
+   * <stem>_calibration.ini holds it (MRPT's TStereoCamera INI, prefix CAMERA, or TCamera section
+   * CAMERA for a monocular camera). */
+  bool calibration_in_log = true;
   std::string section() const override { return "sim_camera"; }
   std::string description() const override { return "Simulated camera (stereo or mono) and its mount"; }
   void describe(core::ParamTable& t) override;
