@@ -50,8 +50,8 @@ std::string grab(const std::string& ini, const fs::path& dir, int seconds) {
   return log;
 }
 
-nlohmann::json inspectJson(const std::string& rawlog) {
-  const auto i = test::run(test::orbis() + " inspect --json " + test::quote(rawlog));
+nlohmann::json inspectJson(const std::string& rawlog, const std::string& extra = "") {
+  const auto i = test::run(test::orbis() + " inspect --json " + test::quote(rawlog) + " " + extra);
   EXPECT_EQ(i.rc, 0) << i.output;
   return nlohmann::json::parse(i.output.substr(i.output.find('{')));
 }
@@ -214,6 +214,12 @@ TEST(Capture, AStereoPairRecordedAsTwoCamerasRunsAsTheStereoCamera) {
   for (const auto& l : i["labels"]) by[l["label"]] = l;
   ASSERT_EQ(by["STEREO_LEFT"]["class"], "mrpt::obs::CObservationImage");
   ASSERT_EQ(by["STEREO_RIGHT"]["count"], 61);
+  // inspect says what the log needs: the pair's labels and a calibration.
+  EXPECT_NE(i["role_notes"].dump().find("set [sensors] stereo_left and stereo_right"), std::string::npos) << i["role_notes"];
+  EXPECT_NE(i["problems"].dump().find("no calibration in the log"), std::string::npos) << i["problems"];
+  const auto ok = inspectJson(d / "two.rawlog", "--set sensors.stereo_left=STEREO_LEFT --set sensors.stereo_right=STEREO_RIGHT"
+                                               " --set sensors.calibration_file=" + d / "two_calibration.ini");
+  EXPECT_EQ(ok["problems"].size(), 0u) << ok["problems"];
   const std::string pair = "--set sensors.stereo= --set sensors.stereo_left=STEREO_LEFT --set sensors.stereo_right=STEREO_RIGHT";
   const std::string calib = " --set sensors.calibration_file=" + d / "two_calibration.ini";
   ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "stereo.rawlog", d / "a").rc, 0);
@@ -243,4 +249,44 @@ TEST(Capture, AStereoPairRecordedAsTwoCamerasRunsAsTheStereoCamera) {
                               "/share/orbis/config/sim_car_stereo.ini --set sensors.stereo= --set sensors.stereo_left=STEREO_LEFT");
   EXPECT_EQ(half.rc, 2) << half.output;
   EXPECT_NE(half.output.find("set both"), std::string::npos) << half.output;
+}
+
+TEST(Capture, EmbeddedImagesMakeALogThatOpensFromAnyFolder) {
+  test::TempDir d("embed");
+  ASSERT_EQ(test::run(test::orbis() + " simulate -q -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini --set sim.duration_s=2 -o " +
+                      d / "car.rawlog")
+                .rc,
+            0);
+  fs::create_directory(d.path / "elsewhere");
+  const auto e = test::run(test::orbis() + " import embed " + d / "car.rawlog" + " -o " + d / "elsewhere/self.rawlog");
+  ASSERT_EQ(e.rc, 0) << e.output;
+  EXPECT_NE(e.output.find("embedded 42 images"), std::string::npos) << e.output;  // 21 stereo pairs
+  EXPECT_FALSE(fs::exists(d.path / "elsewhere/self_Images"));
+  // The same frames without any image folder: the same trajectory.
+  ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "a").rc, 0);
+  const auto b = test::runTracker("sim_car_stereo.ini", d / "elsewhere/self.rawlog", d / "b");
+  ASSERT_EQ(b.rc, 0) << b.output;
+  std::ifstream ta(d / "a/trajectory_tum.txt"), tb(d / "b/trajectory_tum.txt");
+  std::stringstream sa, sb;
+  sa << ta.rdbuf();
+  sb << tb.rdbuf();
+  EXPECT_EQ(sa.str(), sb.str());
+  if (test::haveRawlogEdit()) {
+    // rawlog-edit finds external images only from the log's own folder; the embedded log needs
+    // none: run from elsewhere, --externalize writes every image back out of it.
+    const auto x = test::run("cd / && rawlog-edit --externalize --image-format png -i " + d / "elsewhere/self.rawlog" + " -o " +
+                             d / "ext.rawlog");
+    EXPECT_EQ(x.rc, 0) << x.output;
+    EXPECT_NE(x.output.find("Entries converted                 : 42"), std::string::npos) << x.output;
+    size_t pngs = 0;
+    if (fs::exists(d.path / "ext_Images"))
+      for (const auto& f : fs::directory_iterator(d.path / "ext_Images")) pngs += f.path().extension() == ".png";
+    EXPECT_EQ(pngs, 42u) << x.output;
+  }
+  // A missing image is named, and no half-embedded log is left.
+  fs::remove(d.path / "car_Images/000005_right.png");
+  const auto m = test::run(test::orbis() + " import embed " + d / "car.rawlog" + " -o " + d / "broken.rawlog");
+  EXPECT_EQ(m.rc, 1) << m.output;
+  EXPECT_NE(m.output.find("000005_right.png: image file missing"), std::string::npos) << m.output;
+  EXPECT_FALSE(fs::exists(d.path / "broken.rawlog"));
 }

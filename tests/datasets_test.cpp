@@ -134,6 +134,19 @@ TEST(Datasets, KittiImportsRectifiedStereoAndPoses) {
   const auto j2 = inspectJson(d / "k2.rawlog");
   EXPECT_NEAR(j2["duration_s"].get<double>(), 50 / 5.0, 1e-6);
   EXPECT_NE(label(j2, "STEREO")["calibration"].get<std::string>().find("baseline 0.5372"), std::string::npos);
+  // --embed-images: one self-contained file, no image folder, read by rawlog-edit from elsewhere.
+  fs::create_directory(d.path / "self");
+  const auto r3 = test::run(test::orbis() + " import kitti " + test::quote(src.string()) + " -o " + d / "self/k.rawlog --embed-images");
+  ASSERT_EQ(r3.rc, 0) << r3.output;
+  EXPECT_NE(r3.output.find("102 images embedded"), std::string::npos) << r3.output;
+  EXPECT_FALSE(fs::exists(d.path / "self/k_Images"));
+  const auto j3 = inspectJson(d / "self/k.rawlog");
+  EXPECT_EQ(label(j3, "STEREO")["count"], 51);
+  EXPECT_EQ(label(j3, "STEREO")["images_missing"], 0);
+  if (test::haveRawlogEdit()) {
+    const auto x = test::run("cd / && rawlog-edit --externalize --image-format png -i " + d / "self/k.rawlog" + " -o " + d / "ext.rawlog");
+    EXPECT_NE(x.output.find("Entries converted                 : 102"), std::string::npos) << x.output;
+  }
 }
 
 TEST(Datasets, KittiOxtsImportsGpsImuAndEnuGroundTruth) {

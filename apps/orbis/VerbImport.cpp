@@ -1,4 +1,4 @@
-// orbis import <format> <input...> -o out.rawlog [--gt out.tum]
+// orbis import <format> <input...> -o out.rawlog [--gt out.tum] [--embed-images]
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -22,12 +22,14 @@ Runner addImportVerb(CLI::App& app, CommonOptions& common) {
     std::string gt;
     std::string gt_frame = "camera";
     double rate_hz = 0;
+    bool embed = false;
   };
   auto o = std::make_shared<Options>();
-  cmd->add_option("format", o->format, "euroc | kitti | kitti-oxts | images | csv")
+  cmd->add_option("format", o->format,
+                  "euroc | kitti | kitti-oxts | images | csv, or embed (a rawlog whose external images go into the log)")
       ->required()
-      ->check(CLI::IsMember({"euroc", "kitti", "kitti-oxts", "images", "csv"}));
-  cmd->add_option("input", o->inputs, "dataset folder (csv: files or folders)")->required();
+      ->check(CLI::IsMember({"euroc", "kitti", "kitti-oxts", "images", "csv", "embed"}));
+  cmd->add_option("input", o->inputs, "dataset folder (csv: files or folders; embed: a rawlog)")->required();
   cmd->add_option("-o,--output", o->output, "rawlog to write (images go to <name>_Images/)")
       ->required();
   cmd->add_option("--gt", o->gt, "also write ground truth as TUM (euroc, kitti, kitti-oxts)");
@@ -35,6 +37,9 @@ Runner addImportVerb(CLI::App& app, CommonOptions& common) {
       ->check(CLI::IsMember({"camera", "body"}));
   cmd->add_option("--rate", o->rate_hz, "kitti: frame rate when there is no times.txt [Hz]")
       ->check(CLI::PositiveNumber);
+  cmd->add_flag("--embed-images", o->embed,
+                "put the images inside the rawlog instead of <name>_Images/: one self-contained file, which rawlog-edit "
+                "and RawlogViewer open from any folder (larger, and slower to read)");
   addCommonOptions(cmd, common);
   return [o, &common]() {
     AppConfig cfg(common.config_path, common.overrides);
@@ -42,6 +47,15 @@ Runner addImportVerb(CLI::App& app, CommonOptions& common) {
     if (o->rate_hz > 0) params.kitti_rate_hz = o->rate_hz;
     if (o->format != "csv" && o->inputs.size() != 1)
       throw core::ConfigError("import " + o->format + " takes exactly one input folder");
+    if (o->format == "embed") {
+      // Any rawlog (rawlog-grabber's, a simulated one, an import) made self-contained.
+      const auto e = io::embedImages(o->inputs[0], o->output);
+      std::printf("embedded %zu images of %s -> %s (%zu observations)\n", e.images, o->inputs[0].c_str(), o->output.c_str(), e.objects);
+      if (e.actions_left_out)
+        std::printf("  note: %zu actions (odometry increments of a sensory-frame log) left out: the output is observations-only\n",
+                    e.actions_left_out);
+      return 0;
+    }
     if (!o->gt.empty() && (o->format == "images" || o->format == "csv"))
       throw core::ConfigError("--gt is not available for '" + o->format + "' (no ground truth)");
     io::ImportResult r;
@@ -62,6 +76,15 @@ Runner addImportVerb(CLI::App& app, CommonOptions& common) {
       throw;
     }
 
+    if (o->embed) {
+      const std::string tmp = o->output + ".embedding";
+      const auto e = io::embedImages(o->output, tmp);
+      fs::rename(tmp, o->output);
+      std::error_code ec;
+      fs::remove_all(io::defaultImagesDir(o->output), ec);
+      r.notes.push_back(std::to_string(e.images) + " images embedded in the rawlog (no " + fs::path(io::defaultImagesDir(o->output)).filename().string() +
+                        "/ folder)");
+    }
     const fs::path out(o->output);
     const std::string effective =
         (out.parent_path() / (out.stem().string() + ".config_effective.ini")).string();

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "orbis/core/Error.h"
+#include "orbis/core/Strings.h"
 #include "orbis/io/Calibration.h"
 #include "orbis/io/Gps.h"
 #include "orbis/io/LocalFrame.h"
@@ -57,7 +58,15 @@ void firstCameraInfo(const mrpt::img::TCamera& cam, LabelSummary& l, const std::
   l.camera = true;
   l.image_width = cam.ncols;
   l.image_height = cam.nrows;
-  if (const std::string problem = io::calibrationProblem(cam, which); !problem.empty()) l.problems.push_back(problem);
+  if (!(cam.fx() > 0) && cam.fy() == 0 && cam.cx() == 0 && cam.cy() == 0) {
+    l.problems.push_back(which + ": no calibration in the log (as rawlog-grabber records cameras): give one in [sensors] calibration_file");
+    // MRPT's empty calibration says 640x480 whatever the images are: say nothing rather than that.
+    l.image_width = l.image_height = 0;
+    l.calibration = "no calibration" + extra;
+    return;
+  }
+  if (const std::string problem = io::calibrationProblem(cam, which); !problem.empty())
+    l.problems.push_back(problem);
   char buf[256];
   std::snprintf(buf, sizeof(buf), "fx %.3f fy %.3f cx %.3f cy %.3f px, distortion %s%s", cam.fx(),
                 cam.fy(), cam.cx(), cam.cy(),
@@ -158,18 +167,42 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
                     mrpt::RAD2DEG(pose.roll()));
       l.sensor_pose = buf;
     }
+    // [sensors] calibration_file replaces the log's calibration of the camera it is for.
+    const bool paired_label = sensors.pairedStereo() && (label == sensors.stereo_left || label == sensors.stereo_right);
+    std::optional<mrpt::img::TStereoCamera> file_stereo;
+    std::optional<mrpt::img::TCamera> file_mono;
+    if (l.count == 1 && !sensors.calibration_file.empty()) {
+      try {
+        const bool stereo_obs = static_cast<bool>(std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(obs));
+        if (stereo_obs || paired_label)
+          file_stereo = io::loadStereoCalibration(sensors.calibration_file, sensors.calibration_prefix);
+        else if (std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(obs) && (sensors.camera.empty() || sensors.camera == label))
+          file_mono = io::loadCameraCalibration(sensors.calibration_file, sensors.calibration_prefix);
+      } catch (const core::InputError& e) {
+        l.problems.push_back(e.what());
+      }
+    }
     if (auto st = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(obs)) {
       if (l.count == 1) {
-        char extra[128];
-        std::snprintf(extra, sizeof(extra), ", baseline %.4f m%s", st->rightCameraPose.x(),
-                      st->hasImageRight ? "" : " (no right image)");
-        firstCameraInfo(st->leftCamera, l, extra, "left camera");
-        if (const std::string problem = io::calibrationProblem(st->rightCamera, "right camera"); !problem.empty()) l.problems.push_back(problem);
+        const auto& left = file_stereo ? file_stereo->leftCamera : st->leftCamera;
+        const auto& right = file_stereo ? file_stereo->rightCamera : st->rightCamera;
+        char extra[160];
+        std::snprintf(extra, sizeof(extra), ", baseline %.4f m%s%s", file_stereo ? file_stereo->rightCameraPose.x : st->rightCameraPose.x(),
+                      st->hasImageRight ? "" : " (no right image)", file_stereo ? " (from [sensors] calibration_file)" : "");
+        firstCameraInfo(left, l, extra, "left camera");
+        if (const std::string problem = io::calibrationProblem(right, "right camera"); !problem.empty()) l.problems.push_back(problem);
       }
       checkImage(st->imageLeft, l);
       if (st->hasImageRight) checkImage(st->imageRight, l);
     } else if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(obs)) {
-      if (l.count == 1) firstCameraInfo(im->cameraParams, l, "", "camera");
+      if (l.count == 1) {
+        const bool right = paired_label && label == sensors.stereo_right;
+        const mrpt::img::TCamera& cam = file_stereo ? (right ? file_stereo->rightCamera : file_stereo->leftCamera)
+                                        : file_mono ? *file_mono
+                                                    : im->cameraParams;
+        firstCameraInfo(cam, l, file_stereo || file_mono ? " (from [sensors] calibration_file)" : "",
+                        paired_label ? (right ? "right camera" : "left camera") : "camera");
+      }
       checkImage(im->image, l);
     } else if (auto g = std::dynamic_pointer_cast<mrpt::obs::CObservationGPS>(obs)) {
       const auto fix = io::extractGpsFix(*g);
@@ -240,6 +273,21 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
   std::vector<io::LabelInfo> infos;
   for (const auto& l : s.labels) infos.push_back({l.label, l.class_name, l.count});
   s.roles = io::resolveRoles(sensors, infos);
+  std::vector<std::string> cameras;
+  for (const auto& l : s.labels)
+    if (io::roleOfClass(l.class_name) == "camera") cameras.push_back(l.label);
+  if (sensors.pairedStereo()) {
+    s.roles.label_of_role["stereo_left"] = sensors.stereo_left;
+    s.roles.label_of_role["stereo_right"] = sensors.stereo_right;
+    s.roles.notes.erase(std::remove_if(s.roles.notes.begin(), s.roles.notes.end(),
+                                       [](const std::string& n) { return n.rfind("camera ambiguous", 0) == 0; }),
+                        s.roles.notes.end());
+    s.roles.notes.push_back("stereo pair = " + sensors.stereo_left + " + " + sensors.stereo_right + " (from config, paired within " +
+                            core::formatDouble(sensors.stereo_pair_tolerance_ms) + " ms)");
+  } else if (cameras.size() == 2 && s.roles.labelFor("stereo").empty()) {
+    s.roles.notes.push_back("two cameras " + cameras[0] + " and " + cameras[1] +
+                            ": if they are a stereo pair, set [sensors] stereo_left and stereo_right");
+  }
   return s;
 }
 
@@ -334,8 +382,10 @@ std::string toText(const LogSummary& s) {
     if (l.time_order_violations)
       out << "      " << l.time_order_violations << " time stamps not after the previous one\n";
     if (l.camera) {
-      std::snprintf(buf, sizeof(buf), "      images %ux%u, %s\n", l.image_width, l.image_height,
-                    l.calibration.c_str());
+      if (l.image_width > 0)
+        std::snprintf(buf, sizeof(buf), "      images %ux%u, %s\n", l.image_width, l.image_height, l.calibration.c_str());
+      else
+        std::snprintf(buf, sizeof(buf), "      images of unknown size, %s\n", l.calibration.c_str());
       out << buf;
       if (l.images_missing) out << "      " << l.images_missing << " external image files missing\n";
     }

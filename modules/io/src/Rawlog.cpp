@@ -11,6 +11,8 @@
 #include <mrpt/maps/registerAllClasses.h>
 #include <mrpt/obs/registerAllClasses.h>
 #include <mrpt/obs/CActionCollection.h>
+#include <mrpt/obs/CObservationImage.h>
+#include <mrpt/obs/CObservationStereoImages.h>
 #include <mrpt/obs/CSensoryFrame.h>
 #include <mrpt/serialization/CArchive.h>
 
@@ -239,6 +241,57 @@ void RawlogWriter::close() {
   archive_.reset();
   if (file_) file_->close();
   file_.reset();
+}
+
+}  // namespace orbis::io
+
+namespace orbis::io {
+
+namespace {
+
+/** Loads an external image into memory (the object then carries its pixels). */
+bool embedOne(mrpt::img::CImage& img, const std::string& where) {
+  if (!img.isExternallyStored()) return false;
+  const std::string file = img.getExternalStorageFileAbsolutePath();
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) throw core::InputError(file + ": image file missing (" + where + ")");
+  mrpt::img::CImage loaded;
+  if (!loaded.loadFromFile(file)) throw core::InputError(file + ": cannot read the image (" + where + ")");
+  img = std::move(loaded);
+  return true;
+}
+
+}  // namespace
+
+EmbedResult embedImages(const std::string& in, const std::string& out) {
+  std::error_code ec;
+  if (fs::exists(out, ec) && fs::equivalent(in, out, ec)) throw core::InputError(out + ": the output must not be the input");
+  EmbedResult r;
+  try {
+    RawlogReader reader(in);
+    RawlogWriter writer(out);
+    RawlogItem item;
+    while (reader.next(item)) {
+      const std::string where = in + ": object #" + std::to_string(item.object_index);
+      if (item.observation) {
+        if (auto st = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(item.observation)) {
+          r.images += embedOne(st->imageLeft, where);
+          if (st->hasImageRight) r.images += embedOne(st->imageRight, where);
+        } else if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation)) {
+          r.images += embedOne(im->image, where);
+        }
+        writer.write(*item.observation);
+        ++r.objects;
+      } else if (item.action) {
+        ++r.actions_left_out;  // an observations-only log has no place for them
+      }
+    }
+    writer.close();
+  } catch (...) {
+    fs::remove(out, ec);  // no half-embedded log that could pass for a good one
+    throw;
+  }
+  return r;
 }
 
 }  // namespace orbis::io

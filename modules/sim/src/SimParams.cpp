@@ -135,7 +135,8 @@ void SimCameraParams::describe(core::ParamTable& t) {
   t.add("right_delay_ms", right_delay_ms, "two images: the right image's time stamp this much after the left one's").range(0, 100);
   t.add("calibration_in_log", calibration_in_log,
         "false leaves the images' calibration empty (as rawlog-grabber records them) and writes <stem>_calibration.ini "
-        "(MRPT's TStereoCamera INI with prefix CAMERA, or a TCamera section CAMERA when monocular) for "
+        "(MRPT's TStereoCamera INI with prefix CAMERA_PARAMS, or a TCamera section CAMERA_PARAMS when monocular, as "
+        "rawlog-edit --camera-params reads them) for "
         "[sensors] calibration_file");
 }
 

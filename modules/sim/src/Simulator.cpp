@@ -586,9 +586,9 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       mrpt::img::TStereoCamera calib;
       calib.leftCamera = calib.rightCamera = tcam;
       calib.rightCameraPose = mrpt::math::TPose3DQuat(mrpt::poses::CPose3DQuat(io::toMrptPose(T_left_right)).asTPose());
-      calib.saveToConfigFile("CAMERA", cfg);
+      calib.saveToConfigFile("CAMERA_PARAMS", cfg);
     } else {
-      tcam.saveToConfigFile("CAMERA", cfg);
+      tcam.saveToConfigFile("CAMERA_PARAMS", cfg);
     }
     const std::string file = stem + "_calibration.ini";
     std::ofstream f(file);

@@ -111,6 +111,19 @@ class RawlogWriter {
   size_t count_ = 0;
 };
 
+/** What embedImages did. */
+struct EmbedResult {
+  size_t objects = 0;           ///< observations copied
+  size_t images = 0;            ///< external images now inside the log
+  size_t actions_left_out = 0;  ///< actions of a sensory-frame log (odometry increments): not copied
+};
+
+/** Copies the observations of rawlog `in` to the observations-only rawlog `out` with every external image (of CObservationImage and
+ * CObservationStereoImages) loaded into the log itself: a self-contained file that rawlog-edit
+ * and RawlogViewer read from any folder. Throws InputError naming the first image file missing
+ * or unreadable; `out` is then removed. `in` and `out` must differ. */
+EmbedResult embedImages(const std::string& in, const std::string& out);
+
 /** Registers every MRPT observation class (idempotent; the reader calls it). */
 void registerMrptClasses();
 

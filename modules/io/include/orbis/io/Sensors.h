@@ -34,7 +34,7 @@ struct SensorParams : core::ParamsBase<SensorParams> {
    * replaces their recorded poses), a monocular one's as TCamera's (section <prefix>). A
    * relative path is taken from the working folder, as [run] vocabulary_file. Empty: the log's. */
   std::string calibration_file;
-  std::string calibration_prefix = "CAMERA";
+  std::string calibration_prefix = "CAMERA_PARAMS";  ///< rawlog-edit --camera-params's sections
 
   std::string section() const override { return "sensors"; }
   std::string description() const override {

@@ -92,8 +92,8 @@ struct SimCameraParams : core::ParamsBase<SimCameraParams> {
   bool stereo_as_two_images = false;
   double right_delay_ms = 0;
   /** false: the images carry no calibration (as rawlog-grabber's CCameraSensor writes them) and
-   * <stem>_calibration.ini holds it (MRPT's TStereoCamera INI, prefix CAMERA, or TCamera section
-   * CAMERA for a monocular camera). */
+   * <stem>_calibration.ini holds it (MRPT's TStereoCamera INI, prefix CAMERA_PARAMS, or TCamera
+   * section CAMERA_PARAMS for a monocular camera, as rawlog-edit --camera-params reads them). */
   bool calibration_in_log = true;
   std::string section() const override { return "sim_camera"; }
   std::string description() const override { return "Simulated camera (stereo or mono) and its mount"; }
