@@ -93,6 +93,40 @@ TEST(Datasets, EurocImportsStereoImuAndCameraGroundTruth) {
                             " -o " + d / "b.rawlog" + " --gt " + d / "gtb.tum --gt-frame body");
   ASSERT_EQ(rb.rc, 0) << rb.output;
   EXPECT_LT((io::readTum(d / "gtb.tum")[k].pose.matrix() - body.matrix()).norm(), 1e-6);
+  // sensor.yaml is YAML (read by OpenCV's parser, not by searching text): the same calibration
+  // written in block style and without the %YAML line imports the same; a broken one is named.
+  const fs::path src = test::datasets() / "euroc_V1_01_micro/mav0";
+  const fs::path copy = d.path / "copy/mav0";
+  fs::create_directories(copy / "cam0");
+  for (const char* sub : {"cam1", "imu0", "state_groundtruth_estimate0"}) fs::create_directory_symlink(src / sub, copy / sub);
+  fs::create_directory_symlink(src / "cam0/data", copy / "cam0/data");
+  fs::copy_file(src / "cam0/data.csv", copy / "cam0/data.csv");
+  std::ofstream(copy / "cam0/sensor.yaml") << "# block style\nsensor_type: camera\nT_BS:\n  cols: 4\n  rows: 4\n  data:\n"
+                                            << "    - 0.0148655429818\n    - -0.999880929698\n    - 0.00414029679422\n    - -0.0216401454975\n"
+                                            << "    - 0.999557249008\n    - 0.0149672133247\n    - 0.025715529948\n    - -0.064676986768\n"
+                                            << "    - -0.0257744366974\n    - 0.00375618835797\n    - 0.999660727178\n    - 0.00981073058949\n"
+                                            << "    - 0.0\n    - 0.0\n    - 0.0\n    - 1.0\n"
+                                            << "resolution:\n  - 752\n  - 480\nintrinsics:\n  - 458.654\n  - 457.296\n  - 367.215\n  - 248.375\n"
+                                            << "distortion_model: radial-tangential\n"
+                                            << "distortion_coefficients: {a: 1}\n";
+  auto rc = test::run(test::orbis() + " import euroc " + test::quote((d.path / "copy").string()) + " -o " + d / "c.rawlog");
+  EXPECT_EQ(rc.rc, 1) << rc.output;
+  EXPECT_NE(rc.output.find("cam0/sensor.yaml: 'distortion_coefficients' is not a [..] list"), std::string::npos) << rc.output;
+  {
+    std::ifstream in(copy / "cam0/sensor.yaml");
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string y = text.str();
+    y.replace(y.find("{a: 1}"), 6, "[-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]");
+    std::ofstream(copy / "cam0/sensor.yaml") << y;
+  }
+  rc = test::run(test::orbis() + " import euroc " + test::quote((d.path / "copy").string()) + " -o " + d / "c.rawlog");
+  ASSERT_EQ(rc.rc, 0) << rc.output;
+  EXPECT_EQ(label(inspectJson(d / "c.rawlog"), "STEREO")["calibration"], label(j, "STEREO")["calibration"]);
+  std::ofstream(copy / "cam0/sensor.yaml") << "T_BS: [1, 2\nintrinsics: {\n";
+  rc = test::run(test::orbis() + " import euroc " + test::quote((d.path / "copy").string()) + " -o " + d / "c2.rawlog");
+  EXPECT_EQ(rc.rc, 1) << rc.output;
+  EXPECT_NE(rc.output.find("cam0/sensor.yaml: not a YAML file OpenCV can read: line 2: "), std::string::npos) << rc.output;
 }
 
 TEST(Datasets, KittiImportsRectifiedStereoAndPoses) {

@@ -2,6 +2,7 @@
 // sensor.yaml), IMU (imu0), ground truth (state_groundtruth_estimate0) to TUM.
 #include <mrpt/obs/CObservationIMU.h>
 #include <mrpt/obs/CObservationStereoImages.h>
+#include <opencv2/core.hpp>
 
 #include <cmath>
 #include <filesystem>
@@ -32,71 +33,80 @@ struct EurocCamera {
   int width = 0, height = 0;
 };
 
-/** Values of a YAML flow list `key: [a, b, ...]` (possibly over several lines) or of `data:`
- * under a `key:` block. Minimal, for the fixed layout of EuRoC sensor.yaml files. */
-std::vector<double> yamlList(const std::string& text, const std::string& key,
-                             const std::string& path, bool nested_data) {
-  size_t pos = text.find("\n" + key + ":");
-  if (pos == std::string::npos && text.rfind(key + ":", 0) == 0) pos = 0;
-  if (pos == std::string::npos) throw InputError(path + ": no '" + key + "' entry");
-  if (nested_data) {
-    pos = text.find("data:", pos);
-    if (pos == std::string::npos) throw InputError(path + ": '" + key + "' has no 'data:' list");
-  }
-  const size_t open = text.find('[', pos), close = text.find(']', open);
-  if (open == std::string::npos || close == std::string::npos)
-    throw InputError(path + ": '" + key + "' is not a [..] list");
+/** The numbers of a sequence node, `what` naming it in errors. */
+std::vector<double> numbers(const cv::FileNode& node, const std::string& path, const std::string& what) {
+  if (node.empty()) throw InputError(path + ": no '" + what + "' entry");
+  if (!node.isSeq()) throw InputError(path + ": '" + what + "' is not a [..] list");
   std::vector<double> out;
-  for (const auto& f : core::split(text.substr(open + 1, close - open - 1), ", \n\t\r", true)) {
-    auto v = core::parseDouble(f);
-    if (!v) throw InputError(path + ": '" + key + "' has a non-number '" + f + "'");
-    out.push_back(*v);
+  for (const auto& v : node) {
+    if (!v.isReal() && !v.isInt()) throw InputError(path + ": '" + what + "' has an entry that is not a number");
+    out.push_back(v.real());
   }
   return out;
 }
 
-std::string yamlScalar(const std::string& text, const std::string& key) {
-  const size_t pos = text.find("\n" + key + ":");
-  if (pos == std::string::npos) return "";
-  const size_t start = pos + key.size() + 2;
-  const size_t end = text.find('\n', start);
-  std::string v = core::trim(text.substr(start, end - start));
-  const size_t hash = v.find('#');
-  if (hash != std::string::npos) v = core::trim(v.substr(0, hash));
-  return v;
+/** An EuRoC sensor.yaml through OpenCV's YAML reader (the `%YAML:1.0` files EuRoC ships; a
+ * file without that first line is read too); InputError naming the file when it is not YAML. */
+cv::FileStorage openYaml(const std::string& yaml_path) {
+  std::ifstream in(yaml_path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const bool added = text.rfind("%YAML", 0) != 0;
+  if (added) text = "%YAML:1.0\n" + text;  // OpenCV needs the directive
+  cv::FileStorage fs;
+  try {
+    fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  } catch (const cv::Exception& e) {
+    // OpenCV 4.6's parse errors carry "(LINE): what" in the function field and its own function
+    // name in the error field: make that "line N: what", in the file's own line numbers.
+    std::string what = e.func.rfind('(', 0) == 0 ? e.func : e.err;
+    if (const auto close = what.find("): "); what.rfind('(', 0) == 0 && close != std::string::npos) {
+      const auto n = core::parseDouble(what.substr(1, close - 1));
+      if (n) what = "line " + std::to_string(static_cast<long>(*n) - (added ? 1 : 0)) + ": " + what.substr(close + 3);
+    }
+    throw InputError(yaml_path + ": not a YAML file OpenCV can read: " + what.substr(0, 200));
+  }
+  if (!fs.isOpened()) throw InputError(yaml_path + ": cannot read as YAML");
+  return fs;
+}
+
+/** The sensor's pose on the body, `T_BS: {cols: 4, rows: 4, data: [16 numbers]}`. */
+Eigen::Isometry3d sensorPose(const cv::FileNode& root, const std::string& yaml_path) {
+  const auto T = numbers(root["T_BS"]["data"], yaml_path, "T_BS: data");
+  if (T.size() != 16) throw InputError(yaml_path + ": T_BS must have 16 values, has " + std::to_string(T.size()));
+  Eigen::Matrix4d m;
+  for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = T[i];
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = nearestRotation(m.topLeftCorner<3, 3>());
+  pose.translation() = m.topRightCorner<3, 1>();
+  return pose;
 }
 
 EurocCamera readCamera(const std::string& yaml_path) {
   detail::requireFile(yaml_path, "EuRoC camera calibration (sensor.yaml)");
-  std::ifstream in(yaml_path);
-  std::stringstream ss;
-  ss << "\n" << in.rdbuf();
-  const std::string text = ss.str();
+  const cv::FileStorage fs = openYaml(yaml_path);
+  const cv::FileNode root = fs.root();
   EurocCamera cam;
-  const auto T = yamlList(text, "T_BS", yaml_path, true);
-  if (T.size() != 16) throw InputError(yaml_path + ": T_BS must have 16 values, has " + std::to_string(T.size()));
-  Eigen::Matrix4d m;
-  for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = T[i];
-  cam.T_BS.linear() = nearestRotation(m.topLeftCorner<3, 3>());
-  cam.T_BS.translation() = m.topRightCorner<3, 1>();
-  const auto k = yamlList(text, "intrinsics", yaml_path, false);
+  cam.T_BS = sensorPose(root, yaml_path);
+  const auto k = numbers(root["intrinsics"], yaml_path, "intrinsics");
   if (k.size() != 4) throw InputError(yaml_path + ": intrinsics must be [fu, fv, cu, cv]");
   cam.fx = k[0];
   cam.fy = k[1];
   cam.cx = k[2];
   cam.cy = k[3];
-  const auto res = yamlList(text, "resolution", yaml_path, false);
+  const auto res = numbers(root["resolution"], yaml_path, "resolution");
   if (res.size() != 2) throw InputError(yaml_path + ": resolution must be [width, height]");
   cam.width = static_cast<int>(res[0]);
   cam.height = static_cast<int>(res[1]);
-  cam.distortion = yamlList(text, "distortion_coefficients", yaml_path, false);
-  cam.distortion_model = yamlScalar(text, "distortion_model");
+  cam.distortion = numbers(root["distortion_coefficients"], yaml_path, "distortion_coefficients");
+  cam.distortion_model = root["distortion_model"].isString() ? root["distortion_model"].string() : std::string();
   if (cam.distortion_model != "radial-tangential" && cam.distortion_model != "equidistant")
     throw InputError(yaml_path + ": unsupported distortion_model '" + cam.distortion_model +
                      "' (radial-tangential or equidistant)");
   if (cam.distortion.size() != 4)
     throw InputError(yaml_path + ": distortion_coefficients must have 4 values");
-  if (cam.fx <= 0 || cam.fy <= 0 || cam.width <= 0 || cam.height <= 0)
+  if (!(cam.fx > 0) || !(cam.fy > 0) || cam.width <= 0 || cam.height <= 0)
     throw InputError(yaml_path + ": non-positive focal length or resolution");
   return cam;
 }
@@ -208,18 +218,8 @@ ImportResult importEuroc(const std::string& folder_in, const std::string& out_ra
     mrpt::poses::CPose3D imu_pose;
     const fs::path imu_yaml = mav / "imu0" / "sensor.yaml";
     if (fs::exists(imu_yaml)) {
-      std::ifstream in(imu_yaml);
-      std::stringstream ss;
-      ss << "\n" << in.rdbuf();
-      const auto T = yamlList(ss.str(), "T_BS", imu_yaml.string(), true);
-      if (T.size() == 16) {
-        Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-        Eigen::Matrix4d m;
-        for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = T[i];
-        t.linear() = nearestRotation(m.topLeftCorner<3, 3>());
-        t.translation() = m.topRightCorner<3, 1>();
-        imu_pose = toMrptPose(t);
-      }
+      const cv::FileStorage fs = openYaml(imu_yaml.string());
+      imu_pose = toMrptPose(sensorPose(fs.root(), imu_yaml.string()));
     }
     int64_t prev = 0;
     const auto imu_lines = detail::readLines(imu_csv.string());
