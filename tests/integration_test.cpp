@@ -147,6 +147,31 @@ TEST(Cli, MissingInputsGetOneClearLine) {
   EXPECT_FALSE(fs::exists("/tmp/orbis_never.rawlog"));
 }
 
+TEST(Cli, VerboseSaysWhatHappensAndQuietOnlyTheResult) {
+  test::TempDir d("verbosity");
+  ASSERT_EQ(simulateCar(d, "-q --set sim.duration_s=3").rc, 0);
+  const std::string run = test::orbis() + " run -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_car_stereo.ini -i " + d / "car.rawlog";
+  const auto v = test::run(run + " -o " + d / "v -v");
+  ASSERT_EQ(v.rc, 0) << v.output;
+  for (const char* line : {"info: ", "31 stereo frames of STEREO, GPS GPS, IMU IMU", "info: camera 640x480 px, fx 500.00",
+                           "baseline 0.540000 m", "frame 0 (t 1700000000.000 s): map 0 initialised with"})
+    EXPECT_NE(v.output.find(line), std::string::npos) << line << "\n" << v.output;
+  EXPECT_EQ(v.output.find("debug: "), std::string::npos) << v.output;
+  const auto vv = test::run(run + " -o " + d / "vv -vv");
+  EXPECT_NE(vv.output.find("debug: sensors: stereo = STEREO"), std::string::npos) << vv.output;
+  // -q: errors only on stderr; the result lines stay on stdout.
+  // (braces: the harness's own 2>&1 applies to the group, which sends stdout away)
+  const auto q = test::run("{ " + run + " -o " + d / "q -q 2>&1 >/dev/null; }");
+  EXPECT_EQ(q.rc, 0);
+  EXPECT_EQ(q.output, "");
+  const auto warn = test::run("{ " + run + " -o " + d / "w --set sync.lookahead_s=0.1 2>&1 >/dev/null; }");
+  EXPECT_NE(warn.output.find("lookahead_s"), std::string::npos) << "a warning shows without -q: " << warn.output;
+  const auto qwarn = test::run("{ " + run + " -o " + d / "qw -q --set sync.lookahead_s=0.1 2>&1 >/dev/null; }");
+  EXPECT_EQ(qwarn.output, "");
+  const auto qout = test::run("{ " + run + " -o " + d / "q2 -q 2>/dev/null; }");
+  EXPECT_NE(qout.output.find("tracked 31 of 31 frames"), std::string::npos) << qout.output;
+}
+
 TEST(Cli, RawlogsWrittenByOrbisAreReadByRawlogEdit) {
   if (!test::haveRawlogEdit()) FAIL() << "rawlog-edit (mrpt-apps) missing: run scripts/setup.sh";
   test::TempDir d("csvlog");

@@ -179,6 +179,8 @@ void Backend::keyFrameInserted(const map::Event& e) {
       c.inliers = loop->inliers;
       s.loops.push_back(c);
       stats_.loops_accepted++;
+      core::logInfo("loop closed in map " + std::to_string(e.map) + ": keyframe " + std::to_string(loop->query) + " on keyframe " +
+                    std::to_string(loop->match) + " (" + std::to_string(loop->inliers) + " inliers)");
       detectors_.at(e.map)->loopClosed(kf);
       solve = true;
     } else {

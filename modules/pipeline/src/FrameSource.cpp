@@ -184,6 +184,12 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
     rect_ = mono ? calibrateMono(*mono_obs, where) : calibrate(*obs, where);
     rect_.T_vehicle_left = mono ? io::toEigen(mono_obs->cameraPose) : io::toEigen(mrpt::poses::CPose3D(obs->cameraPose));
     calibrated_ = true;
+    char line[256];
+    std::snprintf(line, sizeof(line), "camera %dx%d px, fx %.2f fy %.2f cx %.2f cy %.2f px%s%s", rect_.camera.width, rect_.camera.height,
+                  rect_.camera.fx, rect_.camera.fy, rect_.camera.cx, rect_.camera.cy,
+                  mono ? "" : (", baseline " + std::to_string(rect_.camera.baseline_m) + " m").c_str(),
+                  rect_.needed ? (mono ? ", undistorted" : ", rectified") : "");
+    core::logInfo(line);
     p.first = true;
   }
   const Rectification& r = rect_;

@@ -1,6 +1,7 @@
 #include "GnssAssist.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "orbis/core/Log.h"
 
@@ -66,6 +67,15 @@ void GnssAssist::update(const tracking::TrackResult& r, double time_s, map::Atla
     atlas.apply(map::PoseCorrection::wholeMap(map_id, generation, *S, "gnss"));
     keyframes = snapshot();
     a = policy_.alignment(keyframes);  // now close to the identity
+  }
+  if (a.valid != last_valid_ || (a.valid && map_id != last_valid_map_)) {
+    char line[256];
+    std::snprintf(line, sizeof(line), "GPS alignment of map %d %s at %zu keyframes (%d/%d inliers, rmse %.2f m, scale %.4f)%s%s", map_id,
+                  a.valid ? "valid" : "not valid", keyframes.size(), a.inliers, a.pairs, a.rmse_m, a.scale, a.valid ? "" : ": ",
+                  a.valid ? "" : a.status.c_str());
+    core::logInfo(line);
+    last_valid_ = a.valid;
+    last_valid_map_ = map_id;
   }
   policy_.adopt(a, keyframes);
   if (a.valid && policy_.bundleAdjustmentPriors()) sendPriors(map_id, keyframes, true);  // all of them, through the new alignment

@@ -54,6 +54,8 @@ class GnssAssist {
   void sendPriors(int map_id, const gnss::KeyFrames& keyframes, bool all);
   gnss::GpsSlamAssist policy_;
   map::ConstraintSink* constraints_ = nullptr;
+  bool last_valid_ = false;  ///< -v reports changes of the alignment's validity
+  int last_valid_map_ = -1;
 };
 
 }  // namespace orbis::pipeline

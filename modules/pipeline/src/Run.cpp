@@ -136,6 +136,11 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
   size_t total = 0;
   for (const auto& l : labels)
     if (l.label == so.camera_label) total = l.count;
+  core::logInfo(rawlog + ": " + std::to_string(total) + " " + (so.monocular ? "monocular" : "stereo") + " frames of " + so.camera_label +
+                (so.right_label.empty() ? "" : " + " + so.right_label + " (paired by time)") +
+                (so.gps_label.empty() ? ", no GPS" : ", GPS " + so.gps_label) + (so.imu_label.empty() ? ", no IMU" : ", IMU " + so.imu_label));
+  for (const auto& n : roles.notes) core::logDebug("sensors: " + n);
+  if (!cfg.sensors.calibration_file.empty()) core::logInfo("calibration from " + cfg.sensors.calibration_file);
   const bool gps_assisted = !so.gps_label.empty() && cfg.gnss.enabled;
   const double gps_window_s = 0.5 * cfg.gnss.prior_smoothing_s + cfg.gnss.max_interpolation_gap_s;
   if (gps_assisted && cfg.sync.lookahead_s < gps_window_s)

@@ -111,6 +111,7 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   tracking::FramePrior prior = assist_->prior(rec.time_s);
   imu_->fillPrior(rec.time_s, prior);
   rec.result = tracker_->track(std::move(s.frame.frame), prior);
+  reportTransitions(rec);
   imu_->frameDone(rec.time_s);
   assist_->update(rec.result, rec.time_s, atlas_, tracker_->currentMapId());
   // Sequential: every event of the frame has been delivered; a subscriber's error ends the run
@@ -120,6 +121,26 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
   rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return rec;
+}
+
+void SlamSystem::reportTransitions(const FrameRecord& rec) {
+  // -v: one line per change of the tracker's state, not per frame.
+  const auto& r = rec.result;
+  char at[96];
+  std::snprintf(at, sizeof(at), "frame %ld (t %.3f s)", rec.index, rec.time_s);
+  if (r.map_index != last_map_ && r.has_pose) {
+    const auto m = atlas_.read(r.map_index);
+    core::logInfo(std::string(at) + ": map " + std::to_string(r.map_index) + (last_map_ < 0 ? " initialised" : " started after the loss") +
+                  " with " + std::to_string(m->points().size()) + " points");
+    last_map_ = r.map_index;
+  } else if (r.relocalised) {
+    core::logInfo(std::string(at) + ": relocalised" + (r.prior_relocalisation ? " near the GPS position" : "") + " (" +
+                  std::to_string(r.inliers) + " inliers)");
+  } else if (r.state != last_state_ && (r.state == tracking::TrackingState::Lost || r.state == tracking::TrackingState::RecentlyLost) &&
+             last_state_ == tracking::TrackingState::Ok) {
+    core::logInfo(std::string(at) + ": tracking lost (" + std::to_string(r.inliers) + " inliers)");
+  }
+  last_state_ = r.state;
 }
 
 void SlamSystem::finish() {

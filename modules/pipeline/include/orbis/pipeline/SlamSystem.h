@@ -84,6 +84,10 @@ class SlamSystem {
   Eigen::Vector3d antenna_camera_ = Eigen::Vector3d::Zero();
   const MapFile* localise_on_ = nullptr;
   bool threaded_ = false, finished_ = false;
+  /** -v: a line for each map started, loss and relocalisation. */
+  void reportTransitions(const FrameRecord& rec);
+  int last_map_ = -1;
+  tracking::TrackingState last_state_ = tracking::TrackingState::NotInitialized;
 };
 
 }  // namespace orbis::pipeline
