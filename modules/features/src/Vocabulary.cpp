@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <set>
 
@@ -232,6 +233,16 @@ Vocabulary Vocabulary::load(const std::string& path) {
   if (!in || header[0] != 1) throw core::InputError(path + ": unsupported vocabulary version");
   if (header[1] < 2 || header[1] > 64 || header[2] < 1 || header[2] > 8 || header[3] < 1 || header[3] > 50000000)
     throw core::InputError(path + ": corrupt vocabulary header");
+  {
+    // Each node is 52 bytes on disk: a node count the file cannot hold is corrupt, found before
+    // allocating for it (a 24-byte file could otherwise ask for gigabytes).
+    std::error_code ec;
+    const auto bytes = std::filesystem::file_size(path, ec);
+    const uint64_t needed = 24 + 52ULL * static_cast<uint64_t>(header[3]);
+    if (!ec && bytes < needed)
+      throw core::InputError(path + ": truncated vocabulary (" + std::to_string(header[3]) + " nodes need " + std::to_string(needed) +
+                             " bytes, the file has " + std::to_string(bytes) + ")");
+  }
   Vocabulary v;
   v.branching_ = header[1];
   v.depth_ = header[2];

@@ -61,6 +61,19 @@ TEST(Vocabulary, TrainsSavesLoadsAndRecognisesRevisits) {
   // A truncated file is a clear error.
   std::filesystem::resize_file(path, std::filesystem::file_size(path) / 2);
   EXPECT_THROW(features::Vocabulary::load(path), core::InputError);
+  // A header claiming 50 million nodes in a 24-byte file: refused before allocating for them.
+  {
+    std::ofstream f(path, std::ios::binary | std::ios::trunc);
+    const int32_t header[4] = {1, 10, 4, 50000000};
+    f.write("ORBISVOC", 8);
+    f.write(reinterpret_cast<const char*>(header), sizeof(header));
+  }
+  try {
+    features::Vocabulary::load(path);
+    ADD_FAILURE() << "a 24-byte vocabulary of 50 million nodes loaded";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated vocabulary (50000000 nodes need"), std::string::npos) << e.what();
+  }
   std::filesystem::remove(path);
 
   // Place recognition: each second-lap image against all first-lap images; correct if the best

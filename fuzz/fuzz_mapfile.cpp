@@ -1,0 +1,61 @@
+// Fuzzes the .orbismap reader past its checksum: the input is the payload (sections), and the
+// harness writes the header that makes it pass the size and checksum checks, so every byte
+// reaches the section parsers (META JSON, MAPS, GEO_, DENS). Reading, describing, loading the
+// maps into an Atlas and the dense maps into a builder must end in a result or a core::Error
+// naming the file. A seed: the payload of a real map (see fuzz/README.md).
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "orbis/core/Binary.h"
+#include "orbis/core/Error.h"
+#include "orbis/pipeline/MapFile.h"
+
+namespace {
+const std::string& tempPath() {
+  static const std::string path = [] {
+    std::string p = "/tmp/orbis_fuzz_map_" + std::to_string(::getpid()) + ".orbismap";
+    std::atexit([] { std::remove(tempPath().c_str()); });
+    return p;
+  }();
+  return path;
+}
+
+void le(std::string& out, uint64_t v, int bytes) {
+  for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
+}
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  if (size < 1) return 0;
+  // First byte: the section count the header claims (the real files have 3 or 4).
+  const uint32_t sections = data[0] % 8;
+  const std::string payload(reinterpret_cast<const char*>(data) + 1, size - 1);
+  std::string file = "ORBISMAP";
+  le(file, orbis::pipeline::kMapFileVersion, 4);
+  le(file, sections, 4);
+  le(file, payload.size(), 8);
+  le(file, orbis::core::fnv1a64(payload.data(), payload.size()), 8);
+  file += payload;
+  FILE* f = std::fopen(tempPath().c_str(), "wb");
+  if (!f) return 0;
+  std::fwrite(file.data(), 1, file.size(), f);
+  std::fclose(f);
+  try {
+    const auto m = orbis::pipeline::MapFile::read(tempPath());
+    (void)m.describe();
+    orbis::map::Atlas atlas(m.firstMapId());
+    m.loadInto(atlas);
+    if (m.hasDenseMaps() && !m.monocular()) {
+      orbis::mapping::MappingParams mapping;
+      mapping.background = false;  // no worker thread per input
+      orbis::mapping::MapBuilder builder(mapping, {}, {}, {}, m.camera());
+      m.loadDense(builder);
+    }
+  } catch (const orbis::core::Error&) {
+  }
+  return 0;
+}
