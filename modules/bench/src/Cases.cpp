@@ -20,6 +20,7 @@
 #include "orbis/backend/PoseGraph.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/SplitMix.h"
+#include "orbis/core/Strings.h"
 #include "orbis/core/Ini.h"
 #include "orbis/eval/MapPoints.h"
 #include "orbis/eval/Metrics.h"
@@ -1051,6 +1052,74 @@ std::vector<Metric> kittiSnippetCase(const Options& o, const fs::path& w) {
   return m;
 }
 
+/** frames.csv's columns `names` (numbers), one vector each. */
+std::map<std::string, std::vector<double>> frameColumns(const fs::path& csv, const std::vector<std::string>& names) {
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header = core::split(line, ",", false);
+  std::map<std::string, std::vector<double>> out;
+  std::map<size_t, std::string> wanted;
+  for (const auto& n : names) {
+    const auto it = std::find(header.begin(), header.end(), n);
+    if (it == header.end()) throw core::Error(csv.string() + ": no column " + n);
+    wanted[static_cast<size_t>(it - header.begin())] = n;
+  }
+  while (std::getline(in, line)) {
+    const auto f = core::split(line, ",", false);
+    for (const auto& [i, n] : wanted)
+      if (i < f.size()) out[n].push_back(core::parseDouble(f[i]).value_or(0));
+  }
+  return out;
+}
+
+/** The soak: `frames` frames of a 2x2-block ring (small images), mapped whole (the map keeps
+ * growing a little on each lap) and localised on the first lap's map (where it cannot grow):
+ * resident memory and time per frame early and late in each run. */
+std::vector<Metric> soakCase(const Options& o, const fs::path& w, int frames) {
+  const double duration = frames / 10.0;
+  sim::simulate(simConfig(o, "car_stereo_gps.ini",
+                          "[sim]\nduration_s = " + core::formatDouble(duration) +
+                              "\npng_compression = 1\n[sim_route]\nlaps = 1000\n[sim_world]\ncity_blocks_x = 2\ncity_blocks_y = 2\n"
+                              "[sim_camera]\nwidth_px = 320\nheight_px = 240\nfx_px = 250\nfy_px = 250\n"),
+                (w / "soak.rawlog").string());
+  const auto rc = runConfig(o, "sim_car_stereo.ini", "[mapping]\nenabled = false\n");
+  pipeline::RunOptions save;
+  save.save_map = (w / "lap.orbismap").string();
+  auto lap = rc;
+  lap.run.max_frames = 850;  // the first lap (760 frames) and its loop
+  pipeline::run(lap, (w / "soak.rawlog").string(), (w / "lap").string(), nullptr, {}, 0, {}, save);
+  const auto whole = pipeline::run(rc, (w / "soak.rawlog").string(), (w / "whole").string());
+  const pipeline::MapFile file = pipeline::MapFile::read(save.save_map);
+  pipeline::RunOptions loc;
+  loc.localize_on = &file;
+  const auto local = pipeline::run(rc, (w / "soak.rawlog").string(), (w / "loc").string(), nullptr, {}, 0, {}, loc);
+  std::vector<Metric> m;
+  const size_t n = static_cast<size_t>(frames);
+  auto window = [&](const std::vector<double>& v, size_t a, size_t b) { return std::vector<double>(v.begin() + a, v.begin() + std::min(b, v.size())); };
+  for (const auto& [name, dir] : {std::pair{std::string("SLAM"), std::string("whole")}, std::pair{std::string("localisation"), std::string("loc")}}) {
+    const auto c = frameColumns(w / dir / "frames.csv", {"ms_total", "rss_mb", "keyframe"});
+    const auto& ms = c.at("ms_total");
+    const auto& rss = c.at("rss_mb");
+    if (ms.size() < n) throw core::Error(name + ": " + std::to_string(ms.size()) + " frames of " + std::to_string(n));
+    const double early_ms = spread(window(ms, n / 10, n / 5)).median, late_ms = spread(window(ms, n - n / 10, n)).median;
+    const auto early_rss = spread(window(rss, n / 10, n / 5)), late_rss = spread(window(rss, n - n / 10, n));
+    m.push_back({name + ": ms per frame (median), frames " + std::to_string(n / 10) + "-" + std::to_string(n / 5), "ms", early_ms, 0, ""});
+    m.push_back({name + ": ms per frame (median), last " + std::to_string(n / 10) + " frames", "ms", late_ms, 0, ""});
+    m.push_back({name + ": late / early time per frame", "", late_ms / std::max(1e-9, early_ms), 1.25, "<="});
+    m.push_back({name + ": resident memory, frames " + std::to_string(n / 10) + "-" + std::to_string(n / 5) + " (max)", "MB", early_rss.max, 0, ""});
+    m.push_back({name + ": resident memory, last " + std::to_string(n / 10) + " frames (max)", "MB", late_rss.max, 0, ""});
+    double kfs = 0;
+    for (size_t i = n - n / 10; i < n; ++i) kfs += c.at("keyframe")[i];
+    m.push_back({name + ": keyframes inserted in the last " + std::to_string(n / 10) + " frames", "", kfs, 0, ""});
+    if (name == "localisation")  // the map cannot grow: memory must not either
+      m.push_back({name + ": memory growth, last frames against early", "MB", late_rss.max - early_rss.max, 8.0, "<="});
+  }
+  m.push_back({"SLAM: tracked frames", "", static_cast<double>(whole.tracked), 0.99 * static_cast<double>(n), ">="});
+  m.push_back({"localisation: frames", "", static_cast<double>(local.frames), 0, ""});
+  return m;
+}
+
 std::vector<Case> cases(const Options& o) {
   return {
       {"kitti-snippet", "KITTI 06 frames 0-50 (imported on the fly): stereo tracking vs ground truth",
@@ -1074,6 +1143,8 @@ std::vector<Case> cases(const Options& o) {
            if (x.name == "estimated path length") x.target = 0.05, x.comparison = "<=";
          return m;
        }},
+      {"soak", "10,000 frames (17 min of driving round a 2x2-block ring, 320x240): SLAM on all and localisation on the first lap's map; memory and time per frame early and late",
+       [o](const fs::path& w) { return soakCase(o, w, 10000); }},
       {"loop-city-2x2", "simulated 2x2-block city, two laps (1.2 km), GPS off: loop closing vs [backend] enabled = false",
        [o](const fs::path& w) { return loopCase(o, w, 2, 2, "", 0.15); }},
       {"loop-city-4x3", "simulated 4x3-block city, two laps, GPS off: loop closing vs [backend] enabled = false",

@@ -30,8 +30,13 @@ std::string dataDir(const std::string& fallback) {
     throw Error("ORBIS_DATA_DIR=" + std::string(env) + " has no vocab/ folder (it should be Orbis's share/orbis)");
   }
   if (const auto exe = executablePath(); !exe.empty()) {
-    const fs::path d = (fs::path(exe).parent_path() / ".." / "share" / "orbis").lexically_normal();
-    if (holdsData(d, "beside the program")) return d.string();
+    // bin/orbis -> share/orbis (installed, and build/bin in the build tree); the build tree's
+    // test programs sit one level deeper (build/modules/<m>/, build/tests/).
+    fs::path dir = fs::path(exe).parent_path();
+    for (int up = 0; up < 2 && !dir.empty(); ++up, dir = dir.parent_path()) {
+      const fs::path d = (dir / ".." / "share" / "orbis").lexically_normal();
+      if (holdsData(d, up == 0 ? "beside the program" : "above the program")) return d.string();
+    }
   }
   if (!fallback.empty() && holdsData(fallback, "fallback")) return fs::path(fallback).lexically_normal().string();
   throw Error("Orbis's data folder (config/, vocab/) not found; tried:" + tried +

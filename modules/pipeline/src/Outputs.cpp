@@ -254,19 +254,19 @@ std::string frameCsvHeader() {
   return "frame,time_s,state,map,features,stereo_matches,tracked_points,inliers,keyframe,relocalised,"
          "triangulated_points,fused_points,culled_keyframes,ms_extract,ms_stereo,ms_motion,ms_local_map,ms_mapping,"
          "ms_triangulation,ms_fuse,ms_bundle_adjustment,ms_keyframe_culling,ms_relocalisation,ms_total,ms_dense_maps,"
-         "close_matches\n";
+         "close_matches,rss_mb\n";
 }
 
 std::string frameCsvRow(const FrameRecord& r) {
   char line[512];
-  std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%zu\n", r.index,
+  std::snprintf(line, sizeof(line), "%ld,%.9f,%s,%d,%zu,%zu,%d,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%zu,%.1f\n", r.index,
                 r.time_s, tracking::toString(r.result.state).c_str(), r.result.map_index, r.features, r.stereo,
                 r.result.matches, r.result.inliers, r.result.keyframe ? 1 : 0, r.result.relocalised ? 1 : 0,
                 r.result.mapping.triangulated, r.result.mapping.fused, r.result.mapping.culled_keyframes, r.ms_extract,
                 r.ms_stereo, r.result.ms_motion, r.result.ms_local_map, r.result.ms_mapping,
                 r.result.mapping.ms_triangulation, r.result.mapping.ms_fuse, r.result.mapping.ms_bundle_adjustment,
                 r.result.mapping.ms_keyframe_culling, r.result.ms_relocalisation,
-                r.ms_total, r.ms_dense_maps, r.close_stereo);
+                r.ms_total, r.ms_dense_maps, r.close_stereo, r.rss_mb);
   return line;
 }
 

@@ -1,5 +1,7 @@
 #include "orbis/pipeline/SlamSystem.h"
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
 
@@ -81,6 +83,18 @@ SlamSystem::~SlamSystem() {
   }
 }
 
+namespace {
+/** Resident set size from /proc/self/statm (0 where it cannot be read). */
+double residentMegabytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  unsigned long size = 0, resident = 0;
+  const int n = std::fscanf(f, "%lu %lu", &size, &resident);
+  std::fclose(f);
+  return n == 2 ? static_cast<double>(resident) * static_cast<double>(::sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0) : 0;
+}
+}  // namespace
+
 FrameRecord SlamSystem::process(SyncedFrame&& s) {
   for (const auto& g : s.gps) assist_->addFix(g.fix, g.antenna_in_vehicle);
   if (backend_ && assist_->policy().antennaInCamera() != antenna_camera_) {
@@ -120,6 +134,7 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   if (dense_inline) rec.ms_dense_maps = mapper_->msTotal() - dense_before;
   // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
   rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  rec.rss_mb = residentMegabytes();
   return rec;
 }
 

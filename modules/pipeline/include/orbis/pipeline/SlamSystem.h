@@ -33,6 +33,7 @@ struct FrameRecord {
   size_t features = 0, stereo = 0, close_stereo = 0;
   double ms_extract = 0, ms_stereo = 0, ms_total = 0;
   double ms_dense_maps = 0;  ///< dense stereo of the frame's keyframe (sequential: inside ms_total, not tracking)
+  double rss_mb = 0;         ///< the process's resident memory after the frame (soak runs: is it flat?)
 };
 
 class SlamSystem {
