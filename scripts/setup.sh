@@ -16,8 +16,9 @@ PACKAGES=(
   libopencv-calib3d-dev libopencv-flann-dev
   libeigen3-dev libceres-dev liboctomap-dev libgeographiclib-dev libexif-dev zlib1g-dev
   libgtest-dev libcli11-dev nlohmann-json3-dev
-  # rawlog-edit, ros-map-yaml2mrpt, graph-slam, octomap's and PCL's tools: the interoperability tests
-  mrpt-apps octomap-tools pcl-tools
+  # rawlog-edit, rawlog-grabber, ros-map-yaml2mrpt, graph-slam, octomap's and PCL's tools, GDAL's
+  # ogrinfo (KML, GeoJSON): the interoperability tests
+  mrpt-apps octomap-tools pcl-tools gdal-bin
 )
 
 missing=()

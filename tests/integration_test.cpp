@@ -6,6 +6,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 
@@ -312,6 +313,23 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   // Measured on this log: ATE 0.22 m; the bound leaves a margin of about 2x.
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 0.5);
   EXPECT_LT(j["end_point_drift_percent"].get<double>(), 1.0);
+  // The geo outputs open in GDAL (QGIS's reader): the KML's line and timed track, the GeoJSON's
+  // line with every geo-referenced frame, both over the extent of trajectory_geo.csv.
+  if (test::haveTool("ogrinfo")) {
+    const size_t geo_rows = test::lineCount(d / "out/trajectory_geo.csv") - 1;
+    const auto kml = test::run("ogrinfo -ro -so -al " + d / "out/trajectory.kml");
+    EXPECT_EQ(kml.rc, 0) << kml.output;
+    EXPECT_NE(kml.output.find("Feature Count: 2"), std::string::npos) << kml.output;
+    const auto geojson = test::run("ogrinfo -ro -al " + d / "out/trajectory.geojson");
+    EXPECT_EQ(geojson.rc, 0) << geojson.output;
+    EXPECT_NE(geojson.output.find("Geometry: 3D Line String"), std::string::npos) << geojson.output;
+    const auto line = geojson.output.find("LINESTRING Z (");
+    ASSERT_NE(line, std::string::npos) << geojson.output;
+    const std::string pts = geojson.output.substr(line, geojson.output.find(')', line) - line);
+    EXPECT_EQ(static_cast<size_t>(std::count(pts.begin(), pts.end(), ',')) + 1, geo_rows);
+  } else {
+    std::fprintf(stderr, "\n*** SKIPPING the ogrinfo checks: gdal-bin not installed ***\n\n");
+  }
   // Deterministic: a second run, with the producer thread, gives the identical trajectory and
   // keyframes.
   ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out2", "--threads 1").rc, 0);

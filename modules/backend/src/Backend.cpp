@@ -22,7 +22,7 @@ constexpr double kDeg = M_PI / 180;
 void BackendParams::describe(core::ParamTable& t) {
   t.add("enabled", enabled, "pose-graph back-end (loop closing, GPS and gravity priors); false: tracking and local mapping only");
   t.add("optimise_every_keyframes", optimise_every_keyframes, "with GPS/gravity priors: also solve and correct the live map every this many keyframes (0: only after loops and at the end; measured: every 10 keyframes doubled the geo error on the simulated city with GPS outages)").min(0);
-  t.add("max_time_s", max_time_s, "solver time bound per solve").min(0.001);
+  t.add("max_time_s", max_time_s, "solver time bound per solve in real-time mode (--threads 2 and more; sequential runs are bounded by max_iterations only, so that they are deterministic)").min(0.001);
   t.add("max_iterations", max_iterations, "solver iterations per solve").min(1);
   t.add("odometry_sigma_rot_deg", odometry_sigma_rot_deg, "spanning-tree edge rotation sigma").min(1e-6, false);
   t.add("odometry_sigma_rot_deg_per_m", odometry_sigma_rot_deg_per_m, "... plus this per metre of edge length").min(0);
@@ -122,7 +122,10 @@ GraphOptions Backend::options(bool monocular) const {
   GraphOptions o;
   o.sim3 = monocular;
   o.alignment_scale = monocular;
-  o.max_time_s = params_.max_time_s;
+  // The wall-clock bound only where the back-end runs beside the tracker (real-time mode): in a
+  // sequential run it would make the result depend on the machine's load (a loaded machine
+  // stops a solve after fewer iterations), and the offline pipeline is deterministic.
+  o.max_time_s = threaded_ ? params_.max_time_s : 0;
   o.max_iterations = params_.max_iterations;
   o.gps_huber_sigmas = params_.gps_huber_sigmas;
   o.loop_max_chi2 = params_.loop_max_chi2;

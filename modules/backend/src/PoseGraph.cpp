@@ -179,7 +179,7 @@ void PoseGraph::solveOnce(const GraphOptions& o, const std::vector<bool>& active
 
   ceres::Solver::Options so;
   so.max_num_iterations = o.max_iterations;
-  so.max_solver_time_in_seconds = o.max_time_s;
+  if (o.max_time_s > 0) so.max_solver_time_in_seconds = o.max_time_s;  // 0: iterations only (deterministic)
   so.num_threads = std::max(1, o.threads);
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;

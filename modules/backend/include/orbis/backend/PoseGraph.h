@@ -88,7 +88,7 @@ class GraphFactor {
 
 struct GraphOptions {
   bool sim3 = false;            ///< free vertex scales (monocular map without GPS)
-  double max_time_s = 0.5;      ///< solver wall-clock bound per solve
+  double max_time_s = 0.5;      ///< solver wall-clock bound per solve (0: none, only max_iterations: deterministic)
   int max_iterations = 50;
   double gps_huber_sigmas = 3;  ///< robust loss on GPS priors: quadratic within this many sigmas
   bool estimate_alignment = true;     ///< alignment as a variable (else held at its initial value)
