@@ -91,6 +91,7 @@ class LocalMapper {
   /** Applying the BA (if any) and the steps after it. */
   void stepsAfterBA(Map& map, long keyframe, std::optional<LocalBAProblem>& problem, LocalMappingStats& s);
   struct Deferred {
+    Deferred() {}  // user-provided: clang cannot judge a defaulted one inside the enclosing class (optional::emplace)
     long keyframe = -1;
     std::optional<LocalBAProblem> problem;
     std::future<void> solving;
