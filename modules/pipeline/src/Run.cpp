@@ -100,8 +100,10 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
     // A stereo pair recorded as two cameras: both labels must be CObservationImage of the log.
     std::vector<std::string> all;
     for (const auto& l : labels) all.push_back(l.label);
-    for (const auto& [key, want] : {std::pair{"stereo_left", &cfg.sensors.stereo_left}, std::pair{"stereo_right", &cfg.sensors.stereo_right}}) {
-      const auto it = std::find_if(labels.begin(), labels.end(), [&](const io::LabelInfo& l) { return l.label == *want; });
+    for (const auto& pair : {std::pair{"stereo_left", &cfg.sensors.stereo_left}, std::pair{"stereo_right", &cfg.sensors.stereo_right}}) {
+      const char* key = pair.first;
+      const std::string* want = pair.second;  // (not a structured binding: a lambda captures it)
+      const auto it = std::find_if(labels.begin(), labels.end(), [want](const io::LabelInfo& l) { return l.label == *want; });
       if (it == labels.end())
         throw core::InputError(rawlog + ": [sensors] " + key + " = " + *want + ": no such sensor label in the log" + core::didYouMean(*want, all));
       if (io::roleOfClass(it->class_name) != "camera")
