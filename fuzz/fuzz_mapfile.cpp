@@ -10,19 +10,12 @@
 #include <cstdlib>
 #include <string>
 
+#include "TempFile.h"
 #include "orbis/core/Binary.h"
 #include "orbis/core/Error.h"
 #include "orbis/pipeline/MapFile.h"
 
 namespace {
-const std::string& tempPath() {
-  static const std::string path = [] {
-    std::string p = "/tmp/orbis_fuzz_map_" + std::to_string(::getpid()) + ".orbismap";
-    std::atexit([] { std::remove(tempPath().c_str()); });
-    return p;
-  }();
-  return path;
-}
 
 void le(std::string& out, uint64_t v, int bytes) {
   for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
@@ -40,12 +33,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   le(file, payload.size(), 8);
   le(file, orbis::core::fnv1a64(payload.data(), payload.size()), 8);
   file += payload;
-  FILE* f = std::fopen(tempPath().c_str(), "wb");
-  if (!f) return 0;
-  std::fwrite(file.data(), 1, file.size(), f);
-  std::fclose(f);
+  if (!orbis::fuzz::writeTemp(orbis::fuzz::tempPath(".orbismap"), file.data(), file.size())) return 0;
   try {
-    const auto m = orbis::pipeline::MapFile::read(tempPath());
+    const auto m = orbis::pipeline::MapFile::read(orbis::fuzz::tempPath(".orbismap"));
     (void)m.describe();
     orbis::map::Atlas atlas(m.firstMapId());
     m.loadInto(atlas);

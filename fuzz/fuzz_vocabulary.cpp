@@ -11,27 +11,14 @@
 #include <cstring>
 #include <string>
 
+#include "TempFile.h"
 #include "orbis/core/Error.h"
 #include "orbis/features/Vocabulary.h"
 
-namespace {
-const std::string& tempPath() {
-  static const std::string path = [] {
-    std::string p = "/tmp/orbis_fuzz_voc_" + std::to_string(::getpid()) + ".voc";
-    std::atexit([] { std::remove(tempPath().c_str()); });
-    return p;
-  }();
-  return path;
-}
-}  // namespace
-
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  FILE* f = std::fopen(tempPath().c_str(), "wb");
-  if (!f) return 0;
-  std::fwrite(data, 1, size, f);
-  std::fclose(f);
+  if (!orbis::fuzz::writeTemp(orbis::fuzz::tempPath(".voc"), data, size)) return 0;
   try {
-    const auto voc = orbis::features::Vocabulary::load(tempPath());
+    const auto voc = orbis::features::Vocabulary::load(orbis::fuzz::tempPath(".voc"));
     cv::Mat desc(4, 32, CV_8U);
     for (int i = 0; i < desc.rows * desc.cols; ++i) desc.data[i] = size ? data[(size - 1 - static_cast<size_t>(i) % size)] : 0;
     orbis::features::FeatureVector fv;

@@ -150,6 +150,14 @@ struct Background {
   }
 };
 
+/** A file's whole text ("" when it is absent). */
+inline std::string fileText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
 /** Lines in a file (0 when it is absent). */
 inline size_t lineCount(const std::string& path) {
   std::ifstream in(path);

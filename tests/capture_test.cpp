@@ -226,12 +226,9 @@ TEST(Capture, AStereoPairRecordedAsTwoCamerasRunsAsTheStereoCamera) {
   const auto b = test::runTracker("sim_car_stereo.ini", d / "two.rawlog", d / "b", pair + calib);
   ASSERT_EQ(b.rc, 0) << b.output;
   // The same frames at the left images' times, the same calibration: the same trajectory.
-  std::ifstream ta(d / "a/trajectory_tum.txt"), tb(d / "b/trajectory_tum.txt");
-  std::stringstream sa, sb;
-  sa << ta.rdbuf();
-  sb << tb.rdbuf();
+  const std::string sa = test::fileText(d / "a/trajectory_tum.txt"), sb = test::fileText(d / "b/trajectory_tum.txt");
   EXPECT_EQ(test::lineCount(d / "b/trajectory_tum.txt"), 1u + 61u);  // the header, every frame
-  EXPECT_EQ(sa.str(), sb.str());
+  EXPECT_EQ(sa, sb);
   const auto s = nlohmann::json::parse(std::ifstream(d / "b/summary.json"));
   EXPECT_EQ(s["stereo_images_unpaired"]["count"], 0);
   // Without the calibration file the images have none: a clear error.
@@ -266,11 +263,8 @@ TEST(Capture, EmbeddedImagesMakeALogThatOpensFromAnyFolder) {
   ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "a").rc, 0);
   const auto b = test::runTracker("sim_car_stereo.ini", d / "elsewhere/self.rawlog", d / "b");
   ASSERT_EQ(b.rc, 0) << b.output;
-  std::ifstream ta(d / "a/trajectory_tum.txt"), tb(d / "b/trajectory_tum.txt");
-  std::stringstream sa, sb;
-  sa << ta.rdbuf();
-  sb << tb.rdbuf();
-  EXPECT_EQ(sa.str(), sb.str());
+  const std::string sa = test::fileText(d / "a/trajectory_tum.txt"), sb = test::fileText(d / "b/trajectory_tum.txt");
+  EXPECT_EQ(sa, sb);
   if (test::haveRawlogEdit()) {
     // rawlog-edit finds external images only from the log's own folder; the embedded log needs
     // none: run from elsewhere, --externalize writes every image back out of it.

@@ -129,6 +129,32 @@ TEST(Datasets, EurocImportsStereoImuAndCameraGroundTruth) {
   EXPECT_NE(rc.output.find("cam0/sensor.yaml: not a YAML file OpenCV can read: line 2: "), std::string::npos) << rc.output;
 }
 
+TEST(Datasets, ImporterFuzzerFindingsAreCleanErrors) {
+  // Inputs found by fuzz/fuzz_import (first byte: the format, as the harness reads it; 9 is an
+  // EuRoC cam0/sensor.yaml), replayed through `orbis import` in the folder layout the harness
+  // uses: each must be one error naming the file, never an exception text without it.
+  const fs::path dir = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions_import";
+  size_t n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::ifstream in(e.path(), std::ios::binary);
+    const int format = in.get() % 13;
+    std::stringstream rest;
+    rest << in.rdbuf();
+    ASSERT_EQ(format, 9) << e.path() << ": only EuRoC sensor.yaml findings so far";
+    test::TempDir d("fuzz_import_" + std::to_string(n++));
+    const fs::path mav = d.path / "e/mav0";
+    for (const char* cam : {"cam0", "cam1"}) {
+      fs::create_directories(mav / cam / "data");
+      std::ofstream(mav / cam / "data.csv") << "#timestamp [ns],filename\n1000,1000.png\n";
+    }
+    std::ofstream(mav / "cam0/sensor.yaml", std::ios::binary) << rest.str();
+    const auto r = test::run(test::orbis() + " import euroc " + d / "e" + " -o " + d / "o.rawlog");
+    EXPECT_EQ(r.rc, 1) << e.path() << ": " << r.output;
+    EXPECT_NE(r.output.find("cam0/sensor.yaml: "), std::string::npos) << e.path() << ": " << r.output;
+  }
+  EXPECT_GE(n, 1u);
+}
+
 TEST(Datasets, KittiImportsRectifiedStereoAndPoses) {
   ORBIS_REQUIRE_DATASET("kitti_odometry_snippet");
   test::TempDir d("kitti");

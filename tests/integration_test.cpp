@@ -334,12 +334,9 @@ TEST(Cli, RunTracksASimulatedLogWithinAnAteBound) {
   // keyframes.
   ASSERT_EQ(test::runTracker("sim_car_stereo.ini", d / "car.rawlog", d / "out2", "--threads 1").rc, 0);
   for (const char* file : {"trajectory_tum.txt", "keyframes_tum.txt", "trajectory_geo.csv"}) {
-    std::ifstream a(d.path / "out" / file), b(d.path / "out2" / file);
-    std::stringstream sa, sb;
-    sa << a.rdbuf();
-    sb << b.rdbuf();
-    EXPECT_FALSE(sa.str().empty()) << file;
-    EXPECT_EQ(sa.str(), sb.str()) << file;
+    const std::string sa = test::fileText((d.path / "out" / file).string()), sb = test::fileText((d.path / "out2" / file).string());
+    EXPECT_FALSE(sa.empty()) << file;
+    EXPECT_EQ(sa, sb) << file;
   }
   EXPECT_EQ(nlohmann::json::parse(std::ifstream(d / "out2/summary.json"))["threads"], 1);
   // Real-time mode (local mapping on its own thread): not bit-identical. Measured over ten runs

@@ -66,6 +66,10 @@ cv::FileStorage openYaml(const std::string& yaml_path) {
       if (n) what = "line " + std::to_string(static_cast<long>(*n) - (added ? 1 : 0)) + ": " + what.substr(close + 3);
     }
     throw InputError(yaml_path + ": not a YAML file OpenCV can read: " + what.substr(0, 200));
+  } catch (const std::exception& e) {
+    // OpenCV's parser also fails outside its own exceptions (a std::length_error from a string
+    // it sizes from the input, found by fuzz_import).
+    throw InputError(yaml_path + ": not a YAML file OpenCV can read (" + std::string(e.what()).substr(0, 120) + ")");
   }
   if (!fs.isOpened()) throw InputError(yaml_path + ": cannot read as YAML");
   return fs;
@@ -83,10 +87,21 @@ Eigen::Isometry3d sensorPose(const cv::FileNode& root, const std::string& yaml_p
   return pose;
 }
 
+EurocCamera readCameraNodes(const cv::FileNode& root, const std::string& yaml_path);
+
 EurocCamera readCamera(const std::string& yaml_path) {
   detail::requireFile(yaml_path, "EuRoC camera calibration (sensor.yaml)");
   const cv::FileStorage fs = openYaml(yaml_path);
-  const cv::FileNode root = fs.root();
+  try {
+    return readCameraNodes(fs.root(), yaml_path);
+  } catch (const core::Error&) {
+    throw;
+  } catch (const std::exception& e) {  // cv::Exception from a node of an unexpected type
+    throw InputError(yaml_path + ": unexpected YAML structure (" + std::string(e.what()).substr(0, 160) + ")");
+  }
+}
+
+EurocCamera readCameraNodes(const cv::FileNode& root, const std::string& yaml_path) {
   EurocCamera cam;
   cam.T_BS = sensorPose(root, yaml_path);
   const auto k = numbers(root["intrinsics"], yaml_path, "intrinsics");
@@ -219,7 +234,13 @@ ImportResult importEuroc(const std::string& folder_in, const std::string& out_ra
     const fs::path imu_yaml = mav / "imu0" / "sensor.yaml";
     if (fs::exists(imu_yaml)) {
       const cv::FileStorage fs = openYaml(imu_yaml.string());
-      imu_pose = toMrptPose(sensorPose(fs.root(), imu_yaml.string()));
+      try {
+        imu_pose = toMrptPose(sensorPose(fs.root(), imu_yaml.string()));
+      } catch (const core::Error&) {
+        throw;
+      } catch (const std::exception& e) {
+        throw InputError(imu_yaml.string() + ": unexpected YAML structure (" + std::string(e.what()).substr(0, 160) + ")");
+      }
     }
     int64_t prev = 0;
     const auto imu_lines = detail::readLines(imu_csv.string());
