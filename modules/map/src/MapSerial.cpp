@@ -20,6 +20,11 @@ cv::Mat readMat(core::BinaryReader& r, const char* field) {
   if (rows < 0 || cols < 0 || rows > (1 << 24) || cols > (1 << 16)) r.fail(std::string("corrupt size of ") + field);
   if (rows == 0 || cols == 0) return cv::Mat();
   if (type != CV_8U) r.fail(std::string("unexpected element type of ") + field + " (" + std::to_string(type) + ", expected 8-bit)");
+  // The pixels must be in the section: a size the rest of it cannot hold is corrupt, found before
+  // allocating for it (fuzz_mapfile: 16M x 65536 asked OpenCV for a terabyte).
+  if (static_cast<uint64_t>(rows) * static_cast<uint64_t>(cols) > r.remaining())
+    r.fail(std::string("corrupt size of ") + field + " (" + std::to_string(rows) + "x" + std::to_string(cols) + " bytes, " +
+           std::to_string(r.remaining()) + " left)");
   cv::Mat m(rows, cols, type);
   r.raw(m.data, m.total() * m.elemSize(), field);
   return m;

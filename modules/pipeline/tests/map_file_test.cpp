@@ -7,6 +7,7 @@
 
 #include "orbis/core/Error.h"
 #include "orbis/map/MapSerial.h"
+#include "orbis/core/Binary.h"
 #include "orbis/pipeline/MapFile.h"
 
 namespace fs = std::filesystem;
@@ -197,6 +198,32 @@ TEST(MapFile, RefusesForeignTruncatedCorruptAndNewerFiles) {
   writeBytes(p, newer);
   expectRefused(p, "newer Orbis");
   expectRefused((s.dir / "absent.orbismap").string(), "cannot open");
+}
+
+TEST(MapFile, ADescriptorSizeBeyondTheSectionIsRefusedBeforeItIsAllocated) {
+  // fuzz_mapfile's finding: a descriptor matrix of 16M x 65536 (within the per-field bounds)
+  // made OpenCV allocate a terabyte and throw outside core::Error. Here the first matrix of the
+  // file gets 2^24 rows and the checksum is made right again, so only the size check can refuse.
+  Saved s;
+  saveTwoMaps(s.path);
+  std::string bytes = bytesOf(s.path);
+  const char pattern[8] = {32, 0, 0, 0, 0, 0, 0, 0};  // cols = 32, type = CV_8U
+  const size_t at = bytes.find(std::string(pattern, 8), 32);
+  ASSERT_NE(at, std::string::npos);
+  const int32_t rows = 1 << 24;
+  std::memcpy(bytes.data() + at - 4, &rows, 4);
+  const uint64_t sum = core::fnv1a64(bytes.data() + 32, bytes.size() - 32);
+  std::memcpy(bytes.data() + 24, &sum, 8);
+  const std::string p = (s.dir / "huge.orbismap").string();
+  writeBytes(p, bytes);
+  const MapFile f = MapFile::read(p);  // the header and checksum are fine
+  map::Atlas atlas(f.firstMapId());
+  try {
+    f.loadInto(atlas);
+    ADD_FAILURE() << "a 16M-row descriptor matrix was loaded";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("corrupt size of"), std::string::npos) << e.what();
+  }
 }
 
 TEST(MapFile, RefusesAnotherVocabularyAndAnotherCamera) {
