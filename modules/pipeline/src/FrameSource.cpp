@@ -217,8 +217,12 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
 }
 
 mrpt::obs::CObservation::Ptr FrameSource::pairImage(const mrpt::obs::CObservationImage::Ptr& image, bool left, const std::string& where) {
-  (left ? pending_left_ : pending_right_) = image;
-  (left ? pending_left_where_ : pending_right_where_) = where;
+  auto& pending = left ? pending_left_ : pending_right_;
+  auto& pending_where = left ? pending_left_where_ : pending_right_where_;
+  if (pending)  // a second image of the same camera before its partner came: the first has none
+    skip(skipped_.unpaired, pending_where + std::string(": ") + (left ? "left" : "right") + " image without a partner before the next one", -1);
+  pending = image;
+  pending_where = where;
   if (!pending_left_ || !pending_right_) return nullptr;
   const double tl = io::toUnixSeconds(pending_left_->timestamp), tr = io::toUnixSeconds(pending_right_->timestamp);
   if (!(std::abs(tl - tr) <= options_.pair_tolerance_s)) {
