@@ -58,7 +58,7 @@ void firstCameraInfo(const mrpt::img::TCamera& cam, LabelSummary& l, const std::
   l.camera = true;
   l.image_width = cam.ncols;
   l.image_height = cam.nrows;
-  if (!(cam.fx() > 0) && cam.fy() == 0 && cam.cx() == 0 && cam.cy() == 0) {
+  if (io::uncalibrated(cam)) {
     l.problems.push_back(which + ": no calibration in the log (as rawlog-grabber records cameras): give one in [sensors] calibration_file");
     // MRPT's empty calibration says 640x480 whatever the images are: say nothing rather than that.
     l.image_width = l.image_height = 0;

@@ -110,6 +110,12 @@ Rectification calibrateMono(const mrpt::obs::CObservationImage& obs, const std::
   return r;
 }
 
+/** A camera whose images carry MRPT's empty calibration (io::uncalibrated). */
+core::InputError noCalibration(const std::string& where, const std::string& label) {
+  return core::InputError(where + ": camera " + label + " has no calibration in the log (as rawlog-grabber records a "
+                          "CCameraSensor): give one in [sensors] calibration_file");
+}
+
 /** An image file of the log that is not there; `folder`: not even its folder. */
 struct MissingImage : core::InputError {
   MissingImage(const std::string& what, bool whole_folder) : core::InputError(what), folder(whole_folder) {}
@@ -178,9 +184,7 @@ PreparedFrame FrameSource::prepare(const mrpt::obs::CObservation::Ptr& observati
   }
   if (mono && options_.mono_calibration) mono_obs->cameraParams = *options_.mono_calibration;
   if (!calibrated_) {
-    if (!((mono ? mono_obs->cameraParams : obs->leftCamera).fx() > 0))
-      throw core::InputError(where + ": camera " + observation->sensorLabel + " has no calibration in the log (fx = 0, as "
-                             "rawlog-grabber records a CCameraSensor): give one in [sensors] calibration_file");
+    if (io::uncalibrated(mono ? mono_obs->cameraParams : obs->leftCamera)) throw noCalibration(where, observation->sensorLabel);
     rect_ = mono ? calibrateMono(*mono_obs, where) : calibrate(*obs, where);
     rect_.T_vehicle_left = mono ? io::toEigen(mono_obs->cameraPose) : io::toEigen(mrpt::poses::CPose3D(obs->cameraPose));
     calibrated_ = true;
@@ -244,10 +248,8 @@ mrpt::obs::CObservation::Ptr FrameSource::pairImage(const mrpt::obs::CObservatio
   stereo->cameraPose = mrpt::poses::CPose3DQuat(pending_left_->cameraPose);
   if (!options_.stereo_calibration) {
     for (const auto* img : {&pending_left_, &pending_right_})
-      if (!((*img)->cameraParams.fx() > 0))
-        throw core::InputError(((*img == pending_left_) ? pending_left_where_ : pending_right_where_) + ": camera " +
-                               (*img)->sensorLabel + " has no calibration in the log (fx = 0, as rawlog-grabber records a "
-                               "CCameraSensor): give one in [sensors] calibration_file");
+      if (io::uncalibrated((*img)->cameraParams))
+        throw noCalibration(*img == pending_left_ ? pending_left_where_ : pending_right_where_, (*img)->sensorLabel);
     // (With a calibration file, prepare() puts it in.)
     stereo->leftCamera = pending_left_->cameraParams;
     stereo->rightCamera = pending_right_->cameraParams;

@@ -17,4 +17,9 @@ constexpr unsigned kMaxImageSidePx = 30000;
  * 0x0 ..."), naming `which` ("left camera", "camera"). */
 std::string calibrationProblem(const mrpt::img::TCamera& camera, const std::string& which = "camera");
 
+/** True for MRPT's empty calibration (focal length and principal point all 0), what an image
+ * recorded by rawlog-grabber's CCameraSensor carries: no calibration at all, rather than a wrong
+ * one (which calibrationProblem names). */
+inline bool uncalibrated(const mrpt::img::TCamera& c) { return c.fx() == 0 && c.fy() == 0 && c.cx() == 0 && c.cy() == 0; }
+
 }  // namespace orbis::io
