@@ -1,5 +1,6 @@
 #include "orbis/io/AllocationBudget.h"
 
+#include <cstdint>
 #include <cstdlib>
 #include <new>
 
@@ -69,3 +70,29 @@ void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
 void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
 #endif
+
+// MRPT's aligned containers (CMatrixDynamic, CVectorDynamic, ...) allocate through
+// mrpt::aligned_malloc, which calls aligned_alloc and writes to what it returns without a null
+// check: a corrupt matrix size in a rawlog then writes through null (SIGSEGV) once the address
+// space cap makes aligned_alloc fail. This definition in the executable interposes MRPT's
+// (libmrpt-core exports it with default visibility, and the other MRPT libraries call it through
+// the PLT): the same rounding of the size to the alignment, the budget test, and std::bad_alloc
+// instead of a null pointer. mrpt::aligned_free is MRPT's own (free()), which matches
+// aligned_alloc. Kept under sanitizers too: their allocators return null when told to
+// (allocator_may_return_null), and the harness must see the bad_alloc the program sees.
+namespace mrpt {
+void* aligned_malloc(size_t size, size_t alignment) {
+  if (alignment == 0) alignment = alignof(std::max_align_t);
+  if (size % alignment != 0) {
+    if (size > SIZE_MAX - alignment) throw std::bad_alloc();
+    size = (size / alignment + 1) * alignment;
+  }
+  if (size == 0) size = alignment;
+#if ORBIS_ALLOCATION_BUDGET
+  if (orbis::io::t_budget && !orbis::io::t_budget->take(size)) throw std::bad_alloc();
+#endif
+  void* p = ::aligned_alloc(alignment, size);
+  if (!p) throw std::bad_alloc();
+  return p;
+}
+}  // namespace mrpt
