@@ -34,5 +34,7 @@ Runner addRunVerb(CLI::App& app, CommonOptions& common);
 Runner addLocalizeVerb(CLI::App& app, CommonOptions& common);
 Runner addVocabVerb(CLI::App& app, CommonOptions& common);
 Runner addAppearanceVerb(CLI::App& app, CommonOptions& common);
+Runner addSweepVerb(CLI::App& app, CommonOptions& common);
+Runner addReportVerb(CLI::App& app, CommonOptions& common);
 
 }  // namespace orbis::app

@@ -105,6 +105,8 @@ int main(int argc, char** argv) {
   runners["vocab"] = app::addVocabVerb(app, common);
   runners["appearance"] = app::addAppearanceVerb(app, common);
   runners["compare"] = app::addCompareVerb(app, common);
+  runners["sweep"] = app::addSweepVerb(app, common);
+  runners["report"] = app::addReportVerb(app, common);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
