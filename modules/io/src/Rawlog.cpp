@@ -2,8 +2,12 @@
 
 #include "orbis/io/AllocationBudget.h"
 
+#include <csetjmp>
+#include <csignal>
+
 #include <algorithm>
 #include <cstdint>
+#include <mutex>
 
 #include <mrpt/img/CImage.h>
 #include <mrpt/io/CFileGZInputStream.h>
@@ -24,6 +28,49 @@
 namespace fs = std::filesystem;
 
 namespace orbis::io {
+
+namespace {
+
+// MRPT's deserialisers trust what they read further than lengths: fuzz_rawlog found a corrupt
+// CActionRobotMovement2D that makes MRPT 2.5 read through a null pointer inside its
+// serializeFrom (SIGSEGV). Such a crash inside MRPT's ReadObject, and only there, is turned into
+// a corrupt-object error: a SIGSEGV / SIGBUS handler jumps back to the read when this thread is
+// inside it, and otherwise hands the signal to the previous disposition (a crash elsewhere stays
+// a crash). The read is abandoned after the jump (what MRPT had allocated for the object is
+// leaked, once per file), and no later object of the file is read.
+thread_local sigjmp_buf* t_fault_target = nullptr;
+struct sigaction g_previous_segv, g_previous_bus;
+
+void onFault(int sig, siginfo_t*, void*) {
+  if (sigjmp_buf* target = t_fault_target) {
+    t_fault_target = nullptr;
+    siglongjmp(*target, sig);
+  }
+  // Not inside a read: restore what was there and return, so the faulting instruction runs again
+  // and faults into the previous handler (or the default action: a core dump).
+  ::sigaction(sig, sig == SIGSEGV ? &g_previous_segv : &g_previous_bus, nullptr);
+}
+
+void installFaultHandler() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    struct sigaction sa {};
+    sa.sa_sigaction = onFault;
+    sa.sa_flags = SA_SIGINFO;
+    sigemptyset(&sa.sa_mask);
+    ::sigaction(SIGSEGV, &sa, &g_previous_segv);
+    ::sigaction(SIGBUS, &sa, &g_previous_bus);
+  });
+}
+
+/** Arms the jump target for the read in hand and disarms it on every way out. */
+struct FaultTarget {
+  sigjmp_buf buf;
+  void arm() { t_fault_target = &buf; }
+  ~FaultTarget() { t_fault_target = nullptr; }
+};
+
+}  // namespace
 
 std::string toString(RawlogFormat f) {
   switch (f) {
@@ -100,6 +147,16 @@ bool RawlogReader::readObject() {
     const uint64_t left = compressed_ ? file_bytes_ * 1100 : (file_bytes_ > offset ? file_bytes_ - offset : 0);
     const uint64_t single = std::min<uint64_t>(4 * left + (8u << 20), SIZE_MAX / 4);
     AllocationBudget budget(static_cast<size_t>(single), static_cast<size_t>(2 * single + (32u << 20)));
+    installFaultHandler();
+    FaultTarget fault;
+    if (const int sig = sigsetjmp(fault.buf, 1); sig != 0) {
+      finished_ = true;
+      throw RawlogError(path_ + ": corrupt rawlog at object #" + std::to_string(objects_read_) + ", byte offset " +
+                            std::to_string(offset) + ": MRPT's deserialiser crashed on it (" +
+                            (sig == SIGSEGV ? "invalid memory access" : "bus error") + "); no later object is read",
+                        objects_read_, offset);
+    }
+    fault.arm();
     object = archive_->ReadObject();
   } catch (const mrpt::serialization::CExceptionEOF&) {
     finished_ = true;
@@ -114,6 +171,8 @@ bool RawlogReader::readObject() {
     throw RawlogError(path_ + ": corrupt rawlog at object #" + std::to_string(objects_read_) + ", byte offset " + std::to_string(offset) +
                           ": a length or count in it asks for more memory than the rest of the file can hold",
                       objects_read_, offset);
+  } catch (const RawlogError&) {
+    throw;  // MRPT crashed on the object: already worded
   } catch (const std::exception& e) {
     finished_ = true;
     // MRPT's exception text spans several lines (banner, source locations, message): keep the

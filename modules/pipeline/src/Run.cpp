@@ -91,10 +91,18 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
         labels[it->second].count++;
       }
     } catch (const io::RawlogError&) {
-      // Reported again by the main pass, after the frames before it are processed.
+      // Reported again by the main pass, after the frames before it are processed; when not one
+      // observation could be read there is nothing to process, and the read error is the news.
+      if (labels.empty()) throw;
     }
   }
-  const auto roles = io::resolveRoles(cfg.sensors, labels);
+  const auto roles = [&] {
+    try {
+      return io::resolveRoles(cfg.sensors, labels);
+    } catch (const core::InputError& e) {
+      throw core::InputError(rawlog + ": " + e.what());
+    }
+  }();
   // A stereo camera when the log has one (or [sensors] stereo names it); else a monocular one.
   SourceOptions so;
   if (cfg.sensors.pairedStereo()) {

@@ -584,7 +584,8 @@ nlohmann::json runJob(const SweepSpec& spec, const Job& job, const RunContext& c
       cmd << "\n";
     }
     const auto r = spawn(argv, (dir / "run.log").string(), false, spec.timeout_s, ctx.stop);
-    if (r.stopped) throw core::Interrupted("stopped during job " + job.id);
+    // A stop reaches the run too (same process group): whichever noticed first, no result.
+    if (r.stopped || (ctx.stop && ctx.stop->load())) throw core::Interrupted("stopped during job " + job.id);
     res["exit_code"] = r.exit_code;
     res["wall_s"] = r.wall_s;
     res["peak_rss_mb"] = r.peak_rss_mb;
@@ -640,7 +641,8 @@ nlohmann::json runJob(const SweepSpec& spec, const Job& job, const RunContext& c
         const std::string text = track.dump();
         core::writeFileAtomically((dir / "track.json").string(), {&text}, "the job's aligned track");
       } catch (const std::exception& e) {
-        res["status"] = "failed";
+        // The run succeeded but cannot be compared (nothing tracked, no overlap in time).
+        res["status"] = "eval_failed";
         res["error"] = std::string("eval: ") + e.what();
       }
     }
@@ -763,7 +765,7 @@ nlohmann::json collect(const SweepSpec& spec, const std::vector<Job>& jobs, cons
   std::set<std::string> metric_names;
   for (const auto& job : jobs) {
     nlohmann::json row;
-    nlohmann::json res;
+    nlohmann::json res = nlohmann::json::object();
     if (finished(ctx, job)) res = nlohmann::json::parse(readText((fs::path(jobDir(ctx, job)) / "result.json").string()));
     std::string overrides;
     for (const auto& [k, v] : job.overrides) overrides += (overrides.empty() ? "" : ";") + k + "=" + v;
