@@ -19,6 +19,9 @@ PACKAGES=(
   # rawlog-edit, rawlog-grabber, ros-map-yaml2mrpt, graph-slam, octomap's and PCL's tools, GDAL's
   # ogrinfo (KML, GeoJSON): the interoperability tests
   mrpt-apps octomap-tools pcl-tools gdal-bin
+  # orbis sweep's engines and orbis report's check: GNU parallel, a single-node Slurm (started on
+  # localhost by scripts/slurm_localhost.sh in the tests), headless Chromium
+  parallel slurmctld slurmd slurm-client munge chromium
 )
 
 missing=()

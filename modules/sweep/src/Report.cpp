@@ -327,6 +327,7 @@ const PaperRow kPaperRows[] = {
     {"lost frames", "summary.gps_slam_metrics.lost_frames"},
     {"calls to TrackReferenceKeyFrame", "summary.gps_slam_metrics.track_reference_keyframe_calls"},
     {"erroneous frames (> 1 m)", "eval.erroneous_frames_1m"},
+    {"false map points [%]", "eval.false_map_points.percent"},
     {"map points", "summary.gps_slam_metrics.map_points"},
     {"tracking time mean [ms]", "summary.gps_slam_metrics.tracking_ms.mean"},
     {"relocalisation time mean [ms]", "summary.gps_slam_metrics.relocalisation_ms_mean"},

@@ -29,7 +29,9 @@
 #include "orbis/core/Log.h"
 #include "orbis/core/Paths.h"
 #include "orbis/core/Strings.h"
+#include "orbis/eval/MapPoints.h"
 #include "orbis/eval/PaperMetrics.h"
+#include "orbis/sim/Simulator.h"
 #include "orbis/eval/Report.h"
 #include "orbis/io/Trajectory.h"
 
@@ -622,6 +624,21 @@ nlohmann::json runJob(const SweepSpec& spec, const Job& job, const RunContext& c
         metrics["eval.erroneous_frames_1m"] =
             eval::erroneousFrames(io::readTrajectory(gt), io::readTrajectory(est.string()),
                                   eval::readFrameMaps((run_dir / "frames.csv").string()), mono ? "sim3" : "se3", 1.0);
+        // False map points (the paper's), where the log is simulated: its world is known.
+        const fs::path sim_cfg = fs::path(rawlog).parent_path() / (fs::path(rawlog).stem().string() + ".config_effective.ini");
+        if (fs::is_regular_file(sim_cfg) && fs::is_regular_file(run_dir / "map_points.csv")) {
+          const auto doc = core::IniDocument::loadFile(sim_cfg.string());
+          if (doc.section("sim")) {
+            sim::SimConfig sc;
+            sc.load(doc);
+            const auto fp = eval::falseMapPoints(eval::readMapPoints((run_dir / "map_points.csv").string()),
+                                                 io::readTum((run_dir / "keyframes_tum.txt").string()), io::readTrajectory(gt),
+                                                 sim::buildWorld(sc));
+            metrics["eval.false_map_points.percent"] = fp.percent();
+            metrics["eval.false_map_points.false"] = fp.false_points;
+            metrics["eval.false_map_points.points"] = fp.points;
+          }
+        }
         // The path for the report's overlays: at most 600 aligned points with their error.
         nlohmann::json track;
         track["gt"] = nlohmann::json::array();
