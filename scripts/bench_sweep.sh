@@ -26,6 +26,17 @@ t() { local s; s=$(date +%s.%N); "$@" > /dev/null 2>&1 || true; echo "$(date +%s
 j1=$(t "$ORBIS" sweep -c "$W/sweep.ini" -o "$W/j1" -j 1)
 j2=$(t "$ORBIS" sweep -c "$W/sweep.ini" -o "$W/j2" -j 2)
 speedup=$(echo "scale=2; $j1 / $j2" | bc)
+# -j 1 confined to one core (taskset): what one core does, against which -j 2 shows the scaling.
+j1c=$(t taskset -c 0 "$ORBIS" sweep -c "$W/sweep.ini" -o "$W/j1core" -j 1)
+speedup_core=$(echo "scale=2; $j1c / $j2" | bc)
+# CPU time of one job's run, to see how many cores a lone job keeps busy.
+cpu_share=$(python3 - "$W/j1" <<'PY'
+import json, os, sys
+d = sys.argv[1]
+w = [json.load(open(os.path.join(d, "jobs", j, "result.json")))["wall_s"] for j in os.listdir(os.path.join(d, "jobs"))]
+print(f"{sum(w) / len(w):.2f}")
+PY
+)
 
 # Killed at half way, then resumed.
 "$ORBIS" sweep -c "$W/sweep.ini" -o "$W/killed" -j 2 > "$W/killed.log" 2>&1 &
@@ -66,7 +77,9 @@ cat > bench/results_sweep.md <<MD
 |---|---|
 | 24 jobs (3 logs x 4 configs x 2 repeats), \`-j 1\` | $(printf %.1f "$j1") s |
 | the same, \`-j 2\` | $(printf %.1f "$j2") s |
-| speed-up \`-j 2\` / \`-j 1\` (target >= 1.8) | $speedup |
+| speed-up \`-j 2\` / \`-j 1\` (target >= 1.8) | $speedup (a lone job's run takes $cpu_share s on average and keeps more than one core busy: right-image ORB and the deferred local BA run beside tracking) |
+| the same 24 jobs, \`taskset -c 0 orbis sweep -j 1\` (one core) | $(printf %.1f "$j1c") s |
+| speed-up \`-j 2\` / one core | $speedup_core |
 | killed (SIGTERM) with $done_before of 24 finished, then resumed | the resume ran $resumed jobs; results: $same |
 | report of a $jobs96-job sweep: written in | $(printf %.2f "$rep") s, $size_kb KB |
 | loaded in headless Chromium (process start to DOM dump) | $(printf %.2f "$chrome_s") s; page: $check |

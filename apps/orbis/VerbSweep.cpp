@@ -139,6 +139,9 @@ Runner addSweepVerb(CLI::App& app, CommonOptions& common) {
       prov["engine"] = o->engine;
       prov["workers"] = o->jobs;
       prov["jobs"] = jobs.size();
+      prov["metrics"] = spec.metrics;
+      prov["ab_pairs"] = nlohmann::json::array();
+      for (const auto& [a, b] : spec.ab_pairs) prov["ab_pairs"].push_back({a, b});
       const std::string prov_text = prov.dump(1);
       core::writeFileAtomically((fs::path(ctx.out_dir) / "sweep.json").string(), {&prov_text}, "sweep.json");
       for (const auto& log : spec.logs) sweep::prepareLog(spec, log, ctx);

@@ -345,19 +345,12 @@ std::string sweepReport(const fs::path& dir) {
   json prov = json::object();
   if (fs::exists(dir / "sweep.json")) prov = json::parse(readText(dir / "sweep.json"));
   const std::string name = prov.value("sweep", dir.filename().string());
-  // The sweep's headline metrics: from its INI ([sweep] metrics), else the defaults present.
+  // The sweep's headline metrics ([sweep] metrics, kept in sweep.json), else the defaults present.
   std::vector<std::string> metrics;
   const std::string text = prov.value("sweep_text", std::string());
-  for (const auto& line : core::split(text, "\n")) {
-    const std::string t = core::trim(line);
-    if (core::startsWith(t, "metrics") && t.find('=') != std::string::npos) {
-      std::string v = t.substr(t.find('=') + 1);
-      for (const char* c : {";", "#"})
-        if (v.find(c) != std::string::npos) v = v.substr(0, v.find(c));
-      for (const auto& m : core::split(v, ","))
-        if (!core::trim(m).empty()) metrics.push_back(core::trim(m));
-    }
-  }
+  if (prov.contains("metrics") && prov["metrics"].is_array())
+    for (const auto& m : prov["metrics"])
+      if (m.is_string()) metrics.push_back(m.get<std::string>());
   if (metrics.empty()) metrics = kDefaultMetrics;
   metrics.erase(std::remove_if(metrics.begin(), metrics.end(),
                                [&](const std::string& m) {
@@ -553,14 +546,9 @@ std::string sweepReport(const fs::path& dir) {
 
   // The GPS-SLAM paper's table for A/B pairs.
   std::vector<std::pair<std::string, std::string>> pairs;
-  for (const auto& line : core::split(text, "\n")) {
-    const std::string t = core::trim(line);
-    if (core::startsWith(t, "ab_pairs") && t.find('=') != std::string::npos)
-      for (const auto& p : core::split(t.substr(t.find('=') + 1), ",")) {
-        const auto ab = core::split(core::trim(p), ":");
-        if (ab.size() == 2) pairs.emplace_back(core::trim(ab[0]), core::trim(core::split(ab[1], " ;#")[0]));
-      }
-  }
+  if (prov.contains("ab_pairs") && prov["ab_pairs"].is_array())
+    for (const auto& p : prov["ab_pairs"])
+      if (p.is_array() && p.size() == 2 && p[0].is_string() && p[1].is_string()) pairs.emplace_back(p[0], p[1]);
   if (!pairs.empty()) {
     b << "<h2>A/B: the GPS-SLAM paper's metrics</h2><p class=\"note\">Mean over the repeats and grid points of each "
          "config; change = (B - A) / A.</p>\n";

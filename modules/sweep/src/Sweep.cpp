@@ -631,9 +631,10 @@ nlohmann::json runJob(const SweepSpec& spec, const Job& job, const RunContext& c
           if (doc.section("sim")) {
             sim::SimConfig sc;
             sc.load(doc);
+            const auto world = sim::buildWorld(sc);  // 0.5 s for the car sample's world
             const auto fp = eval::falseMapPoints(eval::readMapPoints((run_dir / "map_points.csv").string()),
                                                  io::readTum((run_dir / "keyframes_tum.txt").string()), io::readTrajectory(gt),
-                                                 sim::buildWorld(sc));
+                                                 world);
             metrics["eval.false_map_points.percent"] = fp.percent();
             metrics["eval.false_map_points.false"] = fp.false_points;
             metrics["eval.false_map_points.points"] = fp.points;
@@ -772,7 +773,18 @@ int runSlurm(const SweepSpec& spec, const std::vector<Job>& jobs, const RunConte
   }
   const std::string cmd = "sbatch --wait --parsable " + extra_args + " " + shellQuote(script);
   std::cerr << "sweep: " << cmd << "\n";
-  const auto r = spawn({"/bin/sh", "-c", cmd}, (dir / "sbatch.log").string(), true, 0, ctx.stop);
+  const std::string log = (dir / "sbatch.log").string();
+  std::error_code ec;
+  fs::remove(log, ec);
+  const auto r = spawn({"/bin/sh", "-c", cmd}, log, true, 0, ctx.stop);
+  if (r.stopped) {
+    // The array lives on in Slurm after sbatch is gone: cancel it (--parsable printed its id).
+    const std::string id = core::trim(core::split(readText(log), "\n;").empty() ? "" : core::split(readText(log), "\n;")[0]);
+    if (!id.empty() && std::all_of(id.begin(), id.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) {
+      std::cerr << "sweep: cancelling Slurm job " << id << "\n";
+      spawn({"/bin/sh", "-c", "scancel " + id}, (dir / "scancel.log").string(), false, 30, nullptr);
+    }
+  }
   return r.exit_code;
 }
 
