@@ -50,6 +50,7 @@ core::ConfigSchema makeSchema() {
   s.add<sim::SimGpsParams>();
   s.add<sim::SimLidarParams>();
   s.add<sim::SimStreetImagesParams>();
+  s.add<sim::SimOdometryParams>();
   return s;
 }
 

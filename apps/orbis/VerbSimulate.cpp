@@ -51,8 +51,9 @@ Runner addSimulateVerb(CLI::App& app, CommonOptions& common) {
     cfg.writeEffective(effective);
     std::printf("simulated %s: %.1f s, %.1f m route -> %s (%.1f s wall)\n", config.sim.scenario.c_str(),
                 result.duration_s, result.route_length_m, o->output.c_str(), seconds);
-    std::printf("  %zu camera frames, %zu IMU samples, %zu GNSS fixes, %zu LiDAR scans\n", result.frames,
-                result.imu_samples, result.gps_fixes, result.lidar_scans);
+    std::printf("  %zu camera frames, %zu IMU samples, %zu GNSS fixes, %zu LiDAR scans%s\n", result.frames,
+                result.imu_samples, result.gps_fixes, result.lidar_scans,
+                result.odometry_samples ? (", " + std::to_string(result.odometry_samples) + " odometry samples").c_str() : "");
     for (const auto& f : result.files) std::printf("  %s\n", f.c_str());
     std::printf("  effective config -> %s\n", effective.c_str());
     if (result.interrupted) {

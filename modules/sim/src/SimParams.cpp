@@ -221,7 +221,19 @@ void SimStreetImagesParams::describe(core::ParamTable& t) {
   t.add("jpeg_quality", jpeg_quality, "JPEG quality").range(10, 100);
 }
 
+void SimOdometryParams::describe(core::ParamTable& t) {
+  t.add("enabled", enabled, "write odometry with drift (CObservationOdometry and <stem>_odometry.tum)");
+  t.add("label", label, "sensor label");
+  t.add("rate_hz", rate_hz, "odometry rate").range(0.5, 200);
+  t.add("scale_error_percent", scale_error_percent, "error of every distance travelled (2: 2 % too long)").range(-50, 50);
+  t.add("yaw_rate_bias_deg_s", yaw_rate_bias_deg_s, "initial bias of the heading rate").range(-10, 10);
+  t.add("yaw_rate_bias_walk_deg_s_sqrt_s", yaw_rate_bias_walk_deg_s_sqrt_s, "random walk of that bias").min(0);
+  t.add("noise_m_sqrt_m", noise_m_sqrt_m, "white noise on each step's translation, per sqrt(metre) travelled").min(0);
+  t.add("noise_yaw_deg_sqrt_s", noise_yaw_deg_sqrt_s, "white noise on each step's heading, per sqrt(second)").min(0);
+}
+
 void SimConfig::load(const core::IniDocument& doc) {
+  odometry.loadAndValidate(doc);
   lidar.loadAndValidate(doc);
   street.loadAndValidate(doc);
   sim.loadAndValidate(doc);

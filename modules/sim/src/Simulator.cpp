@@ -2,6 +2,7 @@
 
 #include <mrpt/obs/CObservationGPS.h>
 #include <mrpt/obs/CObservationIMU.h>
+#include <mrpt/obs/CObservationOdometry.h>
 #include <mrpt/config/CConfigFileMemory.h>
 #include <mrpt/img/TStereoCamera.h>
 #include <mrpt/obs/CObservationImage.h>
@@ -368,6 +369,47 @@ std::vector<double> captureTimes(const SimCameraParams& cam, const Route& route,
 }
 }  // namespace
 
+namespace {
+
+/** Odometry with drift ([sim_odometry]): each step is the true motion between two samples in the
+ * vehicle frame with its distance scaled by (1 + scale error), white noise on translation and
+ * heading, and a heading-rate bias that walks; the steps are chained from the identity (the
+ * odometry's own frame is the vehicle's first pose). */
+class OdometryModel {
+ public:
+  OdometryModel(const SimOdometryParams& p, uint64_t seed)
+      : p_(p), rng_(Random::derived(seed, 0x0D0D, 0)), bias_rad_s_(p.yaw_rate_bias_deg_s * M_PI / 180) {}
+  Eigen::Isometry3d step(const Eigen::Isometry3d& T_world_body, double dt) {
+    if (first_) {
+      first_ = false;
+      previous_ = T_world_body;
+      return pose_;
+    }
+    const Eigen::Isometry3d d = previous_.inverse() * T_world_body;
+    previous_ = T_world_body;
+    const double dist = d.translation().norm();
+    Eigen::Vector3d t = d.translation() * (1 + 0.01 * p_.scale_error_percent);
+    const double sigma_t = p_.noise_m_sqrt_m * std::sqrt(dist);
+    t += Eigen::Vector3d(rng_.gaussian(sigma_t), rng_.gaussian(sigma_t), rng_.gaussian(sigma_t));
+    bias_rad_s_ += rng_.gaussian(p_.yaw_rate_bias_walk_deg_s_sqrt_s * M_PI / 180 * std::sqrt(dt));
+    const double yaw = bias_rad_s_ * dt + rng_.gaussian(p_.noise_yaw_deg_sqrt_s * M_PI / 180 * std::sqrt(dt));
+    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+    step.linear() = d.linear() * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    step.translation() = t;
+    pose_ = pose_ * step;
+    return pose_;
+  }
+
+ private:
+  SimOdometryParams p_;
+  Random rng_;
+  double bias_rad_s_;
+  bool first_ = true;
+  Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), pose_ = Eigen::Isometry3d::Identity();
+};
+
+}  // namespace
+
 SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std::function<void(double)>& progress,
                    const std::atomic<bool>* stop) {
   const uint64_t seed = static_cast<uint64_t>(c.sim.seed);
@@ -424,6 +466,10 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
   std::unique_ptr<LidarModel> lidar;
   if (c.lidar.enabled) lidar = std::make_unique<LidarModel>(world, c.lidar);
   const double lidar_dt = 1.0 / c.lidar.rate_hz;
+  OdometryModel odometry(c.odometry, seed);
+  const double odo_dt = 1.0 / c.odometry.rate_hz;
+  size_t odo_k = 0;
+  io::Trajectory odometry_poses;
   io::Trajectory gt_camera, gt_body;
   std::ofstream gps_truth(stem + "_gps_truth.csv");
   gps_truth << "time_s,true_latitude_deg,true_longitude_deg,true_altitude_m,true_east_m,true_north_m,true_up_m,"
@@ -450,7 +496,8 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
     const double tc = captures.empty() ? cam_k * cam_dt : cam_k < captures.size() ? captures[cam_k] : 1e300;
     const double ti = c.imu.enabled ? imu_k * imu_dt : 1e300, tg = c.gps.enabled ? gps_k * gps_dt : 1e300;
     const double tl = lidar ? lidar_k * lidar_dt : 1e300;
-    const double t = std::min({tc, ti, tg, tl});
+    const double to = c.odometry.enabled ? odo_k * odo_dt : 1e300;
+    const double t = std::min({tc, ti, tg, tl, to});
     if (t > duration + 1e-9) break;
     if (stop && stop->load()) {
       result.interrupted = true;
@@ -489,6 +536,18 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
       gps_truth << line;
       ++gps_k;
       ++result.gps_fixes;
+      continue;
+    }
+    if (to <= t) {
+      const Eigen::Isometry3d T = odometry.step(k.pose(), odo_k == 0 ? 0.0 : odo_dt);
+      mrpt::obs::CObservationOdometry obs;
+      obs.sensorLabel = c.odometry.label;
+      obs.timestamp = io::fromUnixSeconds(t0 + t);
+      obs.odometry = mrpt::poses::CPose2D(T.translation().x(), T.translation().y(), std::atan2(T.linear()(1, 0), T.linear()(0, 0)));
+      writer.write(obs);
+      odometry_poses.push_back({io::toUnixSeconds(obs.timestamp), T});
+      ++odo_k;
+      ++result.odometry_samples;
       continue;
     }
     if (tl <= t) {
@@ -576,6 +635,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
   writer.close();
   io::writeTum(stem + "_gt_camera.tum", gt_camera);
   io::writeTum(stem + "_gt_body.tum", gt_body);
+  if (c.odometry.enabled) io::writeTum(stem + "_odometry.tum", odometry_poses);
   {
     std::ofstream origin(stem + "_origin.txt");
     char buf[160];
@@ -583,6 +643,7 @@ SimResult simulate(const SimConfig& c, const std::string& out_rawlog, const std:
     origin << "# latitude_deg longitude_deg altitude_m of the ENU origin (x east, y north, z up)\n" << buf;
   }
   result.files = {stem + "_gt_camera.tum", stem + "_gt_body.tum", stem + "_gps_truth.csv", stem + "_origin.txt"};
+  if (c.odometry.enabled) result.files.push_back(stem + "_odometry.tum");
   if (!c.camera.calibration_in_log) {
     // The calibration as a calibration tool saves it, for [sensors] calibration_file.
     mrpt::config::CConfigFileMemory cfg;

@@ -493,3 +493,101 @@ TEST(Survey, FarmlandTextureGivesMatchablePhotosFortyMetresApart) {
   EXPECT_GT(crops, 150);
   EXPECT_GT(crops, 2 * grass);
 }
+
+namespace {
+/** Path length of a trajectory's positions. */
+double pathLength(const io::Trajectory& t) {
+  double s = 0;
+  for (size_t i = 1; i < t.size(); ++i) s += (t[i].pose.translation() - t[i - 1].pose.translation()).norm();
+  return s;
+}
+/** The odometry of a 30 s car drive, and the true body poses (at the 1 Hz camera frames). */
+std::pair<io::Trajectory, io::Trajectory> simulateOdometry(const SimOdometryParams& p, const std::string& name,
+                                                           size_t* odometry_objects) {
+  SimConfig c = carConfig();
+  c.sim.duration_s = 30.0;
+  c.sim.texture_size_px = 64;
+  c.camera.width_px = 80;
+  c.camera.height_px = 60;
+  c.camera.fx_px = c.camera.fy_px = 60;
+  c.camera.rate_hz = 1;
+  c.imu.enabled = false;
+  c.gps.enabled = false;
+  c.odometry = p;
+  c.odometry.enabled = true;
+  const fs::path dir = fs::temp_directory_path() / ("orbis_sim_odometry_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const auto r = simulate(c, (dir / "s.rawlog").string());
+  EXPECT_EQ(r.odometry_samples, static_cast<size_t>(30.0 * p.rate_hz) + 1);
+  io::RawlogReader reader((dir / "s.rawlog").string());
+  io::RawlogItem item;
+  *odometry_objects = 0;
+  while (reader.next(item))
+    if (item.observation && item.observation->sensorLabel == p.label &&
+        std::string(item.observation->GetRuntimeClass()->className) == "mrpt::obs::CObservationOdometry")
+      ++*odometry_objects;
+  auto odo = io::readTum((dir / "s_odometry.tum").string());
+  auto gt = io::readTum((dir / "s_gt_body.tum").string());
+  fs::remove_all(dir);
+  return {odo, gt};
+}
+}  // namespace
+
+TEST(Simulator, OdometryWithoutErrorsIsTheTrueMotion) {
+  SimOdometryParams p;
+  p.scale_error_percent = 0;
+  p.yaw_rate_bias_deg_s = 0;
+  p.yaw_rate_bias_walk_deg_s_sqrt_s = 0;
+  p.noise_m_sqrt_m = 0;
+  p.noise_yaw_deg_sqrt_s = 0;
+  size_t objects = 0;
+  const auto [odo, gt] = simulateOdometry(p, "exact", &objects);
+  EXPECT_EQ(objects, odo.size());
+  ASSERT_GT(odo.size(), 100u);
+  EXPECT_LT(odo.front().pose.translation().norm(), 1e-12);  // its own frame: the first pose
+  EXPECT_GT(pathLength(odo), 100.0);
+  // Each step is the true motion: seen from the first true pose, the truth is the odometry.
+  size_t compared = 0;
+  for (const auto& g : gt) {
+    const auto* o = io::nearestInTime(odo, g.time_s, 1e-4);
+    if (!o) continue;
+    const Eigen::Isometry3d rel = gt.front().pose.inverse() * g.pose;
+    EXPECT_LT((rel.translation() - o->pose.translation()).norm(), 1e-6) << g.time_s;
+    EXPECT_LT(Eigen::AngleAxisd(rel.linear().transpose() * o->pose.linear()).angle(), 1e-8) << g.time_s;
+    ++compared;
+  }
+  EXPECT_GE(compared, 30u);
+}
+
+TEST(Simulator, OdometryDriftFollowsItsScaleErrorAndHeadingBias) {
+  SimOdometryParams exact;
+  exact.scale_error_percent = 0;
+  exact.yaw_rate_bias_deg_s = 0;
+  exact.yaw_rate_bias_walk_deg_s_sqrt_s = 0;
+  exact.noise_m_sqrt_m = 0;
+  exact.noise_yaw_deg_sqrt_s = 0;
+  size_t n = 0;
+  const auto truth = simulateOdometry(exact, "truth", &n).first;
+  SimOdometryParams scaled = exact;
+  scaled.scale_error_percent = 2;
+  const auto s = simulateOdometry(scaled, "scaled", &n).first;
+  ASSERT_EQ(s.size(), truth.size());
+  EXPECT_NEAR(pathLength(s) / pathLength(truth), 1.02, 1e-6);
+  // A heading bias alone: the distance is right, the path bends away; the end error grows with
+  // the bias (0.05 deg/s over 30 s: 1.5 degrees of heading at the end).
+  SimOdometryParams biased = exact;
+  biased.yaw_rate_bias_deg_s = 0.05;
+  const auto b = simulateOdometry(biased, "biased", &n).first;
+  EXPECT_NEAR(pathLength(b) / pathLength(truth), 1.0, 1e-6);
+  const Eigen::Matrix3d dR = truth.back().pose.linear().transpose() * b.back().pose.linear();
+  EXPECT_NEAR(std::abs(Eigen::AngleAxisd(dR).angle()) * 180 / M_PI, 0.05 * 30, 0.05);
+  const double end_error = (b.back().pose.translation() - truth.back().pose.translation()).norm();
+  EXPECT_GT(end_error, 0.005 * pathLength(truth));
+  // The defaults: 2 % too long, a small bias, noise: drift of a few percent of the distance.
+  size_t objects = 0;
+  const auto d = simulateOdometry(SimOdometryParams(), "defaults", &objects).first;
+  EXPECT_EQ(objects, d.size());
+  const double drift = (d.back().pose.translation() - truth.back().pose.translation()).norm() / pathLength(truth);
+  EXPECT_GT(drift, 0.01);
+  EXPECT_LT(drift, 0.06);
+}

@@ -173,6 +173,27 @@ struct SimStreetImagesParams : core::ParamsBase<SimStreetImagesParams> {
   void describe(core::ParamTable& t) override;
 };
 
+/** Wheel or visual odometry with drift (an external pose source, as the ZED odometry the
+ * CALC-CSLAM paper fed each vehicle): the true motion between two samples, in the vehicle frame,
+ * with a scale error on the distance, a yaw-rate bias that walks, and white noise, accumulated
+ * from the first pose. Written as CObservationOdometry (the planar x, y, yaw) and as
+ * <stem>_odometry.tum (the full pose of the vehicle, the same drift). */
+struct SimOdometryParams : core::ParamsBase<SimOdometryParams> {
+  bool enabled = false;
+  std::string label = "ODOMETRY";
+  double rate_hz = 20;
+  double scale_error_percent = 2.0;        ///< every distance travelled is this much too long
+  double yaw_rate_bias_deg_s = 0.02;       ///< initial gyro-like bias on the heading rate
+  double yaw_rate_bias_walk_deg_s_sqrt_s = 0.002;  ///< its random walk
+  double noise_m_sqrt_m = 0.005;           ///< white noise on each step's translation, per sqrt(metre)
+  double noise_yaw_deg_sqrt_s = 0.01;      ///< white noise on each step's heading, per sqrt(second)
+  std::string section() const override { return "sim_odometry"; }
+  std::string description() const override {
+    return "Simulated odometry with drift (an external pose source: CObservationOdometry + <stem>_odometry.tum)";
+  }
+  void describe(core::ParamTable& t) override;
+};
+
 /** All simulator sections. */
 struct SimConfig {
   SimParams sim;
@@ -184,6 +205,7 @@ struct SimConfig {
   SimGpsParams gps;
   SimLidarParams lidar;
   SimStreetImagesParams street;
+  SimOdometryParams odometry;
   void load(const core::IniDocument& doc);
 };
 

@@ -27,7 +27,7 @@ Lighting lighting(const SimPhotometryParams& p);
 
 struct SimResult {
   std::string rawlog;
-  size_t frames = 0, imu_samples = 0, gps_fixes = 0, lidar_scans = 0;
+  size_t frames = 0, imu_samples = 0, gps_fixes = 0, lidar_scans = 0, odometry_samples = 0;
   double duration_s = 0, route_length_m = 0;
   std::vector<std::string> files;  ///< every file written besides the rawlog and its images
   bool interrupted = false;        ///< `stop` ended it early: a shorter log, complete up to duration_s
