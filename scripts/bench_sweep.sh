@@ -77,7 +77,7 @@ cat > bench/results_sweep.md <<MD
 |---|---|
 | 24 jobs (3 logs x 4 configs x 2 repeats), \`-j 1\` | $(printf %.1f "$j1") s |
 | the same, \`-j 2\` | $(printf %.1f "$j2") s |
-| speed-up \`-j 2\` / \`-j 1\` (target >= 1.8) | $speedup (a lone job's run takes $cpu_share s on average and keeps more than one core busy: right-image ORB and the deferred local BA run beside tracking) |
+| speed-up \`-j 2\` / \`-j 1\` (target >= 1.8) | $speedup (a lone job's \`orbis run\` takes $cpu_share s on average; the rest of a job is the sweep's own process: its start, the evaluation, the false map points against the simulated world) |
 | the same 24 jobs, \`taskset -c 0 orbis sweep -j 1\` (one core) | $(printf %.1f "$j1c") s |
 | speed-up \`-j 2\` / one core | $speedup_core |
 | killed (SIGTERM) with $done_before of 24 finished, then resumed | the resume ran $resumed jobs; results: $same |
