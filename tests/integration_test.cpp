@@ -220,7 +220,9 @@ TEST(Cli, ShippedConfigsAreValidAndDefaultsAreCurrent) {
   for (const auto& e : fs::directory_iterator(dir)) {
     if (e.path().extension() != ".ini") continue;
     ++n;
-    const auto r = test::run(test::orbis() + " config --check " + test::quote(e.path().string()));
+    // A sweep file is not a run config: `orbis sweep --list` checks it and every config it names.
+    const bool sweep = e.path().filename().string().rfind("sweep_", 0) == 0;
+    const auto r = test::run(test::orbis() + (sweep ? " sweep --list -o /tmp/unused -c " : " config --check ") + test::quote(e.path().string()));
     EXPECT_EQ(r.rc, 0) << e.path() << ": " << r.output;
   }
   EXPECT_GE(n, 3u);

@@ -86,7 +86,7 @@ Runner addSweepVerb(CLI::App& app, CommonOptions& common) {
   cmd->add_option("--parallel-args", o->parallel_args, "extra arguments for GNU parallel (e.g. --sshlogin 2/host1,2/host2)");
   cmd->add_option("--sbatch-args", o->sbatch_args, "extra arguments for sbatch (e.g. --partition=cpu)");
   cmd->add_flag("--no-submit", o->no_submit, "slurm: write the sbatch script only (collect later with --collect)");
-  cmd->add_flag("--list", o->list, "print the jobs (index, id, overrides) and exit");
+  cmd->add_flag("--list", o->list, "check the sweep and every config in it, print the jobs (index, id, overrides) and exit");
   cmd->add_flag("--collect", o->collect_only, "only gather the finished jobs' results into results.csv / results.json");
   cmd->add_flag("--report", o->report, "also write report.html in the sweep folder (as orbis report)");
   cmd->add_option("--job", o->job, "run one job (its index or id) and write its result: what the engines call");
@@ -105,6 +105,7 @@ Runner addSweepVerb(CLI::App& app, CommonOptions& common) {
     ctx.out_dir = fs::absolute(o->output).lexically_normal().string();
     ctx.stop = &stopFlag();
     if (o->list) {
+      checkConfigs(spec, jobs);
       for (const auto& j : jobs) {
         std::cout << j.index << "\t" << j.id;
         for (const auto& [k, v] : j.overrides) std::cout << "\t" << k << "=" << v;
