@@ -134,7 +134,7 @@ Runner addSweepVerb(CLI::App& app, CommonOptions& common) {
       prov["sweep"] = spec.name;
       prov["sweep_file"] = spec.path;
       prov["sweep_text"] = spec.text;
-      prov["orbis"] = "orbis 0.1.0";
+      prov["orbis"] = kVersion;
       prov["orbis_program"] = ctx.orbis;
       prov["machine"] = machineText();
       prov["engine"] = o->engine;

@@ -11,6 +11,9 @@
 
 namespace orbis::app {
 
+/** What `orbis --version` prints, and what sweeps record as their provenance. */
+inline constexpr const char* kVersion = "orbis 0.1.0";
+
 /** Options every verb shares. */
 struct CommonOptions {
   std::string config_path;

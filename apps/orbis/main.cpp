@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
   using namespace orbis;
   CLI::App app{"Orbis: visual SLAM on MRPT rawlogs (stereo/mono, IMU, GPS)", "orbis"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "orbis 0.1.0");
+  app.set_version_flag("--version", app::kVersion);
   app::CommonOptions common;
   std::map<std::string, app::Runner> runners;
   runners["config"] = app::addConfigVerb(app, common);
