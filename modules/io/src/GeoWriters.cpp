@@ -1,5 +1,7 @@
 #include "orbis/io/GeoWriters.h"
 
+#include "orbis/core/Strings.h"
+
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -14,19 +16,6 @@ namespace {
 std::ofstream openForWrite(const std::string& path) {
   std::ofstream out(path);
   if (!out) throw core::Error(path + ": cannot write file");
-  return out;
-}
-std::string xmlEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
-    }
-  }
   return out;
 }
 /** ISO 8601 UTC with milliseconds (KML's <when>). */
@@ -68,10 +57,10 @@ void writeKml(const std::string& path, const std::string& name, const std::vecto
   // point's time (Google Earth's time slider).
   out << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
       << "<kml xmlns=\"http://www.opengis.net/kml/2.2\" xmlns:gx=\"http://www.google.com/kml/ext/2.2\">\n<Document>\n"
-      << "<name>" << xmlEscape(name) << "</name>\n"
+      << "<name>" << core::xmlEscape(name) << "</name>\n"
       << "<Style id=\"track\"><LineStyle><color>ff0000ff</color><width>3</width></LineStyle>"
          "</Style>\n"
-      << "<Placemark>\n<name>" << xmlEscape(name) << "</name>\n<styleUrl>#track</styleUrl>\n"
+      << "<Placemark>\n<name>" << core::xmlEscape(name) << "</name>\n<styleUrl>#track</styleUrl>\n"
       << "<LineString>\n<altitudeMode>absolute</altitudeMode>\n<coordinates>\n";
   char buf[128];
   for (const auto& p : points) {
@@ -81,7 +70,7 @@ void writeKml(const std::string& path, const std::string& name, const std::vecto
   }
   out << "</coordinates>\n</LineString>\n</Placemark>\n";
   if (!points.empty()) {
-    out << "<Placemark>\n<name>" << xmlEscape(name) << " (timed)</name>\n<styleUrl>#track</styleUrl>\n<visibility>0</visibility>\n"
+    out << "<Placemark>\n<name>" << core::xmlEscape(name) << " (timed)</name>\n<styleUrl>#track</styleUrl>\n<visibility>0</visibility>\n"
         << "<gx:Track>\n<altitudeMode>absolute</altitudeMode>\n";
     for (const auto& p : points) out << "<when>" << isoTime(p.time_s) << "</when>\n";
     for (const auto& p : points) {

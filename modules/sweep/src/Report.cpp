@@ -33,20 +33,7 @@ std::string readText(const fs::path& p) {
   return ss.str();
 }
 
-std::string esc(const std::string& s) {
-  std::string o;
-  o.reserve(s.size());
-  for (char c : s) {
-    switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
+std::string esc(const std::string& s) { return core::xmlEscape(s); }
 
 std::string num(double v, int prec = 4) {
   if (!std::isfinite(v)) return "–";

@@ -36,6 +36,9 @@ std::string closestMatch(const std::string& word, const std::vector<std::string>
 /** " (did you mean 'x'?)" or "" when there is no plausible match. */
 std::string didYouMean(const std::string& word, const std::vector<std::string>& candidates);
 
+/** `s` with & < > " as XML/HTML entities (KML names, HTML reports). */
+std::string xmlEscape(const std::string& s);
+
 /** Formats a double with up to 17 significant digits, shortest round-trip form. */
 std::string formatDouble(double v);
 
