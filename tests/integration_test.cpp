@@ -856,3 +856,26 @@ TEST(Cli, AnEmptyLogAndAnImplausibleCalibrationAreProblems) {
   EXPECT_NE(r.output.find("left camera calibration: image size 4294967295x4294967295"), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("-1x-1"), std::string::npos) << r.output;
 }
+
+TEST(Cli, InspectExportsALogsOdometryForEvalAgainstGroundTruth) {
+  test::TempDir d("inspect_odometry");
+  const auto s = test::run(test::orbis() + " simulate -q -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/car_stereo_gps.ini -o " +
+                           d / "o.rawlog" + " --set sim.duration_s=6 --set sim_odometry.enabled=true --set sim_camera.width_px=80"
+                           " --set sim_camera.height_px=60 --set sim_camera.fx_px=60 --set sim_camera.fy_px=60 --set sim.texture_size_px=64");
+  ASSERT_EQ(s.rc, 0) << s.output;
+  const auto r = test::run(test::orbis() + " inspect " + d / "o.rawlog" + " -o " + d / "insp");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("odometry: 121 poses"), std::string::npos) << r.output;
+  // The planar export is the simulator's odometry file in x, y and heading.
+  const auto exported = io::readTum(d / "insp/odometry_ODOMETRY.tum");
+  const auto simulated = io::readTum(d / "o_odometry.tum");
+  ASSERT_EQ(exported.size(), 121u);
+  ASSERT_EQ(simulated.size(), exported.size());
+  for (size_t i = 0; i < exported.size(); ++i) {
+    EXPECT_NEAR(exported[i].time_s, simulated[i].time_s, 1e-6);
+    EXPECT_LT((exported[i].pose.translation().head<2>() - simulated[i].pose.translation().head<2>()).norm(), 1e-6) << i;
+  }
+  // And it evaluates against the ground truth like any trajectory.
+  const auto e = test::evalJson(d / "o_gt_body.tum", d / "insp/odometry_ODOMETRY.tum");
+  EXPECT_GT(e["matched_poses"].get<int>(), 50);
+}

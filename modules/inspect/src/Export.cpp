@@ -12,6 +12,7 @@
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
 #include "orbis/inspect/Inspector.h"
+#include "orbis/io/Trajectory.h"
 #include "orbis/io/LocalFrame.h"
 #include "orbis/io/Rawlog.h"
 #include "orbis/plot/Plot.h"
@@ -167,6 +168,19 @@ ExportedFiles exportAll(const LogSummary& s, const InspectParams& params, const 
     io::writeGeoJson(base + ".geojson", l.label, l.track);
     io::writeGeoCsv(base + ".csv", l.track);
     files.paths.insert(files.paths.end(), {base + ".kml", base + ".geojson", base + ".csv"});
+  }
+  for (const auto& l : s.labels) {
+    if (l.odometry.empty()) continue;
+    io::Trajectory t;
+    for (const auto& [time, x, y, yaw] : l.odometry) {
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      T.translation() = Eigen::Vector3d(x, y, 0);
+      t.push_back({time, T});
+    }
+    const std::string path = (dir / ("odometry_" + safeName(l.label) + ".tum")).string();
+    io::writeTum(path, t);
+    files.paths.push_back(path);
   }
   const std::string timeline = (dir / "timeline.png").string();
   writeTimelinePng(s, params, timeline);

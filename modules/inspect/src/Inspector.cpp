@@ -1,6 +1,7 @@
 #include "orbis/inspect/Inspector.h"
 
 #include <mrpt/obs/CObservationGPS.h>
+#include <mrpt/obs/CObservationOdometry.h>
 #include <mrpt/obs/CObservationIMU.h>
 #include <mrpt/obs/CObservationImage.h>
 #include <mrpt/obs/CObservationStereoImages.h>
@@ -232,6 +233,12 @@ LogSummary inspectRawlog(const std::string& path, const InspectParams& params,
       }
       l.track.push_back({has_time ? t : 0.0, fix->latitude_deg, fix->longitude_deg, alt,
                          fix->fix_quality, std::isfinite(fix->hdop) ? fix->hdop : -1});
+    } else if (auto od = std::dynamic_pointer_cast<mrpt::obs::CObservationOdometry>(obs)) {
+      const double x = od->odometry.x(), y = od->odometry.y(), yaw = od->odometry.phi();
+      if (has_time && std::isfinite(x) && std::isfinite(y) && std::isfinite(yaw)) {
+        if (!l.odometry.empty()) l.odometry_length_m += std::hypot(x - l.odometry.back()[1], y - l.odometry.back()[2]);
+        l.odometry.push_back({t, x, y, yaw});
+      }
     } else if (auto imu = std::dynamic_pointer_cast<mrpt::obs::CObservationIMU>(obs)) {
       using namespace mrpt::obs;
       if (imu->has(IMU_X_ACC) && imu->has(IMU_Y_ACC) && imu->has(IMU_Z_ACC)) {
@@ -344,6 +351,13 @@ nlohmann::json toJson(const LogSummary& s) {
       o["track_length_m"] = l.track_length_m;
     }
     if (l.mean_gravity_m_s2) o["mean_gravity_m_s2"] = *l.mean_gravity_m_s2;
+    if (!l.odometry.empty()) {
+      const auto& a = l.odometry.front();
+      const auto& b = l.odometry.back();
+      o["odometry"] = {{"poses", l.odometry.size()},
+                       {"path_length_m", l.odometry_length_m},
+                       {"net_displacement_m", std::hypot(b[1] - a[1], b[2] - a[2])}};
+    }
     labels.push_back(o);
   }
   j["labels"] = labels;
@@ -407,6 +421,13 @@ std::string toText(const LogSummary& s) {
     if (l.mean_gravity_m_s2) {
       std::snprintf(buf, sizeof(buf), "      mean |acceleration| %.4f m/s^2 over %zu samples\n",
                     *l.mean_gravity_m_s2, l.imu_with_acceleration);
+      out << buf;
+    }
+    if (!l.odometry.empty()) {
+      const auto& a = l.odometry.front();
+      const auto& b = l.odometry.back();
+      std::snprintf(buf, sizeof(buf), "      odometry: %zu poses, path %.2f m, from (%.2f, %.2f) to (%.2f, %.2f) m\n",
+                    l.odometry.size(), l.odometry_length_m, a[1], a[2], b[1], b[2]);
       out << buf;
     }
   }

@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <map>
 #include <optional>
 #include <string>
@@ -58,6 +59,9 @@ struct LabelSummary {
   std::optional<double> hdop_min, hdop_mean, hdop_max;
   double track_length_m = 0;
   std::vector<io::GeoPoint> track;
+  // Odometry (CObservationOdometry): every pose as the log has it (time, x, y, yaw)
+  std::vector<std::array<double, 4>> odometry;
+  double odometry_length_m = 0;
   // IMU
   std::optional<double> mean_gravity_m_s2;
   size_t imu_with_acceleration = 0;
@@ -92,8 +96,10 @@ struct ExportedFiles {
   std::vector<std::string> paths;
 };
 
-/** GPS tracks (KML, GeoJSON, CSV per GPS label), timeline PNG, GPS track PNG and (when the log
- * has images) a contact sheet into `out_dir`. */
+/** GPS tracks (KML, GeoJSON, CSV per GPS label), odometry as TUM per odometry label
+ * (`odometry_<label>.tum`, the planar pose at z = 0: for evo or `orbis eval` against ground
+ * truth), timeline PNG, GPS track PNG and (when the log has images) a contact sheet into
+ * `out_dir`. */
 ExportedFiles exportAll(const LogSummary& s, const InspectParams& params, const std::string& out_dir);
 
 void writeTimelinePng(const LogSummary& s, const InspectParams& params, const std::string& path);
