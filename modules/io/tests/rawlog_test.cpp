@@ -9,6 +9,8 @@
 #include <mrpt/obs/CObservationOdometry.h>
 #include <mrpt/obs/CSensoryFrame.h>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include <sys/resource.h>
 
 #include <cstring>
@@ -238,4 +240,87 @@ TEST(Rawlog, ADeclaredLengthBeyondTheFileFailsBeforeItIsAllocated) {
   rusage after{};
   getrusage(RUSAGE_SELF, &after);
   EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 100 * 1024) << "KB more at peak";  // not 2 GiB
+}
+
+#include "orbis/io/InterleavedRawlog.h"
+
+namespace {
+/** A log of `n` images (external files in its own <stem>_Images/) every `dt_s` from `t0_s`. */
+void writeImageLog(const std::string& path, const std::string& label, int n, double t0_s, double dt_s) {
+  io::RawlogWriter w(path, 0);
+  const std::string dir = w.imagesDir();
+  for (int i = 0; i < n; ++i) {
+    const std::string name = label + "_" + std::to_string(i) + ".png";
+    cv::imwrite(dir + "/" + name, cv::Mat(8, 8, CV_8UC1, cv::Scalar(10 * i)));
+    mrpt::obs::CObservationImage obs;
+    obs.sensorLabel = label;
+    obs.timestamp = io::fromUnixSeconds(t0_s + dt_s * i);
+    obs.image.setExternalStorage(name);
+    w.write(obs);
+  }
+  w.close();
+}
+}  // namespace
+
+TEST(InterleavedRawlog, LogsComeOutInTimeOrderWithTheirOwnImages) {
+  test::TempDir d("interleaved");
+  std::filesystem::create_directories(d.path / "a");
+  std::filesystem::create_directories(d.path / "b");
+  writeImageLog(d / "a/a.rawlog", "CAM_A", 10, 100.0, 1.0);   // 100, 101, ... 109
+  writeImageLog(d / "b/b.rawlog", "CAM_B", 10, 100.5, 1.0);   // 100.5, 101.5, ...
+  writeImuLog(d / "imu.rawlog", 5);                           // 100.00 .. 100.04
+  io::InterleavedRawlogReader r({d / "a/a.rawlog", d / "b/b.rawlog", d / "imu.rawlog"});
+  ASSERT_EQ(r.logs(), 3u);
+  size_t log = 0, n = 0;
+  io::RawlogItem item;
+  double last = -1;
+  std::vector<size_t> per_log(3, 0);
+  while (r.next(log, item)) {
+    ASSERT_TRUE(item.observation);
+    const double t = io::toUnixSeconds(item.observation->timestamp);
+    EXPECT_GE(t, last) << n;
+    last = t;
+    ++per_log[log];
+    ++n;
+    if (log == 0) EXPECT_EQ(item.observation->sensorLabel, "CAM_A");
+    if (log == 1) EXPECT_EQ(item.observation->sensorLabel, "CAM_B");
+    if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation)) {
+      // Absolute, in its own log's image folder: it loads whatever MRPT's process-wide base is.
+      const std::filesystem::path p(im->image.getExternalStorageFile());
+      EXPECT_TRUE(p.is_absolute()) << p;
+      EXPECT_TRUE(std::filesystem::exists(p)) << p;
+      EXPECT_NE(p.string().find(log == 0 ? "a_Images" : "b_Images"), std::string::npos) << p;
+      mrpt::img::CImage::setImagesPathBase("/nonexistent");
+      EXPECT_EQ(im->image.getWidth(), 8u);
+    }
+  }
+  EXPECT_EQ(n, 25u);
+  EXPECT_EQ(per_log, (std::vector<size_t>{10, 10, 5}));
+}
+
+TEST(InterleavedRawlog, ACorruptLogFailsAtItsPlaceInTimeAfterEveryEarlierItem) {
+  test::TempDir d("interleaved_cut");
+  writeImuLog(d / "full.rawlog", 40, 0);  // 100.00 .. 100.39
+  std::filesystem::copy_file(d / "full.rawlog", d / "cut.rawlog");
+  std::filesystem::resize_file(d / "cut.rawlog", std::filesystem::file_size(d / "full.rawlog") / 2);
+  std::filesystem::create_directories(d.path / "a");
+  writeImageLog(d / "a/a.rawlog", "CAM", 3, 99.0, 10.0);  // 99, 109, 119: the last two after the cut
+  io::InterleavedRawlogReader r({d / "cut.rawlog", d / "a/a.rawlog"});
+  size_t log = 0, from_cut = 0, from_a = 0;
+  io::RawlogItem item;
+  try {
+    while (r.next(log, item)) ++(log == 0 ? from_cut : from_a);
+    FAIL() << "no error for the truncated log";
+  } catch (const io::RawlogError& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.rawlog"), std::string::npos) << e.what();
+  }
+  EXPECT_GT(from_cut, 10u);
+  EXPECT_LT(from_cut, 40u);
+  EXPECT_EQ(from_a, 1u);  // the image at 99 s came first; the others are later than the cut
+  // The other log goes on after the error.
+  while (r.next(log, item)) {
+    EXPECT_EQ(log, 1u);
+    ++from_a;
+  }
+  EXPECT_EQ(from_a, 3u);
 }
