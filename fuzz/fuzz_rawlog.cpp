@@ -9,6 +9,7 @@
 #include <string>
 
 #include "TempFile.h"
+#include "orbis/io/AllocationBudget.h"
 #include "orbis/io/Rawlog.h"
 
 // The program bounds MRPT's allocations by the bytes left in the file (io::AllocationBudget, a
@@ -17,8 +18,12 @@
 // it aborts with "out of memory", so a corrupt length that the program refuses would end the
 // fuzzer. This harness's operator new goes through malloc (still ASan's allocator, with its
 // checks) and throws std::bad_alloc as the program's does, which the reader reports as a corrupt
-// object.
+// object. It also applies the reader's allocation budget (io::AllocationBudget::allow), as the
+// program's operator new does: without it, millions of small allocations that the program stops
+// at the budget (a corrupt particle count in a CPosePDFParticles) ran the harness into its RSS
+// limit.
 void* operator new(std::size_t n) {
+  if (!orbis::io::AllocationBudget::allow(n)) throw std::bad_alloc();
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }

@@ -239,7 +239,8 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
   // Inputs found by fuzz/fuzz_rawlog: corrupt length fields that made MRPT allocate GiBs, and a
   // corrupt matrix size in a CObservationGPS that made MRPT's aligned allocator write through null
   // (SIGSEGV) before mrpt::aligned_malloc was bounded too, and a CActionRobotMovement2D on which
-  // MRPT's own serializeFrom reads through null (SIGSEGV inside MRPT: contained by the reader).
+  // MRPT's own serializeFrom reads through null (SIGSEGV inside MRPT: contained by the reader),
+  // and a particle count that makes millions of small allocations (stopped by the total budget).
   const fs::path dir = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions";
   size_t n = 0;
   for (const auto& e : fs::directory_iterator(dir)) {
@@ -248,7 +249,7 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
     EXPECT_EQ(r.rc, 3) << e.path() << ": " << r.output;
     EXPECT_NE(r.output.find("corrupt rawlog at object #"), std::string::npos) << r.output;
   }
-  EXPECT_EQ(n, 5u);
+  EXPECT_EQ(n, 6u);
   // Without the program's address-space cap: the reader's allocation budget stops each of them
   // before MRPT allocates (they took 3.2 GB / 28 s, 1.1 GB / 5 s under a 4 GB cap before it).
   if (!io::AllocationBudget::enforced()) GTEST_SKIP() << "allocation budget off in this build (sanitizer)";

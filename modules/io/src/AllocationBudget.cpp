@@ -33,6 +33,8 @@ bool AllocationBudget::take(std::size_t bytes) noexcept {
   return outer_ ? outer_->take(bytes) : true;
 }
 
+bool AllocationBudget::allow(std::size_t bytes) noexcept { return !t_budget || t_budget->take(bytes); }
+
 bool AllocationBudget::enforced() noexcept { return ORBIS_ALLOCATION_BUDGET != 0; }
 
 }  // namespace orbis::io

@@ -26,7 +26,12 @@ class AllocationBudget {
 
   /** False when `bytes` would exceed the budget (then nothing is counted). */
   bool take(std::size_t bytes) noexcept;
-  /** Whether allocations are checked in this build (false under AddressSanitizer). */
+  /** Takes `bytes` from this thread's current budget: false when that would exceed it (true
+   * when no budget is set). For an allocator other than the program's replaced operator new
+   * (the fuzz harness's, under AddressSanitizer) to apply the same bound. */
+  static bool allow(std::size_t bytes) noexcept;
+  /** Whether the program's operator new checks the budget in this build (false under
+   * AddressSanitizer). */
   static bool enforced() noexcept;
 
  private:
