@@ -298,6 +298,8 @@ SweepSpec loadSweep(const std::string& path) {
   SweepSpec s;
   s.path = fs::absolute(path).lexically_normal().string();
   s.text = readText(path);
+  // Unnamed: the file's stem, when it makes a valid name.
+  if (const std::string stem = fs::path(path).stem().string(); validName(stem)) s.name = stem;
   const Resolver resolve{fs::path(s.path).parent_path()};
   std::vector<std::pair<std::string, std::vector<std::string>>> global_grid;
   std::vector<std::pair<std::string, std::string>> ab_names;

@@ -51,7 +51,7 @@ struct ConfigSpec {
 
 struct SweepSpec {
   std::string path;  ///< the sweep INI
-  std::string name = "sweep";
+  std::string name = "sweep";  ///< [sweep] name, else the file's stem
   int repeats = 1;
   int threads = 1;         ///< `orbis run --threads` unless a config says otherwise
   double timeout_s = 0;    ///< per job, 0: none
