@@ -1,5 +1,7 @@
 #include "orbis/sweep/Report.h"
 
+#include "Text.h"
+
 #include <algorithm>
 #include <array>
 #include <optional>
@@ -26,12 +28,6 @@ using nlohmann::json;
 namespace orbis::sweep {
 namespace {
 
-std::string readText(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::string esc(const std::string& s) { return core::xmlEscape(s); }
 

@@ -1,5 +1,7 @@
 #include "orbis/sweep/Sweep.h"
 
+#include "Text.h"
+
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
@@ -42,12 +44,6 @@ namespace {
 
 using core::ConfigError;
 
-std::string readText(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 bool validName(const std::string& n) {
   if (n.empty() || n.size() > 40) return false;
@@ -619,12 +615,13 @@ nlohmann::json runJob(const SweepSpec& spec, const Job& job, const RunContext& c
         eval::EvalParams ep;
         const fs::path eff = run_dir / "config_effective.ini";
         if (fs::is_regular_file(eff)) ep.load(core::IniDocument::loadFile(eff.string()));
-        const auto report = eval::evaluate(io::readTrajectory(gt), io::readTrajectory(est.string()), ep);
+        const auto gt_traj = io::readTrajectory(gt), est_traj = io::readTrajectory(est.string());
+        const auto report = eval::evaluate(gt_traj, est_traj, ep);
         flattenNumbers(eval::toJson(report), "eval", metrics);
         // The GPS-SLAM paper's erroneous frames (> 1 m, each map aligned on its own), as orbis compare.
         const bool mono = summary_json.value("mode", std::string()) == "monocular";
         metrics["eval.erroneous_frames_1m"] =
-            eval::erroneousFrames(io::readTrajectory(gt), io::readTrajectory(est.string()),
+            eval::erroneousFrames(gt_traj, est_traj,
                                   eval::readFrameMaps((run_dir / "frames.csv").string()), mono ? "sim3" : "se3", 1.0);
         // False map points (the paper's), where the log is simulated: its world is known.
         const fs::path sim_cfg = fs::path(rawlog).parent_path() / (fs::path(rawlog).stem().string() + ".config_effective.ini");
@@ -635,7 +632,7 @@ nlohmann::json runJob(const SweepSpec& spec, const Job& job, const RunContext& c
             sc.load(doc);
             const auto world = sim::buildWorld(sc);  // 0.5 s for the car sample's world
             const auto fp = eval::falseMapPoints(eval::readMapPoints((run_dir / "map_points.csv").string()),
-                                                 io::readTum((run_dir / "keyframes_tum.txt").string()), io::readTrajectory(gt),
+                                                 io::readTum((run_dir / "keyframes_tum.txt").string()), gt_traj,
                                                  world);
             metrics["eval.false_map_points.percent"] = fp.percent();
             metrics["eval.false_map_points.false"] = fp.false_points;
