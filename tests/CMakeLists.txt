@@ -1,6 +1,6 @@
 # Integration tests: the orbis program and MRPT's rawlog-edit on real dataset extracts
 # (../shared/datasets; skipped loudly when absent) and on the bundled sample log.
-add_executable(orbis_integration_tests integration_test.cpp datasets_test.cpp capture_test.cpp install_test.cpp soak_test.cpp appearance_test.cpp sweep_test.cpp)
+add_executable(orbis_integration_tests integration_test.cpp datasets_test.cpp capture_test.cpp install_test.cpp soak_test.cpp appearance_test.cpp sweep_test.cpp multiagent_test.cpp)
 target_link_libraries(orbis_integration_tests PRIVATE orbis::io orbis::inspect orbis::eval
                       GTest::gtest GTest::gtest_main)
 target_compile_options(orbis_integration_tests PRIVATE -Wall -Wextra)

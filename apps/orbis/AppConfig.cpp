@@ -12,6 +12,7 @@
 #include "orbis/sim/SimParams.h"
 #include "orbis/gnss/Gnss.h"
 #include "orbis/pipeline/Run.h"
+#include "orbis/multiagent/MultiAgentParams.h"
 #include "orbis/features/Vocabulary.h"
 
 namespace orbis::app {
@@ -39,6 +40,7 @@ core::ConfigSchema makeSchema() {
   s.add<pipeline::SyncParams>();
   s.add<pipeline::LocalizationParams>();
   s.add<appearance::AppearanceParams>();
+  s.add<multiagent::MultiAgentParams>();
   s.add<features::VocabularyParams>();
   s.add<eval::EvalParams>();
   s.add<sim::SimParams>();

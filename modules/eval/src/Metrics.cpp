@@ -236,4 +236,23 @@ double pathLength(const io::Trajectory& gt, const Matches& matches) {
   return d.empty() ? 0.0 : d.back();
 }
 
+ApeResult computeJointApe(const std::vector<io::Trajectory>& gts, const std::vector<io::Trajectory>& ests, double max_dt,
+                          const std::string& align) {
+  if (gts.size() != ests.size()) throw core::Error("joint APE: " + std::to_string(gts.size()) + " ground truths for " + std::to_string(ests.size()) + " estimates");
+  io::Trajectory gt, est;
+  for (size_t k = 0; k < gts.size(); ++k) {
+    // Agent k's times moved by k x 1e7 s: one sorted stream, and no pose associated across agents.
+    const double offset = 1e7 * static_cast<double>(k);
+    for (auto p : gts[k]) {
+      p.time_s += offset;
+      gt.push_back(p);
+    }
+    for (auto p : ests[k]) {
+      p.time_s += offset;
+      est.push_back(p);
+    }
+  }
+  return computeApe(gt, est, associate(gt, est, max_dt), align);
+}
+
 }  // namespace orbis::eval

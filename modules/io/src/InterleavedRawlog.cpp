@@ -12,28 +12,6 @@
 namespace fs = std::filesystem;
 
 namespace orbis::io {
-namespace {
-
-void absolutise(mrpt::img::CImage& img, const std::string& dir) {
-  if (!img.isExternallyStored()) return;
-  const fs::path p(img.getExternalStorageFile());
-  if (p.is_absolute()) return;
-  img.setExternalStorage((fs::path(dir) / p).lexically_normal().string());
-}
-
-void absolutiseImages(const RawlogItem& item, const std::string& dir) {
-  if (!item.observation) return;
-  if (auto st = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(item.observation)) {
-    absolutise(st->imageLeft, dir);
-    if (st->hasImageRight) absolutise(st->imageRight, dir);
-    if (st->hasImageDisparity) absolutise(st->imageDisparity, dir);
-  } else if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation)) {
-    absolutise(im->image, dir);
-  }
-}
-
-}  // namespace
-
 InterleavedRawlogReader::InterleavedRawlogReader(const std::vector<std::string>& paths, const std::vector<std::string>& images_dirs) {
   if (!images_dirs.empty() && images_dirs.size() != paths.size())
     throw core::InputError("interleaved logs: " + std::to_string(paths.size()) + " logs but " + std::to_string(images_dirs.size()) +

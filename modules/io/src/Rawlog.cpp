@@ -131,11 +131,36 @@ RawlogReader::RawlogReader(const std::string& path, const std::string& images_di
     const std::string d = defaultImagesDir(path);
     images_dir_ = fs::is_directory(d) ? d : fs::absolute(fs::path(path)).parent_path().string();
   }
-  // MRPT resolves relative external image names against this process-wide folder.
-  mrpt::img::CImage::setImagesPathBase(images_dir_);
+  // MRPT resolves relative external image names against this process-wide folder (for code
+  // that loads an item's images without absolutiseImages(); two readers on two threads: the
+  // last one's). Absolute names do not read it.
+  {
+    static std::mutex base_mutex;
+    std::lock_guard<std::mutex> lock(base_mutex);
+    mrpt::img::CImage::setImagesPathBase(images_dir_);
+  }
 }
 
 RawlogReader::~RawlogReader() = default;
+
+void absolutiseImage(mrpt::img::CImage& img, const std::string& dir) {
+  if (!img.isExternallyStored()) return;
+  const fs::path p(img.getExternalStorageFile());
+  if (p.is_absolute()) return;
+  img.setExternalStorage((fs::path(dir) / p).lexically_normal().string());
+}
+
+void absolutiseImages(const RawlogItem& item, const std::string& dir) {
+  if (!item.observation) return;
+  if (auto st = std::dynamic_pointer_cast<mrpt::obs::CObservationStereoImages>(item.observation)) {
+    absolutiseImage(st->imageLeft, dir);
+    if (st->hasImageRight) absolutiseImage(st->imageRight, dir);
+    if (st->hasImageDisparity) absolutiseImage(st->imageDisparity, dir);
+  } else if (auto im = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation)) {
+    absolutiseImage(im->image, dir);
+  }
+}
+
 
 bool RawlogReader::readObject() {
   const uint64_t offset = file_->getPosition();

@@ -275,6 +275,7 @@ void FrameSource::stream(const Handlers& h, const std::atomic<bool>* stop) {
   int produced = 0;
   const bool mono = options_.monocular;
   while (reader.next(item)) {
+    io::absolutiseImages(item, reader.imagesDir());
     if (stop && stop->load()) return;
     if (!item.observation) continue;
     mrpt::obs::CObservation::Ptr o = item.observation;

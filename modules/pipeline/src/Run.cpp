@@ -14,11 +14,14 @@
 #include <filesystem>
 #include <fstream>
 #include <exception>
+#include <optional>
 #include <thread>
+#include <utility>
 
 #include "orbis/core/Log.h"
 #include "GnssAssist.h"
 #include "orbis/pipeline/FrameSource.h"
+#include "orbis/pipeline/LogSession.h"
 #include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/Outputs.h"
 #include "orbis/pipeline/SlamSystem.h"
@@ -70,15 +73,85 @@ RunConfig RunConfig::load(const core::IniDocument& doc, const std::string& shipp
   return c;
 }
 
-namespace {
+struct FrameItem {
+  SyncedFrame frame;
+  Rectification rect;  ///< with the first frame
+  std::string error;   ///< the producer's InputError, reported after the frames before it
+};
 
-RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
-                  const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach,
-                  const RunOptions& options, bool& outputs_written) {
-  const MapFile* saved = options.localize_on;
+struct LogSession::Impl {
+  const RunConfig& cfg;
+  std::string rawlog, out_dir;
+  int threads = 0;
+  std::function<void(SlamSystem&)> attach;
+  RunOptions options;
+  const std::atomic<bool>* stop = nullptr;
+  const MapFile* saved = nullptr;
+
+  std::vector<io::LabelInfo> labels;
+  io::SensorRoles roles;
+  SourceOptions so;
+  size_t total = 0;
+  bool gps_assisted = false;
+  features::Vocabulary vocabulary;
+  std::unique_ptr<features::OrbExtractor> orb;
+  std::unique_ptr<features::StereoMatcher> stereo;
+  std::unique_ptr<LiveOutputs> live;
+  std::unique_ptr<SlamSystem> system;
+  std::vector<FrameRecord> records;
+  std::string error;
+  std::chrono::steady_clock::time_point start;
+  std::atomic<bool> cancel{false};
+  SkippedFrames skipped;  // written by the producer, read after it ended
+  bool outputs_written = false, slam_ended = false, ended = false;
+  RunSummary summary;  ///< what finish() wrote
+
+  // Interleaved reading.
+  std::unique_ptr<core::BoundedQueue<FrameItem>> queue;
+  std::thread producer;
+  std::exception_ptr producer_error;
+  std::optional<FrameItem> head;
+
+  Impl(const RunConfig& c, const std::string& log, const std::string& out, int t, const std::function<void(SlamSystem&)>& a,
+       const RunOptions& o, const std::atomic<bool>* s)
+      : cfg(c), rawlog(log), out_dir(out), threads(t), attach(a), options(o), stop(s), saved(o.localize_on) {
+    open();
+  }
+  ~Impl() { stopReading(); }
+
+  void open();
+  void produce(const std::function<bool(FrameItem&&)>& emit);
+  bool consume(FrameItem&& it);
+  void startReading(size_t capacity) {
+    queue = std::make_unique<core::BoundedQueue<FrameItem>>(capacity);
+    producer = std::thread([this] {
+      try {
+        produce([this](FrameItem&& p) { return queue->push(std::move(p)); });
+      } catch (...) {  // not an InputError: rethrown by stopReading(), after the thread has ended
+        producer_error = std::current_exception();
+      }
+      queue->close();
+    });
+  }
+  void stopReading() {
+    if (!queue) return;
+    cancel = true;
+    queue->close();
+    if (producer.joinable()) producer.join();
+  }
+  void endSlam() {
+    if (slam_ended) return;
+    slam_ended = true;
+    stopReading();
+    if (producer_error) std::rethrow_exception(std::exchange(producer_error, nullptr));
+    if (system) system->finish();
+  }
+  RunSummary finish();
+};
+
+void LogSession::Impl::open() {
   if (saved && !options.save_map.empty()) throw core::ConfigError("--save-map: a localisation run adds nothing to the map it localises on");
   // The label scan: sensor roles and the frame count for progress (no data is kept).
-  std::vector<io::LabelInfo> labels;
   {
     io::RawlogReader scan(rawlog);
     io::RawlogItem item;
@@ -96,7 +169,7 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
       if (labels.empty()) throw;
     }
   }
-  const auto roles = [&] {
+  roles = [&] {
     try {
       return io::resolveRoles(cfg.sensors, labels);
     } catch (const core::InputError& e) {
@@ -104,7 +177,6 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
     }
   }();
   // A stereo camera when the log has one (or [sensors] stereo names it); else a monocular one.
-  SourceOptions so;
   if (cfg.sensors.pairedStereo()) {
     // A stereo pair recorded as two cameras: both labels must be CObservationImage of the log.
     std::vector<std::string> all;
@@ -144,7 +216,6 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
   so.skip_frames = cfg.run.skip_frames;
   so.max_frames = cfg.run.max_frames;
   so.skip_missing_images = cfg.run.missing_images == "skip";
-  size_t total = 0;
   for (const auto& l : labels)
     if (l.label == so.camera_label) total = l.count;
   core::logInfo(rawlog + ": " + std::to_string(total) + " " + (so.monocular ? "monocular" : "stereo") + " frames of " + so.camera_label +
@@ -152,14 +223,13 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
                 (so.gps_label.empty() ? ", no GPS" : ", GPS " + so.gps_label) + (so.imu_label.empty() ? ", no IMU" : ", IMU " + so.imu_label));
   for (const auto& n : roles.notes) core::logDebug("sensors: " + n);
   if (!cfg.sensors.calibration_file.empty()) core::logInfo("calibration from " + cfg.sensors.calibration_file);
-  const bool gps_assisted = !so.gps_label.empty() && cfg.gnss.enabled;
+  gps_assisted = !so.gps_label.empty() && cfg.gnss.enabled;
   const double gps_window_s = 0.5 * cfg.gnss.prior_smoothing_s + cfg.gnss.max_interpolation_gap_s;
   if (gps_assisted && cfg.sync.lookahead_s < gps_window_s)
     core::logWarn("[sync] lookahead_s = " + std::to_string(cfg.sync.lookahead_s) + " s is shorter than the GPS window of " +
                      std::to_string(gps_window_s) + " s ([gnss] prior_smoothing_s / 2 + max_interpolation_gap_s): GPS priors "
                      "will see fewer fixes than an offline pass");
 
-  features::Vocabulary vocabulary;
   if (!cfg.vocabulary_path.empty()) vocabulary = features::Vocabulary::load(cfg.vocabulary_path);
   if (saved) {
     saved->checkVocabulary(vocabulary.empty() ? nullptr : &vocabulary, cfg.vocabulary_path);
@@ -167,125 +237,91 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
       throw core::InputError(saved->path() + ": a " + std::string(saved->monocular() ? "monocular" : "stereo") + " map cannot localise the " +
                              (so.monocular ? "monocular" : "stereo") + " camera of " + rawlog);
   }
-  features::OrbExtractor orb(cfg.orb);
-  features::StereoMatcher stereo(cfg.stereo, orb);
-  LiveOutputs live(out_dir);
-  std::unique_ptr<SlamSystem> system;
-  std::vector<FrameRecord> records;
-  std::string error;
-  const auto start = std::chrono::steady_clock::now();
+  orb = std::make_unique<features::OrbExtractor>(cfg.orb);
+  stereo = std::make_unique<features::StereoMatcher>(cfg.stereo, *orb);
+  live = std::make_unique<LiveOutputs>(out_dir);
+  start = std::chrono::steady_clock::now();
+}
 
-  // Producer: the frame source and the synchroniser (reading, decoding, rectifying, features, GPS
-  // and IMU pairing). Consumer: the SLAM system. Sequential mode runs them alternately on this
-  // thread; threaded mode runs the producer on its own thread with a bounded queue between them.
-  // Frames do not depend on tracking, so both modes give identical inputs to the tracker.
-  struct Item {
-    SyncedFrame frame;
-    Rectification rect;  ///< with the first frame
-    std::string error;   ///< the producer's InputError, reported after the frames before it
-  };
-  std::atomic<bool> cancel{false};
-  SkippedFrames skipped;  // written by the producer, read after it ended
-  auto produce = [&](const std::function<bool(Item&&)>& emit) {
-    FrameSource source(rawlog, so, orb, stereo);
-    struct KeepSkipped {  // on every way out of the producer
-      const FrameSource& source;
-      SkippedFrames& out;
-      ~KeepSkipped() { out = source.skipped(); }
-    } keep{source, skipped};
-    // Without GPS assistance nothing needs the fixes after a frame: hold frames only for the
-    // log's disorder (IMU samples up to the frame), not for the GPS lookahead (memory: frames
-    // carry their images).
-    SyncParams sync_params = cfg.sync;
-    if (!gps_assisted) sync_params.lookahead_s = 0;
-    SensorSync sync(sync_params, cfg.gnss);
-    bool go_on = true;
-    auto flush = [&](bool end) {
-      for (auto& f : sync.release(end)) {
-        if (!go_on) return;
-        Item it;
-        if (f.frame.first) it.rect = source.rectification();
-        it.frame = std::move(f);
-        go_on = emit(std::move(it));
-      }
-    };
-    FrameSource::Handlers h;
-    h.time = [&](double t) { sync.addTime(t); };
-    h.gps = [&](const io::GpsFix& fix, const Eigen::Vector3d& antenna) { sync.addGps(fix, antenna); };
-    h.imu = [&](const inertial::ImuSample& s) { sync.addImu(s); };
-    h.frame = [&](PreparedFrame&& p) {
-      sync.addFrame(std::move(p));
-      flush(false);
-      return go_on && !cancel.load();
-    };
-    try {
-      source.stream(h, stop);
-      flush(true);
-    } catch (const core::InputError& e) {
-      // A corrupt log, a missing image or a calibration problem mid-log: track the frames read
-      // so far, then report the error after writing the outputs.
-      flush(true);
-      Item it;
-      it.error = e.what();
-      if (go_on) emit(std::move(it));
+// Producer: the frame source and the synchroniser (reading, decoding, rectifying, features, GPS
+// and IMU pairing). Consumer: the SLAM system. Sequential mode runs them alternately on this
+// thread; threaded mode runs the producer on its own thread with a bounded queue between them.
+// Frames do not depend on tracking, so both modes give identical inputs to the tracker.
+void LogSession::Impl::produce(const std::function<bool(FrameItem&&)>& emit) {
+  FrameSource source(rawlog, so, *orb, *stereo);
+  struct KeepSkipped {  // on every way out of the producer
+    const FrameSource& source;
+    SkippedFrames& out;
+    ~KeepSkipped() { out = source.skipped(); }
+  } keep{source, skipped};
+  // Without GPS assistance nothing needs the fixes after a frame: hold frames only for the
+  // log's disorder (IMU samples up to the frame), not for the GPS lookahead (memory: frames
+  // carry their images).
+  SyncParams sync_params = cfg.sync;
+  if (!gps_assisted) sync_params.lookahead_s = 0;
+  SensorSync sync(sync_params, cfg.gnss);
+  bool go_on = true;
+  auto flush = [&](bool end) {
+    for (auto& f : sync.release(end)) {
+      if (!go_on) return;
+      FrameItem it;
+      if (f.frame.first) it.rect = source.rectification();
+      it.frame = std::move(f);
+      go_on = emit(std::move(it));
     }
   };
-  auto consume = [&](Item&& it) {
-    if (!it.error.empty()) {
-      error = it.error;
-      return false;
-    }
-    if (it.frame.frame.first) {
-      if (saved) {
-        try {
-          saved->checkCamera(it.rect.camera, rawlog);
-        } catch (const core::InputError& e) {  // ends the run before its first frame
-          error = e.what();
-          return false;
-        }
-      }
-      system = std::make_unique<SlamSystem>(cfg, it.rect, orb, vocabulary.empty() ? nullptr : &vocabulary, !so.gps_label.empty(),
-                                            threads, attach, !so.imu_label.empty(), saved,
-                                            saved ? (cfg.localization.map >= 0 ? cfg.localization.map : saved->currentMap()) : -1);
-    }
-    records.push_back(system->process(std::move(it.frame)));
-    {
-      Eigen::Isometry3d T_rect_left = Eigen::Isometry3d::Identity();
-      T_rect_left.linear() = system->rectification().R_rect_left;
-      live.add(records.back(), T_rect_left);
-    }
-    if (progress) progress(records.size(), total);
-    return !(stop && stop->load());
+  FrameSource::Handlers h;
+  h.time = [&](double t) { sync.addTime(t); };
+  h.gps = [&](const io::GpsFix& fix, const Eigen::Vector3d& antenna) { sync.addGps(fix, antenna); };
+  h.imu = [&](const inertial::ImuSample& s) { sync.addImu(s); };
+  h.frame = [&](PreparedFrame&& p) {
+    sync.addFrame(std::move(p));
+    flush(false);
+    return go_on && !cancel.load();
   };
-  if (threads <= 0) {
-    produce(consume);
-  } else {
-    core::BoundedQueue<Item> queue(static_cast<size_t>(2 * threads));
-    std::exception_ptr producer_error;
-    std::thread producer([&] {
-      try {
-        produce([&](Item&& p) { return queue.push(std::move(p)); });
-      } catch (...) {  // not an InputError: rethrown below, after the thread has ended
-        producer_error = std::current_exception();
-      }
-      queue.close();
-    });
-    auto stopProducer = [&] {
-      cancel = true;
-      queue.close();
-      producer.join();
-    };
-    try {
-      while (auto p = queue.pop())
-        if (!consume(std::move(*p))) break;
-    } catch (...) {
-      stopProducer();
-      throw;
-    }
-    stopProducer();
-    if (producer_error) std::rethrow_exception(producer_error);
+  try {
+    source.stream(h, stop);
+    flush(true);
+  } catch (const core::InputError& e) {
+    // A corrupt log, a missing image or a calibration problem mid-log: track the frames read
+    // so far, then report the error after writing the outputs.
+    flush(true);
+    FrameItem it;
+    it.error = e.what();
+    if (go_on) emit(std::move(it));
   }
-  if (system) system->finish();
+}
+
+bool LogSession::Impl::consume(FrameItem&& it) {
+  if (!it.error.empty()) {
+    error = it.error;
+    return false;
+  }
+  if (it.frame.frame.first) {
+    if (saved) {
+      try {
+        saved->checkCamera(it.rect.camera, rawlog);
+      } catch (const core::InputError& e) {  // ends the run before its first frame
+        error = e.what();
+        return false;
+      }
+    }
+    system = std::make_unique<SlamSystem>(cfg, it.rect, *orb, vocabulary.empty() ? nullptr : &vocabulary, !so.gps_label.empty(), threads,
+                                          attach, !so.imu_label.empty(), saved,
+                                          saved ? (cfg.localization.map >= 0 ? cfg.localization.map : saved->currentMap()) : -1,
+                                          options.first_map_id);
+  }
+  records.push_back(system->process(std::move(it.frame)));
+  {
+    Eigen::Isometry3d T_rect_left = Eigen::Isometry3d::Identity();
+    T_rect_left.linear() = system->rectification().R_rect_left;
+    live->add(records.back(), T_rect_left);
+  }
+  return !(stop && stop->load());
+}
+
+RunSummary LogSession::Impl::finish() {
+  endSlam();
   OutputContext ctx;
   ctx.rawlog = rawlog;
   ctx.out_dir = out_dir;
@@ -309,8 +345,9 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
                                   std::pair{&skipped.unpaired, "stereo images left out without a partner"}})
     if (!list->empty())
       core::logWarn(rawlog + ": " + std::to_string(list->size()) + " " + why + " (first: " + list->front() + ")");
-  live.close();
-  RunSummary s = writeOutputs(ctx, records, system.get());
+  live->close();
+  summary = writeOutputs(ctx, records, system.get());
+  const RunSummary& s = summary;
   outputs_written = true;
   if (!options.save_map.empty()) {
     if (!system) throw core::InputError(rawlog + ": no frame was read: no map to save in " + options.save_map);
@@ -333,6 +370,93 @@ RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::st
     throw core::InputError(error + (records.empty() ? std::string(" (no frame before it; summary.json says so)")
                                                     : " (results for the " + std::to_string(records.size()) + " frames before it were written)"));
   return s;
+}
+
+LogSession::LogSession(const RunConfig& config, const std::string& rawlog, const std::string& out_dir, int threads,
+                       const std::function<void(SlamSystem&)>& attach, const RunOptions& options, const std::atomic<bool>* stop)
+    : impl_(std::make_unique<Impl>(config, rawlog, out_dir, threads, attach, options, stop)) {}
+
+LogSession::~LogSession() = default;
+
+size_t LogSession::totalFrames() const { return impl_->total; }
+size_t LogSession::framesDone() const { return impl_->records.size(); }
+const std::string& LogSession::rawlog() const { return impl_->rawlog; }
+SlamSystem* LogSession::system() { return impl_->system.get(); }
+bool LogSession::outputsWritten() const { return impl_->outputs_written; }
+const RunSummary& LogSession::summary() const { return impl_->summary; }
+
+void LogSession::runAll(const std::function<void(size_t, size_t)>& progress) {
+  Impl& s = *impl_;
+  auto consume = [&](FrameItem&& it) {
+    const size_t before = s.records.size();
+    const bool go_on = s.consume(std::move(it));
+    if (progress && s.records.size() > before) progress(s.records.size(), s.total);
+    return go_on;
+  };
+  if (s.threads <= 0) {
+    s.produce(consume);
+    return;
+  }
+  s.startReading(static_cast<size_t>(2 * s.threads));
+  try {
+    while (auto p = s.queue->pop())
+      if (!consume(std::move(*p))) break;
+  } catch (...) {
+    s.stopReading();
+    throw;
+  }
+  s.stopReading();
+  if (s.producer_error) std::rethrow_exception(std::exchange(s.producer_error, nullptr));
+}
+
+std::optional<double> LogSession::nextTime() {
+  Impl& s = *impl_;
+  if (s.ended) return std::nullopt;
+  if (!s.queue) s.startReading(static_cast<size_t>(2 * std::max(1, s.threads)));
+  if (!s.head) {
+    auto p = s.queue->pop();
+    if (!p) {
+      s.ended = true;
+      return std::nullopt;
+    }
+    s.head = std::move(*p);
+  }
+  if (!s.head->error.empty()) {  // the log's input error: it ends here, after the frames before it
+    s.error = s.head->error;
+    s.head.reset();
+    s.ended = true;
+    return std::nullopt;
+  }
+  return s.head->frame.frame.time_s;
+}
+
+bool LogSession::step() {
+  Impl& s = *impl_;
+  if (!s.head && !nextTime()) return false;
+  FrameItem it = std::move(*s.head);
+  s.head.reset();
+  const bool go_on = s.consume(std::move(it));
+  if (!go_on) s.ended = true;
+  return go_on;
+}
+
+void LogSession::endSlam() { impl_->endSlam(); }
+
+RunSummary LogSession::finish() { return impl_->finish(); }
+
+namespace {
+
+RunSummary runLog(const RunConfig& cfg, const std::string& rawlog, const std::string& out_dir, const std::atomic<bool>* stop,
+                  const std::function<void(size_t, size_t)>& progress, int threads, const std::function<void(SlamSystem&)>& attach,
+                  const RunOptions& options, bool& outputs_written) {
+  LogSession session(cfg, rawlog, out_dir, threads, attach, options, stop);
+  session.runAll(progress);
+  struct Written {  // also when finish() throws the log's input error after writing
+    LogSession& s;
+    bool& out;
+    ~Written() { out = s.outputsWritten(); }
+  } written{session, outputs_written};
+  return session.finish();
 }
 
 }  // namespace

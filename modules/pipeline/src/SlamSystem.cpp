@@ -18,8 +18,8 @@ namespace orbis::pipeline {
 SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const features::OrbExtractor& orb,
                        const features::Vocabulary* vocabulary, bool has_gps, int threads,
                        const std::function<void(SlamSystem&)>& attach, bool has_imu, const MapFile* localise_on,
-                       int localisation_map)
-    : rect_(rect), atlas_(localise_on ? localise_on->firstMapId() : 0), local_ba_priors_(atlas_), localise_on_(localise_on) {
+                       int localisation_map, int first_map_id)
+    : rect_(rect), atlas_(localise_on ? localise_on->firstMapId() : first_map_id), local_ba_priors_(atlas_), localise_on_(localise_on) {
   gnss::GnssParams gnss = cfg.gnss;
   bool geo_map = false;
   if (localise_on) {

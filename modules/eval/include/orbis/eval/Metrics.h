@@ -71,6 +71,13 @@ struct ApeResult {
 ApeResult computeApe(const io::Trajectory& gt, const io::Trajectory& est, const Matches& matches,
                      const std::string& align);
 
+/** One alignment for several trajectories of one world (a multi-agent run: every agent in the
+ * merged frame): each estimate is associated with its own ground truth, then all matched pairs
+ * are aligned together, so an agent placed wrongly in the merged frame shows as error. The
+ * result's times are each agent's time plus k x 1e7 s (agent k). */
+ApeResult computeJointApe(const std::vector<io::Trajectory>& gts, const std::vector<io::Trajectory>& ests, double max_dt,
+                          const std::string& align);
+
 struct RpeResult {
   ErrorStats translation_m;
   ErrorStats rotation_deg;

@@ -87,6 +87,12 @@ class RawlogReader {
   uint64_t file_bytes_ = 0;  ///< the file's size on disk (bounds what an object may allocate)
 };
 
+/** Makes the external image files of `item`'s camera observations absolute against `dir` (a
+ * reader's imagesDir()). MRPT resolves relative names against one process-wide folder
+ * (CImage::setImagesPathBase), which cannot serve two logs read at once (a multi-agent run):
+ * an absolute name loads from its own log's folder whatever that folder is. */
+void absolutiseImages(const RawlogItem& item, const std::string& dir);
+
 /** Writes an observations-only rawlog (gzip, as rawlog-grabber does), with an external image
  * folder `<stem>_Images/` created on demand. */
 class RawlogWriter {

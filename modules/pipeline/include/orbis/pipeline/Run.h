@@ -81,6 +81,8 @@ struct RunOptions {
   std::string save_map;
   /** `orbis localize -m`: localise on this file's map instead of building one (null = map). */
   const MapFile* localize_on = nullptr;
+  /** The first map id of the run's Atlas (agents of a multi-agent run get disjoint ranges). */
+  int first_map_id = 0;
 };
 
 /** Runs the log; `stop` is polled between frames (Ctrl-C); outputs are written either way.

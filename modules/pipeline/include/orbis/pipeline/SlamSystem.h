@@ -49,7 +49,7 @@ class SlamSystem {
   SlamSystem(const RunConfig& config, const Rectification& rect, const features::OrbExtractor& orb,
              const features::Vocabulary* vocabulary, bool has_gps, int threads,
              const std::function<void(SlamSystem&)>& attach = {}, bool has_imu = false,
-             const MapFile* localise_on = nullptr, int localisation_map = -1);
+             const MapFile* localise_on = nullptr, int localisation_map = -1, int first_map_id = 0);
   ~SlamSystem();
   /** Feeds the frame's GPS and IMU observations to GPS assistance, tracks the frame with its
    * prior and lets GPS assistance re-align the map. */

@@ -1,0 +1,47 @@
+/** \file HolisticIndex.h
+ * The keyframes of every agent's maps with their holistic descriptors and bags of words: where
+ * a new keyframe looks for inter-map loop candidates. Holistic: cosine similarity (descriptors
+ * are unit vectors) against every keyframe of the other maps, and an early exit when the best is
+ * below the threshold (nothing is ORB-matched then: the saving CALC-CSLAM measures). Bag of
+ * words: the vocabulary's score against the same keyframes, best first (the reference detector).
+ */
+#pragma once
+
+#include <Eigen/Core>
+
+#include <vector>
+
+#include "orbis/features/Vocabulary.h"
+
+namespace orbis::multiagent {
+
+struct IndexEntry {
+  int agent = -1, map = -1;
+  long keyframe = -1;
+  double time_s = 0;
+  Eigen::VectorXf descriptor;  ///< unit norm (holistic)
+  features::BowVector bow;
+};
+
+struct Candidate {
+  size_t entry = 0;    ///< in HolisticIndex::entries()
+  double score = 0;    ///< the ranking score (cosine or bag of words)
+  double cosine = 0;   ///< the holistic cosine (also in bow mode, when descriptors exist)
+};
+
+class HolisticIndex {
+ public:
+  void add(IndexEntry e) { entries_.push_back(std::move(e)); }
+  const std::vector<IndexEntry>& entries() const { return entries_; }
+  /** Holistic: up to `n` keyframes of maps other than `map` with cosine >= `min_cosine`, best
+   * first (ties by age). `best` receives the best cosine over them (-1 when there are none). */
+  std::vector<Candidate> byCosine(const Eigen::VectorXf& descriptor, int map, double min_cosine, size_t n, double* best = nullptr) const;
+  /** Bag of words: up to `n` keyframes of other maps with score >= `min_score`, best first. */
+  std::vector<Candidate> byBow(const features::BowVector& bow, const Eigen::VectorXf& descriptor, int map, double min_score,
+                               size_t n) const;
+
+ private:
+  std::vector<IndexEntry> entries_;
+};
+
+}  // namespace orbis::multiagent

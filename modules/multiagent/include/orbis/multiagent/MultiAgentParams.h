@@ -1,0 +1,60 @@
+/** \file MultiAgentParams.h
+ * [multiagent]: a run over several logs at once (`orbis run -i a.rawlog -i b.rawlog`), after
+ * CALC-CSLAM: each log is an agent with its own SLAM system and maps; inter-map loops are found
+ * by a holistic descriptor (HOG on a small grey image, the CALC network's target) with an early
+ * exit below a cosine threshold, or by bag of words for comparison, then verified by ORB
+ * matching (Hamming distance, Lowe's ratio, orientation histogram) and SE3 RANSAC on the two
+ * keyframes' stereo points; consistent loops merge the two maps into one frame, and the merged
+ * pose graph is optimised at the end.
+ */
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "orbis/appearance/Descriptor.h"
+#include "orbis/core/Params.h"
+
+namespace orbis::multiagent {
+
+struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
+  std::string names;          ///< agent names, comma-separated, in the order of the logs (empty: the logs' file stems)
+  std::string stereo_labels;  ///< the stereo camera's label per agent, comma-separated ("" or "-": found by the label scan)
+  std::string detector = "holistic";  ///< holistic | bow
+  // The holistic descriptor (HOG).
+  int image_width_px = 160, image_height_px = 120, hog_cell_px = 20, hog_bins = 9;
+  double min_cosine = 0.80;   ///< early exit: a keyframe whose best cosine is below this is not matched at all
+  int candidates = 3;         ///< candidates verified per keyframe (best holistic or bag-of-words score first)
+  double bow_min_score = 0.0; ///< bow detector: candidates need at least this score
+  // ORB matching and verification.
+  double ratio = 0.8;           ///< Lowe's ratio test: best < ratio x second best
+  int max_hamming = 64;         ///< ORB distance accepted for a match
+  int orientation_bins = 30;    ///< orientation-consistency histogram (ORB-SLAM: 30)
+  int ransac_iterations = 300;
+  double ransac_chi2 = 5.991;   ///< reprojection error bound in both keyframes (2 DoF 95 %), times the level's sigma^2
+  int min_inliers = 40;
+  double max_depth_m = 40;      ///< stereo points further than this are not used (their depth is too uncertain)
+  // Merging.
+  int consistency = 2;          ///< verified loops between two maps, agreeing on their transform, before they merge
+  double consistency_m = 1.0;   ///< ... within this translation
+  double consistency_deg = 3.0; ///< ... and rotation
+  double loop_gate_m = 3.0;     ///< a loop between maps already merged: refused when the merged poses disagree with it by more
+  double loop_gate_deg = 5.0;
+  bool joint_optimisation = true;  ///< solve the merged maps' pose graph with every inter-map loop at the end
+  int joint_iterations = 100;
+  int seed = 1;
+
+  std::string section() const override { return "multiagent"; }
+  std::string description() const override {
+    return "Multi-agent runs (CALC-CSLAM): several logs, inter-map loops by holistic descriptor or bag of words, ORB and SE3 verification, map merging";
+  }
+  void describe(core::ParamTable& t) override;
+  void checkConsistency(std::vector<std::string>& problems) const override;
+  appearance::DescriptorSpec spec() const { return {"hog", image_width_px, image_height_px, hog_cell_px, hog_bins}; }
+  /** The names of `count` agents from their logs (names, else file stems, made unique). */
+  std::vector<std::string> agentNames(const std::vector<std::string>& logs) const;
+  /** The stereo label of agent `k` ("" = found by the scan). */
+  std::string stereoLabel(size_t k) const;
+};
+
+}  // namespace orbis::multiagent

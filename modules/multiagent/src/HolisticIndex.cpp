@@ -1,0 +1,43 @@
+#include "orbis/multiagent/HolisticIndex.h"
+
+#include <algorithm>
+
+namespace orbis::multiagent {
+
+namespace {
+std::vector<Candidate> best(std::vector<Candidate> all, size_t n) {
+  std::stable_sort(all.begin(), all.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
+  if (all.size() > n) all.resize(n);
+  return all;
+}
+}  // namespace
+
+std::vector<Candidate> HolisticIndex::byCosine(const Eigen::VectorXf& d, int map, double min_cosine, size_t n, double* best_out) const {
+  std::vector<Candidate> all;
+  double top = -1;
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    const auto& e = entries_[i];
+    if (e.map == map || e.descriptor.size() != d.size()) continue;
+    const double c = static_cast<double>(e.descriptor.dot(d));
+    top = std::max(top, c);
+    if (c >= min_cosine) all.push_back({i, c, c});
+  }
+  if (best_out) *best_out = top;
+  return best(std::move(all), n);
+}
+
+std::vector<Candidate> HolisticIndex::byBow(const features::BowVector& bow, const Eigen::VectorXf& d, int map, double min_score,
+                                            size_t n) const {
+  std::vector<Candidate> all;
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    const auto& e = entries_[i];
+    if (e.map == map) continue;
+    const double s = features::Vocabulary::score(bow, e.bow);
+    if (s < min_score || s <= 0) continue;
+    const double c = e.descriptor.size() == d.size() ? static_cast<double>(e.descriptor.dot(d)) : 0.0;
+    all.push_back({i, s, c});
+  }
+  return best(std::move(all), n);
+}
+
+}  // namespace orbis::multiagent

@@ -1,0 +1,73 @@
+#include "orbis/multiagent/MultiAgentParams.h"
+
+#include <filesystem>
+#include <set>
+
+#include "orbis/core/Error.h"
+#include "orbis/core/Strings.h"
+
+namespace orbis::multiagent {
+
+void MultiAgentParams::describe(core::ParamTable& t) {
+  t.add("names", names, "agent names, comma-separated, in the order of the -i logs (empty: the logs' file stems); outputs go to <out>/agents/<name>/");
+  t.add("stereo_labels", stereo_labels, "the stereo camera's sensor label per agent, comma-separated in the order of the logs (empty or -: found by the label scan)");
+  t.add("detector", detector, "inter-map loop candidates: holistic (HOG cosine with an early exit, CALC-CSLAM) or bow (bag-of-words score, for comparison)")
+      .oneOf({"holistic", "bow"});
+  t.add("image_width_px", image_width_px, "holistic descriptor: the grey image it is computed on, width (CALC: 160)").range(16, 2048);
+  t.add("image_height_px", image_height_px, "... and height (CALC: 120)").range(16, 2048);
+  t.add("hog_cell_px", hog_cell_px, "HOG cell size").range(4, 512);
+  t.add("hog_bins", hog_bins, "HOG orientation bins").range(2, 36);
+  t.add("min_cosine", min_cosine, "holistic: a keyframe whose best cosine similarity to another map's keyframes is below this is not ORB-matched (the early exit)").range(-1, 1);
+  t.add("candidates", candidates, "candidates verified per keyframe, best score first").range(1, 50);
+  t.add("bow_min_score", bow_min_score, "bow: the least bag-of-words score of a candidate").range(0, 1);
+  t.add("ratio", ratio, "ORB matching: Lowe's ratio test (best < ratio x second best)").range(0.1, 1.0);
+  t.add("max_hamming", max_hamming, "ORB matching: the largest Hamming distance of a match").range(1, 256);
+  t.add("orientation_bins", orientation_bins, "ORB matching: bins of the orientation-consistency histogram (the three largest are kept)").range(3, 360);
+  t.add("ransac_iterations", ransac_iterations, "SE3 RANSAC iterations on the matched stereo points").range(1, 100000);
+  t.add("ransac_chi2", ransac_chi2, "RANSAC inlier bound on the reprojection error in both keyframes, in level sigma^2 (2 DoF 95 %: 5.991)").min(0.01);
+  t.add("min_inliers", min_inliers, "inliers a verified inter-map loop needs").range(6, 100000);
+  t.add("max_depth_m", max_depth_m, "stereo points further than this are not used in the verification").min(0.1);
+  t.add("consistency", consistency, "verified loops between two maps, agreeing on their transform, before the maps are merged").range(1, 100);
+  t.add("consistency_m", consistency_m, "... agreeing within this translation").min(0.0);
+  t.add("consistency_deg", consistency_deg, "... and this rotation").min(0.0);
+  t.add("loop_gate_m", loop_gate_m, "a loop between maps merged already is refused when the merged poses disagree with it by more than this").min(0.0);
+  t.add("loop_gate_deg", loop_gate_deg, "... or this rotation").min(0.0);
+  t.add("joint_optimisation", joint_optimisation, "at the end, solve the pose graph of merged maps with every accepted inter-map loop");
+  t.add("joint_iterations", joint_iterations, "solver iterations of that pose graph").range(1, 10000);
+  t.add("seed", seed, "RANSAC seed (runs are deterministic)");
+}
+
+void MultiAgentParams::checkConsistency(std::vector<std::string>& problems) const {
+  if (const auto p = spec().problem(); !p.empty()) problems.push_back("[multiagent] holistic descriptor: " + p);
+}
+
+std::vector<std::string> MultiAgentParams::agentNames(const std::vector<std::string>& logs) const {
+  std::vector<std::string> given;
+  if (!core::trim(names).empty())
+    for (const auto& n : core::split(names, ",")) given.push_back(core::trim(n));
+  if (!given.empty() && given.size() != logs.size())
+    throw core::ConfigError("[multiagent] names = " + names + ": " + std::to_string(given.size()) + " names for " + std::to_string(logs.size()) + " logs");
+  std::vector<std::string> out;
+  std::set<std::string> seen;
+  for (size_t k = 0; k < logs.size(); ++k) {
+    std::string n = given.empty() ? std::filesystem::path(logs[k]).stem().string() : given[k];
+    if (n.empty() || n.find_first_of("/\\") != std::string::npos || n == "." || n == "..")
+      throw core::ConfigError("[multiagent] names: \"" + n + "\" cannot name a folder");
+    if (!given.empty() && seen.count(n)) throw core::ConfigError("[multiagent] names: \"" + n + "\" is given twice");
+    const std::string base = n;
+    for (int i = 2; seen.count(n); ++i) n = base + "_" + std::to_string(i);
+    seen.insert(n);
+    out.push_back(n);
+  }
+  return out;
+}
+
+std::string MultiAgentParams::stereoLabel(size_t k) const {
+  if (core::trim(stereo_labels).empty()) return {};
+  const auto labels = core::split(stereo_labels, ",");
+  if (k >= labels.size()) return {};
+  const std::string l = core::trim(labels[k]);
+  return l == "-" ? std::string() : l;
+}
+
+}  // namespace orbis::multiagent

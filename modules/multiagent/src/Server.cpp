@@ -1,0 +1,572 @@
+#include "orbis/multiagent/Server.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <optional>
+
+#include "orbis/appearance/Descriptor.h"
+#include "orbis/backend/PoseGraph.h"
+#include "orbis/core/Error.h"
+#include "orbis/core/Log.h"
+#include "orbis/core/Stats.h"
+#include "orbis/pipeline/LogSession.h"
+#include "orbis/pipeline/Outputs.h"
+#include "orbis/pipeline/SlamSystem.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::multiagent {
+
+using core::msSince;
+
+namespace {
+constexpr double kDeg = M_PI / 180.0;
+
+double angleDeg(const Eigen::Matrix3d& R) { return Eigen::AngleAxisd(R).angle() / kDeg; }
+
+nlohmann::json poseJson(const Eigen::Isometry3d& T) {
+  const Eigen::Quaterniond q(T.linear());
+  return {{"t", {T.translation().x(), T.translation().y(), T.translation().z()}}, {"q_xyzw", {q.x(), q.y(), q.z(), q.w()}}};
+}
+}  // namespace
+
+LoopServer::LoopServer(const MultiAgentParams& params, const backend::BackendParams& backend)
+    : params_(params), backend_(backend), spec_(params.spec()) {}
+
+void LoopServer::addAgent(int agent, const std::string& name, map::Atlas& atlas, const map::Camera& camera, double scale_factor) {
+  agents_[agent] = {name, &atlas, camera, scale_factor};
+}
+
+int LoopServer::root(int map) const {
+  auto it = parent_.find(map);
+  if (it == parent_.end()) return map;
+  int r = root(it->second);
+  it->second = r;
+  return r;
+}
+
+int LoopServer::groupOf(int map) const { return root(map); }
+
+map::Atlas& LoopServer::atlasOf(int map) const { return *agents_.at(map_agent_.at(map)).atlas; }
+
+Eigen::Isometry3d LoopServer::poseOf(int map, long keyframe) const { return atlasOf(map).read(map)->keyFramePose(keyframe); }
+
+size_t LoopServer::groupKeyFrames(int r) const {
+  size_t n = 0;
+  for (const auto& [m, a] : map_agent_)
+    if (root(m) == r) n += atlasOf(m).read(m)->keyframes().size();
+  return n;
+}
+
+void LoopServer::onEvent(int agent, const map::Event& e) {
+  if (e.kind == map::EventKind::MapStarted) {
+    map_agent_[e.map] = agent;
+    return;
+  }
+  if (e.kind == map::EventKind::KeyFrameInserted && !e.keyframes.empty() && !e.left.empty()) keyFrameInserted(agent, e);
+}
+
+void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
+  map_agent_.emplace(e.map, agent);
+  const long id = e.keyframes.front().id;
+  const auto t0 = std::chrono::steady_clock::now();
+  IndexEntry entry;
+  entry.agent = agent;
+  entry.map = e.map;
+  entry.keyframe = id;
+  entry.time_s = e.keyframes.front().time_s;
+  entry.descriptor = appearance::describeImage(e.left, spec_);
+  {
+    const auto m = atlasOf(e.map).read(e.map);
+    if (m->hasKeyFrame(id)) entry.bow = m->keyframe(id).bow;
+  }
+  ms_descriptor_ += msSince(t0);
+  ++queries_;
+  // Candidates from the other maps: holistic (with the early exit) or bag of words.
+  const auto t1 = std::chrono::steady_clock::now();
+  std::vector<Candidate> candidates;
+  if (params_.detector == "holistic") {
+    double best = -1;
+    candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates), &best);
+    if (candidates.empty()) ++early_exits_;
+  } else {
+    candidates = index_.byBow(entry.bow, entry.descriptor, e.map, params_.bow_min_score, static_cast<size_t>(params_.candidates));
+  }
+  ms_search_ += msSince(t1);
+  // Verification of each, best first; the best accepted one (most inliers) is used.
+  std::optional<size_t> chosen;
+  Eigen::Isometry3d chosen_T = Eigen::Isometry3d::Identity();
+  for (const auto& c : candidates) {
+    const IndexEntry& other = index_.entries()[c.entry];
+    CandidateRecord r;
+    r.query_agent = agent;
+    r.query_map = e.map;
+    r.query = id;
+    r.query_time_s = entry.time_s;
+    r.match_agent = other.agent;
+    r.match_map = other.map;
+    r.match = other.keyframe;
+    r.match_time_s = other.time_s;
+    r.cosine = c.cosine;
+    if (!entry.bow.empty() && !other.bow.empty()) r.bow_score = features::Vocabulary::score(entry.bow, other.bow);
+    Verification v;
+    {
+      const auto mq = atlasOf(e.map).read(e.map);
+      std::optional<map::Atlas::Reader> mc;
+      if (other.map != e.map) mc.emplace(atlasOf(other.map).read(other.map));
+      const map::Map& cm = mc ? **mc : *mq;
+      if (!mq->hasKeyFrame(id) || !cm.hasKeyFrame(other.keyframe) || mq->keyframe(id).bad || cm.keyframe(other.keyframe).bad) {
+        r.verdict = "keyframe culled";
+        records_.push_back(r);
+        continue;
+      }
+      KeyFrameView q{&mq->keyframe(id), agents_.at(agent).camera};
+      KeyFrameView k{&cm.keyframe(other.keyframe), agents_.at(other.agent).camera};
+      ++verifications_;
+      v = verifyPair(q, k, params_, agents_.at(agent).scale_factor,
+                     static_cast<unsigned>(params_.seed) * 2654435761u + static_cast<unsigned>(map::localIndex(id)));
+    }
+    ms_matching_ += v.ms_matching;
+    ms_ransac_ += v.ms_ransac;
+    r.orb_matches = v.orb_matches;
+    r.inliers = v.ransac_inliers;
+    r.verdict = v.verdict;
+    records_.push_back(r);
+    if (v.accepted) records_.back().verdict = "verified (not the best of its keyframe)";  // the chosen one is renamed below
+    if (v.accepted && (!chosen || r.inliers > records_[*chosen].inliers)) {
+      chosen = records_.size() - 1;
+      chosen_T = v.T_query_candidate;
+    }
+  }
+  index_.add(std::move(entry));
+  if (chosen) {
+    ++accepted_;
+    handleAccepted(*chosen, chosen_T);
+  }
+}
+
+void LoopServer::handleAccepted(size_t record, const Eigen::Isometry3d& T_q_c) {
+  CandidateRecord& r = records_[record];
+  const Eigen::Isometry3d Tq = poseOf(r.query_map, r.query), Tc = poseOf(r.match_map, r.match);
+  const int rq = root(r.query_map), rc = root(r.match_map);
+  if (rq == rc) {
+    // Both maps share a frame already: a loop edge of the merged graph, when the merged poses
+    // agree with it well enough (a wrong loop would bend both maps).
+    const Eigen::Isometry3d predicted = Tq * Tc.inverse();  // candidate camera in the query camera, now
+    const Eigen::Isometry3d diff = predicted.inverse() * T_q_c;
+    r.correction_m = diff.translation().norm();
+    r.correction_deg = angleDeg(diff.linear());
+    if (r.correction_m > params_.loop_gate_m || r.correction_deg > params_.loop_gate_deg) {
+      r.verdict = "inconsistent with the merged poses";
+      return;
+    }
+    r.verdict = "accepted (loop edge)";
+    edges_.push_back({r.query, r.match, T_q_c});
+    return;
+  }
+  // The query map's world from the match map's: x_wq = Tq^-1 T_q_c Tc x_wc.
+  Eigen::Isometry3d T_wq_wc = Tq.inverse() * T_q_c * Tc;
+  // Estimates between the two groups, stored as lower root <- higher root.
+  const int lo = std::min(rq, rc), hi = std::max(rq, rc);
+  const Eigen::Isometry3d T_lo_hi = rq == lo ? T_wq_wc : T_wq_wc.inverse();
+  auto& list = estimates_[{lo, hi}];
+  int agreeing = 1;
+  for (const auto& est : list) {
+    if (est.query == r.query) continue;
+    const Eigen::Isometry3d d = est.T.inverse() * T_lo_hi;
+    if (d.translation().norm() <= params_.consistency_m && angleDeg(d.linear()) <= params_.consistency_deg) ++agreeing;
+  }
+  list.push_back({r.query, T_lo_hi, record});
+  edges_.push_back({r.query, r.match, T_q_c});
+  if (agreeing < params_.consistency) {
+    r.verdict = "accepted (waiting for consistency " + std::to_string(agreeing) + "/" + std::to_string(params_.consistency) + ")";
+    return;
+  }
+  r.verdict = "accepted (merge)";
+  merge(lo, hi, T_lo_hi, record, r.query_time_s);
+}
+
+void LoopServer::merge(int lo, int hi, const Eigen::Isometry3d& T_lo_hi, size_t record, double time_s) {
+  // The smaller group moves into the larger one's frame.
+  const size_t n_lo = groupKeyFrames(lo), n_hi = groupKeyFrames(hi);
+  const bool move_hi = n_hi <= n_lo;
+  const int into = move_hi ? lo : hi, moved = move_hi ? hi : lo;
+  const Eigen::Isometry3d T = move_hi ? T_lo_hi : T_lo_hi.inverse();  // into's world <- moved's world
+  std::vector<int> maps;
+  for (const auto& [m, a] : map_agent_)
+    if (root(m) == moved) maps.push_back(m);
+  for (int m : maps) {
+    MergeRecord mr;
+    mr.time_s = time_s;
+    mr.into_map = into;
+    mr.moved_map = m;
+    mr.into_agent = map_agent_.at(into);
+    mr.moved_agent = map_agent_.at(m);
+    mr.T_into_moved = T;
+    mr.loop = record;
+    map::Atlas& atlas = atlasOf(m);
+    uint64_t generation = 0;
+    {
+      const auto r = atlas.read(m);
+      generation = r->generation();
+      mr.moved_keyframes = r->keyframes().size();
+    }
+    const auto res = atlas.apply(map::PoseCorrection::wholeMap(m, generation, core::Sim3::fromIsometry(T), "merge"));
+    if (!res.applied) throw core::Error("multi-agent merge of map " + std::to_string(m) + " into map " + std::to_string(into) + ": " + res.reason);
+    merges_.push_back(mr);
+    char line[256];
+    std::snprintf(line, sizeof line, "t %.3f s: map %d of agent %s merged into map %d of agent %s (%zu keyframes moved %.2f m, %.1f deg)",
+                  time_s, m, agents_.at(mr.moved_agent).name.c_str(), into, agents_.at(mr.into_agent).name.c_str(), mr.moved_keyframes,
+                  T.translation().norm(), angleDeg(T.linear()));
+    core::logInfo(line);
+  }
+  parent_[moved] = into;
+  // Estimates between other groups and the moved one now refer to the merged group's frame: drop them.
+  for (auto it = estimates_.begin(); it != estimates_.end();)
+    it = (it->first.first == moved || it->first.second == moved) ? estimates_.erase(it) : std::next(it);
+}
+
+void LoopServer::finish() {
+  joint_ = nlohmann::json::object();
+  joint_["enabled"] = params_.joint_optimisation;
+  nlohmann::json groups = nlohmann::json::array();
+  std::map<int, std::vector<int>> members;
+  for (const auto& [m, a] : map_agent_) members[root(m)].push_back(m);
+  for (const auto& [r, maps] : members) {
+    if (maps.size() < 2) continue;
+    nlohmann::json g{{"root_map", r}, {"maps", maps}};
+    // Loop edges inside this group.
+    std::vector<const Edge*> loops;
+    for (const auto& e : edges_)
+      if (root(map::mapOf(e.from)) == r && root(map::mapOf(e.to)) == r) loops.push_back(&e);
+    g["loop_edges"] = loops.size();
+    if (!params_.joint_optimisation || loops.empty()) {
+      groups.push_back(g);
+      continue;
+    }
+    backend::PoseGraph graph;
+    std::map<int, std::map<long, Eigen::Isometry3d>> base;
+    std::map<int, uint64_t> generation;
+    size_t biggest = 0;
+    long gauge = -1;
+    for (int m : maps) {
+      const auto mr = atlasOf(m).read(m);
+      generation[m] = mr->generation();
+      size_t good = 0;
+      long first = -1;
+      for (const auto& [id, kf] : mr->keyframes()) {
+        if (kf.bad || !kf.T_cw.matrix().allFinite()) continue;
+        base[m][id] = kf.T_cw;
+        if (first < 0) first = id;
+        ++good;
+      }
+      if (good > biggest) biggest = good, gauge = first;
+    }
+    for (const auto& [m, kfs] : base)
+      for (const auto& [id, T] : kfs) graph.addVertex(id, core::Sim3::fromIsometry(T.inverse()), id == gauge);
+    auto sigmas = [&](backend::Edge& e, double factor) {
+      const double len = e.T_from_to.t.norm();
+      e.sigma_rot_rad = factor * (backend_.odometry_sigma_rot_deg + backend_.odometry_sigma_rot_deg_per_m * len) * kDeg;
+      e.sigma_trans = factor * (backend_.odometry_sigma_trans_m + backend_.odometry_sigma_trans_ratio * len);
+    };
+    size_t odometry = 0;
+    for (int m : maps) {
+      const auto mr = atlasOf(m).read(m);
+      std::set<std::pair<long, long>> linked;
+      auto rel = [&](long a, long b) { return graph.pose(a).inverse() * graph.pose(b); };
+      for (const auto& [id, kf] : mr->keyframes()) {
+        if (!graph.hasVertex(id)) continue;
+        if (kf.parent >= 0 && graph.hasVertex(kf.parent)) {
+          backend::Edge e;
+          e.from = kf.parent;
+          e.to = id;
+          e.T_from_to = rel(kf.parent, id);
+          e.kind = backend::EdgeKind::Odometry;
+          sigmas(e, 1.0);
+          graph.addEdge(e);
+          linked.insert({std::min(e.from, e.to), std::max(e.from, e.to)});
+          ++odometry;
+        }
+        for (const auto& [other, shared] : kf.covisibility) {
+          if (other <= id || shared < backend_.covisibility_min_points || !graph.hasVertex(other)) continue;
+          if (!linked.insert({id, other}).second) continue;
+          backend::Edge e;
+          e.from = id;
+          e.to = other;
+          e.T_from_to = rel(id, other);
+          e.kind = backend::EdgeKind::Covisibility;
+          sigmas(e, std::sqrt(static_cast<double>(backend_.covisibility_min_points) / shared));
+          graph.addEdge(e);
+          ++odometry;
+        }
+      }
+    }
+    size_t used = 0;
+    for (const Edge* l : loops) {
+      if (!graph.hasVertex(l->from) || !graph.hasVertex(l->to)) continue;
+      backend::Edge e;
+      e.from = l->from;
+      e.to = l->to;
+      e.T_from_to = core::Sim3::fromIsometry(l->T_from_to);
+      e.kind = backend::EdgeKind::Loop;
+      e.sigma_rot_rad = backend_.loop_sigma_rot_deg * kDeg;
+      e.sigma_trans = backend_.loop_sigma_trans_m;
+      graph.addEdge(e);
+      ++used;
+    }
+    backend::GraphOptions o;
+    o.max_time_s = 0;  // deterministic: bounded by iterations only
+    o.max_iterations = params_.joint_iterations;
+    o.estimate_alignment = false;
+    const auto res = graph.optimise(o);
+    g["vertices"] = graph.poses().size();
+    g["odometry_edges"] = odometry;
+    g["loop_edges_used"] = used;
+    g["solved"] = res.solved;
+    g["initial_cost"] = res.initial_cost;
+    g["final_cost"] = res.final_cost;
+    g["iterations"] = res.iterations;
+    g["ms"] = res.ms;
+    if (!res.solved) {
+      g["message"] = res.message;
+      core::logWarn("multi-agent: the merged pose graph of map " + std::to_string(r) + " was not solved: " + res.message);
+      groups.push_back(g);
+      continue;
+    }
+    double largest = 0;
+    for (const auto& [m, kfs] : base) {
+      map::PoseCorrection c;
+      c.map = m;
+      c.base_generation = generation[m];
+      c.source = "multiagent";
+      for (const auto& [id, T] : kfs) {
+        map::PoseCorrection::Entry en;
+        en.T_cw_base = T;
+        en.T_cw = graph.pose(id).isometry().inverse();
+        largest = std::max(largest, (en.T_cw.inverse().translation() - T.inverse().translation()).norm());
+        c.keyframes[id] = en;
+      }
+      atlasOf(m).apply(c);
+    }
+    g["largest_move_m"] = largest;
+    groups.push_back(g);
+  }
+  joint_["groups"] = groups;
+}
+
+nlohmann::json LoopServer::json() const {
+  nlohmann::json j;
+  j["detector"] = params_.detector;
+  j["keyframes_queried"] = queries_;
+  j["early_exits"] = early_exits_;
+  j["orb_verifications"] = verifications_;
+  j["accepted"] = accepted_;
+  size_t merged_loops = 0, edges = edges_.size();
+  for (const auto& r : records_)
+    if (r.verdict.rfind("accepted", 0) == 0) ++merged_loops;
+  j["accepted_records"] = merged_loops;
+  j["loop_edges"] = edges;
+  j["ms"] = {{"descriptor_total", ms_descriptor_},
+             {"descriptor_per_keyframe", queries_ ? ms_descriptor_ / queries_ : 0.0},
+             {"search_total", ms_search_},
+             {"orb_matching_total", ms_matching_},
+             {"ransac_total", ms_ransac_}};
+  nlohmann::json c = nlohmann::json::array();
+  for (const auto& r : records_)
+    c.push_back({{"query_agent", agents_.at(r.query_agent).name}, {"query_map", r.query_map}, {"query", r.query}, {"query_time_s", r.query_time_s},
+                 {"match_agent", agents_.at(r.match_agent).name}, {"match_map", r.match_map}, {"match", r.match}, {"match_time_s", r.match_time_s},
+                 {"cosine", r.cosine}, {"bow_score", r.bow_score}, {"orb_matches", r.orb_matches}, {"inliers", r.inliers},
+                 {"correction_m", r.correction_m}, {"correction_deg", r.correction_deg}, {"verdict", r.verdict}});
+  j["candidates"] = c;
+  nlohmann::json m = nlohmann::json::array();
+  for (const auto& r : merges_)
+    m.push_back({{"time_s", r.time_s}, {"into_map", r.into_map}, {"into_agent", agents_.at(r.into_agent).name}, {"moved_map", r.moved_map},
+                 {"moved_agent", agents_.at(r.moved_agent).name}, {"moved_keyframes", r.moved_keyframes}, {"T_into_moved", poseJson(r.T_into_moved)},
+                 {"candidate", r.loop}});
+  j["merges"] = m;
+  nlohmann::json groups = nlohmann::json::object();
+  for (const auto& [mp, a] : map_agent_) groups[std::to_string(mp)] = root(mp);
+  j["group_of_map"] = groups;
+  j["joint_optimisation"] = joint_;
+  return j;
+}
+
+void LoopServer::writeKeyFrames(const std::string& path) const {
+  std::ofstream f(path);
+  if (!f) throw core::Error("cannot write " + path);
+  f << "agent,map,group,keyframe,time_s,tx,ty,tz,qx,qy,qz,qw\n";
+  f << std::fixed;
+  f.precision(6);
+  for (const auto& [m, a] : map_agent_) {
+    const auto mr = atlasOf(m).read(m);
+    for (const auto& [id, kf] : mr->keyframes()) {
+      if (kf.bad) continue;
+      const Eigen::Isometry3d T_wc = kf.T_cw.inverse();
+      const Eigen::Quaterniond q(T_wc.linear());
+      f << agents_.at(a).name << ',' << m << ',' << root(m) << ',' << id << ',' << kf.time_s << ',' << T_wc.translation().x() << ','
+        << T_wc.translation().y() << ',' << T_wc.translation().z() << ',' << q.x() << ',' << q.y() << ',' << q.z() << ',' << q.w() << '\n';
+    }
+  }
+}
+
+void LoopServer::writeCandidates(const std::string& path) const {
+  std::ofstream f(path);
+  if (!f) throw core::Error("cannot write " + path);
+  f << "query_agent,query_map,query,query_time_s,match_agent,match_map,match,match_time_s,cosine,bow_score,orb_matches,inliers,verdict\n";
+  f << std::fixed;
+  f.precision(6);
+  for (const auto& r : records_)
+    f << agents_.at(r.query_agent).name << ',' << r.query_map << ',' << r.query << ',' << r.query_time_s << ',' << agents_.at(r.match_agent).name << ','
+      << r.match_map << ',' << r.match << ',' << r.match_time_s << ',' << r.cosine << ',' << r.bow_score << ',' << r.orb_matches << ',' << r.inliers
+      << ",\"" << r.verdict << "\"\n";
+}
+
+namespace {
+double residentMegabytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  unsigned long size = 0, resident = 0;
+  const int n = std::fscanf(f, "%lu %lu", &size, &resident);
+  std::fclose(f);
+  return n == 2 ? static_cast<double>(resident) * static_cast<double>(::sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0) : 0;
+}
+}  // namespace
+
+MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentParams& params, const std::vector<std::string>& logs,
+                          const std::string& out_dir, const std::atomic<bool>* stop, const std::function<void(size_t, size_t)>& progress,
+                          int threads) {
+  if (logs.size() < 2) throw core::ConfigError("a multi-agent run needs two logs or more (-i a.rawlog -i b.rawlog)");
+  if (params.detector == "bow" && config.vocabulary_path.empty())
+    throw core::ConfigError("[multiagent] detector = bow needs the vocabulary ([run] vocabulary_file is none)");
+  const auto names = params.agentNames(logs);
+  const auto start = std::chrono::steady_clock::now();
+  fs::create_directories(fs::path(out_dir) / "agents");
+  for (const char* name : {"summary.json", "keyframes_merged.csv", "intermap_loops.csv"}) fs::remove(fs::path(out_dir) / name);
+  pipeline::writeStatusSummary(out_dir, "running", logs.front());
+  threads = std::min(threads, 1);
+
+  LoopServer server(params, config.backend);
+  std::vector<std::unique_ptr<pipeline::RunConfig>> configs;
+  std::vector<std::unique_ptr<pipeline::LogSession>> sessions;
+  MultiRunSummary out;
+  size_t total = 0;
+  for (size_t k = 0; k < logs.size(); ++k) {
+    auto c = std::make_unique<pipeline::RunConfig>(config);
+    if (const auto label = params.stereoLabel(k); !label.empty()) c->sensors.stereo = label;
+    AgentRun a;
+    a.name = names[k];
+    a.rawlog = logs[k];
+    a.out_dir = (fs::path(out_dir) / "agents" / names[k]).string();
+    fs::create_directories(a.out_dir);
+    pipeline::removeEarlierOutputs(a.out_dir);
+    pipeline::writeStatusSummary(a.out_dir, "running", logs[k]);
+    pipeline::RunOptions o;
+    o.first_map_id = static_cast<int>(k) * kAgentMapStride;
+    const int agent = static_cast<int>(k);
+    const std::string name = names[k];
+    const double scale_factor = config.orb.scale_factor;
+    auto attach = [&server, agent, name, scale_factor](pipeline::SlamSystem& s) {
+      server.addAgent(agent, name, s.atlas(), s.rectification().camera, scale_factor);
+      s.atlas().subscribe([&server, agent](const map::Event& e) { server.onEvent(agent, e); });
+    };
+    try {
+      sessions.push_back(std::make_unique<pipeline::LogSession>(*c, logs[k], a.out_dir, threads, attach, o, stop));
+    } catch (const std::exception& e) {
+      pipeline::writeStatusSummary(a.out_dir, "failed", logs[k], e.what());
+      throw core::InputError("agent " + names[k] + " (" + logs[k] + "): " + e.what());
+    }
+    configs.push_back(std::move(c));
+    total += sessions.back()->totalFrames();
+    out.agents.push_back(a);
+    core::logInfo("agent " + names[k] + ": " + logs[k] + ", map ids from " + std::to_string(o.first_map_id));
+  }
+  // Interleaved in time order: the agent whose next frame is earliest goes next (ties: the first).
+  size_t done = 0;
+  std::vector<bool> ended(sessions.size(), false);
+  while (!(stop && stop->load())) {
+    int next = -1;
+    double t_next = std::numeric_limits<double>::infinity();
+    for (size_t k = 0; k < sessions.size(); ++k) {
+      if (ended[k]) continue;
+      const auto t = sessions[k]->nextTime();
+      if (!t) {
+        ended[k] = true;
+        continue;
+      }
+      if (*t < t_next) t_next = *t, next = static_cast<int>(k);
+    }
+    if (next < 0) break;
+    if (!sessions[static_cast<size_t>(next)]->step()) ended[static_cast<size_t>(next)] = true;
+    ++done;
+    if (progress) progress(done, total);
+  }
+  for (auto& s : sessions) s->endSlam();
+  server.finish();
+  // Outputs: each agent's folder (its error after its outputs), then the server's.
+  std::vector<std::string> errors;
+  for (size_t k = 0; k < sessions.size(); ++k) {
+    try {
+      out.agents[k].summary = sessions[k]->finish();
+    } catch (const core::InputError& e) {
+      out.agents[k].summary = sessions[k]->summary();  // written before the error was thrown
+      out.agents[k].error = e.what();
+      errors.push_back("agent " + names[k] + " (" + logs[k] + "): " + e.what());
+    }
+  }
+  nlohmann::json j;
+  j["status"] = stop && stop->load() ? "interrupted" : errors.empty() ? "ok" : "input_error";
+  j["multiagent"] = server.json();
+  nlohmann::json agents = nlohmann::json::array();
+  for (size_t k = 0; k < out.agents.size(); ++k) {
+    const auto& a = out.agents[k];
+    const auto& s = a.summary;
+    out.frames += s.frames;
+    out.tracked += s.tracked;
+    out.keyframes += s.keyframes;
+    std::vector<int> maps;
+    if (auto* sys = sessions[k]->system()) maps = sys->atlas().mapIds();
+    nlohmann::json groups = nlohmann::json::array();
+    for (int m : maps) groups.push_back({{"map", m}, {"group", server.groupOf(m)}});
+    agents.push_back({{"name", a.name}, {"rawlog", a.rawlog}, {"folder", fs::relative(a.out_dir, out_dir).string()},
+                      {"first_map_id", static_cast<int>(k) * kAgentMapStride}, {"frames", s.frames}, {"tracked", s.tracked},
+                      {"keyframes", s.keyframes}, {"map_points", s.map_points}, {"losses", s.losses}, {"maps", groups},
+                      {"error", a.error}});
+  }
+  j["agents"] = agents;
+  out.merges = server.merges().size();
+  for (const auto& r : server.candidates())
+    if (r.verdict.rfind("accepted", 0) == 0) ++out.loops;
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double rss = residentMegabytes();
+  j["wall_s"] = wall;
+  j["frames"] = out.frames;
+  j["keyframes"] = out.keyframes;
+  j["rss_mb"] = rss;
+  j["ms_per_keyframe"] = out.keyframes ? 1000.0 * wall / static_cast<double>(out.keyframes) : 0.0;
+  j["rss_mb_per_keyframe"] = out.keyframes ? rss / static_cast<double>(out.keyframes) : 0.0;
+  if (!errors.empty()) j["errors"] = errors;
+  server.writeKeyFrames((fs::path(out_dir) / "keyframes_merged.csv").string());
+  server.writeCandidates((fs::path(out_dir) / "intermap_loops.csv").string());
+  {
+    const std::string path = (fs::path(out_dir) / "summary.json").string();
+    std::ofstream f(path);
+    if (!f) throw core::Error("cannot write " + path);
+    f << j.dump(2) << '\n';
+  }
+  out.json = std::move(j);
+  if (!errors.empty()) {
+    std::string all;
+    for (const auto& e : errors) all += (all.empty() ? "" : "; ") + e;
+    throw core::InputError(all);
+  }
+  return out;
+}
+
+}  // namespace orbis::multiagent

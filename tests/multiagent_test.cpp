@@ -1,0 +1,134 @@
+// Multi-agent runs end to end, through the orbis program: two simulated agents in one city
+// (agent B starts 2 s after agent A, 15 m ahead of A's start on the same route), merged by an
+// inter-map loop into one frame; each agent's outputs in agents/<name>/, the server's summary,
+// the merged keyframes; one alignment for both agents against the truth; and a corrupt log
+// that ends one agent without losing the other's results.
+#include <filesystem>
+#include <fstream>
+
+#include "Harness.h"
+#include "orbis/eval/Metrics.h"
+#include "orbis/io/Trajectory.h"
+
+namespace fs = std::filesystem;
+using namespace orbis;
+
+namespace {
+
+struct TwoAgents {
+  fs::path dir, a, b;
+};
+
+/** The two logs, simulated once per test binary (about 10 s each). */
+const TwoAgents& twoAgents() {
+  static TwoAgents t = [] {
+    TwoAgents x;
+    x.dir = fs::path(ORBIS_BINARY_DIR) / "tests_multiagent";
+    fs::create_directories(x.dir);
+    const std::string src = ORBIS_SOURCE_DIR;
+    x.a = x.dir / "agent_a.rawlog";
+    x.b = x.dir / "agent_b.rawlog";
+    std::ofstream(x.dir / "a.ini") << "@include " << src << "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\n[sim_odometry]\nenabled = false\n";
+    std::ofstream(x.dir / "b.ini") << "@include " << src << "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\nstart_time_s = 1700000002\n"
+                                   << "[sim_route]\nloop_start_fraction = 0.035\n[sim_camera]\nlabel = STEREO_B\n[sim_odometry]\nenabled = false\n";
+    for (const auto& [ini, log] : {std::pair{x.dir / "a.ini", x.a}, std::pair{x.dir / "b.ini", x.b}}) {
+      if (fs::exists(log) && fs::last_write_time(log) > fs::last_write_time(ini)) continue;
+      const auto r = test::run(test::orbis() + " simulate -q -c " + test::quote(ini.string()) + " -o " + test::quote(log.string()));
+      EXPECT_EQ(r.rc, 0) << r.output;
+    }
+    return x;
+  }();
+  return t;
+}
+
+std::string runCommand(const std::string& a, const std::string& b, const fs::path& out, const std::string& extra = "") {
+  return test::orbis() + " run -q -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_two_agents.ini -i " + test::quote(a) +
+         " -i " + test::quote(b) + " -o " + test::quote(out.string()) + " " + extra;
+}
+
+}  // namespace
+
+TEST(MultiAgent, TwoAgentsOnOneRouteAreMergedIntoOneFrame) {
+  const auto& t = twoAgents();
+  test::TempDir tmp("multiagent");
+  const fs::path out = tmp.path / "two";
+  const auto r = test::run(runCommand(t.a.string(), t.b.string(), out));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  for (const char* agent : {"A", "B"})
+    for (const char* f : {"trajectory_tum.txt", "keyframes_tum.txt", "frames.csv", "summary.json"})
+      EXPECT_TRUE(fs::exists(out / "agents" / agent / f)) << agent << "/" << f;
+  const auto s = nlohmann::json::parse(test::fileText((out / "summary.json").string()));
+  EXPECT_EQ(s["status"], "ok");
+  ASSERT_EQ(s["agents"].size(), 2u);
+  EXPECT_EQ(s["agents"][1]["first_map_id"].get<int>(), 1000);
+  const auto& m = s["multiagent"];
+  ASSERT_GE(m["merges"].size(), 1u) << m.dump(2).substr(0, 4000);
+  EXPECT_EQ(m["merges"][0]["moved_agent"], "B");  // B's map is the smaller when they meet
+  EXPECT_EQ(m["group_of_map"]["1000"].get<int>(), 0);
+  EXPECT_GT(m["orb_verifications"].get<int>(), 0);
+  // Every keyframe was queried once when it was announced (culled ones are not in the CSV).
+  EXPECT_GE(m["keyframes_queried"].get<size_t>(), test::lineCount((out / "keyframes_merged.csv").string()) - 1);
+  EXPECT_EQ(m["candidates"].size(), test::lineCount((out / "intermap_loops.csv").string()) - 1);
+  // Every loop that was used (the merge, loop edges) joins two views of one place.
+  const auto gta = io::readTrajectory((t.dir / "agent_a_gt_camera.tum").string());
+  const auto gtb = io::readTrajectory((t.dir / "agent_b_gt_camera.tum").string());
+  auto truePosition = [&](const std::string& agent, double time) {
+    const auto* p = io::nearestInTime(agent == "A" ? gta : gtb, time, 0.06);
+    return p ? p->pose.translation() : Eigen::Vector3d(1e9, 1e9, 1e9);
+  };
+  for (const auto& c : m["candidates"]) {
+    const std::string v = c["verdict"];
+    if (v != "accepted (merge)" && v != "accepted (loop edge)") continue;
+    const double d = (truePosition(c["query_agent"], c["query_time_s"]) - truePosition(c["match_agent"], c["match_time_s"])).norm();
+    EXPECT_LT(d, 15.0) << c.dump();
+  }
+  // One alignment for both agents: B is where it belongs in A's frame.
+  const auto esta = io::readTrajectory((out / "agents/A/trajectory_tum.txt").string());
+  const auto estb = io::readTrajectory((out / "agents/B/trajectory_tum.txt").string());
+  const auto joint = eval::computeJointApe({gta, gtb}, {esta, estb}, 0.01, "se3");
+  EXPECT_GT(joint.matched, esta.size() + estb.size() - 10);
+  EXPECT_LT(joint.translation_m.rmse, 0.5) << "joint APE of both agents in the merged frame";
+  // B alone, aligned by itself, is no better than that by much: the merge placed it right.
+  const auto alone = eval::computeApe(gtb, estb, eval::associate(gtb, estb, 0.01), "se3");
+  EXPECT_LT(joint.translation_m.rmse, alone.translation_m.rmse + 0.3);
+}
+
+TEST(MultiAgent, ACorruptLogEndsItsAgentOnlyAndNamesIt) {
+  const auto& t = twoAgents();
+  test::TempDir tmp("multiagent_corrupt");
+  // B's log cut at 60 % of its bytes (its images beside it under the cut log's name).
+  const fs::path cut = tmp.path / "b_cut.rawlog";
+  {
+    std::ifstream in(t.b, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() * 6 / 10);
+  }
+  fs::create_directory_symlink(t.dir / "agent_b_Images", tmp.path / "b_cut_Images");
+  const fs::path out = tmp.path / "two";
+  const auto r = test::run(runCommand(t.a.string(), cut.string(), out));
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("agent B (" + cut.string() + ")"), std::string::npos) << r.output;
+  // A is complete, B has the frames before the cut, and the server's outputs are there.
+  const auto s = nlohmann::json::parse(test::fileText((out / "summary.json").string()));
+  EXPECT_EQ(s["status"], "input_error");
+  EXPECT_EQ(s["agents"][0]["error"], "");
+  EXPECT_NE(s["agents"][1]["error"], "");
+  EXPECT_EQ(s["agents"][0]["frames"].get<size_t>(), test::lineCount((t.dir / "agent_a_gt_camera.tum").string()) - 1);
+  EXPECT_GT(s["agents"][1]["frames"].get<size_t>(), 20u);
+  EXPECT_TRUE(fs::exists(out / "agents/B/trajectory_tum.txt"));
+  EXPECT_TRUE(fs::exists(out / "keyframes_merged.csv"));
+}
+
+TEST(MultiAgent, ConfigErrorsNameTheKey) {
+  const auto& t = twoAgents();
+  test::TempDir tmp("multiagent_config");
+  auto r = test::run(runCommand(t.a.string(), t.b.string(), tmp.path / "x", "--set multiagent.names=only_one"));
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("[multiagent] names"), std::string::npos) << r.output;
+  r = test::run(runCommand(t.a.string(), t.b.string(), tmp.path / "y", "--set multiagent.detecter=bow"));
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("detector"), std::string::npos) << r.output;  // did you mean
+  r = test::run(runCommand(t.a.string(), t.b.string(), tmp.path / "z", "--save-map " + (tmp.path / "m.orbismap").string()));
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("--save-map"), std::string::npos) << r.output;
+}
