@@ -23,4 +23,8 @@ std::vector<Metric> appearanceCityCase(const Options& o, const std::filesystem::
 std::vector<Metric> appearanceL1Case(const Options& o, const std::filesystem::path& w);
 std::vector<Metric> appearancePhotosCase(const Options& o, const std::filesystem::path& w);
 
+// Multi-agent runs (MultiAgentCases.cpp).
+std::vector<Metric> multiAgentPairCase(const Options& o, const std::filesystem::path& w);
+std::vector<Metric> multiAgentThreeCase(const Options& o, const std::filesystem::path& w);
+
 }  // namespace orbis::bench

@@ -1333,6 +1333,11 @@ std::vector<Case> cases(const Options& o) {
        [o](const fs::path& w) { return appearanceL1Case(o, w); }},
       {"appearance-photos", "appearance maps of the shared real photos: caliterra across survey lines (BoW: vocab-place-recognition), Lund street",
        [o](const fs::path& w) { return appearancePhotosCase(o, w); }},
+      {"multiagent-pair", "CALC-CSLAM: rawlogs/agent_a.ini + agent_b.ini (opposite directions round the same blocks, no GNSS) as one "
+                          "multi-agent run, holistic prefilter against bag of words: merge, false loops, ATE under one alignment",
+       [o](const fs::path& w) { return multiAgentPairCase(o, w); }},
+      {"multiagent-three", "three 40-s agents at once in the default city: time and memory per keyframe",
+       [o](const fs::path& w) { return multiAgentThreeCase(o, w); }},
       {"sim-car-5min", "orbis simulate: 5-minute car log, 3000 stereo pairs 640x480 at 10 Hz, IMU 200 Hz, GPS 5 Hz",
        [o](const fs::path& w) {
          return simulateCase("[sim]\nscenario=car\nduration_s=300\n[sim_route]\nlaps=3\n", w, 300.0);

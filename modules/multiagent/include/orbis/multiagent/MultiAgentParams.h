@@ -35,7 +35,7 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   int min_inliers = 40;
   double max_depth_m = 40;      ///< stereo points further than this are not used (their depth is too uncertain)
   // Merging.
-  int consistency = 2;          ///< verified loops between two maps, agreeing on their transform, before they merge
+  int consistency = 1;          ///< verified loops between two maps, agreeing on their transform, before they merge (see doc/multiagent.md)
   double consistency_m = 1.0;   ///< ... within this translation
   double consistency_deg = 3.0; ///< ... and rotation
   double loop_gate_m = 3.0;     ///< a loop between maps already merged: refused when the merged poses disagree with it by more

@@ -1,0 +1,162 @@
+// Multi-agent cases (issue 16, CALC-CSLAM): the simulator's two-agent pair (rawlogs/agent_a.ini,
+// agent_b.ini: opposite directions round the same blocks of the default city, which repeats its
+// appearance) run as one multi-agent job with the holistic prefilter and with bag of words; and
+// three agents at once for time and memory per keyframe.
+#include <chrono>
+#include <filesystem>
+
+#include "CaseHelpers.h"
+#include "orbis/core/Ini.h"
+#include "orbis/eval/Metrics.h"
+#include "orbis/io/Trajectory.h"
+#include "orbis/multiagent/Server.h"
+#include "orbis/sim/Simulator.h"
+
+namespace fs = std::filesystem;
+
+namespace orbis::bench {
+
+namespace {
+
+multiagent::MultiAgentParams multiAgentParams(const Options& o, const std::string& extra) {
+  auto doc = core::IniDocument::loadFile(o.data_dir + "/config/sim_two_agents.ini");
+  if (!extra.empty()) doc.merge(core::IniDocument::parse(extra, "bench"));
+  if (!o.run_overrides.empty()) doc.merge(core::IniDocument::parse(o.run_overrides, "--set"));
+  multiagent::MultiAgentParams p;
+  p.loadAndValidate(doc);
+  return p;
+}
+
+struct AgentTruth {
+  std::string name;
+  io::Trajectory gt;
+};
+
+/** How one multi-agent run did against the truth. */
+struct Outcome {
+  double joint_ate = -1;                 ///< both agents, one alignment (se3)
+  std::vector<double> self_ate;          ///< each agent aligned by itself
+  std::vector<double> merged_ate;        ///< each agent's error under the joint alignment
+  double first_merge_s = -1;             ///< from the first agent's start
+  size_t merges = 0, used_loops = 0, false_used = 0, verifications = 0, queries = 0, early_exits = 0;
+  double ms_per_keyframe = 0, mb_per_keyframe = 0, ms_matching = 0;
+  size_t keyframes = 0;
+};
+
+Outcome evaluateRun(const multiagent::MultiRunSummary& s, const fs::path& out, const std::vector<AgentTruth>& truth) {
+  Outcome r;
+  std::vector<io::Trajectory> gts, ests;
+  for (size_t k = 0; k < truth.size(); ++k) {
+    gts.push_back(truth[k].gt);
+    ests.push_back(io::readTum((out / "agents" / truth[k].name / "trajectory_tum.txt").string()));
+    const auto self = eval::computeApe(gts.back(), ests.back(), eval::associate(gts.back(), ests.back(), 0.01), "se3");
+    r.self_ate.push_back(self.translation_m.rmse);
+  }
+  const auto joint = eval::computeJointApe(gts, ests, 0.01, "se3");
+  r.joint_ate = joint.translation_m.rmse;
+  for (size_t k = 0; k < truth.size(); ++k) {
+    std::vector<double> e;
+    for (size_t i = 0; i < joint.times_s.size(); ++i)
+      if (static_cast<size_t>(joint.times_s[i] / 1e7 + 1e-9) == k) e.push_back(joint.errors_m[i]);
+    r.merged_ate.push_back(eval::computeStats(e).rmse);
+  }
+  const auto& m = s.json["multiagent"];
+  const double t0 = truth.front().gt.empty() ? 0 : truth.front().gt.front().time_s;
+  if (!m["merges"].empty()) r.first_merge_s = m["merges"][0]["time_s"].get<double>() - t0;
+  r.merges = m["merges"].size();
+  auto truePosition = [&](const std::string& agent, double t) -> Eigen::Vector3d {
+    for (const auto& a : truth)
+      if (a.name == agent)
+        if (const auto* p = io::nearestInTime(a.gt, t, 0.06)) return p->pose.translation();
+    return Eigen::Vector3d::Constant(1e9);
+  };
+  for (const auto& c : m["candidates"]) {
+    const std::string v = c["verdict"];
+    if (v != "accepted (merge)" && v != "accepted (loop edge)" && v.rfind("accepted (waiting", 0) != 0) continue;
+    ++r.used_loops;
+    const double d = (truePosition(c["query_agent"], c["query_time_s"]) - truePosition(c["match_agent"], c["match_time_s"])).norm();
+    if (d > 15.0) ++r.false_used;
+  }
+  r.verifications = m["orb_verifications"].get<size_t>();
+  r.queries = m["keyframes_queried"].get<size_t>();
+  r.early_exits = m["early_exits"].get<size_t>();
+  r.ms_matching = m["ms"]["orb_matching_total"].get<double>() + m["ms"]["ransac_total"].get<double>();
+  r.keyframes = s.keyframes;
+  r.ms_per_keyframe = s.json["ms_per_keyframe"].get<double>();
+  r.mb_per_keyframe = s.json["rss_mb_per_keyframe"].get<double>();
+  return r;
+}
+
+std::vector<AgentTruth> simulateAgents(const Options& o, const fs::path& w, const std::vector<std::pair<std::string, std::string>>& agents,
+                                       std::vector<std::string>& logs) {
+  std::vector<AgentTruth> truth;
+  for (const auto& [name, ini] : agents) {
+    const fs::path log = w / (name + ".rawlog");
+    sim::simulate(simConfig(o, ini.substr(0, ini.find('\n')), ini.find('\n') == std::string::npos ? "" : ini.substr(ini.find('\n') + 1)),
+                  log.string());
+    logs.push_back(log.string());
+    truth.push_back({name, io::readTrajectory((w / (name + "_gt_camera.tum")).string())});
+  }
+  return truth;
+}
+
+}  // namespace
+
+std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
+  std::vector<std::string> logs;
+  const auto truth = simulateAgents(o, w, {{"A", "agent_a.ini"}, {"B", "agent_b.ini"}}, logs);
+  const auto rc = runConfig(o, "sim_two_agents.ini");
+  // The external odometry alone (the baseline of the pose-source target).
+  const auto odo = io::readTum((w / "A_odometry.tum").string());
+  const double odo_ate = eval::computeApe(truth[0].gt, odo, eval::associate(truth[0].gt, odo, 0.01), "se3").translation_m.rmse;
+  const auto holistic = multiagent::runAgents(rc, multiAgentParams(o, ""), logs, (w / "holistic").string());
+  const Outcome h = evaluateRun(holistic, w / "holistic", truth);
+  const auto bow = multiagent::runAgents(rc, multiAgentParams(o, "[multiagent]\ndetector = bow\n"), logs, (w / "bow").string());
+  const Outcome b = evaluateRun(bow, w / "bow", truth);
+  const double cut = b.verifications > 0 ? 100.0 * (1.0 - static_cast<double>(h.verifications) / b.verifications) : 0;
+  std::vector<Metric> m;
+  for (const auto& [tag, r] : {std::pair{"holistic", &h}, std::pair{"bow", &b}}) {
+    const std::string p = std::string(tag) + ": ";
+    m.push_back({p + "maps merged", "", static_cast<double>(r->merges), 0, ""});
+    m.push_back({p + "first merge after agent A's start", "s", r->first_merge_s, 0, ""});
+    m.push_back({p + "inter-map loops used (merge, loop edges, waiting)", "", static_cast<double>(r->used_loops), 0, ""});
+    m.push_back({p + "false inter-map loops used (true distance > 15 m)", "", static_cast<double>(r->false_used), 0, "<="});
+    m.push_back({p + "joint ATE, both agents under one alignment", "m", r->joint_ate, 0, ""});
+    for (size_t k = 0; k < truth.size(); ++k) {
+      m.push_back({p + "agent " + truth[k].name + " ATE under the joint alignment", "m", r->merged_ate[k], 0.10, "<="});
+      m.push_back({p + "agent " + truth[k].name + " ATE aligned by itself", "m", r->self_ate[k], 0, ""});
+    }
+    m.push_back({p + "keyframes queried", "", static_cast<double>(r->queries), 0, ""});
+    m.push_back({p + "early exits (best cosine below min_cosine)", "", static_cast<double>(r->early_exits), 0, ""});
+    m.push_back({p + "ORB verifications", "", static_cast<double>(r->verifications), 0, ""});
+    m.push_back({p + "ORB matching + RANSAC", "ms", r->ms_matching, 0, ""});
+    m.push_back({p + "wall time per keyframe (both agents)", "ms", r->ms_per_keyframe, 0, ""});
+  }
+  m.push_back({"ORB verifications cut by the holistic prefilter against bow", "%", cut, 80, ">="});
+  m.push_back({"agent A's external odometry alone: ATE (se3)", "m", odo_ate, 0, ""});
+  return m;
+}
+
+std::vector<Metric> multiAgentThreeCase(const Options& o, const fs::path& w) {
+  std::vector<std::string> logs;
+  const std::string shorter = "\n[sim]\nduration_s = 40\n";
+  const auto truth = simulateAgents(o, w,
+                                    {{"A", "agent_a.ini" + shorter},
+                                     {"B", "agent_a.ini" + shorter + "start_time_s = 1700000004\n[sim_route]\nloop_start_fraction = 0.06\n"},
+                                     {"C", "agent_b.ini" + shorter}},
+                                    logs);
+  const auto s = multiagent::runAgents(runConfig(o, "sim_two_agents.ini"), multiAgentParams(o, "[multiagent]\nnames = A, B, C\nstereo_labels = STEREO, STEREO, STEREO_B\n"),
+                                       logs, (w / "three").string());
+  const Outcome r = evaluateRun(s, w / "three", truth);
+  std::vector<Metric> m{{"agents", "", 3, 0, ""},
+                        {"keyframes (all agents)", "", static_cast<double>(r.keyframes), 0, ""},
+                        {"maps merged", "", static_cast<double>(r.merges), 0, ""},
+                        {"false inter-map loops used (true distance > 15 m)", "", static_cast<double>(r.false_used), 0, "<="},
+                        {"joint ATE, three agents under one alignment", "m", r.joint_ate, 0, ""},
+                        {"wall time per keyframe", "ms", r.ms_per_keyframe, 0, ""},
+                        {"resident memory per keyframe", "MB", r.mb_per_keyframe, 0, ""},
+                        {"ORB verifications", "", static_cast<double>(r.verifications), 0, ""}};
+  return m;
+}
+
+}  // namespace orbis::bench
