@@ -28,7 +28,7 @@ const TwoAgents& twoAgents() {
     const std::string src = ORBIS_SOURCE_DIR;
     x.a = x.dir / "agent_a.rawlog";
     x.b = x.dir / "agent_b.rawlog";
-    std::ofstream(x.dir / "a.ini") << "@include " << src << "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\n[sim_odometry]\nenabled = false\n";
+    std::ofstream(x.dir / "a.ini") << "@include " << src << "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\n";
     std::ofstream(x.dir / "b.ini") << "@include " << src << "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\nstart_time_s = 1700000002\n"
                                    << "[sim_route]\nloop_start_fraction = 0.035\n[sim_camera]\nlabel = STEREO_B\n[sim_odometry]\nenabled = false\n";
     for (const auto& [ini, log] : {std::pair{x.dir / "a.ini", x.a}, std::pair{x.dir / "b.ini", x.b}}) {
@@ -117,6 +117,41 @@ TEST(MultiAgent, ACorruptLogEndsItsAgentOnlyAndNamesIt) {
   EXPECT_GT(s["agents"][1]["frames"].get<size_t>(), 20u);
   EXPECT_TRUE(fs::exists(out / "agents/B/trajectory_tum.txt"));
   EXPECT_TRUE(fs::exists(out / "keyframes_merged.csv"));
+}
+
+TEST(MultiAgent, ExternalOdometryDrivesTheTrackerAsItsPoseSource) {
+  // Agent A's drifting odometry (the simulator's <stem>_odometry.tum) as the pose source, local
+  // BA off: the trajectory follows the odometry (its error against the truth is the odometry's,
+  // not the visual tracker's few centimetres), with keyframes and map points as usual.
+  const auto& t = twoAgents();
+  test::TempDir tmp("multiagent_odometry");
+  const fs::path odometry = t.dir / "agent_a_odometry.tum";
+  ASSERT_TRUE(fs::exists(odometry));
+  const std::string config = std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_two_agents.ini";
+  auto r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.a.string()) + " -o " + test::quote((tmp.path / "odo").string()) +
+                     " --set tracking.pose_source=file --set tracking.pose_file=" + test::quote(odometry.string()) +
+                     " --set local_mapping.local_bundle_adjustment=false");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.a.string()) + " -o " + test::quote((tmp.path / "vis").string()));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto gt = io::readTrajectory((t.dir / "agent_a_gt_camera.tum").string());
+  auto ate = [&](const io::Trajectory& est) { return eval::computeApe(gt, est, eval::associate(gt, est, 0.01), "se3").translation_m.rmse; };
+  const auto est = io::readTrajectory((tmp.path / "odo/trajectory_tum.txt").string());
+  EXPECT_EQ(est.size(), gt.size());
+  const auto s = nlohmann::json::parse(test::fileText((tmp.path / "odo/summary.json").string()));
+  EXPECT_GT(s["keyframes_in_map"].get<int>(), 20);
+  EXPECT_GT(s["map_points"].get<int>(), 1000);
+  // The odometry's own error, its body poses moved to the camera by the simulator's truth
+  // offset: the run's error is of that size, far above the visual tracker's.
+  const double visual = ate(io::readTrajectory((tmp.path / "vis/trajectory_tum.txt").string()));
+  const double external = ate(est);
+  EXPECT_GT(external, 3 * visual) << "visual " << visual << " m, external " << external << " m";
+  EXPECT_LT(external, 5.0);
+  // Without the file: the key is named.
+  r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.a.string()) + " -o " + test::quote((tmp.path / "x").string()) +
+                " --set tracking.pose_source=file");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("pose_file"), std::string::npos) << r.output;
 }
 
 TEST(MultiAgent, ConfigErrorsNameTheKey) {

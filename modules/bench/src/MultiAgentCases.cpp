@@ -56,8 +56,8 @@ Outcome evaluateRun(const multiagent::MultiRunSummary& s, const fs::path& out, c
   r.joint_ate = joint.translation_m.rmse;
   for (size_t k = 0; k < truth.size(); ++k) {
     std::vector<double> e;
-    for (size_t i = 0; i < joint.times_s.size(); ++i)
-      if (static_cast<size_t>(joint.times_s[i] / 1e7 + 1e-9) == k) e.push_back(joint.errors_m[i]);
+    for (size_t i = 0; i < joint.part.size(); ++i)
+      if (joint.part[i] == k) e.push_back(joint.errors_m[i]);
     r.merged_ate.push_back(eval::computeStats(e).rmse);
   }
   const auto& m = s.json["multiagent"];
@@ -113,6 +113,17 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   const Outcome h = evaluateRun(holistic, w / "holistic", truth);
   const auto bow = multiagent::runAgents(rc, multiAgentParams(o, "[multiagent]\ndetector = bow\n"), logs, (w / "bow").string());
   const Outcome b = evaluateRun(bow, w / "bow", truth);
+  // External odometry (2 % drift) as each agent's pose source instead of the tracker: with local
+  // BA off (the poses are the odometry's, corrected by loops and the merge only) and on (the
+  // keyframes refined visually, the frames between them from the odometry).
+  const std::string pose_files = "[multiagent]\npose_files = " + (w / "A_odometry.tum").string() + ", " + (w / "B_odometry.tum").string() + "\n";
+  const auto odometry = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", "[local_mapping]\nlocal_bundle_adjustment = false\n"),
+                                              multiAgentParams(o, pose_files), logs, (w / "odometry").string());
+  const Outcome e = evaluateRun(odometry, w / "odometry", truth);
+  const auto odometry_ba = multiagent::runAgents(runConfig(o, "sim_two_agents.ini"), multiAgentParams(o, pose_files), logs, (w / "odometry_ba").string());
+  const Outcome eb = evaluateRun(odometry_ba, w / "odometry_ba", truth);
+  const auto odo_b = io::readTum((w / "B_odometry.tum").string());
+  const double odo_b_ate = eval::computeApe(truth[1].gt, odo_b, eval::associate(truth[1].gt, odo_b, 0.01), "se3").translation_m.rmse;
   const double cut = b.verifications > 0 ? 100.0 * (1.0 - static_cast<double>(h.verifications) / b.verifications) : 0;
   std::vector<Metric> m;
   for (const auto& [tag, r] : {std::pair{"holistic", &h}, std::pair{"bow", &b}}) {
@@ -134,6 +145,19 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   }
   m.push_back({"ORB verifications cut by the holistic prefilter against bow", "%", cut, 80, ">="});
   m.push_back({"agent A's external odometry alone: ATE (se3)", "m", odo_ate, 0, ""});
+  m.push_back({"agent B's external odometry alone: ATE (se3)", "m", odo_b_ate, 0, ""});
+  for (const auto& [tag, r] : {std::pair{"odometry as pose source, local BA off", &e}, std::pair{"odometry as pose source, local BA on", &eb}}) {
+    const std::string p = std::string(tag) + ": ";
+    m.push_back({p + "maps merged", "", static_cast<double>(r->merges), 0, ""});
+    m.push_back({p + "false inter-map loops used", "", static_cast<double>(r->false_used), 0, "<="});
+    m.push_back({p + "joint ATE, both agents", "m", r->joint_ate, 0, ""});
+    for (size_t k = 0; k < truth.size(); ++k) {
+      const double alone = k == 0 ? odo_ate : odo_b_ate;
+      m.push_back({p + "agent " + truth[k].name + " ATE aligned by itself", "m", r->self_ate[k], 0, ""});
+      m.push_back({p + "agent " + truth[k].name + " ATE reduction against the odometry alone", "%",
+                   100.0 * (1.0 - r->self_ate[k] / std::max(1e-9, alone)), 90, ">="});
+    }
+  }
   return m;
 }
 
@@ -148,11 +172,20 @@ std::vector<Metric> multiAgentThreeCase(const Options& o, const fs::path& w) {
   const auto s = multiagent::runAgents(runConfig(o, "sim_two_agents.ini"), multiAgentParams(o, "[multiagent]\nnames = A, B, C\nstereo_labels = STEREO, STEREO, STEREO_B\n"),
                                        logs, (w / "three").string());
   const Outcome r = evaluateRun(s, w / "three", truth);
+  // The agents whose every map ended in agent A's group (the merged frame): the joint ATE of those.
+  std::vector<AgentTruth> merged;
+  for (size_t k = 0; k < truth.size(); ++k) {
+    bool all = true;
+    for (const auto& g : s.json["agents"][k]["maps"]) all = all && g["group"].get<int>() == 0;
+    if (all) merged.push_back(truth[k]);
+  }
+  const double merged_ate = merged.size() > 1 ? evaluateRun(s, w / "three", merged).joint_ate : -1;
   std::vector<Metric> m{{"agents", "", 3, 0, ""},
+                        {"agents in agent A's merged frame at the end", "", static_cast<double>(merged.size()), 0, ""},
+                        {"joint ATE of those agents under one alignment", "m", merged_ate, 0, ""},
                         {"keyframes (all agents)", "", static_cast<double>(r.keyframes), 0, ""},
                         {"maps merged", "", static_cast<double>(r.merges), 0, ""},
                         {"false inter-map loops used (true distance > 15 m)", "", static_cast<double>(r.false_used), 0, "<="},
-                        {"joint ATE, three agents under one alignment", "m", r.joint_ate, 0, ""},
                         {"wall time per keyframe", "ms", r.ms_per_keyframe, 0, ""},
                         {"resident memory per keyframe", "MB", r.mb_per_keyframe, 0, ""},
                         {"ORB verifications", "", static_cast<double>(r.verifications), 0, ""}};

@@ -252,7 +252,13 @@ ApeResult computeJointApe(const std::vector<io::Trajectory>& gts, const std::vec
       est.push_back(p);
     }
   }
-  return computeApe(gt, est, associate(gt, est, max_dt), align);
+  const auto matches = associate(gt, est, max_dt);
+  ApeResult r = computeApe(gt, est, matches, align);
+  // Which trajectory each matched estimate came from: estimates were appended in order.
+  std::vector<size_t> owner;
+  for (size_t k = 0; k < ests.size(); ++k) owner.insert(owner.end(), ests[k].size(), k);
+  for (const auto& m : matches) r.part.push_back(owner[m.second]);
+  return r;
 }
 
 }  // namespace orbis::eval

@@ -1,6 +1,7 @@
 // Metrics against values derived by hand from trajectories with a known, constructed error.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -275,4 +276,32 @@ TEST(FramesCsv, ColumnsAreReadByTheirHeaderAndBadRowsNamed) {
     EXPECT_NE(std::string(e.what()).find(":4:"), std::string::npos) << e.what();
   }
   std::filesystem::remove(path);
+}
+
+TEST(JointApe, OneAlignmentForSeveralTrajectories) {
+  // Two agents at the same times in one world; both estimates moved by one transform: no error.
+  const auto a = wiggle(100);
+  io::Trajectory b;
+  for (const auto& p : a) b.push_back(makePose(p.time_s, p.pose.translation() + Eigen::Vector3d(0, 30, 1), 0.3));
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(5, -2, 1);
+  auto moved = [&](const io::Trajectory& t, const Eigen::Isometry3d& M) {
+    io::Trajectory out = t;
+    for (auto& p : out) p.pose = M * p.pose;
+    return out;
+  };
+  auto r = eval::computeJointApe({a, b}, {moved(a, T), moved(b, T)}, 0.01, "se3");
+  EXPECT_EQ(r.matched, 200u);
+  ASSERT_EQ(r.part.size(), 200u);
+  EXPECT_EQ(std::count(r.part.begin(), r.part.end(), size_t{1}), 100);
+  EXPECT_LT(r.translation_m.rmse, 1e-9);
+  // B placed 2 m off in the joint frame: aligned alone it is perfect, jointly it is not.
+  Eigen::Isometry3d off = Eigen::Isometry3d::Identity();
+  off.translation() = Eigen::Vector3d(2, 0, 0);
+  r = eval::computeJointApe({a, b}, {moved(a, T), moved(b, off * T)}, 0.01, "se3");
+  EXPECT_GT(r.translation_m.rmse, 0.9);
+  const auto alone = eval::computeApe(b, moved(b, off * T), eval::associate(b, moved(b, off * T), 0.01), "se3");
+  EXPECT_LT(alone.translation_m.rmse, 1e-9);
+  EXPECT_THROW(eval::computeJointApe({a}, {a, b}, 0.01, "se3"), core::Error);
 }

@@ -147,7 +147,7 @@ void absolutiseImage(mrpt::img::CImage& img, const std::string& dir) {
   if (!img.isExternallyStored()) return;
   const fs::path p(img.getExternalStorageFile());
   if (p.is_absolute()) return;
-  img.setExternalStorage((fs::path(dir) / p).lexically_normal().string());
+  img.setExternalStorage(fs::absolute(fs::path(dir) / p).lexically_normal().string());  // absolute also for a relative log path
 }
 
 void absolutiseImages(const RawlogItem& item, const std::string& dir) {

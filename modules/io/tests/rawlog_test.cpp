@@ -324,3 +324,35 @@ TEST(InterleavedRawlog, ACorruptLogFailsAtItsPlaceInTimeAfterEveryEarlierItem) {
   }
   EXPECT_EQ(from_a, 3u);
 }
+
+TEST(Rawlog, ExternalImagesMadeAbsoluteAgainstTheirOwnLogEvenFromARelativePath) {
+  // Two logs in two folders, opened by relative paths: each item's image names resolve in its
+  // own log's <stem>_Images folder, whatever MRPT's process-wide image folder says.
+  orbis::test::TempDir d("absolute_images");
+  for (const char* log : {"a", "b"}) {
+    std::filesystem::create_directories(d.path / log / (std::string(log) + "_Images"));
+    io::RawlogWriter w((d.path / log / (std::string(log) + ".rawlog")).string());
+    mrpt::obs::CObservationImage obs;
+    obs.sensorLabel = "CAM";
+    obs.timestamp = io::fromUnixSeconds(1.0);
+    obs.image.setExternalStorage("000000.png");
+    w.write(obs);
+    w.close();
+  }
+  const auto cwd = std::filesystem::current_path();
+  std::filesystem::current_path(d.path);
+  struct Back {
+    std::filesystem::path p;
+    ~Back() { std::filesystem::current_path(p); }
+  } back{cwd};
+  io::RawlogReader a("a/a.rawlog"), b("b/b.rawlog");  // b's folder is MRPT's now
+  io::RawlogItem item;
+  ASSERT_TRUE(a.next(item));
+  io::absolutiseImages(item, a.imagesDir());
+  const auto obs = std::dynamic_pointer_cast<mrpt::obs::CObservationImage>(item.observation);
+  ASSERT_TRUE(obs);
+  const std::filesystem::path file = obs->image.getExternalStorageFile();
+  EXPECT_TRUE(file.is_absolute()) << file;
+  EXPECT_EQ(file, (d.path / "a" / "a_Images" / "000000.png").lexically_normal());
+  EXPECT_EQ(obs->image.getExternalStorageFileAbsolutePath(), file.string());
+}

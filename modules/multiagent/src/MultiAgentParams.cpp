@@ -11,6 +11,10 @@ namespace orbis::multiagent {
 void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("names", names, "agent names, comma-separated, in the order of the -i logs (empty: the logs' file stems); outputs go to <out>/agents/<name>/");
   t.add("stereo_labels", stereo_labels, "the stereo camera's sensor label per agent, comma-separated in the order of the logs (empty or -: found by the label scan)");
+  t.add("pose_files", pose_files,
+        "per agent, comma-separated in the order of the logs: TUM poses of the vehicle (external odometry, e.g. the simulator's "
+        "<stem>_odometry.tum or orbis inspect's odometry_<label>.tum) as that agent's pose source instead of the tracker "
+        "([tracking] pose_source = file); empty or -: the tracker");
   t.add("detector", detector, "inter-map loop candidates: holistic (HOG cosine with an early exit, CALC-CSLAM) or bow (bag-of-words score, for comparison)")
       .oneOf({"holistic", "bow"});
   t.add("image_width_px", image_width_px, "holistic descriptor: the grey image it is computed on, width (CALC: 160)").range(16, 2048);
@@ -62,12 +66,18 @@ std::vector<std::string> MultiAgentParams::agentNames(const std::vector<std::str
   return out;
 }
 
-std::string MultiAgentParams::stereoLabel(size_t k) const {
-  if (core::trim(stereo_labels).empty()) return {};
-  const auto labels = core::split(stereo_labels, ",");
-  if (k >= labels.size()) return {};
-  const std::string l = core::trim(labels[k]);
-  return l == "-" ? std::string() : l;
+namespace {
+std::string nth(const std::string& list, size_t k) {
+  if (core::trim(list).empty()) return {};
+  const auto items = core::split(list, ",");
+  if (k >= items.size()) return {};
+  const std::string v = core::trim(items[k]);
+  return v == "-" ? std::string() : v;
 }
+}  // namespace
+
+std::string MultiAgentParams::poseFile(size_t k) const { return nth(pose_files, k); }
+
+std::string MultiAgentParams::stereoLabel(size_t k) const { return nth(stereo_labels, k); }
 
 }  // namespace orbis::multiagent

@@ -460,6 +460,10 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   for (size_t k = 0; k < logs.size(); ++k) {
     auto c = std::make_unique<pipeline::RunConfig>(config);
     if (const auto label = params.stereoLabel(k); !label.empty()) c->sensors.stereo = label;
+    if (const auto file = params.poseFile(k); !file.empty()) {
+      c->tracking.pose_source = "file";
+      c->tracking.pose_file = file;
+    }
     AgentRun a;
     a.name = names[k];
     a.rawlog = logs[k];

@@ -76,6 +76,16 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
     appearance_ = std::make_unique<AppearanceAssist>(cfg.appearance, atlas_, hub_, !rect.camera.monocular(), backend_.get());
     atlas_.subscribe([a = appearance_.get()](const map::Event& e) { a->onEvent(e); });
   }
+  if (cfg.tracking.pose_source == "file") {
+    // External odometry: the vehicle's poses; the tracker gets the rectified left camera's.
+    if (localise_on) throw core::ConfigError("[tracking] pose_source = file: not in localisation (orbis localize)");
+    pose_source_ = io::readTum(cfg.tracking.pose_file);
+    if (pose_source_.empty()) throw core::InputError(cfg.tracking.pose_file + ": no poses ([tracking] pose_file)");
+    pose_source_max_dt_s_ = cfg.tracking.pose_file_max_dt_s;
+    T_vehicle_rect_ = rect.T_vehicle_left;
+    T_vehicle_rect_.linear() = rect.T_vehicle_left.linear() * rect.R_rect_left.transpose();
+    core::logInfo("pose source: " + cfg.tracking.pose_file + " (" + std::to_string(pose_source_.size()) + " poses) instead of visual tracking");
+  }
   if (attach) attach(*this);
   tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_,
                                                  localise_on ? localisation_map : -1);
@@ -137,6 +147,8 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   const double dense_before = dense_inline ? mapper_->msTotal() : 0;
   tracking::FramePrior prior = assist_->prior(rec.time_s);
   imu_->fillPrior(rec.time_s, prior);
+  if (!pose_source_.empty())
+    if (const auto* p = io::nearestInTime(pose_source_, rec.time_s, pose_source_max_dt_s_)) prior.external_T_wc = p->pose * T_vehicle_rect_;
   rec.result = tracker_->track(std::move(s.frame.frame), prior);
   reportTransitions(rec);
   imu_->frameDone(rec.time_s);

@@ -55,6 +55,15 @@ void TrackingParams::describe(core::ParamTable& t) {
   t.add("prior_consistency_factor", prior_consistency_factor, "a tracked pose farther than this many prior radii from the prior position (GPS) is a failure: relocalise (0 = off)").min(0);
   t.add("init_nadir_plane", init_nadir_plane, "monocular initialisation: of two valid homography decompositions take the plane facing the camera (nadir UAV over flat ground; ORB-SLAM refuses both)");
   t.add("init_max_frames", init_max_frames, "monocular initialisation: replace the first view after this many failed frames").min(1);
+  t.add("pose_source", pose_source,
+        "tracker: poses from visual tracking; file: each frame's pose from pose_file (external odometry), chained from the "
+        "reference keyframe, the frame's features associated with the local map at that pose (keyframes, stereo points and "
+        "loops as usual; the back-end corrects them; set [local_mapping] local_bundle_adjustment = false to keep the source's motion)")
+      .oneOf({"tracker", "file"});
+  t.add("pose_file", pose_file, "pose_source = file: TUM poses (time tx ty tz qx qy qz qw) of the vehicle frame in the source's own world");
+  t.add("pose_file_max_dt_s", pose_file_max_dt_s, "pose_source = file: a frame without a pose this close in time is not tracked").min(0.0);
+  t.add("keyframe_distance_m", keyframe_distance_m, "pose_source = file: a keyframe after this much motion since the last (or max_frames_between_keyframes)").min(0.0);
+  t.add("keyframe_angle_deg", keyframe_angle_deg, "pose_source = file: ... or this much rotation").min(0.0);
   t.add("init_min_gps_baseline_m", init_min_gps_baseline_m, "monocular initialisation: least GPS baseline that sets the map scale (else median depth 1)").min(0);
   t.add("init_gps_baseline_sigmas", init_gps_baseline_sigmas, "monocular initialisation: the GPS baseline must also exceed this many combined fix sigmas; shorter ones wait (up to init_max_frames) for a longer one").min(0);
 }
@@ -329,7 +338,7 @@ bool Tracker::trackTwoViewFromKeyFrame(Frame& f, int& matches) {
   return inliers >= params_.min_inliers_motion;
 }
 
-int Tracker::trackLocalMap(Frame& f) {
+int Tracker::trackLocalMap(Frame& f, bool optimise) {
   // Local keyframes: those seeing the frame's points, plus their best covisible ones.
   std::map<long, int> votes;
   for (long pid : f.map_points)
@@ -353,7 +362,7 @@ int Tracker::trackLocalMap(Frame& f) {
     if (pid >= 0 && map_->pointIsGood(pid)) map_->point(pid).visible++;
   const double factor = params_.local_map_radius_factor * (f.id - last_reloc_frame_ < 2 ? 5.0 : 1.0);
   searchByProjection(f, points, *map_, cam_, orb_, factor, true);
-  optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
+  if (optimise) optimizePose(f, *map_, cam_, inv_sigma2_, params_.far_disparity_weight);
   int inliers = 0;
   for (size_t i = 0; i < f.size(); ++i) {
     const long pid = f.map_points[i];
@@ -565,8 +574,17 @@ TrackResult Tracker::trackLocked(Frame f) {
   if (reference_kf_ >= 0 && map_->keyframe(reference_kf_).bad && last_kf_ >= 0 && !map_->keyframe(last_kf_).bad)
     reference_kf_ = last_kf_;
   using clock = std::chrono::steady_clock;
+  const bool external = params_.pose_source != "tracker";
+  if (state_ == TrackingState::NotInitialized && external && !prior_.external_T_wc) {
+    // The outside source has no pose for this frame: the map starts at the first one it has.
+    r.state = state_;
+    r.map_index = map_id_;
+    r.map_corrections = map_->corrections();
+    return r;
+  }
   if (state_ == TrackingState::NotInitialized) {
     if (initialise(f)) {
+      if (external) external_at_kf_[last_kf_] = *prior_.external_T_wc;
       state_ = TrackingState::Ok;
       r.keyframe = true;
       r.has_pose = true;
@@ -590,6 +608,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     }
     return r;
   }
+  if (external) return trackExternal(std::move(f), r);
   auto t0 = clock::now();
   bool ok = false;
   int matches = 0;
@@ -756,6 +775,85 @@ TrackResult Tracker::trackLocked(Frame f) {
   r.map_corrections = map_->corrections();
   r.T_wc = f.T_wc();
   if (r.has_pose && reference_kf_ >= 0) {
+    r.reference_keyframe = reference_kf_;
+    r.T_ref_c = map_->keyframe(reference_kf_).T_cw * f.T_wc();
+  }
+  return r;
+}
+
+TrackResult Tracker::trackExternal(Frame f, TrackResult r) {
+  using clock = std::chrono::steady_clock;
+  const auto t0 = clock::now();
+  // The reference keyframe's source pose is known (every keyframe since the map's first has one).
+  long ref = reference_kf_;
+  if (ref < 0 || !external_at_kf_.count(ref)) ref = last_kf_;
+  const bool ok = prior_.external_T_wc && ref >= 0 && external_at_kf_.count(ref);
+  if (!ok) {
+    // No pose from the source for this frame (a gap in the file): not tracked, and the next frame
+    // with a pose goes on from the reference keyframe (the source's motion bridges the gap).
+    if (state_ == TrackingState::Ok) {
+      state_ = TrackingState::RecentlyLost;
+      lost_since_ = f.time_s;
+    }
+    ++lost_frames_;
+    have_velocity_ = false;
+    r.state = state_;
+    r.map_index = map_id_;
+    r.map_corrections = map_->corrections();
+    return r;
+  }
+  const Eigen::Isometry3d& O = *prior_.external_T_wc;
+  const Eigen::Isometry3d T_wc = map_->keyFramePose(ref).inverse() * external_at_kf_.at(ref).inverse() * O;
+  f.T_cw = T_wc.inverse();
+  std::fill(f.map_points.begin(), f.map_points.end(), -1);
+  std::fill(f.outlier.begin(), f.outlier.end(), false);
+  reference_kf_ = ref;
+  auto tl = clock::now();
+  // The points of the reference keyframe, the last one and their covisible ones, projected at
+  // the source's pose, seed the local map; trackLocalMap widens it by the points found.
+  {
+    std::vector<long> seed{ref};
+    if (last_kf_ >= 0 && last_kf_ != ref) seed.push_back(last_kf_);
+    for (long c : map_->bestCovisible(ref, 10)) seed.push_back(c);
+    searchByProjection(f, map_->pointsOf(seed), *map_, cam_, orb_, params_.local_map_radius_factor, true);
+  }
+  const int inliers = trackLocalMap(f, false);  // may choose another reference keyframe (it has a source pose too)
+  r.ms_local_map = msSince(tl);
+  if (!external_at_kf_.count(reference_kf_)) reference_kf_ = ref;
+  r.ms_motion = msSince(t0) - r.ms_local_map;
+  r.inliers = r.matches = inliers;
+  state_ = TrackingState::Ok;
+  lost_since_ = -1;
+  lost_frames_ = 0;
+  f.has_pose = true;
+  have_velocity_ = false;
+  // A keyframe after enough motion or rotation since the last one, or max_frames_between_keyframes
+  // (the visual rule, tracked inliers against the reference, does not apply: nothing is tracked).
+  bool need = false;
+  if (!localisation_ && last_kf_ >= 0) {
+    const Eigen::Isometry3d since = map_->keyFramePose(last_kf_) * T_wc;
+    const double deg = Eigen::AngleAxisd(since.linear()).angle() * 180.0 / M_PI;
+    need = since.translation().norm() >= params_.keyframe_distance_m || deg >= params_.keyframe_angle_deg ||
+           f.id - last_kf_frame_ >= params_.max_frames_between_keyframes;
+  }
+  if (need) {
+    auto tm = clock::now();
+    const LocalMappingStats done = mapper_.deferred() ? completeDeferredBA() : LocalMappingStats{};
+    insertKeyFrame(f);
+    external_at_kf_[last_kf_] = O;
+    r.mapping = mapKeyFrame();
+    addCompletion(r.mapping, done);
+    r.keyframe = true;
+    r.ms_mapping = msSince(tm);
+  }
+  r.has_pose = true;
+  last_ = f;
+  have_last_ = true;
+  r.state = state_;
+  r.map_index = map_id_;
+  r.map_corrections = map_->corrections();
+  r.T_wc = f.T_wc();
+  if (reference_kf_ >= 0) {
     r.reference_keyframe = reference_kf_;
     r.T_ref_c = map_->keyframe(reference_kf_).T_cw * f.T_wc();
   }

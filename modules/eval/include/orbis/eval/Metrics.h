@@ -56,6 +56,7 @@ struct ApeResult {
   Similarity alignment;
   size_t matched = 0;
   std::vector<double> times_s;          ///< matched estimate times
+  std::vector<size_t> part;             ///< computeJointApe: the trajectory each matched pose belongs to
   std::vector<double> errors_m;         ///< per matched pose
   std::vector<Eigen::Vector3d> gt_xyz, est_xyz_aligned;
   /** The ground-truth positions are nearly on a line (their second principal standard deviation
@@ -74,7 +75,8 @@ ApeResult computeApe(const io::Trajectory& gt, const io::Trajectory& est, const 
 /** One alignment for several trajectories of one world (a multi-agent run: every agent in the
  * merged frame): each estimate is associated with its own ground truth, then all matched pairs
  * are aligned together, so an agent placed wrongly in the merged frame shows as error. The
- * result's times are each agent's time plus k x 1e7 s (agent k). */
+ * result's times are each agent's time plus k x 1e7 s; `part` says which trajectory each
+ * matched pose is from. */
 ApeResult computeJointApe(const std::vector<io::Trajectory>& gts, const std::vector<io::Trajectory>& ests, double max_dt,
                           const std::string& align);
 

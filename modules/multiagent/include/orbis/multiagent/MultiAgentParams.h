@@ -20,6 +20,7 @@ namespace orbis::multiagent {
 struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   std::string names;          ///< agent names, comma-separated, in the order of the logs (empty: the logs' file stems)
   std::string stereo_labels;  ///< the stereo camera's label per agent, comma-separated ("" or "-": found by the label scan)
+  std::string pose_files;     ///< per agent, comma-separated: TUM vehicle poses as its pose source instead of the tracker ("" or "-": the tracker)
   std::string detector = "holistic";  ///< holistic | bow
   // The holistic descriptor (HOG).
   int image_width_px = 160, image_height_px = 120, hog_cell_px = 20, hog_bins = 9;
@@ -55,6 +56,8 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   std::vector<std::string> agentNames(const std::vector<std::string>& logs) const;
   /** The stereo label of agent `k` ("" = found by the scan). */
   std::string stereoLabel(size_t k) const;
+  /** Agent `k`'s pose file ("" = the tracker). */
+  std::string poseFile(size_t k) const;
 };
 
 }  // namespace orbis::multiagent

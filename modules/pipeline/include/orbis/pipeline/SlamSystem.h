@@ -13,6 +13,7 @@
 
 #include "orbis/backend/Backend.h"
 #include "orbis/features/Vocabulary.h"
+#include "orbis/io/Trajectory.h"
 #include "orbis/map/Atlas.h"
 #include "orbis/map/Constraints.h"
 #include "orbis/pipeline/Run.h"
@@ -90,6 +91,10 @@ class SlamSystem {
   Eigen::Vector3d antenna_camera_ = Eigen::Vector3d::Zero();
   const MapFile* localise_on_ = nullptr;
   bool threaded_ = false, finished_ = false;
+  /** [tracking] pose_source = file: the source's vehicle poses, and the camera on the vehicle. */
+  io::Trajectory pose_source_;
+  double pose_source_max_dt_s_ = 0;
+  Eigen::Isometry3d T_vehicle_rect_ = Eigen::Isometry3d::Identity();
   /** -v: a line for each map started, loss and relocalisation. */
   void reportTransitions(const FrameRecord& rec);
   int last_map_ = -1;

@@ -115,7 +115,11 @@ class Tracker {
   /** Pose of `f` from its associations by PnP RANSAC, then optimised; keeps the RANSAC inliers
    * (outliers of the optimisation marked); returns the optimised inliers (0 when PnP failed). */
   int poseFromPnp(Frame& f, int iterations) const;
-  int trackLocalMap(Frame& f);
+  /** `optimise` false: the local map's points associated at the frame's pose, which stays. */
+  int trackLocalMap(Frame& f, bool optimise = true);
+  /** [tracking] pose_source = file: the frame's pose from the outside source, chained from the
+   * reference keyframe; associations with the local map; keyframes by motion, rotation or frame count. */
+  TrackResult trackExternal(Frame f, TrackResult r);
   bool relocalise(Frame& f, bool& near_prior);
   bool needKeyFrame(const Frame& f, int inliers) const;
   void insertKeyFrame(Frame& f);
@@ -175,6 +179,8 @@ class Tracker {
   int inconsistent_with_prior_ = 0;
   int gyro_predictions_ = 0;
   bool localisation_ = false;
+  /** pose_source = file: the source's camera pose (its own world) at each keyframe's frame. */
+  std::map<long, Eigen::Isometry3d> external_at_kf_;
 };
 
 }  // namespace orbis::tracking

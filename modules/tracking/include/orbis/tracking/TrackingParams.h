@@ -46,9 +46,18 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   int init_max_frames = 30;                 ///< a reference that has not initialised after this many frames is replaced
   double init_min_gps_baseline_m = 1.0;     ///< shorter GPS baselines leave the scale to the median depth
   double init_gps_baseline_sigmas = 3.0;    ///< ...and so do baselines under this many combined fix sigmas
+  // A pose source other than the tracker (external odometry, CALC-CSLAM's ZED odometry).
+  std::string pose_source = "tracker";      ///< tracker | file: frame poses from pose_file, chained from the reference keyframe
+  std::string pose_file;                    ///< TUM poses of the vehicle (body) frame in the source's own world, e.g. <stem>_odometry.tum
+  double pose_file_max_dt_s = 0.06;         ///< a frame without a pose within this of its time is not tracked
+  double keyframe_distance_m = 2.0;         ///< pose_source = file: a keyframe after this much motion...
+  double keyframe_angle_deg = 10.0;         ///< ...or this much rotation (or max_frames_between_keyframes)
   std::string section() const override { return "tracking"; }
   std::string description() const override { return "Stereo / monocular tracker and keyframe rules (ORB-SLAM2 defaults)"; }
   void describe(core::ParamTable& t) override;
+  void checkConsistency(std::vector<std::string>& problems) const override {
+    if (pose_source == "file" && pose_file.empty()) problems.push_back("[tracking] pose_source = file needs pose_file (TUM poses of the vehicle)");
+  }
 };
 
 /** Outside knowledge about one frame (GPS-SLAM): a predicted pose for reference-keyframe tracking
@@ -69,6 +78,10 @@ struct FramePrior {
    * the gyro: the motion model's rotation when the last tracked frame is that frame. */
   std::optional<Eigen::Matrix3d> R_since;
   double rotation_since_s = 0;
+  /** [tracking] pose_source = file: the rectified left camera's pose in the pose source's own
+   * world at the frame's time (T_wc). The tracker chains it from its reference keyframe: the
+   * frame's pose is that keyframe's current pose times the source's motion since it. */
+  std::optional<Eigen::Isometry3d> external_T_wc;
 };
 
 }  // namespace orbis::tracking
