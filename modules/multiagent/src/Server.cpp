@@ -1,7 +1,5 @@
 #include "orbis/multiagent/Server.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -15,6 +13,7 @@
 #include "orbis/backend/PoseGraph.h"
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
+#include "orbis/core/Process.h"
 #include "orbis/core/Stats.h"
 #include "orbis/pipeline/LogSession.h"
 #include "orbis/pipeline/Outputs.h"
@@ -428,17 +427,6 @@ void LoopServer::writeCandidates(const std::string& path) const {
       << ",\"" << r.verdict << "\"\n";
 }
 
-namespace {
-double residentMegabytes() {
-  std::FILE* f = std::fopen("/proc/self/statm", "r");
-  if (!f) return 0;
-  unsigned long size = 0, resident = 0;
-  const int n = std::fscanf(f, "%lu %lu", &size, &resident);
-  std::fclose(f);
-  return n == 2 ? static_cast<double>(resident) * static_cast<double>(::sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0) : 0;
-}
-}  // namespace
-
 MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentParams& params, const std::vector<std::string>& logs,
                           const std::string& out_dir, const std::atomic<bool>* stop, const std::function<void(size_t, size_t)>& progress,
                           int threads) {
@@ -548,7 +536,7 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   for (const auto& r : server.candidates())
     if (r.verdict.rfind("accepted", 0) == 0) ++out.loops;
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  const double rss = residentMegabytes();
+  const double rss = core::residentMegabytes();
   j["wall_s"] = wall;
   j["frames"] = out.frames;
   j["keyframes"] = out.keyframes;

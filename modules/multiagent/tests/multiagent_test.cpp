@@ -213,7 +213,8 @@ TEST(LoopServer, WaitsForConsistentLoopsBeforeMerging) {
   Scene scene(500);
   cv::Mat image(480, 640, CV_8U);
   cv::randu(image, 0, 256);
-  MultiAgentParams p;  // consistency 2
+  MultiAgentParams p;
+  p.consistency = 2;
   LoopServer server(p, backend::BackendParams{});
   map::Atlas a(0), b(kAgentMapStride);
   server.addAgent(0, "a", a, cam, 1.2);

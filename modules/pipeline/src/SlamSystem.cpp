@@ -1,12 +1,11 @@
 #include "orbis/pipeline/SlamSystem.h"
 
-#include <unistd.h>
-
 #include <chrono>
 #include <cstdio>
 
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
+#include "orbis/core/Process.h"
 #include "orbis/pipeline/MapFile.h"
 
 #include "AppearanceAssist.h"
@@ -102,18 +101,6 @@ SlamSystem::~SlamSystem() {
   }
 }
 
-namespace {
-/** Resident set size from /proc/self/statm (0 where it cannot be read). */
-double residentMegabytes() {
-  std::FILE* f = std::fopen("/proc/self/statm", "r");
-  if (!f) return 0;
-  unsigned long size = 0, resident = 0;
-  const int n = std::fscanf(f, "%lu %lu", &size, &resident);
-  std::fclose(f);
-  return n == 2 ? static_cast<double>(resident) * static_cast<double>(::sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0) : 0;
-}
-}  // namespace
-
 FrameRecord SlamSystem::process(SyncedFrame&& s) {
   for (const auto& g : s.gps) assist_->addFix(g.fix, g.antenna_in_vehicle);
   if (appearance_ && !gps_frame_offered_ && assist_->policy().filter().hasOrigin()) {
@@ -159,7 +146,7 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   if (dense_inline) rec.ms_dense_maps = mapper_->msTotal() - dense_before;
   // Per-frame time: feature stages (measured by the producer) plus tracking and mapping.
   rec.ms_total = rec.ms_extract + rec.ms_stereo + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  rec.rss_mb = residentMegabytes();
+  rec.rss_mb = core::residentMegabytes();
   return rec;
 }
 

@@ -734,13 +734,7 @@ TrackResult Tracker::trackLocked(Frame f) {
     // the keyframe is inserted and the tracker waits for room in the queue (back pressure).
     const bool room = !kf_queue_ || kf_queue_->size() < kf_queue_->capacity();
     if (!localisation_ && needKeyFrame(f, inliers) && (room || inliers < params_.weak_tracking_inliers)) {
-      auto tm = clock::now();
-      const LocalMappingStats done = mapper_.deferred() ? completeDeferredBA() : LocalMappingStats{};  // keyframe order
-      insertKeyFrame(f);
-      r.mapping = mapKeyFrame();
-      addCompletion(r.mapping, done);
-      r.keyframe = true;
-      r.ms_mapping = msSince(tm);
+      insertAndMapKeyFrame(f, r);
     }
     r.has_pose = true;
     last_ = f;
@@ -779,6 +773,17 @@ TrackResult Tracker::trackLocked(Frame f) {
     r.T_ref_c = map_->keyframe(reference_kf_).T_cw * f.T_wc();
   }
   return r;
+}
+
+void Tracker::insertAndMapKeyFrame(Frame& f, TrackResult& r, const Eigen::Isometry3d* external_pose) {
+  const auto tm = std::chrono::steady_clock::now();
+  const LocalMappingStats done = mapper_.deferred() ? completeDeferredBA() : LocalMappingStats{};  // keyframe order
+  insertKeyFrame(f);
+  if (external_pose) external_at_kf_[last_kf_] = *external_pose;
+  r.mapping = mapKeyFrame();
+  addCompletion(r.mapping, done);
+  r.keyframe = true;
+  r.ms_mapping = msSince(tm);
 }
 
 TrackResult Tracker::trackExternal(Frame f, TrackResult r) {
@@ -837,14 +842,7 @@ TrackResult Tracker::trackExternal(Frame f, TrackResult r) {
            f.id - last_kf_frame_ >= params_.max_frames_between_keyframes;
   }
   if (need) {
-    auto tm = clock::now();
-    const LocalMappingStats done = mapper_.deferred() ? completeDeferredBA() : LocalMappingStats{};
-    insertKeyFrame(f);
-    external_at_kf_[last_kf_] = O;
-    r.mapping = mapKeyFrame();
-    addCompletion(r.mapping, done);
-    r.keyframe = true;
-    r.ms_mapping = msSince(tm);
+    insertAndMapKeyFrame(f, r, &O);
   }
   r.has_pose = true;
   last_ = f;

@@ -123,6 +123,9 @@ class Tracker {
   bool relocalise(Frame& f, bool& near_prior);
   bool needKeyFrame(const Frame& f, int inliers) const;
   void insertKeyFrame(Frame& f);
+  /** A keyframe from `f` (after a deferred BA in keyframe order) and its local mapping, into `r`;
+   * `external_pose`: the pose source's pose of the frame (pose_source = file). */
+  void insertAndMapKeyFrame(Frame& f, TrackResult& r, const Eigen::Isometry3d* external_pose = nullptr);
   void startNewMap();
   void openMap();
   /** Re-anchors the last frame (and the motion model) after corrections of the map. */
