@@ -3,6 +3,10 @@
 // inter-map loop into one frame; each agent's outputs in agents/<name>/, the server's summary,
 // the merged keyframes; one alignment for both agents against the truth; and a corrupt log
 // that ends one agent without losing the other's results.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 
@@ -19,23 +23,38 @@ struct TwoAgents {
   fs::path dir, a, b;
 };
 
-/** The two logs, simulated once per test binary (about 10 s each). */
+/** The two logs, simulated once per build of the orbis program (about 10 s each) and shared by
+ * the tests of this file: ctest runs each test in its own process, maybe two at once, so a lock
+ * orders them and a stamp, written last, says the logs are complete. */
 const TwoAgents& twoAgents() {
   static TwoAgents t = [] {
     TwoAgents x;
     x.dir = fs::path(ORBIS_BINARY_DIR) / "tests_multiagent";
-    fs::create_directories(x.dir);
-    const std::string src = ORBIS_SOURCE_DIR;
+    fs::create_directories(x.dir.parent_path());
     x.a = x.dir / "agent_a.rawlog";
     x.b = x.dir / "agent_b.rawlog";
-    std::ofstream(x.dir / "a.ini") << "@include " << src << "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\n";
-    std::ofstream(x.dir / "b.ini") << "@include " << src << "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\nstart_time_s = 1700000002\n"
-                                   << "[sim_route]\nloop_start_fraction = 0.035\n[sim_camera]\nlabel = STEREO_B\n[sim_odometry]\nenabled = false\n";
-    for (const auto& [ini, log] : {std::pair{x.dir / "a.ini", x.a}, std::pair{x.dir / "b.ini", x.b}}) {
-      if (fs::exists(log) && fs::last_write_time(log) > fs::last_write_time(ini)) continue;
-      const auto r = test::run(test::orbis() + " simulate -q -c " + test::quote(ini.string()) + " -o " + test::quote(log.string()));
-      EXPECT_EQ(r.rc, 0) << r.output;
+    const int lock = ::open((x.dir.string() + ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+    ::flock(lock, LOCK_EX);
+    const std::string src = ORBIS_SOURCE_DIR;
+    const std::string a_ini = "@include " + src + "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\n";
+    const std::string b_ini = "@include " + src + "/rawlogs/agent_a.ini\n[sim]\nduration_s = 20\nstart_time_s = 1700000002\n"
+                              "[sim_route]\nloop_start_fraction = 0.035\n[sim_camera]\nlabel = STEREO_B\n[sim_odometry]\nenabled = false\n";
+    const std::string stamp = std::to_string(fs::file_size(test::orbis())) + " " +
+                              std::to_string(fs::last_write_time(test::orbis()).time_since_epoch().count()) + "\n" + a_ini + b_ini;
+    if (test::fileText((x.dir / "stamp").string()) != stamp) {
+      fs::remove_all(x.dir);
+      fs::create_directories(x.dir);
+      std::ofstream(x.dir / "a.ini") << a_ini;
+      std::ofstream(x.dir / "b.ini") << b_ini;
+      bool ok = true;
+      for (const auto& [ini, log] : {std::pair{x.dir / "a.ini", x.a}, std::pair{x.dir / "b.ini", x.b}}) {
+        const auto r = test::run(test::orbis() + " simulate -q -c " + test::quote(ini.string()) + " -o " + test::quote(log.string()));
+        EXPECT_EQ(r.rc, 0) << r.output;
+        ok = ok && r.rc == 0;
+      }
+      if (ok) std::ofstream(x.dir / "stamp") << stamp;
     }
+    ::close(lock);  // the logs are only read from here on
     return x;
   }();
   return t;
