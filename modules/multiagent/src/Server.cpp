@@ -8,6 +8,7 @@
 #include <fstream>
 #include <limits>
 #include <optional>
+#include <set>
 
 #include "orbis/appearance/Descriptor.h"
 #include "orbis/backend/PoseGraph.h"
@@ -92,8 +93,7 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
   const auto t1 = std::chrono::steady_clock::now();
   std::vector<Candidate> candidates;
   if (params_.detector == "holistic") {
-    double best = -1;
-    candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates), &best);
+    candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates));
     if (candidates.empty()) ++early_exits_;
   } else {
     candidates = index_.byBow(entry.bow, entry.descriptor, e.map, params_.bow_min_score, static_cast<size_t>(params_.candidates));
@@ -360,6 +360,10 @@ void LoopServer::finish() {
   joint_["groups"] = groups;
 }
 
+size_t LoopServer::acceptedCandidates() const {
+  return static_cast<size_t>(std::count_if(records_.begin(), records_.end(), [](const CandidateRecord& r) { return r.verdict.rfind("accepted", 0) == 0; }));
+}
+
 nlohmann::json LoopServer::json() const {
   nlohmann::json j;
   j["detector"] = params_.detector;
@@ -367,11 +371,8 @@ nlohmann::json LoopServer::json() const {
   j["early_exits"] = early_exits_;
   j["orb_verifications"] = verifications_;
   j["accepted"] = accepted_;
-  size_t merged_loops = 0, edges = edges_.size();
-  for (const auto& r : records_)
-    if (r.verdict.rfind("accepted", 0) == 0) ++merged_loops;
-  j["accepted_records"] = merged_loops;
-  j["loop_edges"] = edges;
+  j["accepted_records"] = acceptedCandidates();
+  j["loop_edges"] = edges_.size();
   j["ms"] = {{"descriptor_total", ms_descriptor_},
              {"descriptor_per_keyframe", queries_ ? ms_descriptor_ / queries_ : 0.0},
              {"search_total", ms_search_},
@@ -533,8 +534,7 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   }
   j["agents"] = agents;
   out.merges = server.merges().size();
-  for (const auto& r : server.candidates())
-    if (r.verdict.rfind("accepted", 0) == 0) ++out.loops;
+  out.loops = server.acceptedCandidates();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double rss = core::residentMegabytes();
   j["wall_s"] = wall;

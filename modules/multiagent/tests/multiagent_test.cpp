@@ -70,6 +70,31 @@ Eigen::Isometry3d pose(double tx, double ty, double tz, double yaw_deg) {
   return T;
 }
 
+/** Two agents' Atlases (map ids 0 and kAgentMapStride) wired to one LoopServer; `insert` adds a
+ * keyframe of a frame (with `image` as its left image, so their holistic descriptors agree) to
+ * an Atlas's map and announces it. */
+struct TwoAgentServer {
+  map::Camera cam = camera();
+  cv::Mat image = cv::Mat(480, 640, CV_8U);  // (braces would make a 3-element Mat)
+  LoopServer server;
+  map::Atlas a{0}, b{kAgentMapStride};
+  explicit TwoAgentServer(const MultiAgentParams& p) : server(p, backend::BackendParams{}) {
+    cv::randu(image, 0, 256);
+    server.addAgent(0, "a", a, cam, 1.2);
+    server.addAgent(1, "b", b, cam, 1.2);
+    a.subscribe([this](const map::Event& e) { server.onEvent(0, e); });
+    b.subscribe([this](const map::Event& e) { server.onEvent(1, e); });
+  }
+  long insert(map::Atlas& atlas, map::Frame f) {
+    const int m = atlas.mapIds().empty() ? atlas.createMap() : atlas.currentMap();
+    f.left = image.clone();
+    auto w = atlas.write(m);
+    const long id = w->addKeyFrame(f);
+    w->announceKeyFrame(id);
+    return id;
+  }
+};
+
 }  // namespace
 
 TEST(HolisticIndex, EarlyExitBelowTheThresholdAndOtherMapsOnly) {
@@ -170,40 +195,24 @@ TEST(LoopServer, MergesTwoAgentsMapsWithAKnownTransform) {
   const Eigen::Isometry3d G = pose(40, 0.5, -12, 70);  // x_B = G x_A
   const Eigen::Isometry3d TA = pose(0, 0, 0, 0), TB_inA = pose(0.8, 0, 0.5, 4);
   const Eigen::Isometry3d TB = TB_inA * G.inverse();  // B's camera pose in B's world
-  cv::Mat image(480, 640, CV_8U);
-  cv::randu(image, 0, 256);
   MultiAgentParams p;
   p.consistency = 1;
-  backend::BackendParams bp;
-  LoopServer server(p, bp);
-  map::Atlas a(0), b(kAgentMapStride);
-  server.addAgent(0, "a", a, cam, 1.2);
-  server.addAgent(1, "b", b, cam, 1.2);
-  a.subscribe([&](const map::Event& e) { server.onEvent(0, e); });
-  b.subscribe([&](const map::Event& e) { server.onEvent(1, e); });
-  auto insert = [&](map::Atlas& atlas, map::Frame f) {
-    const int m = atlas.mapIds().empty() ? atlas.createMap() : atlas.currentMap();
-    f.left = image.clone();
-    auto w = atlas.write(m);
-    const long id = w->addKeyFrame(f);
-    w->announceKeyFrame(id);
-    return id;
-  };
+  TwoAgentServer t(p);
   // A second keyframe of A makes its map the larger: B's moves.
-  insert(a, view(scene, TA, cam));
-  insert(a, view(scene, pose(-1, 0, 0, 0), cam));
-  a.flush();
-  const long kb = insert(b, view(scene, TB, cam, G));
-  b.flush();
-  ASSERT_EQ(server.merges().size(), 1u) << (server.candidates().empty() ? "no candidate" : server.candidates().front().verdict);
-  EXPECT_EQ(server.merges()[0].moved_map, kAgentMapStride);
-  EXPECT_EQ(server.merges()[0].into_map, 0);
-  EXPECT_EQ(server.groupOf(kAgentMapStride), 0);
+  t.insert(t.a, view(scene, TA, cam));
+  t.insert(t.a, view(scene, pose(-1, 0, 0, 0), cam));
+  t.a.flush();
+  const long kb = t.insert(t.b, view(scene, TB, cam, G));
+  t.b.flush();
+  ASSERT_EQ(t.server.merges().size(), 1u) << (t.server.candidates().empty() ? "no candidate" : t.server.candidates().front().verdict);
+  EXPECT_EQ(t.server.merges()[0].moved_map, kAgentMapStride);
+  EXPECT_EQ(t.server.merges()[0].into_map, 0);
+  EXPECT_EQ(t.server.groupOf(kAgentMapStride), 0);
   // B's keyframe is now where it is in A's world, and the merge transform is G^-1.
-  const Eigen::Isometry3d after = b.read(kAgentMapStride)->keyFramePose(kb);
+  const Eigen::Isometry3d after = t.b.read(kAgentMapStride)->keyFramePose(kb);
   EXPECT_LT((after.inverse().translation() - TB_inA.inverse().translation()).norm(), 0.02);
-  EXPECT_LT((server.merges()[0].T_into_moved.translation() - G.inverse().translation()).norm(), 0.02);
-  const auto j = server.json();
+  EXPECT_LT((t.server.merges()[0].T_into_moved.translation() - G.inverse().translation()).norm(), 0.02);
+  const auto j = t.server.json();
   EXPECT_EQ(j["merges"].size(), 1u);
   EXPECT_EQ(j["orb_verifications"].get<size_t>(), 2u);  // B's keyframe against A's two
 }
@@ -211,25 +220,12 @@ TEST(LoopServer, MergesTwoAgentsMapsWithAKnownTransform) {
 TEST(LoopServer, WaitsForConsistentLoopsBeforeMerging) {
   const auto cam = camera();
   Scene scene(500);
-  cv::Mat image(480, 640, CV_8U);
-  cv::randu(image, 0, 256);
   MultiAgentParams p;
   p.consistency = 2;
-  LoopServer server(p, backend::BackendParams{});
-  map::Atlas a(0), b(kAgentMapStride);
-  server.addAgent(0, "a", a, cam, 1.2);
-  server.addAgent(1, "b", b, cam, 1.2);
-  a.subscribe([&](const map::Event& e) { server.onEvent(0, e); });
-  b.subscribe([&](const map::Event& e) { server.onEvent(1, e); });
-  auto insert = [&](map::Atlas& atlas, map::Frame f) {
-    const int m = atlas.mapIds().empty() ? atlas.createMap() : atlas.currentMap();
-    f.left = image.clone();
-    auto w = atlas.write(m);
-    w->announceKeyFrame(w->addKeyFrame(f));
-  };
-  insert(a, view(scene, pose(0, 0, 0, 0), cam));
-  insert(b, view(scene, pose(0.3, 0, 0, 2), cam));
-  EXPECT_TRUE(server.merges().empty());  // one loop: not yet
-  insert(b, view(scene, pose(0.6, 0, 0, 3), cam));
-  EXPECT_EQ(server.merges().size(), 1u);
+  TwoAgentServer t(p);
+  t.insert(t.a, view(scene, pose(0, 0, 0, 0), cam));
+  t.insert(t.b, view(scene, pose(0.3, 0, 0, 2), cam));
+  EXPECT_TRUE(t.server.merges().empty());  // one loop: not yet
+  t.insert(t.b, view(scene, pose(0.6, 0, 0, 3), cam));
+  EXPECT_EQ(t.server.merges().size(), 1u);
 }

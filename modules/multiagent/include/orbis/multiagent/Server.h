@@ -72,6 +72,8 @@ class LoopServer {
   int groupOf(int map) const;
   const std::vector<CandidateRecord>& candidates() const { return records_; }
   const std::vector<MergeRecord>& merges() const { return merges_; }
+  /** Candidates whose verdict is one of the "accepted (...)" ones (merge, loop edge, waiting). */
+  size_t acceptedCandidates() const;
   nlohmann::json json() const;
   /** keyframes_merged.csv: every keyframe of every agent with its map, group and pose. */
   void writeKeyFrames(const std::string& path) const;
