@@ -107,8 +107,13 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   const auto truth = simulateAgents(o, w, {{"A", "agent_a.ini"}, {"B", "agent_b.ini"}}, logs);
   const auto rc = runConfig(o, "sim_two_agents.ini");
   // The external odometry alone (the baseline of the pose-source target).
-  const auto odo = io::readTum((w / "A_odometry.tum").string());
-  const double odo_ate = eval::computeApe(truth[0].gt, odo, eval::associate(truth[0].gt, odo, 0.01), "se3").translation_m.rmse;
+  // The odometry gives the vehicle's (body) poses: it is measured against the body's truth.
+  auto odometryAte = [&](const std::string& name) {
+    const auto gt = io::readTrajectory((w / (name + "_gt_body.tum")).string());
+    const auto odo = io::readTum((w / (name + "_odometry.tum")).string());
+    return eval::computeApe(gt, odo, eval::associate(gt, odo, 0.01), "se3").translation_m.rmse;
+  };
+  const double odo_ate = odometryAte("A");
   const auto holistic = multiagent::runAgents(rc, multiAgentParams(o, ""), logs, (w / "holistic").string());
   const Outcome h = evaluateRun(holistic, w / "holistic", truth);
   const auto bow = multiagent::runAgents(rc, multiAgentParams(o, "[multiagent]\ndetector = bow\n"), logs, (w / "bow").string());
@@ -122,8 +127,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   const Outcome e = evaluateRun(odometry, w / "odometry", truth);
   const auto odometry_ba = multiagent::runAgents(runConfig(o, "sim_two_agents.ini"), multiAgentParams(o, pose_files), logs, (w / "odometry_ba").string());
   const Outcome eb = evaluateRun(odometry_ba, w / "odometry_ba", truth);
-  const auto odo_b = io::readTum((w / "B_odometry.tum").string());
-  const double odo_b_ate = eval::computeApe(truth[1].gt, odo_b, eval::associate(truth[1].gt, odo_b, 0.01), "se3").translation_m.rmse;
+  const double odo_b_ate = odometryAte("B");
   const double cut = b.verifications > 0 ? 100.0 * (1.0 - static_cast<double>(h.verifications) / b.verifications) : 0;
   std::vector<Metric> m;
   for (const auto& [tag, r] : {std::pair{"holistic", &h}, std::pair{"bow", &b}}) {
@@ -144,8 +148,8 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
     m.push_back({p + "wall time per keyframe (both agents)", "ms", r->ms_per_keyframe, 0, ""});
   }
   m.push_back({"ORB verifications cut by the holistic prefilter against bow", "%", cut, 80, ">="});
-  m.push_back({"agent A's external odometry alone: ATE (se3)", "m", odo_ate, 0, ""});
-  m.push_back({"agent B's external odometry alone: ATE (se3)", "m", odo_b_ate, 0, ""});
+  m.push_back({"agent A's external odometry alone: ATE (se3, against the body's truth)", "m", odo_ate, 0, ""});
+  m.push_back({"agent B's external odometry alone: ATE (se3, against the body's truth)", "m", odo_b_ate, 0, ""});
   for (const auto& [tag, r] : {std::pair{"odometry as pose source, local BA off", &e}, std::pair{"odometry as pose source, local BA on", &eb}}) {
     const std::string p = std::string(tag) + ": ";
     m.push_back({p + "maps merged", "", static_cast<double>(r->merges), 0, ""});
