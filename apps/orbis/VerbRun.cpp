@@ -82,8 +82,10 @@ int runAgents(const AppConfig& cfg, const pipeline::RunConfig& rc, const Options
   for (const auto& a : s.agents)
     std::printf("agent %s: tracked %zu of %zu frames (%zu losses), %zu keyframes -> %s/\n", a.name.c_str(), a.summary.tracked, a.summary.frames,
                 a.summary.losses, a.summary.keyframes, a.out_dir.c_str());
-  std::printf("%zu inter-map loops accepted, %zu maps merged; results in %s/: summary.json keyframes_merged.csv intermap_loops.csv agents/ config_effective.ini\n",
-              s.loops, s.merges, o.output.c_str());
+  const bool maps = std::filesystem::exists(std::filesystem::path(o.output) / "map" / "cloud.ply") ||
+                    std::filesystem::exists(std::filesystem::path(o.output) / "map" / "octomap.bt");
+  std::printf("%zu inter-map loops accepted, %zu maps merged; results in %s/: summary.json keyframes_merged.csv intermap_loops.csv agents/ %sconfig_effective.ini\n",
+              s.loops, s.merges, o.output.c_str(), maps ? "map/ (the merged maps) " : "");
   return stopExitCode();
 }
 /** "results in dir/: ..." with the files the run wrote. */

@@ -7,7 +7,9 @@
 
 #include "CaseHelpers.h"
 #include "orbis/core/Ini.h"
+#include "orbis/eval/MapPoints.h"
 #include "orbis/eval/Metrics.h"
+#include "orbis/mapping/MapBuilder.h"
 #include "orbis/io/Trajectory.h"
 #include "orbis/multiagent/Server.h"
 #include "orbis/sim/Simulator.h"
@@ -41,6 +43,8 @@ struct Outcome {
   size_t merges = 0, used_loops = 0, false_used = 0, verifications = 0, queries = 0, early_exits = 0;
   double ms_per_keyframe = 0, mb_per_keyframe = 0, ms_matching = 0;
   size_t keyframes = 0;
+  core::Sim3 joint_alignment;               ///< estimate -> world, all agents
+  std::vector<core::Sim3> self_alignment;   ///< estimate -> world, each agent by itself
 };
 
 Outcome evaluateRun(const multiagent::MultiRunSummary& s, const fs::path& out, const std::vector<AgentTruth>& truth) {
@@ -51,9 +55,11 @@ Outcome evaluateRun(const multiagent::MultiRunSummary& s, const fs::path& out, c
     ests.push_back(io::readTum((out / "agents" / truth[k].name / "trajectory_tum.txt").string()));
     const auto self = eval::computeApe(gts.back(), ests.back(), eval::associate(gts.back(), ests.back(), 0.01), "se3");
     r.self_ate.push_back(self.translation_m.rmse);
+    r.self_alignment.push_back(self.alignment);
   }
   const auto joint = eval::computeJointApe(gts, ests, 0.01, "se3");
   r.joint_ate = joint.translation_m.rmse;
+  r.joint_alignment = joint.alignment;
   for (size_t k = 0; k < truth.size(); ++k) {
     std::vector<double> e;
     for (size_t i = 0; i < joint.part.size(); ++i)
@@ -100,6 +106,38 @@ std::vector<AgentTruth> simulateAgents(const Options& o, const fs::path& w, cons
   return truth;
 }
 
+/** A run's map/cloud.ply (its "maps" object says where the map frame is in the trajectories'
+ * frame) against the simulated world, carried there by `alignment` (trajectory -> world). */
+eval::SurfaceDistance cloudAgainstWorld(const fs::path& map_dir, const nlohmann::json& maps, const core::Sim3& alignment,
+                                        const sim::World& world) {
+  if (!maps.value("enabled", false) || !maps.contains("T_trajectory_map") || !fs::exists(map_dir / "cloud.ply")) return {};
+  Eigen::Matrix4d M;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) M(r, c) = maps["T_trajectory_map"][static_cast<size_t>(4 * r + c)].get<double>();
+  const core::Sim3 T_world_map = alignment * core::Sim3(1.0, M.block<3, 3>(0, 0), M.block<3, 1>(0, 3));
+  return eval::cloudToSurface(mapping::readPly((map_dir / "cloud.ply").string()).xyz, T_world_map, world);
+}
+
+/** The merged LiDAR map's metrics (the merged cloud under the joint alignment, each agent's own
+ * cloud under its own). */
+void lidarMetrics(std::vector<Metric>& m, const std::string& tag, const multiagent::MultiRunSummary& s, const fs::path& out, const Outcome& r,
+                  const std::vector<AgentTruth>& truth, const sim::World& world) {
+  const std::string p = tag + ": ";
+  const auto merged = cloudAgainstWorld(out / "map", s.json["maps"], r.joint_alignment, world);
+  const size_t agents = s.json["maps"].value("agents", nlohmann::json::array()).size();
+  m.push_back({p + "agents in the merged LiDAR map", "", static_cast<double>(agents), 0, ""});
+  m.push_back({p + "merged LiDAR cloud: points evaluated", "", static_cast<double>(merged.points), 0, ""});
+  m.push_back({p + "merged LiDAR cloud: median point-to-surface distance (joint alignment)", "m", merged.median_m, 0.05, "<="});
+  m.push_back({p + "merged LiDAR cloud: p90 point-to-surface distance", "m", merged.p90_m, 0, ""});
+  m.push_back({p + "merged LiDAR cloud: points within 5 cm of a surface", "%", merged.within_0_05_percent, 0, ""});
+  for (size_t k = 0; k < truth.size() && k < s.agents.size(); ++k) {
+    const fs::path dir = out / "agents" / truth[k].name;
+    const auto own = cloudAgainstWorld(dir / "map", s.agents[k].summary.json["maps"], r.self_alignment[k], world);
+    m.push_back({p + "agent " + truth[k].name + "'s own LiDAR cloud: median point-to-surface distance (aligned by itself)", "m", own.median_m, 0,
+                 ""});
+  }
+}
+
 }  // namespace
 
 std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
@@ -114,15 +152,19 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
     return eval::computeApe(gt, odo, eval::associate(gt, odo, 0.01), "se3").translation_m.rmse;
   };
   const double odo_ate = odometryAte("A");
+  const sim::World world = sim::buildWorld(simConfig(o, "agent_a.ini"));
+  // The dense (LiDAR) maps are made in the holistic run and the odometry run with local BA only.
+  const std::string no_maps = "[mapping]\nenabled = false\n";
   const auto holistic = multiagent::runAgents(rc, multiAgentParams(o, ""), logs, (w / "holistic").string());
   const Outcome h = evaluateRun(holistic, w / "holistic", truth);
-  const auto bow = multiagent::runAgents(rc, multiAgentParams(o, "[multiagent]\ndetector = bow\n"), logs, (w / "bow").string());
+  const auto bow = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps), multiAgentParams(o, "[multiagent]\ndetector = bow\n"), logs,
+                                         (w / "bow").string());
   const Outcome b = evaluateRun(bow, w / "bow", truth);
   // External odometry (2 % drift) as each agent's pose source instead of the tracker: with local
   // BA off (the poses are the odometry's, corrected by loops and the merge only) and on (the
   // keyframes refined visually, the frames between them from the odometry).
   const std::string pose_files = "[multiagent]\npose_files = " + (w / "A_odometry.tum").string() + ", " + (w / "B_odometry.tum").string() + "\n";
-  const auto odometry = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", "[local_mapping]\nlocal_bundle_adjustment = false\n"),
+  const auto odometry = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps + "[local_mapping]\nlocal_bundle_adjustment = false\n"),
                                               multiAgentParams(o, pose_files), logs, (w / "odometry").string());
   const Outcome e = evaluateRun(odometry, w / "odometry", truth);
   const auto odometry_ba = multiagent::runAgents(runConfig(o, "sim_two_agents.ini"), multiAgentParams(o, pose_files), logs, (w / "odometry_ba").string());
@@ -147,6 +189,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
     m.push_back({p + "ORB matching + RANSAC", "ms", r->ms_matching, 0, ""});
     m.push_back({p + "wall time per keyframe (both agents)", "ms", r->ms_per_keyframe, 0, ""});
   }
+  lidarMetrics(m, "holistic", holistic, w / "holistic", h, truth, world);
   m.push_back({"ORB verifications cut by the holistic prefilter against bow", "%", cut, 80, ">="});
   m.push_back({"agent A's external odometry alone: ATE (se3, against the body's truth)", "m", odo_ate, 0, ""});
   m.push_back({"agent B's external odometry alone: ATE (se3, against the body's truth)", "m", odo_b_ate, 0, ""});
@@ -162,6 +205,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
                    100.0 * (1.0 - r->self_ate[k] / std::max(1e-9, alone)), 90, ">="});
     }
   }
+  lidarMetrics(m, "odometry as pose source, local BA on", odometry_ba, w / "odometry_ba", eb, truth, world);
   return m;
 }
 
@@ -173,7 +217,8 @@ std::vector<Metric> multiAgentThreeCase(const Options& o, const fs::path& w) {
                                      {"B", "agent_a.ini" + shorter + "start_time_s = 1700000004\n[sim_route]\nloop_start_fraction = 0.06\n"},
                                      {"C", "agent_b.ini" + shorter}},
                                     logs);
-  const auto s = multiagent::runAgents(runConfig(o, "sim_two_agents.ini"), multiAgentParams(o, "[multiagent]\nnames = A, B, C\nstereo_labels = STEREO, STEREO, STEREO_B\n"),
+  // Without the dense maps: time and memory per keyframe of SLAM and the loop server alone.
+  const auto s = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", "[mapping]\nenabled = false\n"), multiAgentParams(o, "[multiagent]\nnames = A, B, C\nstereo_labels = STEREO, STEREO, STEREO_B\n"),
                                        logs, (w / "three").string());
   const Outcome r = evaluateRun(s, w / "three", truth);
   // The agents whose every map ended in agent A's group (the merged frame): the joint ATE of those.

@@ -84,4 +84,28 @@ FalsePointResult falseMapPoints(const std::vector<MapPointRecord>& points, const
   return r;
 }
 
+SurfaceDistance cloudToSurface(const std::vector<Eigen::Vector3f>& cloud, const core::Sim3& T_world_cloud, const sim::World& world,
+                               size_t max_points) {
+  SurfaceDistance r;
+  if (cloud.empty() || max_points == 0) return r;
+  const size_t step = std::max<size_t>(1, (cloud.size() + max_points - 1) / max_points);
+  std::vector<double> d;
+  d.reserve(cloud.size() / step + 1);
+  for (size_t i = 0; i < cloud.size(); i += step) {
+    if (!cloud[i].allFinite()) continue;
+    d.push_back(world.distanceToSurface(T_world_cloud.apply(cloud[i].cast<double>())));
+  }
+  r.points = d.size();
+  if (d.empty()) return r;
+  double sum = 0;
+  size_t near = 0;
+  for (double v : d) sum += v, near += v <= 0.05;
+  r.mean_m = sum / static_cast<double>(d.size());
+  r.within_0_05_percent = 100.0 * static_cast<double>(near) / static_cast<double>(d.size());
+  std::sort(d.begin(), d.end());
+  r.median_m = d[d.size() / 2];
+  r.p90_m = d[std::min(d.size() - 1, d.size() * 9 / 10)];
+  return r;
+}
+
 }  // namespace orbis::eval

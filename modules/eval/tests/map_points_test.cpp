@@ -80,3 +80,24 @@ TEST(FalseMapPoints, ReadsWhatTheRunWritesAndNamesTheBadLine) {
     EXPECT_NE(std::string(e.what()).find(":2:"), std::string::npos) << e.what();
   }
 }
+
+TEST(CloudToSurface, MeasuresTheDistanceAfterTheGivenTransform) {
+  sim::World world;
+  world.addGround(-50, -50, 50, 50, 0.0, world.addTexture(sim::Texture{}));
+  // A cloud 0.1 m above the ground in a frame turned 90 degrees about x and shifted: the given
+  // transform brings it back onto z = 0.1.
+  core::Sim3 T(1.0, Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix(), Eigen::Vector3d(1, 2, 3));
+  std::vector<Eigen::Vector3f> cloud;
+  for (int i = 0; i < 1000; ++i) {
+    const Eigen::Vector3d world_point(0.05 * i - 25, 0.02 * i - 10, i < 900 ? 0.1 : 0.5);  // 10 % at 0.5 m
+    cloud.push_back(T.applyInverse(world_point).cast<float>());
+  }
+  const auto r = eval::cloudToSurface(cloud, T, world, 500);
+  EXPECT_EQ(r.points, 500u);
+  EXPECT_NEAR(r.median_m, 0.1, 1e-5);
+  EXPECT_NEAR(r.within_0_05_percent, 0.0, 1e-9);
+  EXPECT_GT(r.p90_m, 0.09);
+  const auto id = eval::cloudToSurface(cloud, core::Sim3{}, world);  // not transformed: far off
+  EXPECT_GT(id.median_m, 1.0);
+  EXPECT_EQ(eval::cloudToSurface({}, T, world).points, 0u);
+}

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "orbis/core/Error.h"
 #include "orbis/core/Log.h"
@@ -25,6 +26,8 @@ namespace orbis::mapping {
 void MappingParams::describe(core::ParamTable& t) {
   t.add("enabled", enabled, "build dense maps from the stereo keyframes (map/ under the output folder; monocular runs have none)");
   t.add("save_cloud", save_cloud, "write the assembled coloured cloud map/cloud.ply");
+  t.add("stereo_clouds", stereo_clouds,
+        "dense stereo clouds of the keyframes (false: the maps are made of the LiDAR scans alone, no disparity is computed)");
   t.add("lidar_min_distance_m", lidar_min_distance_m, "LiDAR scans: keep one once the vehicle moved this far since the last kept scan...").min(0);
   t.add("lidar_min_rotation_deg", lidar_min_rotation_deg, "...or turned this much (0 and 0: every scan)").min(0);
   t.add("background", background,
@@ -78,7 +81,7 @@ MapFrame mapFrame(const map::Map& m, const Eigen::Isometry3d& T_vehicle_camera, 
 MapBuilder::MapBuilder(const MappingParams& mapping, const CloudParams& cloud, const GridParams& grid, const OctomapParams& octomap,
                        const map::Camera& camera)
     : mapping_(mapping), cloud_(cloud), grid_(grid), octomap_(octomap), camera_(camera) {
-  if (mapping_.enabled && mapping_.background && !camera_.monocular()) worker_ = std::thread([this] { workerLoop(); });
+  if (mapping_.enabled && mapping_.stereo_clouds && mapping_.background && !camera_.monocular()) worker_ = std::thread([this] { workerLoop(); });
 }
 
 MapBuilder::~MapBuilder() {
@@ -106,6 +109,7 @@ void MapBuilder::onEvent(const map::Event& e) {
     std::lock_guard<std::mutex> lock(mutex_);
     specific_force_[{e.map, e.keyframes.front().id}] = force / samples;
   }
+  if (!mapping_.stereo_clouds) return;
   if (!worker_.joinable()) {
     makeCloud(e.map, e.keyframes.front().id, e.left, e.right);
     return;
@@ -467,7 +471,68 @@ void writePly(const std::string& path, const PointCloud& cloud) {
   if (!out) throw core::Error(path + ": write failed");
 }
 
+PointCloud readPly(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw core::InputError(path + ": cannot open");
+  std::string line;
+  std::getline(in, line);
+  if (line != "ply") throw core::InputError(path + ": not a PLY file (first line '" + line.substr(0, 40) + "')");
+  size_t vertices = 0;
+  std::vector<std::string> properties;
+  bool binary = false, in_vertex = false;
+  int lines = 1;
+  while (std::getline(in, line)) {
+    if (++lines > 64) throw core::InputError(path + ": PLY header without end_header in 64 lines");
+    std::istringstream ls(line);
+    std::string word;
+    ls >> word;
+    if (word == "end_header") break;
+    if (word == "format") {
+      std::string f;
+      ls >> f;
+      binary = f == "binary_little_endian";
+    } else if (word == "element") {
+      std::string name;
+      ls >> name;
+      in_vertex = name == "vertex";
+      if (in_vertex) ls >> vertices;
+      else throw core::InputError(path + ":" + std::to_string(lines) + ": element '" + name + "' (only vertices are read)");
+    } else if (word == "property" && in_vertex) {
+      std::string type, name;
+      ls >> type >> name;
+      properties.push_back(type + " " + name);
+    }
+  }
+  if (!binary) throw core::InputError(path + ": only binary little-endian PLY is read");
+  const std::vector<std::string> xyz{"float x", "float y", "float z"}, rgb{"float x", "float y", "float z", "uchar red", "uchar green", "uchar blue"};
+  if (properties != xyz && properties != rgb)
+    throw core::InputError(path + ": vertex properties other than float x y z [uchar red green blue]");
+  const bool coloured = properties == rgb;
+  const size_t stride = coloured ? 15 : 12;
+  const auto begin = in.tellg();
+  in.seekg(0, std::ios::end);
+  const auto left = static_cast<size_t>(in.tellg() - begin);
+  in.seekg(begin);
+  if (vertices > left / stride) throw core::InputError(path + ": " + std::to_string(vertices) + " vertices declared, the file holds " +
+                                                       std::to_string(left / stride) + " (truncated?)");
+  PointCloud c;
+  c.xyz.resize(vertices);
+  if (coloured) c.rgb.resize(vertices);
+  for (size_t i = 0; i < vertices; ++i) {
+    in.read(reinterpret_cast<char*>(c.xyz[i].data()), 12);
+    if (coloured) in.read(reinterpret_cast<char*>(c.rgb[i].data()), 3);
+  }
+  if (!in) throw core::InputError(path + ": read failed");
+  return c;
+}
+
 nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const std::string& dir) const {
+  return writeMerged({Part{this, &m, ""}}, frame, dir);
+}
+
+nlohmann::json MapBuilder::writeMerged(const std::vector<Part>& parts, const MapFrame& frame, const std::string& dir) {
+  if (parts.empty() || !parts.front().builder || !parts.front().map) throw core::Error("maps: nothing to write");
+  const MapBuilder& first = *parts.front().builder;
   nlohmann::json j;
   j["frame"] = frame.name;
   j["level"] = frame.level;
@@ -480,22 +545,48 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
       for (int c = 0; c < 4; ++c) rows.push_back(T(r, c));
     j["T_trajectory_map"] = rows;
   }
-  if (!mapping_.enabled) {
+  if (!first.mapping_.enabled) {
     j["enabled"] = false;
     return j;
   }
   j["enabled"] = true;
-  if (camera_.monocular()) {
+  if (first.camera_.monocular()) {
     j["note"] = "dense maps need a stereo camera";
     return j;
   }
   fs::create_directories(dir);
   const auto t0 = std::chrono::steady_clock::now();
-  finish();
-  std::lock_guard<std::mutex> lock(mutex_);
-  // Every cloud and scan placed once, for the cloud, the grid and the OctoMap.
-  const std::vector<Placed> placed = place(m, frame);
-  const Assembled a = assemble(placed);
+  // Every cloud and scan of every part placed once, for the cloud, the grid and the OctoMap.
+  // Each part is read under its own lock; only this thread reads them after the run.
+  std::vector<Placed> placed;
+  size_t scans_received = 0, scans_kept = 0, scans_unposed = 0, scans_too_close = 0;
+  size_t raw_points = 0, voxel_points = 0, filtered_points = 0;
+  std::vector<double> ms_per_keyframe;
+  nlohmann::json per_part = nlohmann::json::array();
+  for (const Part& part : parts) {
+    if (!part.builder || !part.map) continue;
+    part.builder->finish();
+    std::lock_guard<std::mutex> lock(part.builder->mutex_);
+    std::vector<Placed> p = part.builder->place(*part.map, frame);
+    size_t kf = 0, sc = 0;
+    for (const Placed& x : p) (x.source ? kf : sc)++;
+    if (parts.size() > 1) per_part.push_back({{"name", part.name}, {"map", part.map->id()}, {"keyframe_clouds", kf}, {"lidar_scans", sc}});
+    for (auto& x : p) placed.push_back(std::move(x));
+    const MapBuilder& b = *part.builder;
+    scans_received += b.scans_received_;
+    scans_kept += b.scans_.size();
+    scans_unposed += b.scans_unposed_;
+    scans_too_close += b.scans_too_close_;
+    raw_points += b.raw_points_;
+    voxel_points += b.voxel_points_;
+    filtered_points += b.filtered_points_;
+    ms_per_keyframe.insert(ms_per_keyframe.end(), b.ms_per_keyframe_.begin(), b.ms_per_keyframe_.end());
+  }
+  // assemble() reads the parameters only (cloud_, grid_): no lock of `first` is needed.
+  const Assembled a = first.assemble(placed);
+  const OctomapParams& octomap_ = first.octomap_;
+  const GridParams& grid_ = first.grid_;
+  const MappingParams& mapping_ = first.mapping_;
   nlohmann::json files = nlohmann::json::object();
   auto size = [](const std::string& p) { return fs::exists(p) ? static_cast<double>(fs::file_size(p)) : 0.0; };
   if (mapping_.save_cloud) {
@@ -554,16 +645,17 @@ nlohmann::json MapBuilder::write(const map::Map& m, const MapFrame& frame, const
   }
   j["files"] = files;
   j["keyframes"] = a.keyframes;
-  j["lidar_scans"] = {{"received", scans_received_}, {"kept", scans_.size()}, {"without_pose", scans_unposed_},
-                      {"too_close_to_the_last_kept", scans_too_close_}, {"placed", a.scans}};
-  j["points"] = {{"stereo", raw_points_},
-                 {"after_voxel", voxel_points_},
-                 {"after_outlier_removal", filtered_points_},
+  j["lidar_scans"] = {{"received", scans_received}, {"kept", scans_kept}, {"without_pose", scans_unposed},
+                      {"too_close_to_the_last_kept", scans_too_close}, {"placed", a.scans}};
+  if (parts.size() > 1) j["parts"] = per_part;
+  j["points"] = {{"stereo", raw_points},
+                 {"after_voxel", voxel_points},
+                 {"after_outlier_removal", filtered_points},
                  {"placed", a.points_before_voxel},
                  {"map_after_voxel", a.cloud.size()},
                  {"ground", a.ground_points},
                  {"not_ground", a.obstacle_points}};
-  j["ms_per_keyframe"] = {{"median", percentile(ms_per_keyframe_, 0.5)}, {"p95", percentile(ms_per_keyframe_, 0.95)}};
+  j["ms_per_keyframe"] = {{"median", percentile(ms_per_keyframe, 0.5)}, {"p95", percentile(ms_per_keyframe, 0.95)}};
   j["ms_assemble_and_write"] = msSince(t0);
   return j;
 }

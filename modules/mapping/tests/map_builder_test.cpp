@@ -349,3 +349,84 @@ TEST(MapBuilder, TheBackgroundWorkersErrorReachesTheCallerOnce) {
   b.onEvent(s.inserted());
   EXPECT_EQ(b.keyframeClouds(), 1u);
 }
+
+TEST(MapBuilder, TwoAgentsScansMergeIntoOneMapByTheirCorrectedPoses) {
+  // Two agents' builders in one merged SLAM world. Each scans the same wall 5 m ahead of its
+  // LiDAR; agent B stands 10 m to the side and its pose came through a correction (a known
+  // rigid transform applied to its uncorrected pose), so p' = T_correction T p must hold for
+  // its points. Agent B also makes no stereo clouds ([mapping] stereo_clouds = false).
+  Scene s;
+  mapping::MappingParams lidar_only = s.mp;
+  lidar_only.stereo_clouds = false;
+  mapping::MapBuilder a(s.mp, s.cp, s.gp, s.op, camera());
+  mapping::MapBuilder b(lidar_only, s.cp, s.gp, s.op, camera());
+  a.onEvent(s.inserted());
+  b.onEvent(s.inserted());  // ignored by B: no stereo cloud
+  EXPECT_EQ(a.keyframeClouds(), 1u);
+  EXPECT_EQ(b.keyframeClouds(), 0u);
+  Eigen::Isometry3d T_vehicle_lidar = Eigen::Isometry3d::Identity();
+  T_vehicle_lidar.translation() = Eigen::Vector3d(0.5, 0, 1.9);
+  std::vector<Eigen::Vector3f> wall;
+  for (float y = -2; y <= 2; y += 0.05f)
+    for (float z = -1.0f; z <= 0.5f; z += 0.05f) wall.emplace_back(5.0f, y, z);
+  a.addScan(1.0, T_vehicle_lidar, wall);
+  b.addScan(1.0, T_vehicle_lidar, wall);
+  const Eigen::Isometry3d T_world_vehicle0 = vehicleCamera().inverse();
+  a.setVehiclePoses([&](double) -> std::optional<Eigen::Isometry3d> { return T_world_vehicle0; });
+  // B's uncorrected pose, 10 m off along the vehicle's y and turned 90 degrees; the correction
+  // moves it 2 m back along x and turns it back by 90 degrees about the vehicle's z.
+  Eigen::Isometry3d T_b = T_world_vehicle0;
+  T_b.translate(Eigen::Vector3d(0, 10, 0));
+  T_b.rotate(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ()));
+  Eigen::Isometry3d correction = Eigen::Isometry3d::Identity();
+  correction.translation() = T_world_vehicle0.linear() * Eigen::Vector3d(-2, 0, 0);
+  const Eigen::Isometry3d T_b_corrected = correction * T_b * Eigen::Isometry3d(Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitZ()));
+  b.setVehiclePoses([&](double) -> std::optional<Eigen::Isometry3d> { return T_b_corrected; });
+  const auto frame = mapping::mapFrame(*s.atlas.read(s.m), vehicleCamera(), std::nullopt);
+  const fs::path dir = fs::temp_directory_path() / "orbis_merged_maps_test";
+  fs::remove_all(dir);
+  const auto m = s.atlas.read(s.m);
+  const auto j = mapping::MapBuilder::writeMerged({{&a, &*m, "A"}, {&b, &*m, "B"}}, frame, dir.string());
+  EXPECT_EQ(j["lidar_scans"]["placed"].get<size_t>(), 2u);
+  EXPECT_EQ(j["keyframes"].get<size_t>(), 1u);
+  ASSERT_EQ(j["parts"].size(), 2u);
+  EXPECT_EQ(j["parts"][1]["name"], "B");
+  EXPECT_EQ(j["parts"][1]["lidar_scans"].get<size_t>(), 1u);
+  EXPECT_EQ(j["parts"][1]["keyframe_clouds"].get<size_t>(), 0u);
+  // Read the merged cloud back: A's wall at x = 5.5 around y = 0, B's at x = 3.5 around y = 10
+  // (in the map frame, the first vehicle's), each as many points as its scan gave.
+  const mapping::PointCloud c = mapping::readPly((dir / "cloud.ply").string());
+  EXPECT_EQ(c.size(), j["points"]["map_after_voxel"].get<size_t>());
+  size_t wall_a = 0, wall_b = 0, elsewhere = 0;
+  for (const auto& p : c.xyz) {
+    if (std::abs(p.x() - 5.5f) < 0.03f && std::abs(p.y()) <= 2.03f) ++wall_a;
+    else if (std::abs(p.x() - 3.5f) < 0.03f && std::abs(p.y() - 10) <= 2.03f) ++wall_b;
+    else ++elsewhere;
+  }
+  EXPECT_GT(wall_a, 100u);
+  EXPECT_GT(wall_b, 100u);
+  // The rest are A's stereo wall (5 m ahead of its camera, x = 5 in the map frame).
+  EXPECT_GT(elsewhere, 100u);
+  EXPECT_TRUE(fs::exists(dir / "octomap.bt"));
+  EXPECT_TRUE(fs::exists(dir / "grid.pgm"));
+  fs::remove_all(dir);
+}
+
+TEST(MapBuilder, ReadPlyRefusesWhatItDidNotWrite) {
+  const fs::path p = fs::temp_directory_path() / "orbis_read_ply_test.ply";
+  mapping::PointCloud c;
+  c.xyz = {{1, 2, 3}, {4, 5, 6}};
+  mapping::writePly(p.string(), c);
+  const auto back = mapping::readPly(p.string());
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_FALSE(back.coloured());
+  EXPECT_EQ(back.xyz[1], Eigen::Vector3f(4, 5, 6));
+  fs::resize_file(p, fs::file_size(p) - 5);  // truncated
+  EXPECT_THROW(mapping::readPly(p.string()), core::InputError);
+  {
+    std::ofstream f(p);
+    f << "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n";
+  }
+  EXPECT_THROW(mapping::readPly(p.string()), core::InputError);
+  fs::remove(p);
+}

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <optional>
 #include <set>
 
@@ -16,6 +17,7 @@
 #include "orbis/core/Log.h"
 #include "orbis/core/Process.h"
 #include "orbis/core/Stats.h"
+#include "orbis/mapping/MapBuilder.h"
 #include "orbis/pipeline/LogSession.h"
 #include "orbis/pipeline/Outputs.h"
 #include "orbis/pipeline/SlamSystem.h"
@@ -428,6 +430,55 @@ void LoopServer::writeCandidates(const std::string& path) const {
       << ",\"" << r.verdict << "\"\n";
 }
 
+namespace {
+/** The merged dense maps (dir = <out>/map): every agent whose current map is in the merged group
+ * with the most keyframes adds its keyframe clouds and LiDAR scans, placed by its final poses in
+ * the group's common frame (the collaborative-SLAM paper's p' = T_CL^-1 T T_CL p); the map frame
+ * is the first such agent's (its first keyframe's vehicle frame, levelled by its IMU). */
+nlohmann::json writeMergedMaps(const LoopServer& server, const std::vector<std::unique_ptr<pipeline::LogSession>>& sessions,
+                               const std::vector<std::string>& names, const std::string& dir) {
+  std::map<int, size_t> keyframes_of_group;
+  std::vector<int> group_of(sessions.size(), -1);
+  for (size_t k = 0; k < sessions.size(); ++k) {
+    pipeline::SlamSystem* sys = sessions[k]->system();
+    if (!sys || !sys->mapBuilder() || sys->tracker().map().keyframes().empty()) continue;
+    group_of[k] = server.groupOf(sys->tracker().map().id());
+    keyframes_of_group[group_of[k]] += sys->tracker().map().keyframes().size();
+  }
+  if (keyframes_of_group.empty()) return {{"enabled", false}, {"note", "no agent has dense maps ([mapping] enabled, a stereo camera)"}};
+  int group = keyframes_of_group.begin()->first;
+  for (const auto& [g, n] : keyframes_of_group)
+    if (n > keyframes_of_group[group]) group = g;
+  std::vector<mapping::MapBuilder::Part> parts;
+  std::optional<mapping::MapFrame> frame;
+  nlohmann::json agents = nlohmann::json::array();
+  for (size_t k = 0; k < sessions.size(); ++k) {
+    if (group_of[k] != group) continue;
+    pipeline::SlamSystem& sys = *sessions[k]->system();
+    const map::Map& m = sys.tracker().map();
+    parts.push_back({sys.mapBuilder(), &m, names[k]});
+    agents.push_back(names[k]);
+    if (!frame) {
+      const auto& rect = sys.rectification();
+      Eigen::Isometry3d T_left_rect = Eigen::Isometry3d::Identity();
+      T_left_rect.linear() = rect.R_rect_left.transpose();
+      const Eigen::Isometry3d T_vehicle_rect = rect.T_vehicle_left * T_left_rect;
+      frame = mapping::mapFrame(m, T_vehicle_rect, std::nullopt, sys.mapBuilder()->upInWorld(m, T_vehicle_rect));
+    }
+  }
+  try {
+    nlohmann::json j = mapping::MapBuilder::writeMerged(parts, *frame, dir);
+    j["group"] = group;
+    j["agents"] = agents;
+    j["frame_of"] = agents.front();
+    return j;
+  } catch (const std::exception& e) {  // the agents' outputs and the server's files are kept either way
+    core::logWarn(std::string("merged maps not written: ") + e.what());
+    return {{"enabled", true}, {"error", e.what()}};
+  }
+}
+}  // namespace
+
 MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentParams& params, const std::vector<std::string>& logs,
                           const std::string& out_dir, const std::atomic<bool>* stop, const std::function<void(size_t, size_t)>& progress,
                           int threads) {
@@ -437,7 +488,9 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   const auto names = params.agentNames(logs);
   const auto start = std::chrono::steady_clock::now();
   fs::create_directories(fs::path(out_dir) / "agents");
-  for (const char* name : {"summary.json", "keyframes_merged.csv", "intermap_loops.csv"}) fs::remove(fs::path(out_dir) / name);
+  for (const char* name : {"summary.json", "keyframes_merged.csv", "intermap_loops.csv", "map/cloud.ply", "map/grid.pgm", "map/grid.yaml",
+                           "map/grid.gridmap", "map/octomap.bt"})
+    fs::remove(fs::path(out_dir) / name);
   pipeline::writeStatusSummary(out_dir, "running", logs.front());
   threads = std::min(threads, 1);
 
@@ -516,6 +569,7 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   nlohmann::json j;
   j["status"] = stop && stop->load() ? "interrupted" : errors.empty() ? "ok" : "input_error";
   j["multiagent"] = server.json();
+  j["maps"] = writeMergedMaps(server, sessions, names, (fs::path(out_dir) / "map").string());
   nlohmann::json agents = nlohmann::json::array();
   for (size_t k = 0; k < out.agents.size(); ++k) {
     const auto& a = out.agents[k];

@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 
+#include "orbis/core/Sim3.h"
 #include "orbis/io/Trajectory.h"
 #include "orbis/sim/World.h"
 
@@ -49,5 +50,17 @@ struct FalsePointResult {
 FalsePointResult falseMapPoints(const std::vector<MapPointRecord>& points, const io::Trajectory& keyframes,
                                 const io::Trajectory& gt_camera, const sim::World& world,
                                 const FalsePointOptions& options = {});
+
+/** A dense map against the simulated world: the distance of each point (a deterministic even
+ * subsample of at most `max_points`) to the nearest surface of the world, after `T_world_cloud`
+ * (a similarity: e.g. the trajectory alignment composed with the map frame) carries it into
+ * the world. */
+struct SurfaceDistance {
+  size_t points = 0;  ///< evaluated
+  double median_m = 0, p90_m = 0, mean_m = 0;
+  double within_0_05_percent = 0;  ///< share of points within 5 cm of a surface
+};
+SurfaceDistance cloudToSurface(const std::vector<Eigen::Vector3f>& cloud, const core::Sim3& T_world_cloud, const sim::World& world,
+                               size_t max_points = 20000);
 
 }  // namespace orbis::eval

@@ -34,6 +34,7 @@ namespace orbis::mapping {
 struct MappingParams : core::ParamsBase<MappingParams> {
   bool enabled = true;       ///< dense maps from stereo keyframes (a monocular run has none)
   bool save_cloud = true;    ///< map/cloud.ply
+  bool stereo_clouds = true; ///< dense stereo clouds of the keyframes; false: the maps are the LiDAR scans alone
   double lidar_min_distance_m = 0.5;   ///< keep a LiDAR scan only once the vehicle moved this far...
   double lidar_min_rotation_deg = 5.0; ///< ...or turned this much since the last kept one (memory grows with the path, not the scan rate)
   bool background = true;    ///< keyframe clouds on a worker thread: the same maps, no frame waits for them
@@ -88,6 +89,17 @@ class MapBuilder {
   /** Assembles map `m` (read after the run: no lock needed then) in `frame` and writes the files
    * under `dir` (created). Returns the summary's "maps" object. */
   nlohmann::json write(const map::Map& m, const MapFrame& frame, const std::string& dir) const;
+  /** One set of maps from several builders (the agents of a multi-agent run), each with the map
+   * whose keyframes place its clouds and with its own vehicle poses for its scans, all in one SLAM
+   * world (the merged frame): the clouds and scans are placed in `frame`, then assembled, filtered
+   * and written as write() does, with the parameters of the first builder. The "maps" object
+   * sums the parts' counters and lists each part's keyframes and scans. */
+  struct Part {
+    const MapBuilder* builder = nullptr;
+    const map::Map* map = nullptr;
+    std::string name;
+  };
+  static nlohmann::json writeMerged(const std::vector<Part>& parts, const MapFrame& frame, const std::string& dir);
   size_t keyframeClouds() const;
   /** Milliseconds spent on keyframe clouds so far (the pipeline keeps it out of tracking time). */
   double msTotal() const;
@@ -159,7 +171,7 @@ class MapBuilder {
   bool stopping_ = false;
   mutable std::exception_ptr worker_error_;
   std::thread worker_;
-  Assembled assemble(const std::vector<Placed>& placed) const;  ///< the caller holds mutex_
+  Assembled assemble(const std::vector<Placed>& placed) const;  ///< reads the parameters and the placed clouds (no map is built any more)
   struct Scan {
     double time_s = 0;
     Eigen::Isometry3d T_vehicle_sensor = Eigen::Isometry3d::Identity();
@@ -183,5 +195,8 @@ class MapBuilder {
 
 /** Binary little-endian PLY with x y z (float) and, when coloured, red green blue (uchar). */
 void writePly(const std::string& path, const PointCloud& cloud);
+/** Reads a PLY as writePly() writes it (binary little-endian vertices with float x y z, optionally
+ * uchar red green blue, nothing else); core::InputError naming the file on anything else. */
+PointCloud readPly(const std::string& path);
 
 }  // namespace orbis::mapping
