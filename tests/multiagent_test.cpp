@@ -110,6 +110,34 @@ TEST(MultiAgent, TwoAgentsOnOneRouteAreMergedIntoOneFrame) {
   // B alone, aligned by itself, is no better than that by much: the merge placed it right.
   const auto alone = eval::computeApe(gtb, estb, eval::associate(gtb, estb, 0.01), "se3");
   EXPECT_LT(joint.translation_m.rmse, alone.translation_m.rmse + 0.3);
+  // The merged LiDAR maps: both agents' scans (2 Hz, 20 s each) in one cloud, grid and OctoMap.
+  const auto& maps = s["maps"];
+  EXPECT_EQ(maps["agents"].size(), 2u) << maps.dump(2).substr(0, 2000);
+  EXPECT_GT(maps["lidar_scans"]["placed"].get<size_t>(), 60u);
+  for (const char* f : {"cloud.ply", "grid.pgm", "grid.yaml", "grid.gridmap", "octomap.bt"}) EXPECT_TRUE(fs::exists(out / "map" / f)) << f;
+  // The merged map file: one map of both agents' keyframes, duplicates fused, covisibility across.
+  const auto& mm = s["merged_map"];
+  ASSERT_TRUE(mm.value("written", false)) << mm.dump();
+  EXPECT_GT(mm["fused"].get<size_t>(), 1000u);
+  EXPECT_LT(mm["points"].get<size_t>(), mm["points_copied"].get<size_t>());
+  EXPECT_GT(mm["covisibility_links_across_agents"].get<size_t>(), 10u);
+  auto r2 = test::run(test::orbis() + " inspect " + test::quote((out / "merged.orbismap").string()));
+  EXPECT_EQ(r2.rc, 0) << r2.output;
+  // Agent B's log localised on it lands on B's own trajectory in the merged frame.
+  r2 = test::run(test::orbis() + " localize -q -c " + std::string(ORBIS_SOURCE_DIR) + "/share/orbis/config/sim_two_agents.ini -m " +
+                 test::quote((out / "merged.orbismap").string()) + " -i " + test::quote(t.b.string()) + " -o " + test::quote((tmp.path / "loc").string()) +
+                 " --set sensors.stereo=STEREO_B --set mapping.enabled=false");
+  ASSERT_EQ(r2.rc, 0) << r2.output;
+  const auto loc = nlohmann::json::parse(test::fileText((tmp.path / "loc/summary.json").string()));
+  EXPECT_GT(loc["localization"]["rate"].get<double>(), 0.9) << loc["localization"].dump();
+  const auto located = io::readTrajectory((tmp.path / "loc/trajectory_tum.txt").string());
+  size_t compared = 0;
+  for (const auto& p : located)
+    if (const auto* q = io::nearestInTime(estb, p.time_s, 0.01)) {
+      EXPECT_LT((p.pose.translation() - q->pose.translation()).norm(), 1.0) << "at " << p.time_s;
+      ++compared;
+    }
+  EXPECT_GT(compared, located.size() * 9 / 10);
 }
 
 TEST(MultiAgent, ACorruptLogEndsItsAgentOnlyAndNamesIt) {
@@ -166,6 +194,27 @@ TEST(MultiAgent, ExternalOdometryDrivesTheTrackerAsItsPoseSource) {
   const double external = ate(est);
   EXPECT_GT(external, 3 * visual) << "visual " << visual << " m, external " << external << " m";
   EXPECT_LT(external, 5.0);
+  // The same odometry read from the log itself (CObservationOdometry ODOMETRY_A, planar x, y,
+  // yaw) instead of the file: the same trajectory up to the file's small height and tilt noise.
+  r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.a.string()) + " -o " + test::quote((tmp.path / "log").string()) +
+                " --set tracking.pose_source=odometry --set local_mapping.local_bundle_adjustment=false");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto from_log = io::readTrajectory((tmp.path / "log/trajectory_tum.txt").string());
+  ASSERT_EQ(from_log.size(), est.size());
+  double worst = 0;
+  for (size_t i = 0; i < est.size(); ++i) worst = std::max(worst, (from_log[i].pose.translation() - est[i].pose.translation()).norm());
+  EXPECT_LT(worst, 0.25);
+  EXPECT_GT(ate(from_log), 3 * visual);
+  // A log without odometry (B's) is refused before any work, and says so.
+  r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.b.string()) + " -o " + test::quote((tmp.path / "z").string()) +
+                " --set tracking.pose_source=odometry --set sensors.stereo=STEREO_B");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("no CObservationOdometry"), std::string::npos) << r.output;
+  // A label that is not the log's odometry is refused before any work.
+  r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.a.string()) + " -o " + test::quote((tmp.path / "y").string()) +
+                " --set tracking.pose_source=odometry --set sensors.odometry=GPS");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("odometry = GPS"), std::string::npos) << r.output;
   // Without the file: the key is named.
   r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.a.string()) + " -o " + test::quote((tmp.path / "x").string()) +
                 " --set tracking.pose_source=file");

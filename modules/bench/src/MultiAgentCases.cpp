@@ -130,6 +130,14 @@ void lidarMetrics(std::vector<Metric>& m, const std::string& tag, const multiage
   m.push_back({p + "merged LiDAR cloud: median point-to-surface distance (joint alignment)", "m", merged.median_m, 0.05, "<="});
   m.push_back({p + "merged LiDAR cloud: p90 point-to-surface distance", "m", merged.p90_m, 0, ""});
   m.push_back({p + "merged LiDAR cloud: points within 5 cm of a surface", "%", merged.within_0_05_percent, 0, ""});
+  const auto& mm = s.json["merged_map"];
+  if (mm.value("written", false)) {
+    m.push_back({p + "merged map file: keyframes", "", mm["keyframes"].get<double>(), 0, ""});
+    m.push_back({p + "merged map file: points of the agents' maps", "", mm["points_copied"].get<double>(), 0, ""});
+    m.push_back({p + "merged map file: points after fusing duplicates across agents", "", mm["points"].get<double>(), 0, ""});
+    m.push_back({p + "merged map file: covisibility links between agents", "", mm["covisibility_links_across_agents"].get<double>(), 0, ""});
+    m.push_back({p + "merged map file: build and write", "ms", mm["ms"].get<double>(), 0, ""});
+  }
   for (size_t k = 0; k < truth.size() && k < s.agents.size(); ++k) {
     const fs::path dir = out / "agents" / truth[k].name;
     const auto own = cloudAgainstWorld(dir / "map", s.agents[k].summary.json["maps"], r.self_alignment[k], world);

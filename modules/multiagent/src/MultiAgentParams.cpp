@@ -38,6 +38,12 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("loop_gate_deg", loop_gate_deg, "... or this rotation").min(0.0);
   t.add("joint_optimisation", joint_optimisation, "at the end, solve the pose graph of merged maps with every accepted inter-map loop");
   t.add("joint_iterations", joint_iterations, "solver iterations of that pose graph").range(1, 10000);
+  t.add("merged_map", merged_map,
+        "write the merged group as one map, <out>/merged.orbismap (orbis localize, orbis inspect): every agent's keyframes and "
+        "points, duplicate points fused across agents, covisibility and spanning tree rebuilt from the shared points");
+  t.add("fuse_radius_m", fuse_radius_m, "merged map: keyframes of two agents whose cameras are this close have their points fused...").range(0.1, 1000);
+  t.add("fuse_angle_deg", fuse_angle_deg, "...when their optical axes differ by at most this").range(1, 180);
+  t.add("fuse_neighbours", fuse_neighbours, "merged map: at most this many such keyframes of the other agents per keyframe").range(1, 100);
   t.add("seed", seed, "RANSAC seed (runs are deterministic)");
 }
 

@@ -18,6 +18,8 @@
 #include "orbis/core/Process.h"
 #include "orbis/core/Stats.h"
 #include "orbis/mapping/MapBuilder.h"
+#include "orbis/multiagent/MergedMap.h"
+#include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/LogSession.h"
 #include "orbis/pipeline/Outputs.h"
 #include "orbis/pipeline/SlamSystem.h"
@@ -435,25 +437,38 @@ namespace {
  * with the most keyframes adds its keyframe clouds and LiDAR scans, placed by its final poses in
  * the group's common frame (the collaborative-SLAM paper's p' = T_CL^-1 T T_CL p); the map frame
  * is the first such agent's (its first keyframe's vehicle frame, levelled by its IMU). */
-nlohmann::json writeMergedMaps(const LoopServer& server, const std::vector<std::unique_ptr<pipeline::LogSession>>& sessions,
-                               const std::vector<std::string>& names, const std::string& dir) {
+/** The agents whose current map is in the merged group with the most keyframes (in agent order;
+ * only agents with a map), or none. `with_maps`: only agents that build dense maps count. */
+std::vector<size_t> largestGroup(const LoopServer& server, const std::vector<std::unique_ptr<pipeline::LogSession>>& sessions, bool with_maps,
+                                 int* group_out = nullptr) {
   std::map<int, size_t> keyframes_of_group;
   std::vector<int> group_of(sessions.size(), -1);
   for (size_t k = 0; k < sessions.size(); ++k) {
     pipeline::SlamSystem* sys = sessions[k]->system();
-    if (!sys || !sys->mapBuilder() || sys->tracker().map().keyframes().empty()) continue;
+    if (!sys || (with_maps && !sys->mapBuilder()) || sys->tracker().map().keyframes().empty()) continue;
     group_of[k] = server.groupOf(sys->tracker().map().id());
     keyframes_of_group[group_of[k]] += sys->tracker().map().keyframes().size();
   }
-  if (keyframes_of_group.empty()) return {{"enabled", false}, {"note", "no agent has dense maps ([mapping] enabled, a stereo camera)"}};
+  if (keyframes_of_group.empty()) return {};
   int group = keyframes_of_group.begin()->first;
   for (const auto& [g, n] : keyframes_of_group)
     if (n > keyframes_of_group[group]) group = g;
+  std::vector<size_t> out;
+  for (size_t k = 0; k < sessions.size(); ++k)
+    if (group_of[k] == group) out.push_back(k);
+  if (group_out) *group_out = group;
+  return out;
+}
+
+nlohmann::json writeMergedMaps(const LoopServer& server, const std::vector<std::unique_ptr<pipeline::LogSession>>& sessions,
+                               const std::vector<std::string>& names, const std::string& dir) {
+  int group = -1;
+  const std::vector<size_t> members = largestGroup(server, sessions, true, &group);
+  if (members.empty()) return {{"enabled", false}, {"note", "no agent has dense maps ([mapping] enabled, a stereo camera)"}};
   std::vector<mapping::MapBuilder::Part> parts;
   std::optional<mapping::MapFrame> frame;
   nlohmann::json agents = nlohmann::json::array();
-  for (size_t k = 0; k < sessions.size(); ++k) {
-    if (group_of[k] != group) continue;
+  for (size_t k : members) {
     pipeline::SlamSystem& sys = *sessions[k]->system();
     const map::Map& m = sys.tracker().map();
     parts.push_back({sys.mapBuilder(), &m, names[k]});
@@ -477,6 +492,63 @@ nlohmann::json writeMergedMaps(const LoopServer& server, const std::vector<std::
     return {{"enabled", true}, {"error", e.what()}};
   }
 }
+/** The merged group as one map file (`path`): see MergedMap.h. */
+nlohmann::json writeMergedMapFile(const LoopServer& server, const std::vector<std::unique_ptr<pipeline::LogSession>>& sessions,
+                                  const std::vector<std::string>& names, const pipeline::RunConfig& config, const MultiAgentParams& params,
+                                  const std::vector<std::string>& logs, const std::string& path) {
+  if (!params.merged_map) return {{"enabled", false}};
+  int group = -1;
+  const std::vector<size_t> members = largestGroup(server, sessions, false, &group);
+  if (members.size() < 2) return {{"enabled", true}, {"written", false}, {"note", "no two agents were merged"}};
+  const map::Camera camera = sessions[members.front()]->system()->rectification().camera;
+  std::vector<MergedMapPart> parts;
+  nlohmann::json agents = nlohmann::json::array();
+  std::string rawlogs;
+  for (size_t k : members) {
+    const map::Camera& c = sessions[k]->system()->rectification().camera;
+    if (c.fx != camera.fx || c.fy != camera.fy || c.cx != camera.cx || c.cy != camera.cy || c.baseline_m != camera.baseline_m ||
+        c.width != camera.width || c.height != camera.height)
+      return {{"enabled", true}, {"written", false},
+              {"note", "agents " + names[members.front()] + " and " + names[k] + " have different cameras: a map file holds one"}};
+    parts.push_back({names[k], &sessions[k]->system()->tracker().map()});
+    agents.push_back(names[k]);
+    rawlogs += (rawlogs.empty() ? "" : ", ") + logs[k];
+  }
+  try {
+    const auto t0 = std::chrono::steady_clock::now();
+    const features::OrbExtractor orb(config.orb);
+    const features::Vocabulary vocabulary =
+        config.vocabulary_path.empty() ? features::Vocabulary() : features::Vocabulary::load(config.vocabulary_path);
+    map::Atlas atlas(static_cast<int>(sessions.size()) * kAgentMapStride);
+    int map_id = -1;
+    const MergedMapStats st = buildMergedMap(parts, camera, orb, params, atlas, map_id);
+    pipeline::MapFileSource src;
+    src.atlas = &atlas;
+    src.current_map = map_id;
+    src.camera = camera;
+    src.monocular = camera.monocular();
+    src.vocabulary = vocabulary.empty() ? nullptr : &vocabulary;
+    src.vocabulary_path = config.vocabulary_path;
+    src.rawlog = rawlogs;
+    pipeline::saveMapFile(path, src);
+    nlohmann::json j = st.json();
+    j["enabled"] = true;
+    j["written"] = true;
+    j["file"] = fs::path(path).filename().string();
+    j["map"] = map_id;
+    j["group"] = group;
+    j["agents"] = agents;
+    j["ms"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    core::logInfo("merged map: " + std::to_string(st.keyframes) + " keyframes, " + std::to_string(st.points) + " points (" +
+                  std::to_string(st.fused) + " fused across agents, " + std::to_string(st.covisibility_across) +
+                  " covisibility links between agents) -> " + path);
+    return j;
+  } catch (const std::exception& e) {  // the agents' outputs and the server's files are kept either way
+    core::logWarn(std::string("merged map file not written: ") + e.what());
+    return {{"enabled", true}, {"written", false}, {"error", e.what()}};
+  }
+}
+
 }  // namespace
 
 MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentParams& params, const std::vector<std::string>& logs,
@@ -488,7 +560,7 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   const auto names = params.agentNames(logs);
   const auto start = std::chrono::steady_clock::now();
   fs::create_directories(fs::path(out_dir) / "agents");
-  for (const char* name : {"summary.json", "keyframes_merged.csv", "intermap_loops.csv", "map/cloud.ply", "map/grid.pgm", "map/grid.yaml",
+  for (const char* name : {"summary.json", "keyframes_merged.csv", "intermap_loops.csv", "merged.orbismap", "map/cloud.ply", "map/grid.pgm", "map/grid.yaml",
                            "map/grid.gridmap", "map/octomap.bt"})
     fs::remove(fs::path(out_dir) / name);
   pipeline::writeStatusSummary(out_dir, "running", logs.front());
@@ -570,6 +642,7 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   j["status"] = stop && stop->load() ? "interrupted" : errors.empty() ? "ok" : "input_error";
   j["multiagent"] = server.json();
   j["maps"] = writeMergedMaps(server, sessions, names, (fs::path(out_dir) / "map").string());
+  j["merged_map"] = writeMergedMapFile(server, sessions, names, config, params, logs, (fs::path(out_dir) / "merged.orbismap").string());
   nlohmann::json agents = nlohmann::json::array();
   for (size_t k = 0; k < out.agents.size(); ++k) {
     const auto& a = out.agents[k];

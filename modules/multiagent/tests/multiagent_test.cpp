@@ -8,6 +8,9 @@
 #include "orbis/map/Atlas.h"
 #include "orbis/multiagent/HolisticIndex.h"
 #include "orbis/multiagent/InterMapMatcher.h"
+#include "orbis/multiagent/MergedMap.h"
+#include "orbis/pipeline/MapFile.h"
+#include <filesystem>
 #include "orbis/multiagent/MultiAgentParams.h"
 #include "orbis/multiagent/Server.h"
 
@@ -228,4 +231,100 @@ TEST(LoopServer, WaitsForConsistentLoopsBeforeMerging) {
   EXPECT_TRUE(t.server.merges().empty());  // one loop: not yet
   t.insert(t.b, view(scene, pose(0.6, 0, 0, 3), cam));
   EXPECT_EQ(t.server.merges().size(), 1u);
+}
+
+namespace {
+/** A map of keyframes at `poses` over the scene, one map point per scene point seen (its
+ * observations in every keyframe that sees it), descriptors and normals updated. */
+void buildMap(map::Map& m, const Scene& scene, const std::vector<Eigen::Isometry3d>& poses, const map::Camera& cam,
+              const features::OrbExtractor& orb) {
+  std::map<size_t, long> point_of;  // scene point -> map point
+  for (const auto& T : poses) {
+    map::Frame f = view(scene, T, cam);
+    f.buildGrid(cam);
+    const long kf = m.addKeyFrame(f);
+    // view() keeps the scene's order: keypoint j is the j-th visible scene point.
+    size_t j = 0;
+    for (size_t i = 0; i < scene.points.size(); ++i) {
+      const Eigen::Vector3d x = T * scene.points[i];
+      if (x.z() < 1) continue;
+      const double u = cam.fx * x.x() / x.z() + cam.cx, v = cam.fy * x.y() / x.z() + cam.cy;
+      if (!cam.inImage(u, v)) continue;
+      auto it = point_of.find(i);
+      if (it == point_of.end()) point_of[i] = m.addMapPoint(scene.points[i], kf, static_cast<int>(j));
+      else m.addObservation(it->second, kf, static_cast<int>(j));
+      ++j;
+    }
+  }
+  for (const auto& [i, pid] : point_of) m.updatePoint(pid, orb);
+  for (const auto& [id, kf] : m.keyframes()) m.updateConnections(id);
+}
+}  // namespace
+
+TEST(MergedMap, FusesTheAgentsDuplicatePointsAndWeldsTheirCovisibility) {
+  // Two agents' maps of one scene, already in one frame (after a merge): A's three keyframes and
+  // B's two each made their own points for the same scene points. The merged map keeps every
+  // keyframe with new ids, fuses the duplicates and links the agents' keyframes.
+  const auto cam = camera();
+  const Scene scene(400);
+  const features::OrbExtractor orb{features::OrbParams{}};
+  map::Atlas a{0}, b{kAgentMapStride};
+  const int ma = a.createMap(), mb = b.createMap();
+  buildMap(*a.write(ma), scene, {pose(0, 0, 0, 0), pose(-1, 0, 0, 0), pose(-2, 0, 0, 2)}, cam, orb);
+  buildMap(*b.write(mb), scene, {pose(0.3, 0, 0.2, 1), pose(-0.7, 0, 0.2, -1)}, cam, orb);
+  // A far keyframe of B that must not be fused with anything (beyond fuse_radius_m).
+  {
+    auto w = b.write(mb);
+    map::Frame f = view(scene, pose(0, 0, 0, 0), cam);
+    f.T_cw = pose(0, 0, 0, 0) * Eigen::Isometry3d(Eigen::Translation3d(-100, 0, 0));
+    f.buildGrid(cam);
+    w->addKeyFrame(f);
+  }
+  const auto ra = a.read(ma), rb = b.read(mb);
+  const size_t na = ra->goodPoints(), nb = rb->goodPoints();
+  ASSERT_GT(na, 150u);
+  MultiAgentParams p;
+  map::Atlas out{2 * kAgentMapStride};
+  int id = -1;
+  const MergedMapStats st = buildMergedMap({{"A", &*ra}, {"B", &*rb}}, cam, orb, p, out, id);
+  EXPECT_EQ(id, 2 * kAgentMapStride);
+  EXPECT_EQ(st.keyframes, 6u);
+  EXPECT_EQ(st.points_copied, na + nb);
+  // Nearly every one of B's points is one of A's: the merged map has about A's count.
+  EXPECT_LT(st.points, na + nb / 5) << st.json().dump();
+  EXPECT_GE(st.points, na - na / 20);
+  EXPECT_GT(st.covisibility_across, 0u);
+  EXPECT_EQ(st.keyframe_pairs, 2u * 3u);  // B's two near keyframes, each against A's three
+  {
+  const auto m = out.read(id);
+  // A point of the merged map seen by both agents: A's keyframes come first (ids), B's after.
+  const long first_b = std::next(m->keyframes().begin(), 3)->first;
+  size_t shared = 0;
+  for (const auto& [pid, pt] : m->points()) {
+    if (pt.bad) continue;
+    bool by_a = false, by_b = false;
+    for (const auto& [kf, idx] : pt.observations) (kf < first_b ? by_a : by_b) = true;
+    shared += by_a && by_b;
+  }
+  EXPECT_GT(shared, na * 3 / 4);
+  // The spanning tree: the first keyframe is the root; every other's parent is an earlier one.
+  for (const auto& [kid, kf] : m->keyframes()) {
+    if (kid == m->keyframes().begin()->first) EXPECT_EQ(kf.parent, -1);
+    else EXPECT_TRUE(kf.parent >= 0 && kf.parent < kid) << kid << " -> " << kf.parent;
+  }
+  }
+  // The map file holds it, and reads back.
+  const std::string path = (std::filesystem::temp_directory_path() / "orbis_merged_map_test.orbismap").string();
+  pipeline::MapFileSource src;
+  src.atlas = &out;
+  src.current_map = id;
+  src.camera = cam;
+  pipeline::saveMapFile(path, src);
+  const auto file = pipeline::MapFile::read(path);
+  map::Atlas back{file.firstMapId()};
+  file.loadInto(back);
+  ASSERT_TRUE(back.hasMap(id));
+  EXPECT_EQ(back.read(id)->keyframes().size(), 6u);
+  EXPECT_EQ(back.read(id)->goodPoints(), st.points);
+  std::filesystem::remove(path);
 }

@@ -2,6 +2,7 @@
 
 #include <mrpt/obs/CObservationIMU.h>
 #include <mrpt/obs/CObservationImage.h>
+#include <mrpt/obs/CObservationOdometry.h>
 #include <mrpt/obs/CObservationStereoImages.h>
 
 #include <opencv2/calib3d.hpp>
@@ -14,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <exception>
+#include <map>
 #include <optional>
 #include <thread>
 #include <utility>
@@ -90,6 +92,10 @@ struct LogSession::Impl {
 
   std::vector<io::LabelInfo> labels;
   io::SensorRoles roles;
+  /** [tracking] pose_source = odometry: the vehicle's poses from the log's CObservationOdometry
+   * of each label (planar x, y, yaw; z = 0), read by the label scan. */
+  std::map<std::string, io::Trajectory> odometry_of_label;
+  std::string odometry_error;  ///< the first bad odometry observation (non-finite, time backwards)
   SourceOptions so;
   size_t total = 0;
   bool gps_assisted = false;
@@ -121,6 +127,7 @@ struct LogSession::Impl {
 
   void open();
   void produce(const std::function<bool(FrameItem&&)>& emit);
+  void collectOdometry(const mrpt::obs::CObservationOdometry& odo, size_t object_index);
   bool consume(FrameItem&& it);
   void startReading(size_t capacity) {
     queue = std::make_unique<core::BoundedQueue<FrameItem>>(capacity);
@@ -149,6 +156,26 @@ struct LogSession::Impl {
   RunSummary finish();
 };
 
+void LogSession::Impl::collectOdometry(const mrpt::obs::CObservationOdometry& odo, size_t object_index) {
+  io::Trajectory& t = odometry_of_label[odo.sensorLabel];
+  const double time_s = io::toUnixSeconds(odo.timestamp);
+  const double x = odo.odometry.x(), y = odo.odometry.y(), yaw = odo.odometry.phi();
+  const std::string where = rawlog + ": object " + std::to_string(object_index) + " (CObservationOdometry '" + odo.sensorLabel + "')";
+  if (!std::isfinite(time_s) || !std::isfinite(x) || !std::isfinite(y) || !std::isfinite(yaw)) {
+    if (odometry_error.empty()) odometry_error = where + ": a non-finite time or pose";
+    return;
+  }
+  if (!t.empty() && time_s <= t.back().time_s) {
+    if (odometry_error.empty())
+      odometry_error = where + ": its time " + std::to_string(time_s) + " is not after the previous one's (" + std::to_string(t.back().time_s) + ")";
+    return;
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, 0);
+  t.push_back({time_s, T});
+}
+
 void LogSession::Impl::open() {
   if (saved && !options.save_map.empty()) throw core::ConfigError("--save-map: a localisation run adds nothing to the map it localises on");
   // The label scan: sensor roles and the frame count for progress (no data is kept).
@@ -162,6 +189,8 @@ void LogSession::Impl::open() {
         auto [it, inserted] = index.emplace(item.observation->sensorLabel, labels.size());
         if (inserted) labels.push_back({item.observation->sensorLabel, item.observation->GetRuntimeClass()->className, 0});
         labels[it->second].count++;
+        if (cfg.tracking.pose_source == "odometry")
+          if (auto odo = std::dynamic_pointer_cast<mrpt::obs::CObservationOdometry>(item.observation)) collectOdometry(*odo, item.object_index);
       }
     } catch (const io::RawlogError&) {
       // Reported again by the main pass, after the frames before it are processed; when not one
@@ -211,6 +240,18 @@ void LogSession::Impl::open() {
   if (so.monocular && cfg.vocabulary_path.empty())
     throw core::ConfigError("[run] vocabulary_file = none: monocular tracking needs the vocabulary (its only new points come "
                             "from triangulation, which matches by bag of words)");
+  if (cfg.tracking.pose_source == "odometry") {
+    const std::string label = roles.labelFor("odometry");
+    if (label.empty()) {
+      std::string found;
+      for (const auto& [l, t] : odometry_of_label) found += (found.empty() ? "" : ", ") + l;
+      throw core::InputError(rawlog + ": [tracking] pose_source = odometry: " +
+                             (found.empty() ? std::string("the log has no CObservationOdometry") : "several odometry labels (" + found + "): set [sensors] odometry"));
+    }
+    if (!odometry_error.empty()) throw core::InputError(odometry_error + " ([tracking] pose_source = odometry)");
+    if (odometry_of_label[label].size() < 2) throw core::InputError(rawlog + ": [tracking] pose_source = odometry: fewer than two odometry poses of " + label);
+    core::logInfo(rawlog + ": pose source: " + std::to_string(odometry_of_label[label].size()) + " odometry poses of " + label);
+  }
   so.gps_label = roles.labelFor("gps");
   so.imu_label = roles.labelFor("imu");
   so.skip_frames = cfg.run.skip_frames;
@@ -310,6 +351,8 @@ bool LogSession::Impl::consume(FrameItem&& it) {
                                           attach, !so.imu_label.empty(), saved,
                                           saved ? (cfg.localization.map >= 0 ? cfg.localization.map : saved->currentMap()) : -1,
                                           options.first_map_id);
+    if (cfg.tracking.pose_source == "odometry")
+      system->setPoseSource(odometry_of_label[roles.labelFor("odometry")], cfg.tracking.pose_file_max_dt_s, "odometry " + roles.labelFor("odometry"));
   }
   records.push_back(system->process(std::move(it.frame)));
   {

@@ -75,15 +75,12 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
     appearance_ = std::make_unique<AppearanceAssist>(cfg.appearance, atlas_, hub_, !rect.camera.monocular(), backend_.get());
     atlas_.subscribe([a = appearance_.get()](const map::Event& e) { a->onEvent(e); });
   }
+  if (cfg.tracking.pose_source != "tracker" && localise_on)
+    throw core::ConfigError("[tracking] pose_source = " + cfg.tracking.pose_source + ": not in localisation (orbis localize)");
   if (cfg.tracking.pose_source == "file") {
-    // External odometry: the vehicle's poses; the tracker gets the rectified left camera's.
-    if (localise_on) throw core::ConfigError("[tracking] pose_source = file: not in localisation (orbis localize)");
-    pose_source_ = io::readTum(cfg.tracking.pose_file);
-    if (pose_source_.empty()) throw core::InputError(cfg.tracking.pose_file + ": no poses ([tracking] pose_file)");
-    pose_source_max_dt_s_ = cfg.tracking.pose_file_max_dt_s;
-    T_vehicle_rect_ = rect.T_vehicle_left;
-    T_vehicle_rect_.linear() = rect.T_vehicle_left.linear() * rect.R_rect_left.transpose();
-    core::logInfo("pose source: " + cfg.tracking.pose_file + " (" + std::to_string(pose_source_.size()) + " poses) instead of visual tracking");
+    auto poses = io::readTum(cfg.tracking.pose_file);
+    if (poses.empty()) throw core::InputError(cfg.tracking.pose_file + ": no poses ([tracking] pose_file)");
+    setPoseSource(std::move(poses), cfg.tracking.pose_file_max_dt_s, cfg.tracking.pose_file);
   }
   if (attach) attach(*this);
   tracker_ = std::make_unique<tracking::Tracker>(cfg.tracking, rect.camera, orb, vocabulary, cfg.local_mapping, &atlas_,
@@ -92,6 +89,15 @@ SlamSystem::SlamSystem(const RunConfig& cfg, const Rectification& rect, const fe
     atlas_.startDispatcher(64);
     tracker_->startConcurrentMapping(3);
   }
+}
+
+void SlamSystem::setPoseSource(io::Trajectory vehicle_poses, double max_dt_s, const std::string& what) {
+  // External odometry: the vehicle's poses; the tracker gets the rectified left camera's.
+  pose_source_ = std::move(vehicle_poses);
+  pose_source_max_dt_s_ = max_dt_s;
+  T_vehicle_rect_ = rect_.T_vehicle_left;
+  T_vehicle_rect_.linear() = rect_.T_vehicle_left.linear() * rect_.R_rect_left.transpose();
+  core::logInfo("pose source: " + what + " (" + std::to_string(pose_source_.size()) + " poses) instead of visual tracking");
 }
 
 SlamSystem::~SlamSystem() {

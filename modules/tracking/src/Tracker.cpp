@@ -56,13 +56,14 @@ void TrackingParams::describe(core::ParamTable& t) {
   t.add("init_nadir_plane", init_nadir_plane, "monocular initialisation: of two valid homography decompositions take the plane facing the camera (nadir UAV over flat ground; ORB-SLAM refuses both)");
   t.add("init_max_frames", init_max_frames, "monocular initialisation: replace the first view after this many failed frames").min(1);
   t.add("pose_source", pose_source,
-        "tracker: poses from visual tracking; file: each frame's pose from pose_file (external odometry), chained from the "
+        "tracker: poses from visual tracking; file: each frame's pose from pose_file (external odometry); odometry: from the log's "
+        "CObservationOdometry ([sensors] odometry; planar x, y, yaw). Either is chained from the "
         "reference keyframe, the frame's features associated with the local map at that pose (keyframes, stereo points and "
         "loops as usual; the back-end corrects them; set [local_mapping] local_bundle_adjustment = false to keep the source's motion)")
-      .oneOf({"tracker", "file"});
+      .oneOf({"tracker", "file", "odometry"});
   t.add("pose_file", pose_file, "pose_source = file: TUM poses (time tx ty tz qx qy qz qw) of the vehicle frame in the source's own world");
-  t.add("pose_file_max_dt_s", pose_file_max_dt_s, "pose_source = file: a frame without a pose this close in time is not tracked").min(0.0);
-  t.add("keyframe_distance_m", keyframe_distance_m, "pose_source = file: a keyframe after this much motion since the last (or max_frames_between_keyframes)").min(0.0);
+  t.add("pose_file_max_dt_s", pose_file_max_dt_s, "pose_source = file or odometry: a frame without a pose this close in time is not tracked").min(0.0);
+  t.add("keyframe_distance_m", keyframe_distance_m, "pose_source = file or odometry: a keyframe after this much motion since the last (or max_frames_between_keyframes)").min(0.0);
   t.add("keyframe_angle_deg", keyframe_angle_deg, "pose_source = file: ... or this much rotation").min(0.0);
   t.add("init_min_gps_baseline_m", init_min_gps_baseline_m, "monocular initialisation: least GPS baseline that sets the map scale (else median depth 1)").min(0);
   t.add("init_gps_baseline_sigmas", init_gps_baseline_sigmas, "monocular initialisation: the GPS baseline must also exceed this many combined fix sigmas; shorter ones wait (up to init_max_frames) for a longer one").min(0);

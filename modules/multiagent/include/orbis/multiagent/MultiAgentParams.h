@@ -43,6 +43,11 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   double loop_gate_deg = 5.0;
   bool joint_optimisation = true;  ///< solve the merged maps' pose graph with every inter-map loop at the end
   int joint_iterations = 100;
+  // One map of the merged group (<out>/merged.orbismap).
+  bool merged_map = true;         ///< write the merged group as one map: keyframes and points of every agent, duplicates fused
+  double fuse_radius_m = 10.0;    ///< keyframes of two agents whose cameras are this close...
+  double fuse_angle_deg = 45.0;   ///< ...and look this much alike (optical axes) have their points fused
+  int fuse_neighbours = 5;        ///< at most this many such keyframes of the other agents per keyframe
   int seed = 1;
 
   std::string section() const override { return "multiagent"; }

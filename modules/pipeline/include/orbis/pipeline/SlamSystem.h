@@ -57,6 +57,11 @@ class SlamSystem {
   FrameRecord process(SyncedFrame&& frame);
   /** Ends local mapping and delivers every event (before reading the maps for outputs). */
   void finish();
+  /** [tracking] pose_source other than tracker: each frame's pose from `vehicle_poses` (the
+   * vehicle frame in the source's own world, sorted by time; the nearest within `max_dt_s`),
+   * before the first frame. `what` names the source in the log. The constructor calls it for
+   * pose_source = file; the log session for pose_source = odometry (the log's own). */
+  void setPoseSource(io::Trajectory vehicle_poses, double max_dt_s, const std::string& what);
 
   map::Atlas& atlas() { return atlas_; }
   tracking::Tracker& tracker() { return *tracker_; }

@@ -47,7 +47,7 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   double init_min_gps_baseline_m = 1.0;     ///< shorter GPS baselines leave the scale to the median depth
   double init_gps_baseline_sigmas = 3.0;    ///< ...and so do baselines under this many combined fix sigmas
   // A pose source other than the tracker (external odometry, CALC-CSLAM's ZED odometry).
-  std::string pose_source = "tracker";      ///< tracker | file: frame poses from pose_file, chained from the reference keyframe
+  std::string pose_source = "tracker";      ///< tracker | file | odometry: frame poses from pose_file or the log's CObservationOdometry, chained from the reference keyframe
   std::string pose_file;                    ///< TUM poses of the vehicle (body) frame in the source's own world, e.g. <stem>_odometry.tum
   double pose_file_max_dt_s = 0.06;         ///< a frame without a pose within this of its time is not tracked
   double keyframe_distance_m = 2.0;         ///< pose_source = file: a keyframe after this much motion...
