@@ -26,5 +26,6 @@ std::vector<Metric> appearancePhotosCase(const Options& o, const std::filesystem
 // Multi-agent runs (MultiAgentCases.cpp).
 std::vector<Metric> multiAgentPairCase(const Options& o, const std::filesystem::path& w);
 std::vector<Metric> multiAgentThreeCase(const Options& o, const std::filesystem::path& w);
+std::vector<Metric> multiAgentWorldsCase(const Options& o, const std::filesystem::path& w);
 
 }  // namespace orbis::bench

@@ -1338,6 +1338,9 @@ std::vector<Case> cases(const Options& o) {
        [o](const fs::path& w) { return multiAgentPairCase(o, w); }},
       {"multiagent-three", "three 40-s agents at once in the default city: time and memory per keyframe",
        [o](const fs::path& w) { return multiAgentThreeCase(o, w); }},
+      {"multiagent-worlds", "the agent pair in a market of stalls, in an open field of little contrast, and in the city with agent B at "
+                            "dusk (rawlogs/agent_b_dusk.ini): merge, false loops, ATE",
+       [o](const fs::path& w) { return multiAgentWorldsCase(o, w); }},
       {"sim-car-5min", "orbis simulate: 5-minute car log, 3000 stereo pairs 640x480 at 10 Hz, IMU 200 Hz, GPS 5 Hz",
        [o](const fs::path& w) {
          return simulateCase("[sim]\nscenario=car\nduration_s=300\n[sim_route]\nlaps=3\n", w, 300.0);

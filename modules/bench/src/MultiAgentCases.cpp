@@ -2,6 +2,7 @@
 // agent_b.ini: opposite directions round the same blocks of the default city, which repeats its
 // appearance) run as one multi-agent job with the holistic prefilter and with bag of words; and
 // three agents at once for time and memory per keyframe.
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 
@@ -214,6 +215,49 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
     }
   }
   lidarMetrics(m, "odometry as pose source, local BA on", odometry_ba, w / "odometry_ba", eb, truth, world);
+  return m;
+}
+
+std::vector<Metric> multiAgentWorldsCase(const Options& o, const fs::path& w) {
+  // The pair in the simulator's other worlds (a market of stalls, an open field of little
+  // contrast), and in the default city with agent B at dusk: merged or not, false loops, the
+  // joint and per-agent ATE. Without dense maps (SLAM and the loop server only).
+  std::vector<Metric> m;
+  const auto rc = runConfig(o, "sim_two_agents.ini", "[mapping]\nenabled = false\n");
+  const auto params = multiAgentParams(o, "");
+  struct Variant {
+    std::string tag, a_ini, b_ini;
+  };
+  const std::vector<Variant> variants{
+      {"market", "agent_a.ini\n[sim_world]\ncity_style = market\n[sim_lidar]\nenabled = false\n",
+       "agent_b.ini\n[sim_world]\ncity_style = market\n[sim_lidar]\nenabled = false\n"},
+      {"open field", "agent_a.ini\n[sim_world]\ncity_style = open_field\n[sim_lidar]\nenabled = false\n",
+       "agent_b.ini\n[sim_world]\ncity_style = open_field\n[sim_lidar]\nenabled = false\n"},
+      {"city, B at dusk", "agent_a.ini\n[sim_lidar]\nenabled = false\n", "agent_b_dusk.ini\n[sim_lidar]\nenabled = false\n"}};
+  for (const auto& v : variants) {
+    std::string dir = v.tag;
+    std::replace(dir.begin(), dir.end(), ' ', '_');
+    dir.erase(std::remove(dir.begin(), dir.end(), ','), dir.end());
+    const fs::path wd = w / dir;
+    fs::create_directories(wd);
+    std::vector<std::string> logs;
+    const auto truth = simulateAgents(o, wd, {{"A", v.a_ini}, {"B", v.b_ini}}, logs);
+    const auto s = multiagent::runAgents(rc, params, logs, (wd / "run").string());
+    const Outcome r = evaluateRun(s, wd / "run", truth);
+    const std::string p = v.tag + ": ";
+    size_t frames = 0, tracked = 0;
+    for (const auto& a : s.agents) frames += a.summary.frames, tracked += a.summary.tracked;
+    m.push_back({p + "frames tracked (both agents)", "%", frames ? 100.0 * static_cast<double>(tracked) / static_cast<double>(frames) : 0, 0, ""});
+    m.push_back({p + "maps merged", "", static_cast<double>(r.merges), 0, ""});
+    m.push_back({p + "first merge after agent A's start", "s", r.first_merge_s, 0, ""});
+    m.push_back({p + "inter-map loops used", "", static_cast<double>(r.used_loops), 0, ""});
+    m.push_back({p + "false inter-map loops used (true distance > 15 m)", "", static_cast<double>(r.false_used), 0, "<="});
+    m.push_back({p + "joint ATE, both agents under one alignment", "m", r.joint_ate, 0, ""});
+    for (size_t k = 0; k < truth.size(); ++k)
+      m.push_back({p + "agent " + truth[k].name + " ATE aligned by itself", "m", r.self_ate[k], 0, ""});
+    m.push_back({p + "early exits / keyframes queried", "%", r.queries ? 100.0 * static_cast<double>(r.early_exits) / static_cast<double>(r.queries) : 0, 0,
+                 ""});
+  }
   return m;
 }
 

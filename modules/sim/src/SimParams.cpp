@@ -56,6 +56,10 @@ void SimWorldParams::describe(core::ParamTable& t) {
   t.add("city_building_height_min_m", city_building_height_min_m, "car: lowest building").min(2);
   t.add("city_building_height_max_m", city_building_height_max_m, "car: highest building").min(2);
   t.add("city_facade_textures", city_facade_textures, "car: distinct facade textures (1: every facade alike)").range(1, 64);
+  t.add("city_style", city_style,
+        "car: city (blocks of buildings), market (stalls of many textures on every sidewalk in front of the buildings: dense, "
+        "cluttered, close) or open_field (grass of little contrast, sparse trees, posts, bales and sheds along the streets' lines)")
+      .oneOf({"city", "market", "open_field"});
   t.add("city_repeated_blocks", city_repeated_blocks, "car: every block built alike (layout, heights, texture placement): a city whose places repeat, for false-loop tests");
   t.add("field_size_x_m", field_size_x_m, "uav: terrain size east").min(50);
   t.add("field_size_y_m", field_size_y_m, "uav: terrain size north").min(50);

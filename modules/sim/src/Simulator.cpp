@@ -45,6 +45,7 @@ CityLayout cityLayout(const SimWorldParams& w) {
   L.building_height_max_m = std::max(w.city_building_height_min_m, w.city_building_height_max_m);
   L.facade_textures = w.city_facade_textures;
   L.repeated_blocks = w.city_repeated_blocks;
+  L.style = w.city_style;
   return L;
 }
 

@@ -60,13 +60,79 @@ void World::addGround(double x0, double y0, double x1, double y1, double z, int 
   quads.push_back(g);
 }
 
+namespace {
+/** The open field: grass with little contrast, objects sparse along the streets' lines. */
+World makeOpenField(const CityLayout& L, uint64_t seed, int tex) {
+  World w;
+  Random rng(seed);
+  // Coarse grass (few texels per metre: little detail at the camera's range) and a track of
+  // slightly darker, finer grass along every street line.
+  const int grass = w.addTexture(makeTexture(TextureKind::Grass, seed + 1, groundSize(tex), 6));
+  const int track = w.addTexture(makeTexture(TextureKind::Grass, seed + 2, groundSize(tex), 10));
+  const int bark = w.addTexture(makeTexture(TextureKind::Bark, seed + 3, tex, 60));
+  const int foliage = w.addTexture(makeTexture(TextureKind::Foliage, seed + 4, tex, 40));
+  const int wood = w.addTexture(makeTexture(TextureKind::Facade, seed + 5, tex, tex / 24.0));
+  const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 6, tex, 20));
+  const double pitch = L.block_m + L.street_width_m, half = L.street_width_m / 2;
+  w.min_x = -pitch;
+  w.min_y = -pitch;
+  w.max_x = L.blocks_x * pitch + pitch;
+  w.max_y = L.blocks_y * pitch + pitch;
+  w.addGround(w.min_x, w.min_y, w.max_x, w.max_y, 0.0, grass, 0.9f);
+  for (int i = 0; i <= L.blocks_x; ++i)
+    w.addGround(L.streetCoordinate(i) - half / 2, w.min_y, L.streetCoordinate(i) + half / 2, w.max_y, 0.005, track, 0.8f);
+  for (int j = 0; j <= L.blocks_y; ++j)
+    w.addGround(w.min_x, L.streetCoordinate(j) - half / 2, w.max_x, L.streetCoordinate(j) + half / 2, 0.01, track, 0.8f);
+  // Along both sides of every street line, an object every 15-45 m: a tree, a post or a bale.
+  auto object = [&](double x, double y) {
+    const double k = rng.uniform();
+    if (k < 0.45) {
+      const double r = rng.uniform(1.2, 3.0), trunk = rng.uniform(1.5, 3);
+      w.addBox({x - 0.2, y - 0.2, 0}, {x + 0.2, y + 0.2, trunk}, bark, bark, rng.next());
+      w.addBox({x - r, y - r, trunk}, {x + r, y + r, trunk + 2 * r}, foliage, foliage, rng.next(), false);
+    } else if (k < 0.8) {
+      w.addBox({x - 0.08, y - 0.08, 0}, {x + 0.08, y + 0.08, rng.uniform(1.0, 1.6)}, bark, bark, rng.next());
+    } else {
+      const double s = rng.uniform(0.6, 0.9);
+      w.addBox({x - s, y - s, 0}, {x + s, y + s, rng.uniform(1.0, 1.5)}, foliage, foliage, rng.next());
+    }
+  };
+  for (int i = 0; i <= L.blocks_x; ++i)
+    for (int side : {-1, 1})
+      for (double y = w.min_y + rng.uniform(0, 30); y < w.max_y; y += rng.uniform(15, 45))
+        object(L.streetCoordinate(i) + side * rng.uniform(half + 1, half + 8), y);
+  for (int j = 0; j <= L.blocks_y; ++j)
+    for (int side : {-1, 1})
+      for (double x = w.min_x + rng.uniform(0, 30); x < w.max_x; x += rng.uniform(15, 45))
+        object(x, L.streetCoordinate(j) + side * rng.uniform(half + 1, half + 8));
+  // A few sheds inside the fields.
+  for (int bx = 0; bx < L.blocks_x; ++bx)
+    for (int by = 0; by < L.blocks_y; ++by) {
+      if (rng.uniform() < 0.5) continue;
+      const double cx = (bx + 0.5) * pitch + rng.uniform(-10, 10), cy = (by + 0.5) * pitch + rng.uniform(-10, 10);
+      const double sx = rng.uniform(5, 12), sy = rng.uniform(5, 12);
+      w.addBox({cx - sx / 2, cy - sy / 2, 0}, {cx + sx / 2, cy + sy / 2, rng.uniform(3, 6)}, wood, roof, rng.next());
+    }
+  return w;
+}
+}  // namespace
+
 World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
+  if (L.style == "open_field") return makeOpenField(L, seed, tex);
   World w;
   Random city_rng(seed);
   const int asphalt = w.addTexture(makeTexture(TextureKind::Asphalt, seed + 1, groundSize(tex), 80));
   const int roof = w.addTexture(makeTexture(TextureKind::Roof, seed + 2, tex, 20));
   std::vector<int> facades;
   for (int i = 0; i < L.facade_textures; ++i) facades.push_back(w.addTexture(makeTexture(TextureKind::Facade, seed + 10 + i, tex, tex / 24.0)));
+  const bool market = L.style == "market";
+  // Market stalls: their own textures (wares, awnings), many of them.
+  std::vector<int> wares;
+  if (market) {
+    for (int i = 0; i < 6; ++i) wares.push_back(w.addTexture(makeTexture(TextureKind::Facade, seed + 40 + i, tex, tex / 8.0)));
+    wares.push_back(w.addTexture(makeTexture(TextureKind::Foliage, seed + 50, tex, 40)));
+    wares.push_back(w.addTexture(makeTexture(TextureKind::Crops, seed + 51, tex, 30)));
+  }
   const double pitch = L.block_m + L.street_width_m;
   const double half = L.street_width_m / 2;
   w.min_x = -pitch;
@@ -94,6 +160,26 @@ World makeCityWorld(const CityLayout& L, uint64_t seed, int tex) {
           Eigen::Vector3d mx(bxx - (i == nx - 1 ? setback : 0), byy - (j == ny - 1 ? setback : 0), h);
           w.addBox(mn, mx, facades[rng.uniformInt(0, static_cast<int>(facades.size()) - 1)], roof, rng.next());
         }
+      if (!market) continue;
+      // Rows of stalls on the sidewalks of the block's four sides, 1.2 m deep, 1.5-3 m wide,
+      // 0.9-2.4 m high, with gaps of 0.3-1.2 m.
+      const double d = std::min(1.2, L.sidewalk_m);
+      auto row = [&](bool along_x, double fixed, double from, double to, double out) {
+        for (double a = from + rng.uniform(0, 1); a < to - 1.5;) {
+          const double wdt = std::min(rng.uniform(1.5, 3.0), to - a), h = rng.uniform(0.9, 2.4);
+          const double c0 = out > 0 ? fixed : fixed - d, c1 = out > 0 ? fixed + d : fixed;
+          const Eigen::Vector3d mn = along_x ? Eigen::Vector3d(a, c0, 0) : Eigen::Vector3d(c0, a, 0);
+          const Eigen::Vector3d mx = along_x ? Eigen::Vector3d(a + wdt, c1, h) : Eigen::Vector3d(c1, a + wdt, h);
+          const int t = wares[static_cast<size_t>(rng.uniformInt(0, static_cast<int>(wares.size()) - 1))];
+          w.addBox(mn, mx, t, t, rng.next());
+          a += wdt + rng.uniform(0.3, 1.2);
+        }
+      };
+      // The sidewalk lies between the street's edge (x0 - sidewalk) and the buildings (x0).
+      row(true, y0 - L.sidewalk_m, x0, x1, +1);  // south side, stalls against the street edge
+      row(true, y1 + L.sidewalk_m, x0, x1, -1);
+      row(false, x0 - L.sidewalk_m, y0, y1, +1);
+      row(false, x1 + L.sidewalk_m, y0, y1, -1);
     }
   return w;
 }

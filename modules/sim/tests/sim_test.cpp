@@ -591,3 +591,38 @@ TEST(Simulator, OdometryDriftFollowsItsScaleErrorAndHeadingBias) {
   EXPECT_GT(drift, 0.01);
   EXPECT_LT(drift, 0.06);
 }
+
+TEST(Worlds, MarketStallsLineTheSidewalksAndTheOpenFieldHasNoBuildings) {
+  sim::CityLayout L;
+  L.blocks_x = 2;
+  L.blocks_y = 2;
+  // Quads standing on a sidewalk strip (between a street's edge and the buildings), lower than
+  // 2.5 m: the market's stalls; the city has none there.
+  auto stalls = [&](const sim::World& w) {
+    size_t n = 0;
+    const double pitch = L.block_m + L.street_width_m, half = L.street_width_m / 2;
+    for (const auto& q : w.quads) {
+      if (std::abs(q.v.z()) < 1e-9 || q.origin.z() > 0.01 || q.v.z() > 2.5) continue;  // walls from the ground, low
+      const Eigen::Vector3d c = q.origin + 0.5 * q.u;
+      const double fx = std::fmod(std::fmod(c.x(), pitch) + pitch, pitch), fy = std::fmod(std::fmod(c.y(), pitch) + pitch, pitch);
+      auto onSidewalk = [&](double f) { return (f >= half - 1e-6 && f <= half + L.sidewalk_m + 1e-6) || (f >= pitch - half - L.sidewalk_m - 1e-6 && f <= pitch - half + 1e-6); };
+      n += onSidewalk(fx) || onSidewalk(fy);
+    }
+    return n;
+  };
+  const sim::World city = sim::makeCityWorld(L, 7, 256);
+  L.style = "market";
+  const sim::World market = sim::makeCityWorld(L, 7, 256);
+  EXPECT_EQ(stalls(city), 0u);
+  EXPECT_GT(stalls(market), 200u);
+  EXPECT_GT(market.footprints.size(), city.footprints.size() + 100);
+  L.style = "open_field";
+  const sim::World field = sim::makeCityWorld(L, 7, 256);
+  double tallest = 0;
+  for (const auto& q : field.quads) tallest = std::max(tallest, q.origin.z() + std::max(0.0, q.v.z()));
+  EXPECT_LT(tallest, 10.0);  // trees and sheds only
+  EXPECT_GT(field.footprints.size(), 50u);
+  // Nothing stands on the streets' centre lines (the route drives there).
+  for (const auto& f : field.footprints)
+    for (int i = 0; i <= L.blocks_x; ++i) EXPECT_FALSE(f.x0 <= L.streetCoordinate(i) && f.x1 >= L.streetCoordinate(i) && f.y1 - f.y0 < 50);
+}

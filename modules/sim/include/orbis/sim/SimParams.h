@@ -38,6 +38,7 @@ struct SimWorldParams : core::ParamsBase<SimWorldParams> {
   double city_building_height_min_m = 6, city_building_height_max_m = 24;
   int city_facade_textures = 8;
   bool city_repeated_blocks = false;
+  std::string city_style = "city";  ///< city | market | open_field (car scenario)
   double field_size_x_m = 400, field_size_y_m = 300;
   int field_buildings = 12, field_trees = 150;
   double field_texels_per_m = 12;  ///< detail of the fields' textures: fewer texels per metre, coarser detail

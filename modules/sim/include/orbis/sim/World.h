@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "orbis/sim/Texture.h"
@@ -53,6 +54,11 @@ struct CityLayout {
   double sidewalk_m = 2.0;
   int facade_textures = 8;      ///< distinct facade textures
   bool repeated_blocks = false;  ///< every block built alike (layout, heights, textures): a city that repeats
+  /** "city": blocks of buildings; "market": the blocks' buildings behind rows of stalls on every
+   * sidewalk (small boxes of many textures, close to the street: dense, cluttered views);
+   * "open_field": no buildings, grass with little contrast, and only sparse trees, posts, bales
+   * and a few sheds along the streets' lines (the streets are tracks across the field). */
+  std::string style = "city";
   /** Centre line of street i (0..blocks) along x (vertical streets) or y. */
   double streetCoordinate(int i) const { return i * (block_m + street_width_m); }
 };
