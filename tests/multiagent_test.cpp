@@ -3,15 +3,19 @@
 // inter-map loop into one frame; each agent's outputs in agents/<name>/, the server's summary,
 // the merged keyframes; one alignment for both agents against the truth; and a corrupt log
 // that ends one agent without losing the other's results.
+#include <mrpt/obs/CObservationOdometry.h>
+
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 
 #include "Harness.h"
 #include "orbis/eval/Metrics.h"
+#include "orbis/io/Rawlog.h"
 #include "orbis/io/Trajectory.h"
 
 namespace fs = std::filesystem;
@@ -210,6 +214,29 @@ TEST(MultiAgent, ExternalOdometryDrivesTheTrackerAsItsPoseSource) {
                 " --set tracking.pose_source=odometry --set sensors.stereo=STEREO_B");
   EXPECT_NE(r.rc, 0);
   EXPECT_NE(r.output.find("no CObservationOdometry"), std::string::npos) << r.output;
+  // An odometry time that goes backwards is refused before any work, naming the observation.
+  {
+    const fs::path bad = tmp.path / "a_backwards.rawlog";
+    io::RawlogReader in(t.a.string());
+    io::RawlogWriter out(bad.string());
+    io::RawlogItem item;
+    size_t odometry = 0;
+    while (in.next(item))
+      if (item.observation) {
+        out.write(*item.observation);
+        if (auto o = std::dynamic_pointer_cast<mrpt::obs::CObservationOdometry>(item.observation); o && ++odometry == 30) {
+          auto back = mrpt::obs::CObservationOdometry::Create(*o);
+          back->timestamp = o->timestamp - std::chrono::milliseconds(500);
+          out.write(*back);
+        }
+      }
+    out.close();
+    r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(bad.string()) + " -o " + test::quote((tmp.path / "w").string()) +
+                  " --set tracking.pose_source=odometry");
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.output.find("is not after the previous one's"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("CObservationOdometry 'ODOMETRY_A'"), std::string::npos) << r.output;
+  }
   // A label that is not the log's odometry is refused before any work.
   r = test::run(test::orbis() + " run -q -c " + config + " -i " + test::quote(t.a.string()) + " -o " + test::quote((tmp.path / "y").string()) +
                 " --set tracking.pose_source=odometry --set sensors.odometry=GPS");

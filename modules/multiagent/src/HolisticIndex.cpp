@@ -26,6 +26,37 @@ std::vector<Candidate> HolisticIndex::byCosine(const Eigen::VectorXf& d, int map
   return best(std::move(all), n);
 }
 
+void HolisticIndex::add(IndexEntry e) {
+  if (e.descriptor.size() > 0) {
+    if (sum_.size() == 0) sum_ = Eigen::VectorXd::Zero(e.descriptor.size());
+    if (sum_.size() == e.descriptor.size()) {
+      sum_ += e.descriptor.cast<double>();
+      ++mean_count_;
+    }
+  }
+  entries_.push_back(std::move(e));
+}
+
+std::vector<Candidate> HolisticIndex::byCentredCosine(const Eigen::VectorXf& d, int map, double min_score, size_t n) const {
+  std::vector<Candidate> all;
+  if (mean_count_ == 0 || sum_.size() != d.size()) return all;
+  const Eigen::VectorXf mean = (sum_ / static_cast<double>(mean_count_)).cast<float>();
+  Eigen::VectorXf q = d - mean;
+  const float qn = q.norm();
+  if (qn <= 1e-9f) return all;
+  q /= qn;
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    const auto& e = entries_[i];
+    if (e.map == map || e.descriptor.size() != d.size()) continue;
+    const Eigen::VectorXf c = e.descriptor - mean;
+    const float cn = c.norm();
+    if (cn <= 1e-9f) continue;
+    const double score = static_cast<double>(q.dot(c) / cn);
+    if (score >= min_score) all.push_back({i, score, static_cast<double>(e.descriptor.dot(d))});
+  }
+  return best(std::move(all), n);
+}
+
 std::vector<Candidate> HolisticIndex::byBow(const features::BowVector& bow, const Eigen::VectorXf& d, int map, double min_score,
                                             size_t n) const {
   std::vector<Candidate> all;

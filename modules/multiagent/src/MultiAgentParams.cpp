@@ -22,6 +22,11 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("hog_cell_px", hog_cell_px, "HOG cell size").range(4, 512);
   t.add("hog_bins", hog_bins, "HOG orientation bins").range(2, 36);
   t.add("min_cosine", min_cosine, "holistic: a keyframe whose best cosine similarity to another map's keyframes is below this is not ORB-matched (the early exit)").range(-1, 1);
+  t.add("centred", centred,
+        "holistic: rank by the cosine of mean-centred descriptors (the mean over every keyframe of every agent so far): what all "
+        "places share is taken out of the score");
+  t.add("min_centred_cosine", min_centred_cosine, "centred: the early exit (in place of min_cosine)").range(-1, 1);
+  t.add("centred_min_keyframes", centred_min_keyframes, "centred: from this many keyframes in the index on (the plain cosine before)").min(1);
   t.add("candidates", candidates, "candidates verified per keyframe, best score first").range(1, 50);
   t.add("bow_min_score", bow_min_score, "bow: the least bag-of-words score of a candidate").range(0, 1);
   t.add("ratio", ratio, "ORB matching: Lowe's ratio test (best < ratio x second best)").range(0.1, 1.0);
@@ -36,6 +41,9 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("consistency_deg", consistency_deg, "... and this rotation").min(0.0);
   t.add("loop_gate_m", loop_gate_m, "a loop between maps merged already is refused when the merged poses disagree with it by more than this").min(0.0);
   t.add("loop_gate_deg", loop_gate_deg, "... or this rotation").min(0.0);
+  t.add("loop_edge_min_inliers", loop_edge_min_inliers,
+        "RANSAC inliers a loop between two maps already merged needs (it must also agree with the merged poses: loop_gate_m/deg)")
+      .range(6, 100000);
   t.add("joint_optimisation", joint_optimisation, "at the end, solve the pose graph of merged maps with every accepted inter-map loop");
   t.add("joint_iterations", joint_iterations, "solver iterations of that pose graph").range(1, 10000);
   t.add("merged_map", merged_map,

@@ -97,7 +97,10 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
   const auto t1 = std::chrono::steady_clock::now();
   std::vector<Candidate> candidates;
   if (params_.detector == "holistic") {
-    candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates));
+    if (params_.centred && index_.meanCount() >= static_cast<size_t>(params_.centred_min_keyframes))
+      candidates = index_.byCentredCosine(entry.descriptor, e.map, params_.min_centred_cosine, static_cast<size_t>(params_.candidates));
+    else
+      candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates));
     if (candidates.empty()) ++early_exits_;
   } else {
     candidates = index_.byBow(entry.bow, entry.descriptor, e.map, params_.bow_min_score, static_cast<size_t>(params_.candidates));
@@ -118,6 +121,7 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
     r.match = other.keyframe;
     r.match_time_s = other.time_s;
     r.cosine = c.cosine;
+    r.score = c.score;
     if (!entry.bow.empty() && !other.bow.empty()) r.bow_score = features::Vocabulary::score(entry.bow, other.bow);
     Verification v;
     {
@@ -133,7 +137,10 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
       KeyFrameView q{&mq->keyframe(id), agents_.at(agent).camera};
       KeyFrameView k{&cm.keyframe(other.keyframe), agents_.at(other.agent).camera};
       ++verifications_;
-      v = verifyPair(q, k, params_, agents_.at(agent).scale_factor,
+      // Between maps already merged the gate checks the loop against the merged poses too.
+      MultiAgentParams vp = params_;
+      if (root(e.map) == root(other.map)) vp.min_inliers = params_.loop_edge_min_inliers;
+      v = verifyPair(q, k, vp, agents_.at(agent).scale_factor,
                      static_cast<unsigned>(params_.seed) * 2654435761u + static_cast<unsigned>(map::localIndex(id)));
     }
     ms_matching_ += v.ms_matching;
@@ -386,7 +393,7 @@ nlohmann::json LoopServer::json() const {
   for (const auto& r : records_)
     c.push_back({{"query_agent", agents_.at(r.query_agent).name}, {"query_map", r.query_map}, {"query", r.query}, {"query_time_s", r.query_time_s},
                  {"match_agent", agents_.at(r.match_agent).name}, {"match_map", r.match_map}, {"match", r.match}, {"match_time_s", r.match_time_s},
-                 {"cosine", r.cosine}, {"bow_score", r.bow_score}, {"orb_matches", r.orb_matches}, {"inliers", r.inliers},
+                 {"cosine", r.cosine}, {"score", r.score}, {"bow_score", r.bow_score}, {"orb_matches", r.orb_matches}, {"inliers", r.inliers},
                  {"correction_m", r.correction_m}, {"correction_deg", r.correction_deg}, {"verdict", r.verdict}});
   j["candidates"] = c;
   nlohmann::json m = nlohmann::json::array();

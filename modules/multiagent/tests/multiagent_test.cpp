@@ -127,6 +127,31 @@ TEST(HolisticIndex, EarlyExitBelowTheThresholdAndOtherMapsOnly) {
   EXPECT_EQ(index.byCosine(unit({1, 0, 0}), 0, -1, 1).size(), 1u);
 }
 
+TEST(HolisticIndex, CentredCosineTakesOutWhatEveryPlaceShares) {
+  // Every descriptor shares a large common part (sky, road: the first axis) plus a small part of
+  // its own: their plain cosines are all near 1, the centred ones tell the places apart.
+  HolisticIndex index;
+  auto place = [](float a, float b, float c) {
+    Eigen::VectorXf x(4);
+    x << 5.0f, a, b, c;
+    return Eigen::VectorXf(x.normalized());
+  };
+  index.add({1, 1000, 1, 1.0, place(1, 0, 0), {}});
+  index.add({1, 1000, 2, 2.0, place(0, 1, 0), {}});
+  index.add({1, 1000, 3, 3.0, place(0, 0, 1), {}});
+  index.add({1, 1000, 4, 4.0, place(-1, -1, -1), {}});
+  EXPECT_EQ(index.meanCount(), 4u);
+  const Eigen::VectorXf query = place(0, 1.1f, 0.05f);  // the second place again
+  const auto plain = index.byCosine(query, 0, 0.85, 10);
+  EXPECT_EQ(plain.size(), 4u);  // all of them pass a plain 0.85
+  const auto centred = index.byCentredCosine(query, 0, 0.5, 10);
+  ASSERT_EQ(centred.size(), 1u);
+  EXPECT_EQ(index.entries()[centred[0].entry].keyframe, 2);
+  EXPECT_GT(centred[0].score, 0.9);
+  EXPECT_GT(centred[0].cosine, 0.9);  // the plain cosine is kept beside the score
+  EXPECT_TRUE(index.byCentredCosine(query, 1000, -1, 10).empty());  // own map: never
+}
+
 TEST(InterMapMatcher, RecoversAKnownTransformDespiteOutliers) {
   const auto cam = camera();
   Scene scene(600);

@@ -95,7 +95,7 @@ struct LogSession::Impl {
   /** [tracking] pose_source = odometry: the vehicle's poses from the log's CObservationOdometry
    * of each label (planar x, y, yaw; z = 0), read by the label scan. */
   std::map<std::string, io::Trajectory> odometry_of_label;
-  std::string odometry_error;  ///< the first bad odometry observation (non-finite, time backwards)
+  std::map<std::string, std::string> odometry_error_of_label;  ///< each label's first bad observation (non-finite, time backwards)
   SourceOptions so;
   size_t total = 0;
   bool gps_assisted = false;
@@ -161,13 +161,14 @@ void LogSession::Impl::collectOdometry(const mrpt::obs::CObservationOdometry& od
   const double time_s = io::toUnixSeconds(odo.timestamp);
   const double x = odo.odometry.x(), y = odo.odometry.y(), yaw = odo.odometry.phi();
   const std::string where = rawlog + ": object " + std::to_string(object_index) + " (CObservationOdometry '" + odo.sensorLabel + "')";
+  std::string& error = odometry_error_of_label[odo.sensorLabel];
   if (!std::isfinite(time_s) || !std::isfinite(x) || !std::isfinite(y) || !std::isfinite(yaw)) {
-    if (odometry_error.empty()) odometry_error = where + ": a non-finite time or pose";
+    if (error.empty()) error = where + ": a non-finite time or pose";
     return;
   }
   if (!t.empty() && time_s <= t.back().time_s) {
-    if (odometry_error.empty())
-      odometry_error = where + ": its time " + std::to_string(time_s) + " is not after the previous one's (" + std::to_string(t.back().time_s) + ")";
+    if (error.empty())
+      error = where + ": its time " + std::to_string(time_s) + " is not after the previous one's (" + std::to_string(t.back().time_s) + ")";
     return;
   }
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -248,7 +249,7 @@ void LogSession::Impl::open() {
       throw core::InputError(rawlog + ": [tracking] pose_source = odometry: " +
                              (found.empty() ? std::string("the log has no CObservationOdometry") : "several odometry labels (" + found + "): set [sensors] odometry"));
     }
-    if (!odometry_error.empty()) throw core::InputError(odometry_error + " ([tracking] pose_source = odometry)");
+    if (const std::string& e = odometry_error_of_label[label]; !e.empty()) throw core::InputError(e + " ([tracking] pose_source = odometry)");
     if (odometry_of_label[label].size() < 2) throw core::InputError(rawlog + ": [tracking] pose_source = odometry: fewer than two odometry poses of " + label);
     core::logInfo(rawlog + ": pose source: " + std::to_string(odometry_of_label[label].size()) + " odometry poses of " + label);
   }

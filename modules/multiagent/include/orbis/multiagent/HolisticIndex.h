@@ -31,17 +31,26 @@ struct Candidate {
 
 class HolisticIndex {
  public:
-  void add(IndexEntry e) { entries_.push_back(std::move(e)); }
+  void add(IndexEntry e);
   const std::vector<IndexEntry>& entries() const { return entries_; }
   /** Holistic: up to `n` keyframes of maps other than `map` with cosine >= `min_cosine`, best
    * first (ties by age). `best` receives the best cosine over them (-1 when there are none). */
   std::vector<Candidate> byCosine(const Eigen::VectorXf& descriptor, int map, double min_cosine, size_t n, double* best = nullptr) const;
+  /** The same on mean-centred descriptors: the cosine of (d - mean) and (e - mean), the mean over
+   * every keyframe added so far (of all agents). What every street shares (sky above, road
+   * below, the facades' common texture) is taken out, so the score says how much two views
+   * share beyond that. The Candidate's `cosine` stays the plain cosine. */
+  std::vector<Candidate> byCentredCosine(const Eigen::VectorXf& descriptor, int map, double min_score, size_t n) const;
+  /** Keyframes whose descriptors form the mean. */
+  size_t meanCount() const { return mean_count_; }
   /** Bag of words: up to `n` keyframes of other maps with score >= `min_score`, best first. */
   std::vector<Candidate> byBow(const features::BowVector& bow, const Eigen::VectorXf& descriptor, int map, double min_score,
                                size_t n) const;
 
  private:
   std::vector<IndexEntry> entries_;
+  Eigen::VectorXd sum_;  ///< of every descriptor added (double: no drift over long runs)
+  size_t mean_count_ = 0;
 };
 
 }  // namespace orbis::multiagent

@@ -25,6 +25,9 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   // The holistic descriptor (HOG).
   int image_width_px = 160, image_height_px = 120, hog_cell_px = 20, hog_bins = 9;
   double min_cosine = 0.80;   ///< early exit: a keyframe whose best cosine is below this is not matched at all
+  bool centred = false;       ///< rank by the cosine of mean-centred descriptors (the mean over every keyframe so far)...
+  double min_centred_cosine = 0.5;  ///< ...with this early exit instead of min_cosine
+  int centred_min_keyframes = 50;   ///< ...once the index holds this many keyframes (the plain cosine before)
   int candidates = 3;         ///< candidates verified per keyframe (best holistic or bag-of-words score first)
   double bow_min_score = 0.0; ///< bow detector: candidates need at least this score
   // ORB matching and verification.
@@ -41,6 +44,7 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   double consistency_deg = 3.0; ///< ... and rotation
   double loop_gate_m = 3.0;     ///< a loop between maps already merged: refused when the merged poses disagree with it by more
   double loop_gate_deg = 5.0;
+  int loop_edge_min_inliers = 40; ///< inliers a loop between maps already merged needs (the gate checks it too)
   bool joint_optimisation = true;  ///< solve the merged maps' pose graph with every inter-map loop at the end
   int joint_iterations = 100;
   // One map of the merged group (<out>/merged.orbismap).
