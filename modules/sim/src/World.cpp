@@ -61,6 +61,13 @@ void World::addGround(double x0, double y0, double x1, double y1, double z, int 
 }
 
 namespace {
+/** A tree: a 0.4 m trunk `trunk_m` high under a cubic canopy of half-width `r_m` (not an
+ * obstacle of the true grid: the trunk is). Draws two variations from `rng`, trunk first. */
+void addTree(World& w, double x, double y, double r_m, double trunk_m, int bark, int foliage, Random& rng) {
+  w.addBox({x - 0.2, y - 0.2, 0}, {x + 0.2, y + 0.2, trunk_m}, bark, bark, rng.next());
+  w.addBox({x - r_m, y - r_m, trunk_m}, {x + r_m, y + r_m, trunk_m + 2 * r_m}, foliage, foliage, rng.next(), false);
+}
+
 /** The open field: grass with little contrast, objects sparse along the streets' lines. */
 World makeOpenField(const CityLayout& L, uint64_t seed, int tex) {
   World w;
@@ -88,8 +95,7 @@ World makeOpenField(const CityLayout& L, uint64_t seed, int tex) {
     const double k = rng.uniform();
     if (k < 0.45) {
       const double r = rng.uniform(1.2, 3.0), trunk = rng.uniform(1.5, 3);
-      w.addBox({x - 0.2, y - 0.2, 0}, {x + 0.2, y + 0.2, trunk}, bark, bark, rng.next());
-      w.addBox({x - r, y - r, trunk}, {x + r, y + r, trunk + 2 * r}, foliage, foliage, rng.next(), false);
+      addTree(w, x, y, r, trunk, bark, foliage, rng);
     } else if (k < 0.8) {
       w.addBox({x - 0.08, y - 0.08, 0}, {x + 0.08, y + 0.08, rng.uniform(1.0, 1.6)}, bark, bark, rng.next());
     } else {
@@ -215,8 +221,7 @@ World makeUavWorld(const FieldLayout& L, uint64_t seed, int tex) {
   for (int i = 0; i < L.trees; ++i) {
     const double cx = rng.uniform(w.min_x + 5, w.max_x - 5), cy = rng.uniform(w.min_y + 5, w.max_y - 5);
     const double r = rng.uniform(1.5, 3.5), trunk = rng.uniform(1.5, 3);
-    w.addBox({cx - 0.2, cy - 0.2, 0}, {cx + 0.2, cy + 0.2, trunk}, bark, bark, rng.next());
-    w.addBox({cx - r, cy - r, trunk}, {cx + r, cy + r, trunk + 2 * r}, foliage, foliage, rng.next(), false);
+    addTree(w, cx, cy, r, trunk, bark, foliage, rng);
   }
   return w;
 }
@@ -367,8 +372,7 @@ World makeHighwayWorld(const HighwayLayout& L, uint64_t seed, int tex) {
   };
   scatter(L.trees_per_km, 8, 30, [&](const Eigen::Vector2d& c) {
     const double r = rng.uniform(1.5, 3.5), trunk = rng.uniform(1.5, 3);
-    w.addBox({c.x() - 0.2, c.y() - 0.2, 0}, {c.x() + 0.2, c.y() + 0.2, trunk}, bark, bark, rng.next());
-    w.addBox({c.x() - r, c.y() - r, trunk}, {c.x() + r, c.y() + r, trunk + 2 * r}, foliage, foliage, rng.next(), false);
+    addTree(w, c.x(), c.y(), r, trunk, bark, foliage, rng);
   });
   scatter(L.buildings_per_km, 50, 300, [&](const Eigen::Vector2d& c) {
     const double sx = rng.uniform(10, 40), sy = rng.uniform(10, 40), h = rng.uniform(8, 25);
