@@ -252,7 +252,8 @@ std::vector<Metric> multiAgentWorldsCase(const Options& o, const fs::path& w) {
     m.push_back({p + "first merge after agent A's start", "s", r.first_merge_s, 0, ""});
     m.push_back({p + "inter-map loops used", "", static_cast<double>(r.used_loops), 0, ""});
     m.push_back({p + "false inter-map loops used (true distance > 15 m)", "", static_cast<double>(r.false_used), 0, "<="});
-    m.push_back({p + "joint ATE, both agents under one alignment", "m", r.joint_ate, 0, ""});
+    // Without a merge the agents are in frames of their own: no joint ATE to speak of.
+    if (r.merges > 0) m.push_back({p + "joint ATE, both agents under one alignment", "m", r.joint_ate, 0, ""});
     for (size_t k = 0; k < truth.size(); ++k)
       m.push_back({p + "agent " + truth[k].name + " ATE aligned by itself", "m", r.self_ate[k], 0, ""});
     m.push_back({p + "early exits / keyframes queried", "%", r.queries ? 100.0 * static_cast<double>(r.early_exits) / static_cast<double>(r.queries) : 0, 0,
