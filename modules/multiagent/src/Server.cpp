@@ -440,10 +440,6 @@ void LoopServer::writeCandidates(const std::string& path) const {
 }
 
 namespace {
-/** The merged dense maps (dir = <out>/map): every agent whose current map is in the merged group
- * with the most keyframes adds its keyframe clouds and LiDAR scans, placed by its final poses in
- * the group's common frame (the collaborative-SLAM paper's p' = T_CL^-1 T T_CL p); the map frame
- * is the first such agent's (its first keyframe's vehicle frame, levelled by its IMU). */
 /** The agents whose current map is in the merged group with the most keyframes (in agent order;
  * only agents with a map), or none. `with_maps`: only agents that build dense maps count. */
 std::vector<size_t> largestGroup(const LoopServer& server, const std::vector<std::unique_ptr<pipeline::LogSession>>& sessions, bool with_maps,
@@ -467,6 +463,10 @@ std::vector<size_t> largestGroup(const LoopServer& server, const std::vector<std
   return out;
 }
 
+/** The merged dense maps (dir = <out>/map): every agent whose current map is in the merged group
+ * with the most keyframes adds its keyframe clouds and LiDAR scans, placed by its final poses in
+ * the group's common frame (the collaborative-SLAM paper's p' = T_CL^-1 T T_CL p); the map frame
+ * is the first such agent's (its first keyframe's vehicle frame, levelled by its IMU). */
 nlohmann::json writeMergedMaps(const LoopServer& server, const std::vector<std::unique_ptr<pipeline::LogSession>>& sessions,
                                const std::vector<std::string>& names, const std::string& dir) {
   int group = -1;
@@ -481,10 +481,7 @@ nlohmann::json writeMergedMaps(const LoopServer& server, const std::vector<std::
     parts.push_back({sys.mapBuilder(), &m, names[k]});
     agents.push_back(names[k]);
     if (!frame) {
-      const auto& rect = sys.rectification();
-      Eigen::Isometry3d T_left_rect = Eigen::Isometry3d::Identity();
-      T_left_rect.linear() = rect.R_rect_left.transpose();
-      const Eigen::Isometry3d T_vehicle_rect = rect.T_vehicle_left * T_left_rect;
+      const Eigen::Isometry3d T_vehicle_rect = sys.rectification().T_vehicle_rect();
       frame = mapping::mapFrame(m, T_vehicle_rect, std::nullopt, sys.mapBuilder()->upInWorld(m, T_vehicle_rect));
     }
   }
@@ -524,8 +521,8 @@ nlohmann::json writeMergedMapFile(const LoopServer& server, const std::vector<st
   try {
     const auto t0 = std::chrono::steady_clock::now();
     const features::OrbExtractor orb(config.orb);
-    const features::Vocabulary vocabulary =
-        config.vocabulary_path.empty() ? features::Vocabulary() : features::Vocabulary::load(config.vocabulary_path);
+    // The agents' own vocabulary (loaded once per log session, alive until the run returns).
+    const features::Vocabulary* vocabulary = sessions[members.front()]->system()->tracker().vocabulary();
     map::Atlas atlas(static_cast<int>(sessions.size()) * kAgentMapStride);
     int map_id = -1;
     const MergedMapStats st = buildMergedMap(parts, camera, orb, params, atlas, map_id);
@@ -534,7 +531,7 @@ nlohmann::json writeMergedMapFile(const LoopServer& server, const std::vector<st
     src.current_map = map_id;
     src.camera = camera;
     src.monocular = camera.monocular();
-    src.vocabulary = vocabulary.empty() ? nullptr : &vocabulary;
+    src.vocabulary = vocabulary && !vocabulary->empty() ? vocabulary : nullptr;
     src.vocabulary_path = config.vocabulary_path;
     src.rawlog = rawlogs;
     pipeline::saveMapFile(path, src);

@@ -501,8 +501,6 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
   // Dense maps of the current map, from its final (corrected) keyframe poses.
   nlohmann::json maps_json = {{"enabled", false}};
   if (tracker && system && system->mapBuilder()) {
-    Eigen::Isometry3d T_left_rect = Eigen::Isometry3d::Identity();
-    T_left_rect.linear() = rect.R_rect_left.transpose();
     if (!ctx.lidar_label.empty()) {
       // LiDAR scans placed by the vehicle's visual pose at their time: the current map's tracked
       // frames (final poses), interpolated between two frames at most 0.5 s apart.
@@ -552,7 +550,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
         core::logWarn(std::string("LiDAR scans for the maps: ") + e.what());
       }
     }
-    const Eigen::Isometry3d T_vehicle_rect = rect.T_vehicle_left * T_left_rect;
+    const Eigen::Isometry3d T_vehicle_rect = rect.T_vehicle_rect();
     const auto frame =
         mapping::mapFrame(tracker->map(), T_vehicle_rect, enu_from_world, system->mapBuilder()->upInWorld(tracker->map(), T_vehicle_rect));
     try {

@@ -95,8 +95,6 @@ void SlamSystem::setPoseSource(io::Trajectory vehicle_poses, double max_dt_s, co
   // External odometry: the vehicle's poses; the tracker gets the rectified left camera's.
   pose_source_ = std::move(vehicle_poses);
   pose_source_max_dt_s_ = max_dt_s;
-  T_vehicle_rect_ = rect_.T_vehicle_left;
-  T_vehicle_rect_.linear() = rect_.T_vehicle_left.linear() * rect_.R_rect_left.transpose();
   core::logInfo("pose source: " + what + " (" + std::to_string(pose_source_.size()) + " poses) instead of visual tracking");
 }
 
@@ -141,7 +139,7 @@ FrameRecord SlamSystem::process(SyncedFrame&& s) {
   tracking::FramePrior prior = assist_->prior(rec.time_s);
   imu_->fillPrior(rec.time_s, prior);
   if (!pose_source_.empty())
-    if (const auto* p = io::nearestInTime(pose_source_, rec.time_s, pose_source_max_dt_s_)) prior.external_T_wc = p->pose * T_vehicle_rect_;
+    if (const auto* p = io::nearestInTime(pose_source_, rec.time_s, pose_source_max_dt_s_)) prior.external_T_wc = p->pose * rect_.T_vehicle_rect();
   rec.result = tracker_->track(std::move(s.frame.frame), prior);
   reportTransitions(rec);
   imu_->frameDone(rec.time_s);

@@ -34,6 +34,12 @@ struct Rectification {
   cv::Mat map_lx, map_ly, map_rx, map_ry;
   Eigen::Matrix3d R_rect_left = Eigen::Matrix3d::Identity();  ///< X_rect = R X_left
   Eigen::Isometry3d T_vehicle_left = Eigen::Isometry3d::Identity();  ///< the (left) camera on the vehicle
+  /** The rectified left camera on the vehicle (the camera of the tracker's poses). */
+  Eigen::Isometry3d T_vehicle_rect() const {
+    Eigen::Isometry3d T = T_vehicle_left;
+    T.linear() = T_vehicle_left.linear() * R_rect_left.transpose();
+    return T;
+  }
 };
 
 /** A camera frame ready for tracking. */

@@ -99,7 +99,6 @@ class SlamSystem {
   /** [tracking] pose_source = file: the source's vehicle poses, and the camera on the vehicle. */
   io::Trajectory pose_source_;
   double pose_source_max_dt_s_ = 0;
-  Eigen::Isometry3d T_vehicle_rect_ = Eigen::Isometry3d::Identity();
   /** -v: a line for each map started, loss and relocalisation. */
   void reportTransitions(const FrameRecord& rec);
   int last_map_ = -1;

@@ -87,6 +87,8 @@ class Tracker {
   /** The map being tracked, without a lock: for sequential use (tests) or after finishMapping();
    * everything else reads it through atlas().read(currentMapId()). */
   const Map& map() const { return *map_; }
+  /** The vocabulary it matches with (null: brute-force matching). */
+  const features::Vocabulary* vocabulary() const { return voc_; }
   int currentMapId() const { return map_id_; }
   Atlas& atlas() { return *atlas_; }
   TrackingState state() const { return state_; }
