@@ -22,6 +22,8 @@ PACKAGES=(
   # orbis sweep's engines and orbis report's check: GNU parallel, a single-node Slurm (started on
   # localhost by scripts/slurm_localhost.sh in the tests), headless Chromium
   parallel slurmctld slurmd slurm-client munge chromium
+  # the memory check of old CObservationGPS objects (Cli.OldGpsObjectsReadNoFreedMemoryUnderValgrind)
+  valgrind
 )
 
 missing=()

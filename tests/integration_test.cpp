@@ -235,12 +235,31 @@ TEST(Cli, ShippedConfigsAreValidAndDefaultsAreCurrent) {
                                    "'orbis config --defaults > share/orbis/config/defaults.ini'";
 }
 
+TEST(Cli, OldGpsObjectsReadNoFreedMemoryUnderValgrind) {
+  // MRPT 2.5 reads the Topcon PZS message of a version 5-9 CObservationGPS into memory it has
+  // just freed (io/src/GpsCompat.h); a memory checker is the only way to see the fault from
+  // outside. The fuzzer's input, read by the release build under valgrind: no invalid access, and
+  // the same clean corrupt-object error at the same object as without valgrind.
+  if (!test::haveTool("valgrind")) {
+    std::fprintf(stderr, "\n*** SKIPPING: valgrind not installed (scripts/setup.sh installs it)\n");
+    GTEST_SKIP() << "valgrind not installed";
+  }
+  const fs::path finding = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions/gps_pzs_use_after_free.rawlog";
+  const auto r = test::run("ORBIS_MEMORY_LIMIT_MB=0 valgrind -q --error-exitcode=99 " + test::orbis() + " inspect " +
+                           test::quote(finding.string()));
+  EXPECT_EQ(r.rc, 3) << r.output;  // 99: valgrind found an invalid access
+  EXPECT_EQ(r.output.find("Invalid write"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("corrupt rawlog at object #15, byte offset 5716"), std::string::npos) << r.output;
+}
+
 TEST(Cli, FuzzerFindingsAreCleanErrors) {
   // Inputs found by fuzz/fuzz_rawlog: corrupt length fields that made MRPT allocate GiBs, and a
   // corrupt matrix size in a CObservationGPS that made MRPT's aligned allocator write through null
   // (SIGSEGV) before mrpt::aligned_malloc was bounded too, and a CActionRobotMovement2D on which
   // MRPT's own serializeFrom reads through null (SIGSEGV inside MRPT: contained by the reader),
-  // and a particle count that makes millions of small allocations (stopped by the total budget).
+  // a particle count that makes millions of small allocations (stopped by the total budget), and
+  // a version-8 CObservationGPS whose Topcon PZS message MRPT 2.5 reads into freed memory (read
+  // by Orbis's own reader of old GPS objects since; the object itself is corrupt further on).
   const fs::path dir = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions";
   size_t n = 0;
   for (const auto& e : fs::directory_iterator(dir)) {
@@ -249,7 +268,7 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
     EXPECT_EQ(r.rc, 3) << e.path() << ": " << r.output;
     EXPECT_NE(r.output.find("corrupt rawlog at object #"), std::string::npos) << r.output;
   }
-  EXPECT_EQ(n, 6u);
+  EXPECT_EQ(n, 7u);
   // Without the program's address-space cap: the reader's allocation budget stops each of them
   // before MRPT allocates (they took 3.2 GB / 28 s, 1.1 GB / 5 s under a 4 GB cap before it).
   if (!io::AllocationBudget::enforced()) GTEST_SKIP() << "allocation budget off in this build (sanitizer)";

@@ -2,6 +2,8 @@
 
 #include "orbis/io/AllocationBudget.h"
 
+#include "GpsCompat.h"
+
 #include <csetjmp>
 #include <csignal>
 
@@ -104,6 +106,9 @@ void registerMrptClasses() {
     return true;
   }();
   (void)done;
+  // After MRPT's own registration (and again should anything have registered MRPT's factory
+  // since): CObservationGPS objects are read by the memory-safe reader of GpsCompat.h.
+  detail::installSafeGpsReader();
 }
 
 RawlogReader::RawlogReader(const std::string& path, const std::string& images_dir) : path_(path) {
@@ -220,6 +225,10 @@ bool RawlogReader::readObject() {
       const auto at = what.find(cut);
       if (at != std::string::npos) what = what.substr(0, at);
     }
+    // MRPT blames its own deserialiser when an object's bytes do not end where its reader stops;
+    // in a log that is corruption (or a writer of another layout), not a bug to report.
+    if (what.find("end-flag missing") != std::string::npos)
+      what = "the object's contents do not end where its end-of-object flag should be (corrupt bytes)";
     if (what.empty()) what = "unreadable object";
     if (what.size() > 200) what = what.substr(0, 200) + "...";
     if (!cls.empty()) what = "in " + cls + ": " + what;
