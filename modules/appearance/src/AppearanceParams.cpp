@@ -15,6 +15,10 @@ void AppearanceParams::describe(core::ParamTable& t) {
       .oneOf({"l1", "cosine"});
   t.add("l1_lambda", l1_lambda, "l1: the regularisation where the homotopy path stops (unit-norm descriptors)").range(1e-6, 1);
   t.add("l1_max_iterations", l1_max_iterations, "l1: support changes at most per query").range(1, 1000);
+  t.add("l1_working_set", l1_working_set,
+        "l1: on a map of more entries, the path is followed over this many of the most correlated ones and checked against the whole map "
+        "(the same solution; entries that break the check join); 0: the whole map at every step")
+      .min(0);
   t.add("l1_error_part", l1_error_part, "l1: the noise-aware form [I D] (false: D alone)");
   t.add("history_keyframes", history_keyframes, "n_s: a keyframe's score is weighted by the mean similarity of this many previous queries")
       .range(0, 1000);

@@ -2,12 +2,16 @@
 
 #include <Eigen/Cholesky>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
 namespace orbis::appearance {
 
-L1Result solveHomotopy(const Eigen::MatrixXf& D, const Eigen::VectorXf& y, const L1Options& o) {
+namespace {
+
+/** The homotopy over every column of [I D]. */
+L1Result solveWhole(const Eigen::MatrixXf& D, const Eigen::VectorXf& y, const L1Options& o) {
   L1Result r;
   const int d = static_cast<int>(y.size());
   const int N = static_cast<int>(D.cols());
@@ -119,6 +123,76 @@ L1Result solveHomotopy(const Eigen::MatrixXf& D, const Eigen::VectorXf& y, const
   }
   for (size_t p = 0; p < support.size(); ++p)
     if (x[p] != 0) r.support.push_back({support[p], x[p]});
+  return r;
+}
+
+/** The homotopy over a working set W of map columns (every error column stays), checked against
+ * the whole map: x solves the whole problem at the path's lambda when no column outside W has a
+ * residual correlation above lambda (the lasso's optimality condition, which the columns in W
+ * meet by construction). Columns that break it join W and the path is solved again. */
+L1Result solveWorkingSet(const Eigen::MatrixXf& D, const Eigen::VectorXf& y, const L1Options& o,
+                         const Eigen::VectorXf& correlations, int* rounds) {
+  const int d = static_cast<int>(y.size());
+  const int N = static_cast<int>(D.cols());
+  const int off = o.error_part ? d : 0;
+  // The first working set: the columns most correlated with y (the path's first map column is
+  // the most correlated one, and the others that enter early are near it).
+  std::vector<int> order(static_cast<size_t>(N));
+  for (int j = 0; j < N; ++j) order[static_cast<size_t>(j)] = j;
+  const int first = std::min(N, o.working_set);
+  std::nth_element(order.begin(), order.begin() + first - 1, order.end(),
+                   [&](int a, int b) { return std::abs(correlations[a]) > std::abs(correlations[b]); });
+  std::vector<int> W(order.begin(), order.begin() + first);
+  std::vector<char> in(static_cast<size_t>(N), 0);
+  for (int j : W) in[static_cast<size_t>(j)] = 1;
+  L1Options sub = o;
+  sub.working_set = 0;
+  for (int round = 1;; ++round) {
+    *rounds = round;
+    std::sort(W.begin(), W.end());  // the whole solver's column order, for its ties
+    Eigen::MatrixXf DW(D.rows(), static_cast<Eigen::Index>(W.size()));
+    for (size_t i = 0; i < W.size(); ++i) DW.col(static_cast<Eigen::Index>(i)) = D.col(W[i]);
+    L1Result r = solveWhole(DW, y, sub);
+    // The residual and every map column's correlation with it.
+    Eigen::VectorXf residual = y;
+    for (auto& [index, x] : r.support) {
+      if (index < off)
+        residual[index] -= static_cast<float>(x);
+      else
+        residual -= static_cast<float>(x) * DW.col(index - off);
+    }
+    const Eigen::VectorXf c = D.transpose() * residual;
+    const float bound = static_cast<float>(r.lambda) * (1 + 1e-4f) + 1e-6f;
+    std::vector<int> violators;
+    for (int j = 0; j < N; ++j)
+      if (!in[static_cast<size_t>(j)] && std::abs(c[j]) > bound) violators.push_back(j);
+    if (violators.empty() || static_cast<int>(W.size()) == N) {
+      for (auto& [index, x] : r.support)
+        if (index >= off) index = off + W[static_cast<size_t>(index - off)];
+      r.correlations = correlations;
+      return r;
+    }
+    // The strongest violators join (as many as the working set had at first, at most), and the
+    // path is solved again on the larger set.
+    const size_t add = std::min(violators.size(), static_cast<size_t>(std::max(o.working_set, 1)));
+    std::partial_sort(violators.begin(), violators.begin() + static_cast<std::ptrdiff_t>(add), violators.end(),
+                      [&](int a, int b) { return std::abs(c[a]) > std::abs(c[b]); });
+    for (size_t i = 0; i < add; ++i) {
+      in[static_cast<size_t>(violators[i])] = 1;
+      W.push_back(violators[i]);
+    }
+  }
+}
+
+}  // namespace
+
+L1Result solveHomotopy(const Eigen::MatrixXf& D, const Eigen::VectorXf& y, const L1Options& o) {
+  const int N = static_cast<int>(D.cols());
+  if (o.working_set <= 0 || N <= o.working_set || y.size() == 0) return solveWhole(D, y, o);
+  const Eigen::VectorXf correlations = D.transpose() * y;
+  int rounds = 0;
+  L1Result r = solveWorkingSet(D, y, o, correlations, &rounds);
+  r.working_set_rounds = rounds;
   return r;
 }
 

@@ -127,3 +127,51 @@ TEST(L1Homotopy, AnEmptyMapAndDuplicatedColumnsEndCleanly) {
   EXPECT_TRUE(m == 2 || m == 4);
   EXPECT_LE(r.iterations, 50);
 }
+
+TEST(L1Homotopy, AWorkingSetGivesTheWholeMapsSolutionAndGrowsWhenTheCheckFails) {
+  // Queries made of map columns, a few of them weakly correlated with the query as a whole, so
+  // that a small first working set misses columns of the solution and must grow.
+  const int d = 64, N = 3000;
+  const Eigen::MatrixXf D = randomDictionary(d, N, 5);
+  std::mt19937 rng(9);
+  std::uniform_int_distribution<int> col(0, N - 1);
+  std::normal_distribution<float> g;
+  int grew = 0;
+  for (int q = 0; q < 20; ++q) {
+    Eigen::VectorXf y = Eigen::VectorXf::Zero(d);
+    for (int k = 0; k < 6; ++k) y += (k == 0 ? 1.0f : 0.4f / static_cast<float>(k)) * D.col(col(rng));
+    for (int i = 0; i < d; ++i) y[i] += 0.05f * g(rng);
+    y.normalize();
+    for (bool error_part : {true, false}) {
+      L1Options whole;
+      whole.lambda = 0.02;
+      whole.max_iterations = 200;
+      whole.error_part = error_part;
+      L1Options ws = whole;
+      ws.working_set = 8;
+      const L1Result a = solveHomotopy(D, y, whole);
+      const L1Result b = solveHomotopy(D, y, ws);
+      ASSERT_TRUE(a.reached_lambda);
+      ASSERT_TRUE(b.reached_lambda);
+      EXPECT_EQ(a.working_set_rounds, 0);
+      EXPECT_GE(b.working_set_rounds, 1);
+      if (b.working_set_rounds > 1) ++grew;
+      const int n = (error_part ? d : 0) + N;
+      const Eigen::VectorXd xa = dense(a, n), xb = dense(b, n);
+      EXPECT_LT((xa - xb).cwiseAbs().maxCoeff(), 1e-4) << "query " << q;
+      // The optimality conditions hold over the whole map, not only the working set.
+      EXPECT_LT(kktViolation(fullA(D, error_part), y.cast<double>(), xb, b.lambda), 1e-4) << "query " << q;
+      EXPECT_EQ(b.correlations.size(), N);
+      EXPECT_LT((b.correlations - a.correlations).cwiseAbs().maxCoeff(), 1e-6);
+    }
+  }
+  EXPECT_GT(grew, 0) << "the first working set always held: the test does not exercise the check";
+}
+
+TEST(L1Homotopy, AWorkingSetAsLargeAsTheMapIsTheWholeSolver) {
+  const Eigen::MatrixXf D = randomDictionary(32, 50, 2);
+  Eigen::VectorXf y = (D.col(4) + 0.5f * D.col(9)).normalized();
+  L1Options o;
+  o.working_set = 50;
+  EXPECT_EQ(solveHomotopy(D, y, o).working_set_rounds, 0);
+}

@@ -234,25 +234,39 @@ std::vector<Metric> appearanceL1Case(const Options& o, const fs::path& w) {
       st->imageRight.unload();
     }
   }
-  auto measure = [&](const appearance::AppearanceMap& map, const std::string& method, const std::string& label, bool target) {
+  // The l1 method as configured (a working set checked against the whole map), and the path
+  // over the whole map at every step: the same matches are expected, in less time.
+  std::vector<int> whole_matches;
+  auto measure = [&](const appearance::AppearanceMap& map, const std::string& method, const std::string& label, bool target,
+                     bool whole = false) {
     appearance::RecognizerOptions ro = p.recognizer();
     ro.method = method;
+    if (whole) ro.l1.working_set = 0;
     const appearance::PlaceRecognizer pr(map, ro);
     std::vector<double> ms, its;
-    size_t right = 0;
+    size_t right = 0, same = 0;
+    std::vector<int> matches;
     for (size_t q = 0; q < queries.size(); ++q) {
       const auto r = pr.queryOnce(queries[q]);
       ms.push_back(r.ms);
       its.push_back(r.iterations);
+      matches.push_back(r.match);
       if (r.match >= 0 && static_cast<size_t>(r.match) < entry_sim.size() &&
           (entry_sim[static_cast<size_t>(r.match)] - truth[q]).head<2>().norm() < 10)
         ++right;
     }
-    std::vector<Metric> out{{label + " " + method + ": top-1 precision (within 10 m)", "%", pct(right, queries.size()), 0, ""},
-                            {label + " " + method + ": median ms per query", "ms", core::percentile(ms, 0.5), target ? 10.0 : 0.0,
+    const std::string name = label + " " + method + (whole ? " (whole map at every step)" : "");
+    std::vector<Metric> out{{name + ": top-1 precision (within 10 m)", "%", pct(right, queries.size()), 0, ""},
+                            {name + ": median ms per query", "ms", core::percentile(ms, 0.5), target ? 10.0 : 0.0,
                              target ? "<=" : ""},
-                            {label + " " + method + ": p95 ms per query", "ms", core::percentile(ms, 0.95), 0, ""}};
-    if (method == "l1") out.push_back({label + " l1: median homotopy steps", "", core::percentile(its, 0.5), 0, ""});
+                            {name + ": p95 ms per query", "ms", core::percentile(ms, 0.95), 0, ""}};
+    if (method == "l1") out.push_back({name + ": median homotopy steps", "", core::percentile(its, 0.5), 0, ""});
+    if (whole) {
+      whole_matches = matches;
+    } else if (method == "l1" && whole_matches.size() == matches.size()) {
+      for (size_t q = 0; q < matches.size(); ++q) same += matches[q] == whole_matches[q];
+      out.push_back({name + ": same match as the whole-map path", "%", pct(same, matches.size()), 0, ""});
+    }
     return out;
   };
   std::vector<Metric> m{{"queries (one camera frame per second)", "", static_cast<double>(queries.size()), 0, ""},
@@ -261,6 +275,8 @@ std::vector<Metric> appearanceL1Case(const Options& o, const fs::path& w) {
                         {"descriptor dims (PCA on both cities' images)", "", static_cast<double>(dims), 0, ""}};
   for (const std::string method : {"l1", "cosine"}) {
     for (auto& x : measure(small, method, std::to_string(small.size()) + "-entry map", false)) m.push_back(x);
+    if (method == "l1")
+      for (auto& x : measure(big, method, "40,000-entry map", false, true)) m.push_back(x);
     for (auto& x : measure(big, method, "40,000-entry map", method == "l1")) m.push_back(x);
   }
   return m;

@@ -24,6 +24,7 @@ struct AppearanceParams : core::ParamsBase<AppearanceParams> {
   std::string method = "l1";
   double l1_lambda = 0.05;
   int l1_max_iterations = 8;
+  int l1_working_set = 256;
   bool l1_error_part = true;
   int history_keyframes = 5;
   int query_rotations = 1;  ///< 1, 2 (0 and 180 degrees: nadir lawnmower surveys) or 4
@@ -60,6 +61,7 @@ struct AppearanceParams : core::ParamsBase<AppearanceParams> {
     r.l1.lambda = l1_lambda;
     r.l1.max_iterations = l1_max_iterations;
     r.l1.error_part = l1_error_part;
+    r.l1.working_set = l1_working_set;
     r.history_keyframes = history_keyframes;
     return r;
   }
