@@ -21,6 +21,11 @@ set(ORBIS_SANITIZE "" CACHE STRING "Build every Orbis target with these sanitize
 if(ORBIS_SANITIZE)
   add_compile_options(-fsanitize=${ORBIS_SANITIZE} -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${ORBIS_SANITIZE})
+  if(ORBIS_SANITIZE MATCHES "thread")
+    # GCC's target_clones resolvers run while the dynamic loader relocates, before TSan's
+    # runtime is up, and crash there when instrumented: one plain version of each.
+    add_compile_definitions(ORBIS_NO_TARGET_CLONES)
+  endif()
 endif()
 
 if(ORBIS_BUILD_FUZZERS)

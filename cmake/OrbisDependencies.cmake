@@ -25,6 +25,11 @@ add_library(orbis_opencv INTERFACE)
 target_include_directories(orbis_opencv SYSTEM INTERFACE ${OpenCV_INCLUDE_DIR})
 target_link_libraries(orbis_opencv INTERFACE ${ORBIS_OPENCV_LIBS})
 add_library(orbis::opencv ALIAS orbis_opencv)
+# OpenCV's DNN module: only the appearance module's "onnx" descriptor uses it.
+find_library(OpenCV_dnn_LIBRARY opencv_dnn REQUIRED)
+add_library(orbis_opencv_dnn INTERFACE)
+target_link_libraries(orbis_opencv_dnn INTERFACE orbis_opencv ${OpenCV_dnn_LIBRARY})
+add_library(orbis::opencv_dnn ALIAS orbis_opencv_dnn)
 
 # Debian ships only a Find module for GeographicLib, in its own share folder.
 list(APPEND CMAKE_MODULE_PATH /usr/share/cmake/geographiclib)

@@ -13,7 +13,7 @@ PACKAGES=(
   libmrpt-img-dev libmrpt-serialization-dev libmrpt-system-dev
   # OpenCV modules (not the libopencv-dev metapackage)
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-features2d-dev
-  libopencv-calib3d-dev libopencv-flann-dev
+  libopencv-calib3d-dev libopencv-flann-dev libopencv-dnn-dev
   libeigen3-dev libceres-dev liboctomap-dev libgeographiclib-dev libexif-dev zlib1g-dev
   libgtest-dev libcli11-dev nlohmann-json3-dev
   # rawlog-edit, rawlog-grabber, ros-map-yaml2mrpt, graph-slam, octomap's and PCL's tools, GDAL's
@@ -24,6 +24,8 @@ PACKAGES=(
   parallel slurmctld slurmd slurm-client munge chromium
   # the memory check of old CObservationGPS objects (Cli.OldGpsObjectsReadNoFreedMemoryUnderValgrind)
   valgrind
+  # ONNX models for the tests of the appearance module's onnx descriptor (made by a script)
+  python3-onnx
 )
 
 missing=()

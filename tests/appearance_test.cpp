@@ -2,8 +2,12 @@
 // map built from the simulator's street images of the same streets (another sun, a metre to the
 // side), `orbis inspect` on the map, `orbis run` initialising the map-to-SLAM alignment and
 // geo-tagging the trajectory through it, and a foreign file refused as an appearance map.
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "Harness.h"
 #include "orbis/eval/PaperMetrics.h"
@@ -55,4 +59,67 @@ TEST(Appearance, ACityDriveWithoutGpsIsGeoTaggedThroughAMapOfStreetImages) {
                 " -o " + test::quote((tmp.path / "bad").string()) + " --set appearance.map_file=" + test::quote(csv.string()));
   EXPECT_NE(r.rc, 0);
   EXPECT_NE(r.output.find(csv.string() + ": not an Orbis appearance map"), std::string::npos) << r.output;
+}
+
+TEST(Appearance, AnOnnxNetworkDescribesTheMapAndItsQueriesThroughTheProgram) {
+  // A user's network (here tests' block-mean network, made by the appearance module's
+  // make_onnx.py with Debian's python3-onnx), given in the INI: the map is built with it, inspect
+  // names it, queries recognise each image, and another model is refused.
+  std::string py;
+  for (const char* p : {"/usr/bin/python3", "python3"})
+    if (test::run(std::string(p) + " -c 'import onnx'").rc == 0) {
+      py = p;
+      break;
+    }
+  if (py.empty()) {
+    std::fprintf(stderr, "\n*** SKIPPING: python3-onnx not installed (scripts/setup.sh installs it) ***\n\n");
+    GTEST_SKIP() << "python3-onnx not installed";
+  }
+  test::TempDir tmp("appearance_onnx");
+  const std::string src = ORBIS_SOURCE_DIR;
+  const std::string make = py + " " + src + "/modules/appearance/tests/make_onnx.py ";
+  ASSERT_EQ(test::run(make + test::quote((tmp.path / "net.onnx").string()) + " 3 48 64 4").rc, 0);
+  ASSERT_EQ(test::run(make + test::quote((tmp.path / "other.onnx").string()) + " 3 48 64 8").rc, 0);
+  {
+    std::ofstream csv(tmp.path / "images.csv");
+    csv << "file,latitude_deg,longitude_deg\n";
+    for (int k = 0; k < 8; ++k) {
+      cv::Mat img(240, 320, CV_8UC3, cv::Scalar(40 + 20 * k, 200 - 15 * k, 90));
+      cv::circle(img, cv::Point(40 * k, 120), 30, cv::Scalar(255 - 30 * k, 30 * k, 128), cv::FILLED);
+      cv::rectangle(img, cv::Point(300 - 35 * k, 20), cv::Point(319, 60 + 20 * k), cv::Scalar(10, 250, 25 * k), cv::FILLED);
+      cv::imwrite((tmp.path / ("p" + std::to_string(k) + ".png")).string(), img);
+      csv << "p" << k << ".png," << 55.70 + 1e-4 * k << "," << 13.19 << "\n";
+    }
+  }
+  const std::string set = " --set appearance.descriptor=onnx --set appearance.onnx_input=bgr --set appearance.image_width_px=64"
+                          " --set appearance.image_height_px=48 --set appearance.pca_dims=0";
+  const fs::path map = tmp.path / "net.appmap";
+  auto r = test::run(test::orbis() + " appearance build -i " + test::quote((tmp.path / "images.csv").string()) + " -o " +
+                     test::quote(map.string()) + set + " --set appearance.onnx_file=" + test::quote((tmp.path / "net.onnx").string()));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  r = test::run(test::orbis() + " inspect --json " + test::quote(map.string()));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["version"], 2);
+  EXPECT_EQ(j["descriptor_dims"], 3 * 12 * 16);
+  EXPECT_NE(j["descriptor"].get<std::string>().find("onnx"), std::string::npos) << j.dump();
+  // Queried with the model moved elsewhere: the INI names it, its fingerprint is the map's.
+  fs::rename(tmp.path / "net.onnx", tmp.path / "moved.onnx");
+  std::string images;
+  for (int k = 0; k < 8; ++k) images += " " + test::quote((tmp.path / ("p" + std::to_string(k) + ".png")).string());
+  r = test::run(test::orbis() + " appearance query -m " + test::quote(map.string()) + images +
+                " --set appearance.method=cosine --set appearance.onnx_file=" + test::quote((tmp.path / "moved.onnx").string()));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  int k = 0;
+  std::istringstream out(r.output);
+  for (std::string line; std::getline(out, line);) {
+    if (line.empty() || line[0] != '{') continue;
+    EXPECT_EQ(nlohmann::json::parse(line)["match"], k) << line;
+    ++k;
+  }
+  EXPECT_EQ(k, 8);
+  r = test::run(test::orbis() + " appearance query -m " + test::quote(map.string()) + images +
+                " --set appearance.onnx_file=" + test::quote((tmp.path / "other.onnx").string()));
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.output.find("not the one the appearance map was built with"), std::string::npos) << r.output;
 }

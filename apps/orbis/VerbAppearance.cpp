@@ -62,10 +62,12 @@ Runner addAppearanceVerb(CLI::App& app, CommonOptions& common) {
                   o->output.c_str());
       return 0;
     }
-    const auto m = appearance::AppearanceMap::read(o->map);
+    auto m = appearance::AppearanceMap::read(o->map);
+    if (m.descriptor().type == "onnx" && !p.onnx_file.empty()) m.setOnnxFile(p.onnx_file);
+    const bool colour = m.descriptor().type == "onnx" && m.descriptor().onnx_input != "grey";
     const appearance::PlaceRecognizer pr(m, p.recognizer());
     for (const auto& path : o->images) {
-      const cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
+      const cv::Mat img = cv::imread(path, colour ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
       if (img.empty()) throw core::InputError(path + ": missing or not an image");
       const auto r = pr.queryOnce(m.describe(img));
       nlohmann::json j = {{"image", path}, {"match", r.match}, {"similarity", r.similarity}, {"cosine", r.cosine},

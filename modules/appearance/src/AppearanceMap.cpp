@@ -154,16 +154,18 @@ void AppearanceMap::append(const AppearanceEntry& e, const Eigen::VectorXf& d) {
 AppearanceMap AppearanceMap::build(const std::vector<GeoImage>& images, const BuildOptions& o) {
   if (images.empty()) throw core::InputError("appearance map: no geo-tagged image to build it from");
   if (const std::string p = o.descriptor.problem(); !p.empty()) throw core::ConfigError("[appearance] " + p);
-  Eigen::MatrixXf raw(o.descriptor.dims(), static_cast<Eigen::Index>(images.size()));
+  const DescriptorSpec spec = resolveDescriptor(o.descriptor);
+  const bool colour = spec.type == "onnx" && spec.onnx_input != "grey";
+  Eigen::MatrixXf raw(spec.dims(), static_cast<Eigen::Index>(images.size()));
   for (size_t i = 0; i < images.size(); ++i) {
     cv::Mat img;
     try {
-      img = cv::imread(images[i].path, cv::IMREAD_GRAYSCALE);
+      img = cv::imread(images[i].path, colour ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
     } catch (const cv::Exception& e) {
       throw core::InputError(images[i].path + ": cannot decode the image (" + std::string(e.what()).substr(0, 120) + ")");
     }
     if (img.empty()) throw core::InputError(images[i].path + ": missing or not an image");
-    raw.col(static_cast<Eigen::Index>(i)) = describeImage(img, o.descriptor);
+    raw.col(static_cast<Eigen::Index>(i)) = describeImage(img, spec);
     if (o.progress && !o.progress(i + 1, images.size())) throw core::Interrupted("appearance map build interrupted");
   }
   bool any_alt = false;
@@ -171,7 +173,7 @@ AppearanceMap AppearanceMap::build(const std::vector<GeoImage>& images, const Bu
   const double alt0 = any_alt ? images.front().altitude_m : 0.0;
   const io::LocalEnuFrame frame(images.front().latitude_deg, images.front().longitude_deg, alt0);
   const Projection P = learnProjection(raw, o.pca_dims);
-  AppearanceMap m = empty(o.descriptor, P, P.outputDims(static_cast<int>(raw.rows())), images.front().latitude_deg,
+  AppearanceMap m = empty(spec, P, P.outputDims(static_cast<int>(raw.rows())), images.front().latitude_deg,
                           images.front().longitude_deg, alt0);
   m.D_.resize(m.D_.rows(), static_cast<Eigen::Index>(images.size()));
   m.entries_.reserve(images.size());
@@ -199,6 +201,16 @@ void AppearanceMap::write(const std::string& path) const {
   p.i32(spec_.height_px);
   p.i32(spec_.cell_px);
   p.i32(spec_.bins);
+  // Version 2 adds the onnx descriptor's fields; a hog map stays version 1 (older Orbis reads it).
+  const bool onnx = spec_.type == "onnx";
+  if (onnx) {
+    p.str(spec_.onnx_file);
+    p.str(spec_.onnx_fingerprint);
+    p.str(spec_.onnx_input);
+    p.f64(spec_.onnx_scale);
+    p.f64(spec_.onnx_mean);
+    p.i32(spec_.onnx_dims);
+  }
   const int raw = spec_.dims();
   const int k = projection_.identity() ? 0 : static_cast<int>(projection_.basis.cols());
   p.i32(k);
@@ -219,7 +231,7 @@ void AppearanceMap::write(const std::string& path) const {
   p.raw(D_.data(), sizeof(float) * static_cast<size_t>(D_.size()));
   core::BinaryWriter h;
   h.raw(kMagic, 8);
-  h.u32(kAppearanceMapVersion);
+  h.u32(onnx ? kAppearanceMapVersion : 1);
   h.u32(0);
   h.u64(p.size());
   h.u64(core::fnv1a64(p.bytes().data(), p.size()));
@@ -280,6 +292,17 @@ AppearanceMap AppearanceMap::read(const std::string& path) {
   m.spec_.height_px = r.i32("descriptor height");
   m.spec_.cell_px = r.i32("descriptor cell");
   m.spec_.bins = r.i32("descriptor bins");
+  if (m.spec_.type == "onnx") {
+    if (version < 2) r.fail("an onnx descriptor in a version-1 map");
+    m.spec_.onnx_file = r.str("onnx model file");
+    m.spec_.onnx_fingerprint = r.str("onnx model fingerprint");
+    m.spec_.onnx_input = r.str("onnx input");
+    m.spec_.onnx_scale = r.f64("onnx scale");
+    m.spec_.onnx_mean = r.f64("onnx mean");
+    m.spec_.onnx_dims = r.i32("onnx output length");
+    if (m.spec_.onnx_fingerprint.empty() || m.spec_.onnx_dims <= 0 || m.spec_.onnx_dims > (1 << 20))
+      r.fail("onnx descriptor without a model fingerprint or with " + std::to_string(m.spec_.onnx_dims) + " dims");
+  }
   if (const std::string p = m.spec_.problem(); !p.empty()) r.fail(p);
   const int raw = m.spec_.dims();
   const int k = r.i32("projection dims");
@@ -322,7 +345,7 @@ nlohmann::json AppearanceMap::summary() const {
     with_heading += std::isfinite(e.heading_deg) ? 1 : 0;
   }
   return {{"kind", "appearance map"},
-          {"version", kAppearanceMapVersion},
+          {"version", spec_.type == "onnx" ? kAppearanceMapVersion : 1u},
           {"entries", entries_.size()},
           {"entries_with_heading", with_heading},
           {"origin", {{"latitude_deg", lat0_}, {"longitude_deg", lon0_}, {"altitude_m", alt0_}}},

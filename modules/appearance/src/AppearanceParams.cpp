@@ -4,12 +4,20 @@ namespace orbis::appearance {
 
 void AppearanceParams::describe(core::ParamTable& t) {
   t.add("map_file", map_file, "appearance map (.appmap, from orbis appearance build) used by orbis run; empty: off");
-  t.add("descriptor", descriptor, "holistic descriptor of a new map: hog (histograms of oriented gradients on a small grey image)")
-      .oneOf({"hog"});
+  t.add("descriptor", descriptor,
+        "holistic descriptor of a new map: hog (histograms of oriented gradients on a small grey image) or onnx (a network the user "
+        "gives, run by OpenCV's DNN module: NetVLAD- or CALC-style; the map stores the model's fingerprint)")
+      .oneOf({"hog", "onnx"});
   t.add("image_width_px", image_width_px, "the grey image the descriptor is computed on: width").range(16, 2048);
   t.add("image_height_px", image_height_px, "... and height").range(16, 2048);
   t.add("hog_cell_px", hog_cell_px, "HOG cell size (blocks of 2 x 2 cells, stride one cell)").range(4, 512);
   t.add("hog_bins", hog_bins, "HOG orientation bins over 0..180 degrees").range(2, 36);
+  t.add("onnx_file", onnx_file,
+        "onnx: the network (.onnx) that describes an image of image_width_px x image_height_px; its first output, flattened and "
+        "normalised, is the descriptor; a run on an onnx map queries with this file (it must be the map's model)");
+  t.add("onnx_input", onnx_input, "onnx: the network's input channels: grey (1), bgr or rgb (3)").oneOf({"grey", "bgr", "rgb"});
+  t.add("onnx_scale", onnx_scale, "onnx: the input is (pixel - onnx_mean) x onnx_scale, pixels 0..255");
+  t.add("onnx_mean", onnx_mean, "onnx: subtracted from every channel before scaling");
   t.add("pca_dims", pca_dims, "a new map's descriptors projected on this many principal axes of its own images, when it has at least twice as many (0: raw)").range(0, 4096);
   t.add("method", method, "place recognition: l1 (homotopy on [I D], the largest map coefficient) or cosine (brute-force top-1)")
       .oneOf({"l1", "cosine"});

@@ -1,38 +1,162 @@
 #include "orbis/appearance/Descriptor.h"
 
 #include <Eigen/Eigenvalues>
+#include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <map>
 
+#include "orbis/core/Binary.h"
 #include "orbis/core/Error.h"
 
 namespace orbis::appearance {
 
 int DescriptorSpec::dims() const {
   if (!problem().empty()) return 0;
+  if (type == "onnx") return onnx_dims;
   const int cx = width_px / cell_px, cy = height_px / cell_px;
   return (cx - 1) * (cy - 1) * 4 * bins;
 }
 
 std::string DescriptorSpec::problem() const {
-  if (type != "hog") return "descriptor type '" + type + "' is not known (hog)";
+  if (type != "hog" && type != "onnx") return "descriptor type '" + type + "' is not known (hog, onnx)";
   if (width_px < 16 || height_px < 16 || width_px > 2048 || height_px > 2048) return "descriptor image size outside 16..2048 px";
+  if (type == "onnx") {
+    if (onnx_file.empty() && onnx_fingerprint.empty()) return "descriptor onnx needs onnx_file (the network's .onnx model)";
+    if (onnx_input != "grey" && onnx_input != "bgr" && onnx_input != "rgb") return "onnx_input must be grey, bgr or rgb";
+    if (!std::isfinite(onnx_scale) || onnx_scale == 0 || !std::isfinite(onnx_mean)) return "onnx_scale must be finite and non-zero, onnx_mean finite";
+    if (onnx_dims < 0) return "onnx output of negative length";
+    return "";
+  }
   if (cell_px < 4 || bins < 2 || bins > 36) return "HOG cells under 4 px or bins outside 2..36";
   if (width_px / cell_px < 2 || height_px / cell_px < 2) return "the descriptor image holds fewer than 2 x 2 HOG cells";
   return "";
 }
 
 std::string DescriptorSpec::text() const {
-  char s[160];
-  std::snprintf(s, sizeof(s), "%s %dx%d, cell %d px, %d bins (%d dims)", type.c_str(), width_px, height_px, cell_px, bins, dims());
+  char s[400];
+  if (type == "onnx")
+    std::snprintf(s, sizeof(s), "onnx %s %dx%d %s, fingerprint %s (%d dims)", onnx_file.empty() ? "(model not given)" : onnx_file.c_str(),
+                  width_px, height_px, onnx_input.c_str(), onnx_fingerprint.empty() ? "-" : onnx_fingerprint.c_str(), dims());
+  else
+    std::snprintf(s, sizeof(s), "%s %dx%d, cell %d px, %d bins (%d dims)", type.c_str(), width_px, height_px, cell_px, bins, dims());
   return s;
+}
+
+namespace {
+
+/** One loaded network per model file and thread (cv::dnn::Net is not shared between threads). */
+struct LoadedNet {
+  cv::dnn::Net net;
+  std::string fingerprint;
+};
+
+std::string fingerprintOf(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw core::InputError(path + ": cannot open the ONNX model ([appearance] onnx_file)");
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (bytes.empty()) throw core::InputError(path + ": the ONNX model is empty");
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(core::fnv1a64(bytes.data(), bytes.size())));
+  return hex;
+}
+
+Eigen::VectorXf runNet(LoadedNet& n, const cv::Mat& image, const DescriptorSpec& spec, const std::string& path) {
+  cv::Mat in;
+  const bool grey = spec.onnx_input == "grey";
+  if (grey) {
+    if (image.channels() == 3) cv::cvtColor(image, in, cv::COLOR_BGR2GRAY);
+    else if (image.channels() == 4) cv::cvtColor(image, in, cv::COLOR_BGRA2GRAY);
+    else in = image;
+  } else {
+    if (image.channels() == 1) cv::cvtColor(image, in, cv::COLOR_GRAY2BGR);
+    else if (image.channels() == 4) cv::cvtColor(image, in, cv::COLOR_BGRA2BGR);
+    else in = image;
+  }
+  cv::Mat small;
+  cv::resize(in, small, cv::Size(spec.width_px, spec.height_px), 0, 0, cv::INTER_AREA);
+  const cv::Mat blob = cv::dnn::blobFromImage(small, spec.onnx_scale, cv::Size(), cv::Scalar::all(spec.onnx_mean),
+                                              spec.onnx_input == "rgb", false, CV_32F);
+  cv::Mat out;
+  try {
+    n.net.setInput(blob);
+    out = n.net.forward();
+  } catch (const cv::Exception& e) {
+    throw core::InputError(path + ": the ONNX model does not run on a " + std::to_string(grey ? 1 : 3) + " x " +
+                           std::to_string(spec.height_px) + " x " + std::to_string(spec.width_px) +
+                           " input (set [appearance] image_width_px, image_height_px and onnx_input to what it takes): " +
+                           std::string(e.what()).substr(0, 200));
+  }
+  const cv::Mat flat = out.reshape(1, 1);
+  if (flat.empty() || flat.depth() != CV_32F) throw core::InputError(path + ": the ONNX model's first output is empty or not float");
+  Eigen::VectorXf v = Eigen::Map<const Eigen::VectorXf>(flat.ptr<float>(), static_cast<Eigen::Index>(flat.total()));
+  if (!v.allFinite()) throw core::InputError(path + ": the ONNX model's output is not finite");
+  const float norm = v.norm();
+  if (norm > 0) v /= norm;
+  return v;
+}
+
+LoadedNet& loadNet(const std::string& path) {
+  thread_local std::map<std::string, LoadedNet> nets;
+  auto it = nets.find(path);
+  if (it != nets.end()) return it->second;
+  LoadedNet n;
+  n.fingerprint = fingerprintOf(path);
+  try {
+    n.net = cv::dnn::readNetFromONNX(path);
+  } catch (const cv::Exception& e) {
+    throw core::InputError(path + ": not an ONNX model OpenCV's DNN module can load: " + std::string(e.what()).substr(0, 200));
+  }
+  if (n.net.empty()) throw core::InputError(path + ": the ONNX model has no layers");
+  n.net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+  n.net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+  return nets.emplace(path, std::move(n)).first->second;
+}
+
+LoadedNet& netFor(const DescriptorSpec& spec) {
+  if (spec.onnx_file.empty())
+    throw core::ConfigError("holistic descriptor: the map's ONNX model (fingerprint " + spec.onnx_fingerprint +
+                            ") is not given: set [appearance] onnx_file");
+  LoadedNet& n = loadNet(spec.onnx_file);
+  if (!spec.onnx_fingerprint.empty() && spec.onnx_fingerprint != n.fingerprint)
+    throw core::ConfigError(spec.onnx_file + ": this ONNX model (fingerprint " + n.fingerprint + ") is not the one the appearance map was built with (" +
+                            spec.onnx_fingerprint + ")");
+  return n;
+}
+
+}  // namespace
+
+DescriptorSpec resolveDescriptor(const DescriptorSpec& spec) {
+  if (spec.type != "onnx") return spec;
+  if (const std::string p = spec.problem(); !p.empty()) throw core::ConfigError("[appearance] " + p);
+  LoadedNet& n = netFor(spec);
+  DescriptorSpec r = spec;
+  r.onnx_fingerprint = n.fingerprint;
+  // The output length for this input (it depends on the input's size and channels).
+  const cv::Mat blank(spec.height_px, spec.width_px, spec.onnx_input == "grey" ? CV_8UC1 : CV_8UC3, cv::Scalar::all(128));
+  const int dims = static_cast<int>(runNet(n, blank, spec, spec.onnx_file).size());
+  if (spec.onnx_dims != 0 && spec.onnx_dims != dims)
+    throw core::ConfigError(spec.onnx_file + ": the ONNX model gives " + std::to_string(dims) + " numbers, the map's descriptors have " +
+                            std::to_string(spec.onnx_dims));
+  r.onnx_dims = dims;
+  return r;
 }
 
 Eigen::VectorXf describeImage(const cv::Mat& image, const DescriptorSpec& spec) {
   if (image.empty()) throw core::InputError("holistic descriptor: empty image");
   if (const std::string p = spec.problem(); !p.empty()) throw core::ConfigError("holistic descriptor: " + p);
+  if (spec.type == "onnx") {
+    LoadedNet& n = netFor(spec);
+    Eigen::VectorXf v = runNet(n, image, spec, spec.onnx_file);
+    if (spec.onnx_dims != 0 && v.size() != spec.onnx_dims)
+      throw core::InputError(spec.onnx_file + ": the ONNX model gave " + std::to_string(v.size()) + " numbers where " +
+                             std::to_string(spec.onnx_dims) + " were expected");
+    return v;
+  }
   cv::Mat grey;
   if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
   else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);

@@ -354,7 +354,13 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
 }
 
 // The hardware popcount where the CPU has one (chosen at load time; the same distances either way).
-__attribute__((target_clones("popcnt", "default"))) int descriptorDistance(const cv::Mat& a, const cv::Mat& b) {
+// (One plain version under TSan: ORBIS_NO_TARGET_CLONES, CMakeLists.txt.)
+#ifdef ORBIS_NO_TARGET_CLONES
+#define ORBIS_POPCNT_CLONES
+#else
+#define ORBIS_POPCNT_CLONES __attribute__((target_clones("popcnt", "default")))
+#endif
+ORBIS_POPCNT_CLONES int descriptorDistance(const cv::Mat& a, const cv::Mat& b) {
   const uint64_t* pa = a.ptr<uint64_t>();
   const uint64_t* pb = b.ptr<uint64_t>();
   int d = 0;

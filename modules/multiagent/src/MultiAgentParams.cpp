@@ -17,10 +17,18 @@ void MultiAgentParams::describe(core::ParamTable& t) {
         "([tracking] pose_source = file); empty or -: the tracker");
   t.add("detector", detector, "inter-map loop candidates: holistic (HOG cosine with an early exit, CALC-CSLAM) or bow (bag-of-words score, for comparison)")
       .oneOf({"holistic", "bow"});
-  t.add("image_width_px", image_width_px, "holistic descriptor: the grey image it is computed on, width (CALC: 160)").range(16, 2048);
+  t.add("descriptor", descriptor,
+        "holistic descriptor: hog (histograms of oriented gradients, the CALC network's training target) or onnx (a network the user "
+        "gives, e.g. CALC itself exported to ONNX, run by OpenCV's DNN module; min_cosine is then the network's own threshold)")
+      .oneOf({"hog", "onnx"});
+  t.add("image_width_px", image_width_px, "holistic descriptor: the image it is computed on, width (CALC: 160)").range(16, 2048);
   t.add("image_height_px", image_height_px, "... and height (CALC: 120)").range(16, 2048);
   t.add("hog_cell_px", hog_cell_px, "HOG cell size").range(4, 512);
   t.add("hog_bins", hog_bins, "HOG orientation bins").range(2, 36);
+  t.add("onnx_file", onnx_file, "onnx: the network (.onnx); its first output, flattened and normalised, is the descriptor");
+  t.add("onnx_input", onnx_input, "onnx: the network's input channels: grey, bgr or rgb").oneOf({"grey", "bgr", "rgb"});
+  t.add("onnx_scale", onnx_scale, "onnx: the input is (pixel - onnx_mean) x onnx_scale, pixels 0..255");
+  t.add("onnx_mean", onnx_mean, "onnx: subtracted from every channel before scaling");
   t.add("min_cosine", min_cosine, "holistic: a keyframe whose best cosine similarity to another map's keyframes is below this is not ORB-matched (the early exit)").range(-1, 1);
   t.add("centred", centred,
         "holistic: rank by the cosine of mean-centred descriptors (the mean over every keyframe of every agent so far): what all "

@@ -42,7 +42,7 @@ nlohmann::json poseJson(const Eigen::Isometry3d& T) {
 }  // namespace
 
 LoopServer::LoopServer(const MultiAgentParams& params, const backend::BackendParams& backend)
-    : params_(params), backend_(backend), spec_(params.spec()) {}
+    : params_(params), backend_(backend), spec_(appearance::resolveDescriptor(params.spec())) {}  // an onnx model loaded and checked now
 
 void LoopServer::addAgent(int agent, const std::string& name, map::Atlas& atlas, const map::Camera& camera, double scale_factor) {
   agents_[agent] = {name, &atlas, camera, scale_factor};

@@ -353,3 +353,50 @@ TEST(MergedMap, FusesTheAgentsDuplicatePointsAndWeldsTheirCovisibility) {
   EXPECT_EQ(back.read(id)->goodPoints(), st.points);
   std::filesystem::remove(path);
 }
+
+TEST(LoopServer, AnOnnxNetworkAsTheHolisticDescriptorMergesAndAMissingModelIsRefused) {
+  // CALC-CSLAM's own descriptor is a network: [multiagent] descriptor = onnx runs the user's
+  // model on each keyframe's image. Here the appearance tests' block-mean network (made with
+  // Debian's python3-onnx); the same scene seen by both agents merges their maps as with HOG.
+  std::string py;
+  for (const char* c : {"/usr/bin/python3", "python3"})
+    if (std::system((std::string(c) + " -c 'import onnx' > /dev/null 2>&1").c_str()) == 0) {
+      py = c;
+      break;
+    }
+  if (py.empty()) {
+    std::fprintf(stderr, "\n*** SKIPPING: python3-onnx not installed (scripts/setup.sh installs it) ***\n\n");
+    GTEST_SKIP() << "python3-onnx not installed";
+  }
+  const auto dir = std::filesystem::temp_directory_path() / ("orbis_ma_onnx_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string model = (dir / "net.onnx").string();
+  ASSERT_EQ(std::system((py + " " + ORBIS_SOURCE_DIR + "/modules/appearance/tests/make_onnx.py " + model + " 1 120 160 8").c_str()), 0);
+  MultiAgentParams p;
+  p.consistency = 1;
+  p.descriptor = "onnx";
+  p.onnx_file = model;
+  p.min_cosine = 0.9;
+  {
+    const auto cam = camera();
+    Scene scene(500);
+    const Eigen::Isometry3d G = pose(40, 0.5, -12, 70);
+    const Eigen::Isometry3d TB = pose(0.8, 0, 0.5, 4) * G.inverse();
+    TwoAgentServer t(p);
+    t.insert(t.a, view(scene, pose(0, 0, 0, 0), cam));
+    t.insert(t.a, view(scene, pose(-1, 0, 0, 0), cam));
+    t.a.flush();
+    t.insert(t.b, view(scene, TB, cam, G));
+    t.b.flush();
+    ASSERT_EQ(t.server.merges().size(), 1u) << (t.server.candidates().empty() ? "no candidate" : t.server.candidates().front().verdict);
+    EXPECT_NEAR(t.server.candidates().front().cosine, 1.0, 1e-5);  // the same image: the same network output
+  }
+  p.onnx_file = (dir / "missing.onnx").string();
+  try {
+    LoopServer server(p, backend::BackendParams{});
+    FAIL() << "a missing model was accepted";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("missing.onnx"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}

@@ -16,6 +16,16 @@ AppearanceAssist::AppearanceAssist(const appearance::AppearanceParams& params, m
                                    bool metric, const backend::Backend* backend)
     : params_(params), atlas_(atlas), sink_(sink), metric_(metric), backend_(backend), map_(appearance::AppearanceMap::read(params.map_file)) {
   if (map_.size() == 0) throw core::InputError(params.map_file + ": the appearance map has no entries");
+  if (map_.descriptor().type == "onnx") {
+    // The run's model file when it names one (the map's own path may be another machine's);
+    // loaded and checked against the map's fingerprint now, before any frame.
+    if (!params.onnx_file.empty()) map_.setOnnxFile(params.onnx_file);
+    try {
+      appearance::resolveDescriptor(map_.descriptor());
+    } catch (const core::Error& e) {
+      throw core::ConfigError(params.map_file + ": " + e.what());
+    }
+  }
   if (!(map_.descriptor() == params.spec()))
     core::logInfo("[appearance] " + params.map_file + " was built with " + map_.descriptor().text() +
                   "; its descriptor is used (the [appearance] descriptor keys apply to new maps)");

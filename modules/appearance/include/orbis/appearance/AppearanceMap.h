@@ -24,7 +24,9 @@
 
 namespace orbis::appearance {
 
-inline constexpr uint32_t kAppearanceMapVersion = 1;
+/** 2: the onnx descriptor's fields (model, fingerprint, input, scale, mean, output length);
+ * maps of the hog descriptor are still written as version 1. */
+inline constexpr uint32_t kAppearanceMapVersion = 2;
 
 struct AppearanceEntry {
   std::string image;  ///< as given (relative to the source folder or CSV)
@@ -71,6 +73,9 @@ class AppearanceMap {
   double originLatitudeDeg() const { return lat0_; }
   double originLongitudeDeg() const { return lon0_; }
   double originAltitudeM() const { return alt0_; }
+  /** Queries of an onnx map are described by this model file (the run's [appearance] onnx_file);
+   * it must be the model the map was built with (same fingerprint; checked when it is loaded). */
+  void setOnnxFile(const std::string& path) { spec_.onnx_file = path; }
   /** The query descriptor of an image, as the map's descriptors were made. */
   Eigen::VectorXf describe(const cv::Mat& image) const { return projection_.apply(describeImage(image, spec_)); }
   /** The query descriptors of an image turned by 0, 180 (rotations 2) or 0, 90, 180, 270 degrees

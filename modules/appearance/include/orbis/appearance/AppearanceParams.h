@@ -19,6 +19,9 @@ struct AppearanceParams : core::ParamsBase<AppearanceParams> {
   // Building: the descriptor (stored in the map; a run uses the map's own).
   std::string descriptor = "hog";
   int image_width_px = 160, image_height_px = 120, hog_cell_px = 20, hog_bins = 9;
+  std::string onnx_file;  ///< descriptor = onnx: the model; also the model a run's onnx map is queried with
+  std::string onnx_input = "grey";
+  double onnx_scale = 1.0 / 255, onnx_mean = 0;
   int pca_dims = 128;
   // Place recognition.
   std::string method = "l1";
@@ -54,7 +57,19 @@ struct AppearanceParams : core::ParamsBase<AppearanceParams> {
   void describe(core::ParamTable& t) override;
   void checkConsistency(std::vector<std::string>& problems) const override;
 
-  DescriptorSpec spec() const { return {descriptor, image_width_px, image_height_px, hog_cell_px, hog_bins}; }
+  DescriptorSpec spec() const {
+    DescriptorSpec d;
+    d.type = descriptor;
+    d.width_px = image_width_px;
+    d.height_px = image_height_px;
+    d.cell_px = hog_cell_px;
+    d.bins = hog_bins;
+    d.onnx_file = onnx_file;
+    d.onnx_input = onnx_input;
+    d.onnx_scale = onnx_scale;
+    d.onnx_mean = onnx_mean;
+    return d;
+  }
   RecognizerOptions recognizer() const {
     RecognizerOptions r;
     r.method = method;

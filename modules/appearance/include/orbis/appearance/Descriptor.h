@@ -18,21 +18,45 @@
 
 namespace orbis::appearance {
 
-/** What a descriptor is; stored in the map file so queries are computed the same way. */
+/** What a descriptor is; stored in the map file so queries are computed the same way.
+ *
+ * "onnx": a network the user gives (NetVLAD- or CALC-style), run by OpenCV's DNN module. The
+ * image is resized to width_px x height_px, made grey, BGR or RGB (`onnx_input`), turned into
+ * (pixel - onnx_mean) * onnx_scale, and the network's first output, flattened and normalised to
+ * unit length, is the descriptor. The map stores the model's fingerprint (FNV-1a of its bytes),
+ * so queries are never described by another network. */
 struct DescriptorSpec {
-  std::string type = "hog";
-  int width_px = 160, height_px = 120;  ///< the grey image the descriptor is computed on
-  int cell_px = 20;
-  int bins = 9;
+  std::string type = "hog";  ///< "hog" | "onnx"
+  int width_px = 160, height_px = 120;  ///< the image the descriptor is computed on
+  int cell_px = 20;  ///< hog
+  int bins = 9;      ///< hog
+  std::string onnx_file;         ///< onnx: the model (.onnx)
+  std::string onnx_input = "grey";  ///< onnx: grey | bgr | rgb
+  double onnx_scale = 1.0 / 255;    ///< onnx: multiplies (pixel - mean)
+  double onnx_mean = 0;             ///< onnx: subtracted from every channel (0..255 units)
+  /** onnx: filled by resolveDescriptor (the model's fingerprint and output length); a spec
+   * from a map file carries the map's. */
+  std::string onnx_fingerprint;
+  int onnx_dims = 0;
+  /** The same descriptor (the model file's path may differ: the fingerprint decides). */
   bool operator==(const DescriptorSpec& o) const {
-    return type == o.type && width_px == o.width_px && height_px == o.height_px && cell_px == o.cell_px && bins == o.bins;
+    if (type != o.type || width_px != o.width_px || height_px != o.height_px) return false;
+    if (type == "onnx")
+      return onnx_input == o.onnx_input && onnx_scale == o.onnx_scale && onnx_mean == o.onnx_mean &&
+             onnx_fingerprint == o.onnx_fingerprint;
+    return cell_px == o.cell_px && bins == o.bins;
   }
-  /** Length of the raw descriptor. */
+  /** Length of the raw descriptor (onnx: 0 until resolved). */
   int dims() const;
   std::string text() const;  ///< "hog 160x120 cell 16 px, 9 bins (1,260 dims)"
-  /** Empty when usable, else why not (sizes, cells that do not fit). */
+  /** Empty when usable, else why not (sizes, cells that do not fit, no model). */
   std::string problem() const;
 };
+
+/** An onnx spec with the model loaded: its fingerprint and output length filled (core::InputError
+ * naming the file when it cannot be read or run, or gives no finite output; core::ConfigError
+ * when the spec already carries another model's fingerprint). A hog spec comes back unchanged. */
+DescriptorSpec resolveDescriptor(const DescriptorSpec& spec);
 
 /** The raw descriptor of an image (grey or colour, any size): unit norm, `spec.dims()` long.
  * core::InputError for an empty image. */

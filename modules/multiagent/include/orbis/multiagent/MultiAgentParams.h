@@ -22,8 +22,11 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   std::string stereo_labels;  ///< the stereo camera's label per agent, comma-separated ("" or "-": found by the label scan)
   std::string pose_files;     ///< per agent, comma-separated: TUM vehicle poses as its pose source instead of the tracker ("" or "-": the tracker)
   std::string detector = "holistic";  ///< holistic | bow
-  // The holistic descriptor (HOG).
+  // The holistic descriptor: HOG, or the user's network (CALC's own, exported to ONNX).
+  std::string descriptor = "hog";  ///< hog | onnx
   int image_width_px = 160, image_height_px = 120, hog_cell_px = 20, hog_bins = 9;
+  std::string onnx_file, onnx_input = "grey";
+  double onnx_scale = 1.0 / 255, onnx_mean = 0;
   double min_cosine = 0.80;   ///< early exit: a keyframe whose best cosine is below this is not matched at all
   bool centred = false;       ///< rank by the cosine of mean-centred descriptors (the mean over every keyframe so far)...
   double min_centred_cosine = 0.5;  ///< ...with this early exit instead of min_cosine
@@ -60,7 +63,19 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   }
   void describe(core::ParamTable& t) override;
   void checkConsistency(std::vector<std::string>& problems) const override;
-  appearance::DescriptorSpec spec() const { return {"hog", image_width_px, image_height_px, hog_cell_px, hog_bins}; }
+  appearance::DescriptorSpec spec() const {
+    appearance::DescriptorSpec d;
+    d.type = descriptor;
+    d.width_px = image_width_px;
+    d.height_px = image_height_px;
+    d.cell_px = hog_cell_px;
+    d.bins = hog_bins;
+    d.onnx_file = onnx_file;
+    d.onnx_input = onnx_input;
+    d.onnx_scale = onnx_scale;
+    d.onnx_mean = onnx_mean;
+    return d;
+  }
   /** The names of `count` agents from their logs (names, else file stems, made unique). */
   std::vector<std::string> agentNames(const std::vector<std::string>& logs) const;
   /** The stereo label of agent `k` ("" = found by the scan). */
