@@ -244,6 +244,9 @@ TEST(Cli, OldGpsObjectsReadNoFreedMemoryUnderValgrind) {
     std::fprintf(stderr, "\n*** SKIPPING: valgrind not installed (scripts/setup.sh installs it)\n");
     GTEST_SKIP() << "valgrind not installed";
   }
+  // Valgrind cannot run a sanitizer build (its shadow memory); ASan checks the same input there
+  // (Cli.FuzzerFindingsAreCleanErrors).
+  if (!io::AllocationBudget::enforced()) GTEST_SKIP() << "sanitizer build: valgrind does not run it";
   const fs::path finding = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions/gps_pzs_use_after_free.rawlog";
   const auto r = test::run("ORBIS_MEMORY_LIMIT_MB=0 valgrind -q --error-exitcode=99 " + test::orbis() + " inspect " +
                            test::quote(finding.string()));
