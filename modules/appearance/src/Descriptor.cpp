@@ -57,7 +57,7 @@ struct LoadedNet {
 
 std::string fingerprintOf(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw core::InputError(path + ": cannot open the ONNX model ([appearance] onnx_file)");
+  if (!in) throw core::InputError(path + ": cannot open the ONNX model (onnx_file)");
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (bytes.empty()) throw core::InputError(path + ": the ONNX model is empty");
   char hex[17];
@@ -88,7 +88,7 @@ Eigen::VectorXf runNet(LoadedNet& n, const cv::Mat& image, const DescriptorSpec&
   } catch (const cv::Exception& e) {
     throw core::InputError(path + ": the ONNX model does not run on a " + std::to_string(grey ? 1 : 3) + " x " +
                            std::to_string(spec.height_px) + " x " + std::to_string(spec.width_px) +
-                           " input (set [appearance] image_width_px, image_height_px and onnx_input to what it takes): " +
+                           " input (set image_width_px, image_height_px and onnx_input to what it takes): " +
                            std::string(e.what()).substr(0, 200));
   }
   const cv::Mat flat = out.reshape(1, 1);
@@ -120,7 +120,7 @@ LoadedNet& loadNet(const std::string& path) {
 LoadedNet& netFor(const DescriptorSpec& spec) {
   if (spec.onnx_file.empty())
     throw core::ConfigError("holistic descriptor: the map's ONNX model (fingerprint " + spec.onnx_fingerprint +
-                            ") is not given: set [appearance] onnx_file");
+                            ") is not given: set onnx_file");
   LoadedNet& n = loadNet(spec.onnx_file);
   if (!spec.onnx_fingerprint.empty() && spec.onnx_fingerprint != n.fingerprint)
     throw core::ConfigError(spec.onnx_file + ": this ONNX model (fingerprint " + n.fingerprint + ") is not the one the appearance map was built with (" +
@@ -132,7 +132,7 @@ LoadedNet& netFor(const DescriptorSpec& spec) {
 
 DescriptorSpec resolveDescriptor(const DescriptorSpec& spec) {
   if (spec.type != "onnx") return spec;
-  if (const std::string p = spec.problem(); !p.empty()) throw core::ConfigError("[appearance] " + p);
+  if (const std::string p = spec.problem(); !p.empty()) throw core::ConfigError("holistic descriptor: " + p);
   LoadedNet& n = netFor(spec);
   DescriptorSpec r = spec;
   r.onnx_fingerprint = n.fingerprint;
