@@ -289,9 +289,11 @@ TEST(GpsCompat, AgreesWithMrptsReaderOnARealVersion8Log) {
     if (ours[i]->hasMsgClass<gnss::Message_NMEA_GGA>()) {
       const auto& x = ours[i]->getMsgByClass<gnss::Message_NMEA_GGA>().fields;
       const auto& y = mrpts[i]->getMsgByClass<gnss::Message_NMEA_GGA>().fields;
-      EXPECT_EQ(x.UTCTime.sec, y.UTCTime.sec);
-      EXPECT_EQ(x.satellitesUsed, y.satellitesUsed);
-      EXPECT_EQ(x.HDOP, y.HDOP);
+      // MRPT's message structs are packed: compare copies (a reference to a member may be
+      // misaligned, which UBSan reports).
+      EXPECT_EQ(static_cast<double>(x.UTCTime.sec), static_cast<double>(y.UTCTime.sec));
+      EXPECT_EQ(static_cast<uint32_t>(x.satellitesUsed), static_cast<uint32_t>(y.satellitesUsed));
+      EXPECT_EQ(static_cast<float>(x.HDOP), static_cast<float>(y.HDOP));
     }
   }
 }
