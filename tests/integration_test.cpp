@@ -265,9 +265,12 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
   // by Orbis's own reader of old GPS objects since; the object itself is corrupt further on).
   const fs::path dir = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions";
   size_t n = 0;
+  // A 2 GB address-space cap, as a user's machine might set, except in a sanitizer build (its
+  // shadow memory needs terabytes of address space; scripts/sanitize.sh lifts the cap).
+  const std::string cap = io::AllocationBudget::enforced() ? "2000" : "0";
   for (const auto& e : fs::directory_iterator(dir)) {
     ++n;
-    const auto r = test::run("ORBIS_MEMORY_LIMIT_MB=2000 " + test::orbis() + " inspect " + test::quote(e.path().string()));
+    const auto r = test::run("ORBIS_MEMORY_LIMIT_MB=" + cap + " " + test::orbis() + " inspect " + test::quote(e.path().string()));
     EXPECT_EQ(r.rc, 3) << e.path() << ": " << r.output;
     EXPECT_NE(r.output.find("corrupt rawlog at object #"), std::string::npos) << r.output;
   }
