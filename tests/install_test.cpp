@@ -1,6 +1,7 @@
 // `cmake --install` gives a relocatable program: the installed orbis finds its configs,
 // vocabulary and sample scenarios beside itself, nothing of the source or build tree.
 #include "Harness.h"
+#include "orbis/io/AllocationBudget.h"
 
 using namespace orbis;
 namespace fs = std::filesystem;
@@ -32,9 +33,12 @@ TEST(Install, TheInstalledProgramRunsFromItsOwnDataFolder) {
   const auto s = nlohmann::json::parse(std::ifstream(d / "out/summary.json"));
   EXPECT_EQ(s["vocabulary"], (moved / "share/orbis/vocab/orbis_k10l4.voc").lexically_normal().string());
   EXPECT_EQ(s["tracked_frames"], 21);
-  // The source tree's path is nowhere in the program.
-  const auto strings = test::run("grep -c -F " + test::quote(ORBIS_SOURCE_DIR) + " " + (moved / "bin/orbis").string());
-  EXPECT_EQ(strings.output.substr(0, 1), "0") << "the installed program holds the source path " << ORBIS_SOURCE_DIR;
+  // The source tree's path is nowhere in the program (a sanitizer build keeps source file names
+  // for its reports: not checked there).
+  if (io::AllocationBudget::enforced()) {
+    const auto strings = test::run("grep -c -F " + test::quote(ORBIS_SOURCE_DIR) + " " + (moved / "bin/orbis").string());
+    EXPECT_EQ(strings.output.substr(0, 1), "0") << "the installed program holds the source path " << ORBIS_SOURCE_DIR;
+  }
   // A Debian package with its dependencies found by dpkg-shlibdeps.
   if (test::haveTool("cpack") && test::haveTool("dpkg-deb") && test::haveTool("dpkg-shlibdeps")) {
     const auto pack = test::run("cd " + test::quote(ORBIS_BINARY_DIR) + " && cpack -G DEB -B " + d / "deb");
