@@ -25,7 +25,8 @@ case "$kind" in
   thread)
     dir=build-tsan
     flags="thread"
-    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:${TSAN_OPTIONS:-}"
+    # scripts/tsan.supp: findings inside third-party libraries (GDAL, loaded by OpenCV's codecs).
+    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp:${TSAN_OPTIONS:-}"
     filter=(-R "Background|Deferred|SequentialAndRealTime|RealTime|Threads|Producer|Atlas\\.|Cli.RunTracksASimulatedLog|Cli.StopSignals")
     targets=(orbis orbis_integration_tests orbis_map_tests orbis_tracking_tests orbis_mapping_tests orbis_pipeline_tests)
     ;;
