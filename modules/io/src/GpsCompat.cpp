@@ -8,12 +8,22 @@
 #include <memory>
 #include <mutex>
 #include <sstream>
+#include <stdexcept>
+#include <string>
 
 namespace orbis::io::detail {
 
 namespace {
 
 namespace gnss = mrpt::obs::gnss;
+
+/** A flag byte: 0 or 1, anything else is corruption (loading another value into a bool is
+ * undefined behaviour, which UBSan reported on the fuzzer's input). */
+bool readFlag(mrpt::serialization::CArchive& in, const char* what) {
+  const auto b = in.ReadPOD<uint8_t>();
+  if (b > 1) throw std::runtime_error(std::string("the flag '") + what + "' has the byte value " + std::to_string(b) + " (corrupt)");
+  return b == 1;
+}
 
 class SafeObservationGPS : public mrpt::obs::CObservationGPS {
  public:
@@ -42,8 +52,7 @@ class SafeObservationGPS : public mrpt::obs::CObservationGPS {
     else
       timestamp = INVALID_TIMESTAMP;
 
-    bool has_gga = false;
-    in >> has_gga;
+    const bool has_gga = readFlag(in, "has_gga");
     if (has_gga) {
       gnss::Message_NMEA_GGA gga;
       auto& f = gga.fields;
@@ -64,13 +73,12 @@ class SafeObservationGPS : public mrpt::obs::CObservationGPS {
         f.corrected_orthometric_altitude = 0;
       }
       MRPT_READ_POD(in, f.satellitesUsed);
-      MRPT_READ_POD(in, f.thereis_HDOP);
+      f.thereis_HDOP = readFlag(in, "thereis_HDOP");
       MRPT_READ_POD(in, f.HDOP);
       setMsg(gga);
     }
 
-    bool has_rmc = false;
-    in >> has_rmc;
+    const bool has_rmc = readFlag(in, "has_rmc");
     if (has_rmc) {
       gnss::Message_NMEA_RMC rmc;
       auto& f = rmc.fields;
@@ -95,8 +103,7 @@ class SafeObservationGPS : public mrpt::obs::CObservationGPS {
       sensorPose.setFromValues(0, 0, 0, 0, 0, 0);
 
     if (version >= 5) {
-      bool has_pzs = false;
-      in >> has_pzs;
+      const bool has_pzs = readFlag(in, "has_pzs");
       if (has_pzs) {
         auto pzs = std::make_unique<gnss::Message_TOPCON_PZS>();
         auto& p = *pzs;
@@ -112,18 +119,18 @@ class SafeObservationGPS : public mrpt::obs::CObservationGPS {
         MRPT_READ_POD(in, p.RXBattery);
         MRPT_READ_POD(in, p.error);
         if (version >= 6) {
-          MRPT_READ_POD(in, p.hasCartesianPosVel);
+          p.hasCartesianPosVel = readFlag(in, "hasCartesianPosVel");
           MRPT_READ_POD(in, p.cartesian_x);
           MRPT_READ_POD(in, p.cartesian_y);
           MRPT_READ_POD(in, p.cartesian_z);
           MRPT_READ_POD(in, p.cartesian_vx);
           MRPT_READ_POD(in, p.cartesian_vy);
           MRPT_READ_POD(in, p.cartesian_vz);
-          MRPT_READ_POD(in, p.hasPosCov);
+          p.hasPosCov = readFlag(in, "hasPosCov");
           in.ReadBufferFixEndianness(&p.pos_covariance(0, 0), p.pos_covariance.size());
-          MRPT_READ_POD(in, p.hasVelCov);
+          p.hasVelCov = readFlag(in, "hasVelCov");
           in.ReadBufferFixEndianness(&p.vel_covariance(0, 0), p.vel_covariance.size());
-          MRPT_READ_POD(in, p.hasStats);
+          p.hasStats = readFlag(in, "hasStats");
           MRPT_READ_POD(in, p.stats_GPS_sats_used);
           MRPT_READ_POD(in, p.stats_GLONASS_sats_used);
           if (version >= 8)
@@ -143,8 +150,7 @@ class SafeObservationGPS : public mrpt::obs::CObservationGPS {
       // items), which MRPT still reads for these element types; a wrong guess fails the
       // object's end-flag check, a clean corrupt-object error.
       auto sats = std::make_unique<gnss::Message_TOPCON_SATS>();
-      bool has_sats = false;
-      in >> has_sats;
+      const bool has_sats = readFlag(in, "has_sats");
       if (has_sats) in >> sats->USIs >> sats->ELs >> sats->AZs;
       messages[gnss::TOPCON_SATS].set(sats.release());
     }

@@ -221,6 +221,10 @@ bool RawlogReader::readObject() {
     if (tpos != std::string::npos) cls = what.substr(tpos + 14, what.find('\'', tpos + 14) - tpos - 14);
     const auto mpos = what.rfind("Message:");
     if (mpos != std::string::npos) what = core::trim(what.substr(mpos + 8));
+    // A plain exception thrown inside a deserialiser (Orbis's GPS reader) has no "Message:" of
+    // its own: MRPT appends its text after "Original exception:".
+    const auto opos = what.rfind("Original exception:");
+    if (opos != std::string::npos && !core::trim(what.substr(opos + 19)).empty()) what = core::trim(what.substr(opos + 19));
     for (const char* cut : {" from mrpt::io::", " Call stack backtrace"}) {
       const auto at = what.find(cut);
       if (at != std::string::npos) what = what.substr(0, at);
