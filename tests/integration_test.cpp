@@ -6,6 +6,8 @@
 
 #include <sys/resource.h>
 
+#include <set>
+
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -268,8 +270,12 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
   // A 2 GB address-space cap, as a user's machine might set, except in a sanitizer build (its
   // shadow memory needs terabytes of address space; scripts/sanitize.sh lifts the cap).
   const std::string cap = io::AllocationBudget::enforced() ? "2000" : "0";
+  // These three are stopped by the reader's allocation budget, which a sanitizer build does not
+  // have (ASan replaces operator new): there they would exhaust the machine's memory.
+  const std::set<std::string> budget_only = {"action_count.rawlog", "gps_matrix_size.rawlog", "particles_count.rawlog"};
   for (const auto& e : fs::directory_iterator(dir)) {
     ++n;
+    if (!io::AllocationBudget::enforced() && budget_only.count(e.path().filename().string())) continue;
     const auto r = test::run("ORBIS_MEMORY_LIMIT_MB=" + cap + " " + test::orbis() + " inspect " + test::quote(e.path().string()));
     EXPECT_EQ(r.rc, 3) << e.path() << ": " << r.output;
     EXPECT_NE(r.output.find("corrupt rawlog at object #"), std::string::npos) << r.output;
