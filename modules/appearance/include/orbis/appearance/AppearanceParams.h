@@ -57,19 +57,7 @@ struct AppearanceParams : core::ParamsBase<AppearanceParams> {
   void describe(core::ParamTable& t) override;
   void checkConsistency(std::vector<std::string>& problems) const override;
 
-  DescriptorSpec spec() const {
-    DescriptorSpec d;
-    d.type = descriptor;
-    d.width_px = image_width_px;
-    d.height_px = image_height_px;
-    d.cell_px = hog_cell_px;
-    d.bins = hog_bins;
-    d.onnx_file = onnx_file;
-    d.onnx_input = onnx_input;
-    d.onnx_scale = onnx_scale;
-    d.onnx_mean = onnx_mean;
-    return d;
-  }
+  DescriptorSpec spec() const { return descriptorSpecOf(*this); }
   RecognizerOptions recognizer() const {
     RecognizerOptions r;
     r.method = method;

@@ -53,6 +53,23 @@ struct DescriptorSpec {
   std::string problem() const;
 };
 
+/** The spec of a params section with the descriptor keys ([appearance] and [multiagent] both
+ * have them, under the same names). */
+template <class Params>
+DescriptorSpec descriptorSpecOf(const Params& p) {
+  DescriptorSpec d;
+  d.type = p.descriptor;
+  d.width_px = p.image_width_px;
+  d.height_px = p.image_height_px;
+  d.cell_px = p.hog_cell_px;
+  d.bins = p.hog_bins;
+  d.onnx_file = p.onnx_file;
+  d.onnx_input = p.onnx_input;
+  d.onnx_scale = p.onnx_scale;
+  d.onnx_mean = p.onnx_mean;
+  return d;
+}
+
 /** An onnx spec with the model loaded: its fingerprint and output length filled (core::InputError
  * naming the file when it cannot be read or run, or gives no finite output; core::ConfigError
  * when the spec already carries another model's fingerprint). A hog spec comes back unchanged. */

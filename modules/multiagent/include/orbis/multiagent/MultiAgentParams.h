@@ -63,19 +63,7 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   }
   void describe(core::ParamTable& t) override;
   void checkConsistency(std::vector<std::string>& problems) const override;
-  appearance::DescriptorSpec spec() const {
-    appearance::DescriptorSpec d;
-    d.type = descriptor;
-    d.width_px = image_width_px;
-    d.height_px = image_height_px;
-    d.cell_px = hog_cell_px;
-    d.bins = hog_bins;
-    d.onnx_file = onnx_file;
-    d.onnx_input = onnx_input;
-    d.onnx_scale = onnx_scale;
-    d.onnx_mean = onnx_mean;
-    return d;
-  }
+  appearance::DescriptorSpec spec() const { return appearance::descriptorSpecOf(*this); }
   /** The names of `count` agents from their logs (names, else file stems, made unique). */
   std::vector<std::string> agentNames(const std::vector<std::string>& logs) const;
   /** The stereo label of agent `k` ("" = found by the scan). */
