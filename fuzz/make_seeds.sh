@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Writes the seed corpora of the five harnesses into DIR/seeds_<harness>/ from the project's own
+# Writes the seed corpora of the six harnesses into DIR/seeds_<harness>/ from the project's own
 # files, a short simulated log and (when ../shared is there) the dataset extracts, so a fuzz run
 # can be repeated:  fuzz/make_seeds.sh /tmp/fuzz   (needs build/bin/orbis; takes about a minute)
 set -euo pipefail
@@ -11,7 +11,7 @@ mkdir -p "$out"
 out=$(cd "$out" && pwd)
 work=$out/work
 rm -rf "$work" "$out"/seeds_*
-mkdir -p "$work" "$out"/seeds_{ini,rawlog,import,vocabulary,mapfile}
+mkdir -p "$work" "$out"/seeds_{ini,rawlog,import,vocabulary,mapfile,appmap}
 
 # INI: every shipped configuration, grabber template and scenario.
 cp share/orbis/config/*.ini "$out/seeds_ini/"
@@ -35,6 +35,9 @@ shared=../shared/datasets/mrpt_rawlogs
 for log in "${logs[@]}"; do
   for kb in 4 16 64; do head_of "$log" $((kb * 1024)) >"$out/seeds_rawlog/$(basename "$log" .rawlog)_${kb}k"; done
 done
+# The fuzzer's earlier findings, among them MRPT 1.x CObservationGPS objects (versions 5-9, with a
+# Topcon PZS message) that Orbis's own reader (modules/io/src/GpsCompat.cpp) reads.
+for f in tests/data/fuzz_regressions/*.rawlog; do cp "$f" "$out/seeds_rawlog/regression_$(basename "$f" .rawlog)"; done
 
 # Importers: the first byte picks the format (see fuzz_import.cpp).
 imp=$out/seeds_import
@@ -94,7 +97,34 @@ seed 12 pose <<<"[1.0 2.0 0.5 0.1 0.0 0.2]"
 cp "$work/v.voc" "$out/seeds_vocabulary/small.voc"
 { head -c 13 "$work/m.orbismap" | tail -c 1; tail -c +33 "$work/m.orbismap"; } >"$out/seeds_mapfile/one_run"
 
+# Appearance maps: a HOG map (format version 1) of four of the simulated log's images, and, with
+# python3-onnx, one made by a block-mean network (version 2). The seed is the payload after the
+# 32-byte header, after a byte that picks the version the harness's header claims (0: 1, 1: 2).
+{
+  echo "file,latitude_deg,longitude_deg"
+  k=0
+  for img in "$work"/car_Images/00000[0-3]_left.png; do
+    echo "$img,$(printf '55.70%02d' "$k"),13.19"
+    k=$((k + 1))
+  done
+} >"$work/images.csv"
+"$orbis" appearance build -q -i "$work/images.csv" -o "$work/hog.appmap" >/dev/null
+{ printf '\x00'; tail -c +33 "$work/hog.appmap"; } >"$out/seeds_appmap/hog_v1"
+py=
+for p in /usr/bin/python3 python3; do
+  if "$p" -c 'import onnx' 2>/dev/null; then py=$p; break; fi
+done
+if [[ -n $py ]]; then
+  "$py" modules/appearance/tests/make_onnx.py "$work/net.onnx" 1 48 64 4
+  "$orbis" appearance build -q -i "$work/images.csv" -o "$work/onnx.appmap" --set appearance.descriptor=onnx \
+    --set appearance.onnx_file="$work/net.onnx" --set appearance.image_width_px=64 \
+    --set appearance.image_height_px=48 --set appearance.pca_dims=0 >/dev/null
+  { printf '\x01'; tail -c +33 "$work/onnx.appmap"; } >"$out/seeds_appmap/onnx_v2"
+else
+  echo "$0: python3-onnx not installed: no onnx appearance-map seed" >&2
+fi
+
 rm -rf "$work"
-for h in ini rawlog import vocabulary mapfile; do
+for h in ini rawlog import vocabulary mapfile appmap; do
   echo "seeds_$h: $(ls "$out/seeds_$h" | wc -l) files, $(du -sk "$out/seeds_$h" | cut -f1) KB"
 done

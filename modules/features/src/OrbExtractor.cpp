@@ -12,7 +12,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <list>
 #include <numeric>
 
 #include "orbis/core/Error.h"
@@ -166,80 +165,122 @@ std::vector<cv::Mat> OrbExtractor::pyramid(const cv::Mat& image) const {
 }
 
 namespace {
+/** A node of the distribution's quadtree: its rectangle and its keypoints, the range [begin, end)
+ * of one index array shared by all nodes (each node's indices stay in ascending order). */
 struct Node {
   int x0, y0, x1, y1;
-  std::vector<int> members;
+  int begin, end;
+  int size() const { return end - begin; }
+  bool splittable() const { return size() > 1 && (x1 - x0) > 1 && (y1 - y0) > 1; }
 };
 }  // namespace
 
 std::vector<cv::KeyPoint> OrbExtractor::distribute(std::vector<cv::KeyPoint>& kps, int x0, int y0, int x1, int y1,
                                                    int wanted) const {
   if (kps.empty() || wanted <= 0) return {};
-  // Initial nodes: about square, side by side along the longer axis.
+  const int n = static_cast<int>(kps.size());
+  // Initial nodes: about square, side by side along the longer axis; keypoints by a stable
+  // counting sort into them.
   const int n_init = std::max(1, static_cast<int>(std::lround(static_cast<double>(x1 - x0) / (y1 - y0))));
   const double w = static_cast<double>(x1 - x0) / n_init;
-  std::list<Node> nodes;
-  for (int i = 0; i < n_init; ++i)
-    nodes.push_back({x0 + static_cast<int>(std::lround(i * w)), y0, x0 + static_cast<int>(std::lround((i + 1) * w)), y1, {}});
-  for (int k = 0; k < static_cast<int>(kps.size()); ++k) {
-    const int i = std::min(n_init - 1, static_cast<int>((kps[k].pt.x - x0) / w));
-    std::next(nodes.begin(), i)->members.push_back(k);
+  std::vector<int> bin(static_cast<size_t>(n)), count(static_cast<size_t>(n_init) + 1, 0);
+  for (int k = 0; k < n; ++k) {
+    bin[static_cast<size_t>(k)] = std::min(n_init - 1, static_cast<int>((kps[static_cast<size_t>(k)].pt.x - x0) / w));
+    ++count[static_cast<size_t>(bin[static_cast<size_t>(k)]) + 1];
   }
-  nodes.remove_if([](const Node& n) { return n.members.empty(); });
+  for (int i = 0; i < n_init; ++i) count[static_cast<size_t>(i) + 1] += count[static_cast<size_t>(i)];
+  std::vector<int> index(static_cast<size_t>(n)), scratch(static_cast<size_t>(n));
+  {
+    std::vector<int> fill(count.begin(), count.end() - 1);
+    for (int k = 0; k < n; ++k) index[static_cast<size_t>(fill[static_cast<size_t>(bin[static_cast<size_t>(k)])]++)] = k;
+  }
+  std::vector<Node> nodes;
+  nodes.reserve(static_cast<size_t>(std::max(wanted, n_init)) + 4);
+  for (int i = 0; i < n_init; ++i)
+    if (count[static_cast<size_t>(i) + 1] > count[static_cast<size_t>(i)])
+      nodes.push_back({x0 + static_cast<int>(std::lround(i * w)), y0, x0 + static_cast<int>(std::lround((i + 1) * w)), y1,
+                       count[static_cast<size_t>(i)], count[static_cast<size_t>(i) + 1]});
 
-  auto split = [&](const Node& n, std::vector<Node>& out) {
-    const int mx = (n.x0 + n.x1) / 2, my = (n.y0 + n.y1) / 2;
-    Node c[4] = {{n.x0, n.y0, mx, my, {}}, {mx, n.y0, n.x1, my, {}}, {n.x0, my, mx, n.y1, {}}, {mx, my, n.x1, n.y1, {}}};
-    for (int k : n.members) {
-      const auto& p = kps[k].pt;
+  // The four quadrants of a node, in the order 0 1 / 2 3, empty ones left out; its index range is
+  // partitioned stably, so every child's indices stay ascending.
+  auto split = [&](const Node& nd, std::vector<Node>& out) {
+    const int mx = (nd.x0 + nd.x1) / 2, my = (nd.y0 + nd.y1) / 2;
+    int c[4] = {0, 0, 0, 0};
+    for (int j = nd.begin; j < nd.end; ++j) {
+      const auto& p = kps[static_cast<size_t>(index[static_cast<size_t>(j)])].pt;
       const int q = (p.x >= mx ? 1 : 0) + (p.y >= my ? 2 : 0);
-      c[q].members.push_back(k);
+      scratch[static_cast<size_t>(j)] = q;
+      ++c[q];
     }
-    for (auto& ch : c)
-      if (!ch.members.empty()) out.push_back(std::move(ch));
+    int start[4], pos[4];
+    start[0] = nd.begin;
+    for (int q = 1; q < 4; ++q) start[q] = start[q - 1] + c[q - 1];
+    for (int q = 0; q < 4; ++q) pos[q] = start[q];
+    // Indices go to `bin` (reused as the destination), then back in place.
+    for (int j = nd.begin; j < nd.end; ++j) bin[static_cast<size_t>(pos[scratch[static_cast<size_t>(j)]]++)] = index[static_cast<size_t>(j)];
+    std::copy(bin.begin() + nd.begin, bin.begin() + nd.end, index.begin() + nd.begin);
+    const Node q4[4] = {{nd.x0, nd.y0, mx, my, 0, 0}, {mx, nd.y0, nd.x1, my, 0, 0}, {nd.x0, my, mx, nd.y1, 0, 0}, {mx, my, nd.x1, nd.y1, 0, 0}};
+    for (int q = 0; q < 4; ++q)
+      if (c[q] > 0) {
+        Node ch = q4[q];
+        ch.begin = start[q];
+        ch.end = start[q] + c[q];
+        out.push_back(ch);
+      }
   };
+  std::vector<Node> next;
+  std::vector<size_t> order;
+  std::vector<char> erased;
   while (static_cast<int>(nodes.size()) < wanted) {
-    std::vector<const Node*> splittable;
-    for (const auto& n : nodes)
-      if (n.members.size() > 1 && (n.x1 - n.x0) > 1 && (n.y1 - n.y0) > 1) splittable.push_back(&n);
-    if (splittable.empty()) break;
+    size_t splittable = 0;
+    for (const auto& nd : nodes) splittable += nd.splittable() ? 1 : 0;
+    if (splittable == 0) break;
     const size_t before = nodes.size();
-    if (static_cast<int>(nodes.size() + 3 * splittable.size()) <= wanted) {
-      std::list<Node> next;
-      for (const auto& n : nodes) {
-        if (n.members.size() > 1 && (n.x1 - n.x0) > 1 && (n.y1 - n.y0) > 1) {
-          std::vector<Node> ch;
-          split(n, ch);
-          for (auto& c : ch) next.push_back(std::move(c));
-        } else {
-          next.push_back(n);
-        }
+    if (static_cast<int>(nodes.size() + 3 * splittable) <= wanted) {
+      // Every splittable node is replaced, in place, by its children.
+      next.clear();
+      for (const auto& nd : nodes) {
+        if (nd.splittable())
+          split(nd, next);
+        else
+          next.push_back(nd);
       }
       nodes.swap(next);
     } else {
-      // Near the target: split the most populated nodes first, one at a time.
-      std::vector<std::list<Node>::iterator> order;
-      for (auto it = nodes.begin(); it != nodes.end(); ++it)
-        if (it->members.size() > 1 && (it->x1 - it->x0) > 1 && (it->y1 - it->y0) > 1) order.push_back(it);
-      std::stable_sort(order.begin(), order.end(),
-                       [](const auto& a, const auto& b) { return a->members.size() > b->members.size(); });
-      for (auto it : order) {
-        if (static_cast<int>(nodes.size()) >= wanted) break;
-        std::vector<Node> ch;
-        split(*it, ch);
-        for (auto& c : ch) nodes.push_back(std::move(c));
-        nodes.erase(it);
+      // Near the target: split the most populated nodes first, one at a time; the children go
+      // to the end and the parent leaves its place.
+      order.clear();
+      for (size_t i = 0; i < nodes.size(); ++i)
+        if (nodes[i].splittable()) order.push_back(i);
+      std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return nodes[a].size() > nodes[b].size(); });
+      const size_t original = nodes.size();
+      erased.assign(original, 0);
+      size_t live = original;
+      for (size_t i : order) {
+        if (static_cast<int>(live) >= wanted) break;
+        const size_t added_before = nodes.size();
+        const Node parent = nodes[i];
+        split(parent, nodes);
+        erased[i] = 1;
+        live += nodes.size() - added_before;
+        --live;
       }
+      size_t o = 0;
+      for (size_t i = 0; i < nodes.size(); ++i)
+        if (i >= original || !erased[i]) nodes[o++] = nodes[i];
+      nodes.resize(o);
     }
     if (nodes.size() == before) break;
   }
   std::vector<cv::KeyPoint> out;
   out.reserve(nodes.size());
-  for (const auto& n : nodes) {
-    int best = n.members[0];
-    for (int k : n.members)
-      if (kps[k].response > kps[best].response) best = k;
-    out.push_back(kps[best]);
+  for (const auto& nd : nodes) {
+    int best = index[static_cast<size_t>(nd.begin)];
+    for (int j = nd.begin; j < nd.end; ++j) {
+      const int k = index[static_cast<size_t>(j)];
+      if (kps[static_cast<size_t>(k)].response > kps[static_cast<size_t>(best)].response) best = k;
+    }
+    out.push_back(kps[static_cast<size_t>(best)]);
   }
   // Strongest first, so that truncation keeps the best (ties by position: deterministic).
   std::stable_sort(out.begin(), out.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
@@ -256,15 +297,20 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
   OrbFeatures out;
   out.pyramid = pyramid(image);
   const auto& levels = out.pyramid;
-  std::vector<cv::Mat> descriptor_rows;
-  out.descriptors.create(0, 32, CV_8U);
+  // Every level's descriptors go straight into one matrix (the levels' quotas sum to `features`,
+  // and no level keeps more than its quota); the rows used are kept at the end.
+  cv::Mat all_descriptors(std::max(1, params_.features), 32, CV_8U);
+  int rows_used = 0;
+  out.keypoints.reserve(static_cast<size_t>(params_.features));
   for (int lv = 0; lv < params_.levels; ++lv) {
     const cv::Mat& img = levels[lv];
     const int min_x = kEdge - 3, min_y = kEdge - 3, max_x = img.cols - kEdge + 3, max_y = img.rows - kEdge + 3;
     if (max_x - min_x < 2 * kEdge || max_y - min_y < 2 * kEdge) continue;
     // FAST with the initial threshold over the whole level, then the fallback threshold in the
     // grid cells where it found nothing (same result as per-cell detection, far fewer calls).
-    std::vector<cv::KeyPoint> candidates;
+    // Keypoint buffers reused by later calls on this thread (no reallocation as FAST fills them).
+    thread_local std::vector<cv::KeyPoint> candidates, kp;
+    candidates.clear();
     const int cols = std::max(1, (max_x - min_x) / params_.cell_px), rows = std::max(1, (max_y - min_y) / params_.cell_px);
     const double cw = static_cast<double>(max_x - min_x) / cols, ch = static_cast<double>(max_y - min_y) / rows;
     std::vector<int> per_cell(static_cast<size_t>(cols * rows), 0);
@@ -278,11 +324,9 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
       per_cell[static_cast<size_t>(r * cols + c)]++;
       candidates.push_back(k);
     };
-    {
-      std::vector<cv::KeyPoint> kp;
-      cv::FAST(img(cv::Rect(min_x, min_y, max_x - min_x, max_y - min_y)), kp, params_.fast_threshold, true);
-      for (const auto& k : kp) accept(k, min_x, min_y, -1);
-    }
+    cv::FAST(img(cv::Rect(min_x, min_y, max_x - min_x, max_y - min_y)), kp, params_.fast_threshold, true);
+    candidates.reserve(kp.size());
+    for (const auto& k : kp) accept(k, min_x, min_y, -1);
     for (int r = 0; r < rows; ++r)
       for (int c = 0; c < cols; ++c) {
         if (per_cell[static_cast<size_t>(r * cols + c)] > 0) continue;
@@ -290,7 +334,6 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
         const int x1 = std::min(max_x, min_x + static_cast<int>((c + 1) * cw) + 6);
         const int y1 = std::min(max_y, min_y + static_cast<int>((r + 1) * ch) + 6);
         if (x1 - x0 < 7 || y1 - y0 < 7) continue;
-        std::vector<cv::KeyPoint> kp;
         cv::FAST(img(cv::Rect(x0, y0, x1 - x0, y1 - y0)), kp, params_.fast_min_threshold, true);
         for (const auto& k : kp) accept(k, x0, y0, r * cols + c);
       }
@@ -317,9 +360,15 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
     }
     // Rotated BRIEF on the smoothed level: the pattern rotated once per keypoint into offsets
     // from its centre (rounded as std::lround, half away from zero), then 256 comparisons.
-    cv::Mat blurred;
+    // The smoothed level lives in a per-thread buffer that later calls reuse (extract() runs on
+    // several threads at once; a fresh level-0 buffer would cost page faults at every call).
+    thread_local std::vector<cv::Mat> blurred_levels;
+    if (blurred_levels.size() < static_cast<size_t>(params_.levels)) blurred_levels.resize(static_cast<size_t>(params_.levels));
+    cv::Mat& blurred = blurred_levels[static_cast<size_t>(lv)];
     cv::GaussianBlur(img, blurred, cv::Size(7, 7), 2, 2, cv::BORDER_REFLECT_101);
-    cv::Mat desc(static_cast<int>(kept.size()), 32, CV_8U);
+    if (rows_used + static_cast<int>(kept.size()) > all_descriptors.rows) throw core::Error("ORB extraction: more keypoints than the levels' quotas");
+    cv::Mat desc = all_descriptors.rowRange(rows_used, rows_used + static_cast<int>(kept.size()));
+    rows_used += static_cast<int>(kept.size());
     const int bstep = static_cast<int>(blurred.step1());
     std::array<int, kPatternPoints> offset{};
     for (size_t i = 0; i < kept.size(); ++i) {
@@ -348,8 +397,15 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
       k.pt.y = static_cast<float>((k.pt.y + 0.5) * sy - 0.5);
       out.keypoints.push_back(k);
     }
-    out.descriptors.push_back(desc);
   }
+  // Fewer than the quota (a low-texture image): a copy of the rows, so no frame or keyframe holds
+  // unused rows.
+  if (rows_used == all_descriptors.rows)
+    out.descriptors = all_descriptors;
+  else if (rows_used > 0)
+    out.descriptors = all_descriptors.rowRange(0, rows_used).clone();
+  else
+    out.descriptors.create(0, 32, CV_8U);
   return out;
 }
 
