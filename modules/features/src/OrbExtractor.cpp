@@ -74,7 +74,13 @@ OrbExtractor::OrbExtractor(const OrbParams& p) : params_(p) {
     if (pattern.size() % 2 == 1 && pattern.back() == pt) continue;
     pattern.push_back(pt);
   }
-  for (const auto& pt : pattern) pattern_x_.push_back(pt.x), pattern_y_.push_back(pt.y);
+  // Distinct points in order of first use.
+  for (const auto& pt : pattern) {
+    size_t d = 0;
+    while (d < pattern_x_.size() && !(pattern_x_[d] == pt.x && pattern_y_[d] == pt.y)) ++d;
+    if (d == pattern_x_.size()) pattern_x_.push_back(pt.x), pattern_y_.push_back(pt.y);
+    pattern_point_.push_back(static_cast<uint16_t>(d));
+  }
 }
 
 #if defined(__x86_64__)
@@ -370,12 +376,13 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
     cv::Mat desc = all_descriptors.rowRange(rows_used, rows_used + static_cast<int>(kept.size()));
     rows_used += static_cast<int>(kept.size());
     const int bstep = static_cast<int>(blurred.step1());
-    std::array<int, kPatternPoints> offset{};
+    std::array<int, kPatternPoints> distinct_offset{}, offset{};
     for (size_t i = 0; i < kept.size(); ++i) {
       const auto& k = kept[i];
       const double a = k.angle * M_PI / 180.0, ca = std::cos(a), sa = std::sin(a);
       const int cx = static_cast<int>(roundHalfAway(k.pt.x)), cy = static_cast<int>(roundHalfAway(k.pt.y));
-      rotatePattern(ca, sa, bstep, offset.data());
+      rotatePattern(ca, sa, bstep, distinct_offset.data());
+      for (size_t j = 0; j < kPatternPoints; ++j) offset[j] = distinct_offset[pattern_point_[j]];
       const uint8_t* centre = blurred.ptr<uint8_t>(cy) + cx;
       uint8_t* d = desc.ptr<uint8_t>(static_cast<int>(i));
       for (int byte = 0; byte < 32; ++byte) {

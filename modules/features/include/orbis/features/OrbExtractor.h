@@ -74,10 +74,13 @@ class OrbExtractor {
   std::vector<int> per_level_;
   std::vector<int> umax_;  ///< half-width of the circular patch per row
   static constexpr size_t kPatternPoints = 512;
-  /** The BRIEF pattern: 256 pairs, points 2i and 2i+1 (as doubles for the rotation loop). */
+  /** The BRIEF pattern's distinct points (as doubles for the rotation loop): of its 512 points
+   * (256 pairs, points 2i and 2i+1) many repeat, and each is rotated once. */
   std::vector<double> pattern_x_, pattern_y_;
-  /** The pattern rotated by (cos, sin) and rounded as std::lround, as offsets in an image of row
-   * stride `step`. */
+  /** Pattern point i is distinct point pattern_point_[i]. */
+  std::vector<uint16_t> pattern_point_;
+  /** The distinct points rotated by (cos, sin) and rounded as std::lround, as offsets in an image
+   * of row stride `step` (pattern_x_.size() of them). */
   void rotatePattern(double ca, double sa, int step, int* offset) const;
 };
 
