@@ -15,6 +15,8 @@ PACKAGES=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-features2d-dev
   libopencv-calib3d-dev libopencv-flann-dev libopencv-dnn-dev
   libeigen3-dev libceres-dev liboctomap-dev libgeographiclib-dev libexif-dev zlib1g-dev
+  # jpeglib.h: the program replaces libjpeg's process-ending error handler (io/src/JpegGuard.cpp)
+  libjpeg-dev
   libgtest-dev libcli11-dev nlohmann-json3-dev
   # rawlog-edit, rawlog-grabber, ros-map-yaml2mrpt, graph-slam, octomap's and PCL's tools, GDAL's
   # ogrinfo (KML, GeoJSON): the interoperability tests

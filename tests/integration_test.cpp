@@ -264,7 +264,9 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
   // MRPT's own serializeFrom reads through null (SIGSEGV inside MRPT: contained by the reader),
   // a particle count that makes millions of small allocations (stopped by the total budget), and
   // a version-8 CObservationGPS whose Topcon PZS message MRPT 2.5 reads into freed memory (read
-  // by Orbis's own reader of old GPS objects since; the object itself is corrupt further on).
+  // by Orbis's own reader of old GPS objects since; the object itself is corrupt further on), and
+  // a stereo observation whose embedded JPEG image is not one: libjpeg's default error handler,
+  // which MRPT keeps, ended the program with exit(1) (io/src/JpegGuard.cpp makes it an error).
   const fs::path dir = fs::path(ORBIS_SOURCE_DIR) / "tests/data/fuzz_regressions";
   size_t n = 0;
   // A 2 GB address-space cap, as a user's machine might set, except in a sanitizer build (its
@@ -280,7 +282,7 @@ TEST(Cli, FuzzerFindingsAreCleanErrors) {
     EXPECT_EQ(r.rc, 3) << e.path() << ": " << r.output;
     EXPECT_NE(r.output.find("corrupt rawlog at object #"), std::string::npos) << r.output;
   }
-  EXPECT_EQ(n, 7u);
+  EXPECT_EQ(n, 8u);
   // Without the program's address-space cap: the reader's allocation budget stops each of them
   // before MRPT allocates (they took 3.2 GB / 28 s, 1.1 GB / 5 s under a 4 GB cap before it).
   if (!io::AllocationBudget::enforced()) GTEST_SKIP() << "allocation budget off in this build (sanitizer)";

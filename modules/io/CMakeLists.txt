@@ -3,7 +3,7 @@ orbis_add_module(NAME io
           src/GeoWriters.cpp src/LocalFrame.cpp src/ImportCommon.cpp src/ImportEuroc.cpp
           src/ImportKitti.cpp src/ImportOxts.cpp src/ImportImages.cpp src/ImportCsv.cpp
           src/Exif.cpp src/Calibration.cpp src/AllocationBudget.cpp src/InterleavedRawlog.cpp
-          src/GpsCompat.cpp
+          src/GpsCompat.cpp src/JpegGuard.cpp
   DEPENDS orbis::core mrpt::obs mrpt::maps mrpt::io mrpt::img mrpt::poses mrpt::serialization
           orbis::opencv Eigen3::Eigen
   PRIVATE_DEPENDS orbis::geographiclib orbis::exif nlohmann_json::nlohmann_json

@@ -3,6 +3,7 @@
 #include "orbis/io/AllocationBudget.h"
 
 #include "GpsCompat.h"
+#include "JpegGuard.h"
 
 #include <csetjmp>
 #include <csignal>
@@ -109,6 +110,8 @@ void registerMrptClasses() {
   // After MRPT's own registration (and again should anything have registered MRPT's factory
   // since): CObservationGPS objects are read by the memory-safe reader of GpsCompat.h.
   detail::installSafeGpsReader();
+  // A corrupt embedded JPEG image throws instead of ending the process (JpegGuard.cpp).
+  (void)detail::jpegGuardInstalled();
 }
 
 RawlogReader::RawlogReader(const std::string& path, const std::string& images_dir) : path_(path) {
