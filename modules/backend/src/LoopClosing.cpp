@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 
 #include "orbis/core/SplitMix.h"
 #include "orbis/tracking/Matcher.h"
@@ -15,6 +16,11 @@ void LoopClosingParams::describe(core::ParamTable& t) {
   t.add("min_time_gap_s", min_time_gap_s, "candidates must be at least this much older than the query").min(0);
   t.add("consistency", consistency, "consecutive keyframes that must see the same candidate group (ORB-SLAM2: 3)").min(1);
   t.add("min_bow_matches", min_bow_matches, "bag-of-words matches to try a candidate (ORB-SLAM2: 20)").min(3);
+  t.add("window_keyframes", window_keyframes,
+        "the candidate's best covisible keyframes whose map points are matched to the query with the candidate's own (ORB-SLAM3's "
+        "window: a revisit some metres off the first pass shares more with the neighbourhood than with one keyframe); 0 = the "
+        "candidate alone (ORB-SLAM2)")
+      .min(0);
   t.add("ransac_iterations", ransac_iterations, "3D-3D RANSAC iterations per candidate").min(1);
   t.add("ransac_min_inliers", ransac_min_inliers, "RANSAC inliers to go on to the guided search").min(3);
   t.add("ransac_chi2", ransac_chi2, "inlier bound on the reprojection error in both keyframes (times the level's sigma^2)").min(0.1);
@@ -132,7 +138,8 @@ namespace {
 
 struct Pair {
   int query_kp = -1, match_kp = -1;
-  Eigen::Vector3d p_query, p_match;  ///< camera frames
+  Eigen::Vector3d p_query, p_match;  ///< camera frames (p_match in the candidate's)
+  int window = 0;                    ///< the window keyframe whose keypoint match_kp is (0: the candidate)
 };
 
 /** Reprojection error test of a camera-frame point against a keypoint. */
@@ -155,25 +162,51 @@ LoopCandidateRecord LoopDetector::verify(const map::Map& map, long query, long c
   rec.match_time_s = c.time_s;
   rec.score = features::Vocabulary::score(q.bow, c.bow);
   const bool with_scale = camera_.monocular();
-  // 1. Bag-of-words matches from the candidate's map points to the query's keypoints.
+  // 1. Bag-of-words matches from the map points of the candidate and of its best covisible
+  //    keyframes (ORB-SLAM3's window: a revisit some metres off the first pass shares more with
+  //    the neighbourhood than with one keyframe) to the query's keypoints; each query keypoint
+  //    and each point matched once, the candidate's own matches first.
   map::Frame f = q.asFrame();
   f.fv = q.fv;
-  f.map_points.assign(f.map_points.size(), -1);
-  rec.bow_matches = tracking::searchByBoW(f, c, map, 0.75);
+  std::vector<long> window{candidate};
+  if (params_.window_keyframes > 0)
+    for (long k : map.bestCovisible(candidate, static_cast<size_t>(params_.window_keyframes)))
+      if (!map.keyframe(k).bad && k != query && q.time_s - map.keyframe(k).time_s >= params_.min_time_gap_s) window.push_back(k);
+  std::vector<long> pooled(f.map_points.size(), -1);
+  std::vector<int> pooled_window(f.map_points.size(), -1);
+  std::set<long> pooled_points;
+  rec.bow_matches = 0;
+  for (size_t w = 0; w < window.size(); ++w) {
+    f.map_points.assign(f.map_points.size(), -1);
+    tracking::searchByBoW(f, map.keyframe(window[w]), map, 0.75);
+    for (size_t i = 0; i < f.map_points.size(); ++i) {
+      const long pc = f.map_points[i];
+      if (pc < 0 || pooled[i] >= 0 || !pooled_points.insert(pc).second) continue;
+      pooled[i] = pc;
+      pooled_window[i] = static_cast<int>(w);
+      ++rec.bow_matches;
+    }
+  }
+  f.map_points = pooled;
   if (rec.bow_matches < params_.min_bow_matches) {
     rec.verdict = "too few bag-of-words matches";
     return rec;
   }
+  // Each window keyframe's camera from the candidate's, for the reprojection test on its side.
+  std::vector<Eigen::Isometry3d> T_window_candidate;
+  for (long k : window) T_window_candidate.push_back(map.keyframe(k).T_cw * c.T_cw.inverse());
   std::vector<Pair> pairs;
   for (size_t i = 0; i < f.map_points.size(); ++i) {
     const long pc = f.map_points[i];
     if (pc < 0 || !map.pointIsGood(pc)) continue;
     const auto& point = map.point(pc);
-    auto obs = point.observations.find(candidate);
+    const int w = pooled_window[i];
+    auto obs = point.observations.find(window[static_cast<size_t>(w)]);
     if (obs == point.observations.end()) continue;
     Pair p;
     p.query_kp = static_cast<int>(i);
     p.match_kp = obs->second;
+    p.window = w;
     p.p_match = c.T_cw * point.position;
     const long own = q.map_points[i];
     if (own >= 0 && map.pointIsGood(own)) p.p_query = q.T_cw * map.point(own).position;
@@ -192,10 +225,11 @@ LoopCandidateRecord LoopDetector::verify(const map::Map& map, long query, long c
     for (size_t k = 0; k < pairs.size(); ++k) {
       const auto& p = pairs[k];
       const auto& kq = q.features.keypoints[static_cast<size_t>(p.query_kp)];
-      const auto& kc = c.features.keypoints[static_cast<size_t>(p.match_kp)];
+      const auto& kc = map.keyframe(window[static_cast<size_t>(p.window)]).features.keypoints[static_cast<size_t>(p.match_kp)];
       const double bq = params_.ransac_chi2 / inv_sigma2_[static_cast<size_t>(kq.octave)];
       const double bc = params_.ransac_chi2 / inv_sigma2_[static_cast<size_t>(kc.octave)];
-      if (reprojects(camera_, S.apply(p.p_query), kc, bc) && reprojects(camera_, Si.apply(p.p_match), kq, bq)) {
+      const Eigen::Vector3d in_match = p.window == 0 ? S.apply(p.p_query) : Eigen::Vector3d(T_window_candidate[static_cast<size_t>(p.window)] * S.apply(p.p_query));
+      if (reprojects(camera_, in_match, kc, bc) && reprojects(camera_, Si.apply(p.p_match), kq, bq)) {
         ++n;
         if (out) out->push_back(static_cast<int>(k));
       }

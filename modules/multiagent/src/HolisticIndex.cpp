@@ -1,6 +1,7 @@
 #include "orbis/multiagent/HolisticIndex.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace orbis::multiagent {
 
@@ -12,17 +13,32 @@ std::vector<Candidate> best(std::vector<Candidate> all, size_t n) {
 }
 }  // namespace
 
-std::vector<Candidate> HolisticIndex::byCosine(const Eigen::VectorXf& d, int map, double min_cosine, size_t n, double* best_out) const {
+std::vector<Candidate> HolisticIndex::byCosine(const Eigen::VectorXf& d, int map, double min_cosine, size_t n, double* best_out,
+                                               const StandardScore& standard) const {
   std::vector<Candidate> all;
-  double top = -1;
+  double top = -1, sum = 0, sum2 = 0;
+  size_t count = 0;
   for (size_t i = 0; i < entries_.size(); ++i) {
     const auto& e = entries_[i];
     if (e.map == map || e.descriptor.size() != d.size()) continue;
     const double c = static_cast<double>(e.descriptor.dot(d));
     top = std::max(top, c);
-    if (c >= min_cosine) all.push_back({i, c, c});
+    sum += c;
+    sum2 += c * c;
+    ++count;
+    if (c >= min_cosine) all.push_back({i, c, c, 0.0});
   }
   if (best_out) *best_out = top;
+  if (standard.min_z > 0 && count >= std::max<size_t>(standard.min_keyframes, 2)) {
+    const double mean = sum / static_cast<double>(count);
+    const double sd = std::sqrt(std::max(0.0, sum2 / static_cast<double>(count) - mean * mean));
+    std::vector<Candidate> kept;
+    for (auto& c : all) {
+      c.z = sd > 0 ? (c.cosine - mean) / sd : 0.0;
+      if (sd > 0 && c.z >= standard.min_z) kept.push_back(c);
+    }
+    all.swap(kept);
+  }
   return best(std::move(all), n);
 }
 

@@ -30,6 +30,12 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("onnx_scale", onnx_scale, "onnx: the input is (pixel - onnx_mean) x onnx_scale, pixels 0..255");
   t.add("onnx_mean", onnx_mean, "onnx: subtracted from every channel before scaling");
   t.add("min_cosine", min_cosine, "holistic: a keyframe whose best cosine similarity to another map's keyframes is below this is not ORB-matched (the early exit)").range(-1, 1);
+  t.add("min_z", min_z,
+        "holistic: a candidate must also stand out from the query's cosines to every keyframe of the other maps, (cosine - mean) / "
+        "sd >= this (a standard score: where every street looks alike to the descriptor, the best cosine alone says little); 0 = off")
+      .range(0, 100);
+  t.add("z_min_keyframes", z_min_keyframes, "holistic: the standard score is used once the other maps hold this many keyframes (before: the cosine alone)")
+      .min(2);
   t.add("centred", centred,
         "holistic: rank by the cosine of mean-centred descriptors (the mean over every keyframe of every agent so far): what all "
         "places share is taken out of the score");

@@ -100,7 +100,8 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
     if (params_.centred && index_.meanCount() >= static_cast<size_t>(params_.centred_min_keyframes))
       candidates = index_.byCentredCosine(entry.descriptor, e.map, params_.min_centred_cosine, static_cast<size_t>(params_.candidates));
     else
-      candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates));
+      candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates), nullptr,
+                                   {params_.min_z, static_cast<size_t>(params_.z_min_keyframes)});
     if (candidates.empty()) ++early_exits_;
   } else {
     candidates = index_.byBow(entry.bow, entry.descriptor, e.map, params_.bow_min_score, static_cast<size_t>(params_.candidates));
@@ -121,6 +122,7 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
     r.match = other.keyframe;
     r.match_time_s = other.time_s;
     r.cosine = c.cosine;
+    r.z = c.z;
     r.score = c.score;
     if (!entry.bow.empty() && !other.bow.empty()) r.bow_score = features::Vocabulary::score(entry.bow, other.bow);
     Verification v;
@@ -393,7 +395,7 @@ nlohmann::json LoopServer::json() const {
   for (const auto& r : records_)
     c.push_back({{"query_agent", agents_.at(r.query_agent).name}, {"query_map", r.query_map}, {"query", r.query}, {"query_time_s", r.query_time_s},
                  {"match_agent", agents_.at(r.match_agent).name}, {"match_map", r.match_map}, {"match", r.match}, {"match_time_s", r.match_time_s},
-                 {"cosine", r.cosine}, {"score", r.score}, {"bow_score", r.bow_score}, {"orb_matches", r.orb_matches}, {"inliers", r.inliers},
+                 {"cosine", r.cosine}, {"z", r.z}, {"score", r.score}, {"bow_score", r.bow_score}, {"orb_matches", r.orb_matches}, {"inliers", r.inliers},
                  {"correction_m", r.correction_m}, {"correction_deg", r.correction_deg}, {"verdict", r.verdict}});
   j["candidates"] = c;
   nlohmann::json m = nlohmann::json::array();
@@ -430,13 +432,13 @@ void LoopServer::writeKeyFrames(const std::string& path) const {
 void LoopServer::writeCandidates(const std::string& path) const {
   std::ofstream f(path);
   if (!f) throw core::Error("cannot write " + path);
-  f << "query_agent,query_map,query,query_time_s,match_agent,match_map,match,match_time_s,cosine,bow_score,orb_matches,inliers,verdict\n";
+  f << "query_agent,query_map,query,query_time_s,match_agent,match_map,match,match_time_s,cosine,bow_score,orb_matches,inliers,verdict,z\n";
   f << std::fixed;
   f.precision(6);
   for (const auto& r : records_)
     f << agents_.at(r.query_agent).name << ',' << r.query_map << ',' << r.query << ',' << r.query_time_s << ',' << agents_.at(r.match_agent).name << ','
       << r.match_map << ',' << r.match << ',' << r.match_time_s << ',' << r.cosine << ',' << r.bow_score << ',' << r.orb_matches << ',' << r.inliers
-      << ",\"" << r.verdict << "\"\n";
+      << ",\"" << r.verdict << "\"," << r.z << '\n';
 }
 
 namespace {

@@ -152,6 +152,36 @@ TEST(HolisticIndex, CentredCosineTakesOutWhatEveryPlaceShares) {
   EXPECT_TRUE(index.byCentredCosine(query, 1000, -1, 10).empty());  // own map: never
 }
 
+TEST(HolisticIndex, StandardScoreKeepsOnlyACandidateThatStandsOutFromEverywhere) {
+  // A city whose streets all look alike to the descriptor: 60 keyframes of another map with
+  // cosines 0.80-0.86 to the query, and one true revisit at 0.90. Cosine >= 0.8 passes all 61;
+  // the standard score (z >= 2) keeps the revisit, and the one look-alike that scores as well.
+  HolisticIndex index;
+  auto withCosine = [](double c, int k) {
+    // Unit vectors at cosine c to e0, spread round it in the (e1, e2) plane.
+    const double s = std::sqrt(1 - c * c), a = 0.7 * k;
+    Eigen::VectorXf x(3);
+    x << static_cast<float>(c), static_cast<float>(s * std::cos(a)), static_cast<float>(s * std::sin(a));
+    return x;
+  };
+  for (int k = 0; k < 60; ++k) index.add({1, 1000, k, 1.0 + k, withCosine(0.80 + 0.001 * k, k), {}});
+  index.add({1, 1000, 100, 70.0, withCosine(0.90, 0), {}});
+  index.add({1, 1000, 101, 71.0, withCosine(0.90, 3), {}});
+  Eigen::VectorXf q(3);
+  q << 1, 0, 0;
+  EXPECT_EQ(index.byCosine(q, 0, 0.8, 100).size(), 62u);
+  const auto c = index.byCosine(q, 0, 0.8, 100, nullptr, {2.0, 30});
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(index.entries()[c[0].entry].keyframe, 100);  // ties by age
+  EXPECT_EQ(index.entries()[c[1].entry].keyframe, 101);
+  EXPECT_GT(c[0].z, 2.0);
+  EXPECT_NEAR(c[0].cosine, 0.90, 1e-5);
+  // Fewer other-map keyframes than min_keyframes: the cosine alone.
+  EXPECT_EQ(index.byCosine(q, 0, 0.8, 100, nullptr, {2.0, 100}).size(), 62u);
+  // Off (min_z = 0): the same as without.
+  EXPECT_EQ(index.byCosine(q, 0, 0.8, 100, nullptr, {0.0, 30}).size(), 62u);
+}
+
 TEST(InterMapMatcher, RecoversAKnownTransformDespiteOutliers) {
   const auto cam = camera();
   Scene scene(600);

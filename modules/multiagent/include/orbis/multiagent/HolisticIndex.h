@@ -27,6 +27,14 @@ struct Candidate {
   size_t entry = 0;    ///< in HolisticIndex::entries()
   double score = 0;    ///< the ranking score (cosine or bag of words)
   double cosine = 0;   ///< the holistic cosine (also in bow mode, when descriptors exist)
+  double z = 0;        ///< holistic: the cosine's standard score among the query's cosines to every other map's keyframe (0: not computed)
+};
+
+/** The standard-score test of byCosine: a candidate's cosine must stand out from the query's
+ * cosines to every keyframe of the other maps by `min_z` standard deviations. */
+struct StandardScore {
+  double min_z = 0;            ///< 0: off
+  size_t min_keyframes = 30;   ///< fewer other-map keyframes than this: no test (too few for a spread)
 };
 
 class HolisticIndex {
@@ -34,8 +42,13 @@ class HolisticIndex {
   void add(IndexEntry e);
   const std::vector<IndexEntry>& entries() const { return entries_; }
   /** Holistic: up to `n` keyframes of maps other than `map` with cosine >= `min_cosine`, best
-   * first (ties by age). `best` receives the best cosine over them (-1 when there are none). */
-  std::vector<Candidate> byCosine(const Eigen::VectorXf& descriptor, int map, double min_cosine, size_t n, double* best = nullptr) const;
+   * first (ties by age). `best` receives the best cosine over them (-1 when there are none).
+   * With `standard.min_z` > 0, a candidate must also have a standard score z = (cosine - mean) /
+   * sd of at least that, the mean and sd over the query's cosines to every keyframe of the other
+   * maps: a place that looks like everywhere (a holistic descriptor of streets that are all
+   * alike) is not one that looks like this place in particular. */
+  std::vector<Candidate> byCosine(const Eigen::VectorXf& descriptor, int map, double min_cosine, size_t n, double* best = nullptr,
+                                  const StandardScore& standard = {}) const;
   /** The same on mean-centred descriptors: the cosine of (d - mean) and (e - mean), the mean over
    * every keyframe added so far (of all agents). What every street shares (sky above, road
    * below, the facades' common texture) is taken out, so the score says how much two views

@@ -28,6 +28,8 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   std::string onnx_file, onnx_input = "grey";
   double onnx_scale = 1.0 / 255, onnx_mean = 0;
   double min_cosine = 0.80;   ///< early exit: a keyframe whose best cosine is below this is not matched at all
+  double min_z = 2.0;         ///< ...nor a candidate whose cosine stands out from the query's cosines to the other maps by fewer standard deviations (0: off)
+  int z_min_keyframes = 30;   ///< the standard score once the other maps hold this many keyframes
   bool centred = false;       ///< rank by the cosine of mean-centred descriptors (the mean over every keyframe so far)...
   double min_centred_cosine = 0.5;  ///< ...with this early exit instead of min_cosine
   int centred_min_keyframes = 50;   ///< ...once the index holds this many keyframes (the plain cosine before)

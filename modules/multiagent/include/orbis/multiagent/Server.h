@@ -41,6 +41,7 @@ struct CandidateRecord {
   long query = -1, match = -1;
   double query_time_s = 0, match_time_s = 0;
   double cosine = 0, bow_score = 0;
+  double z = 0;      ///< holistic: the cosine's standard score (0: not computed)
   double score = 0;  ///< the ranking score: the cosine, the centred cosine ([multiagent] centred) or the bag-of-words score
   int orb_matches = 0, inliers = 0;
   double correction_m = -1, correction_deg = -1;  ///< loops between merged maps: disagreement with the merged poses
