@@ -193,7 +193,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
       m.push_back({p + "agent " + truth[k].name + " ATE aligned by itself", "m", r->self_ate[k], 0, ""});
     }
     m.push_back({p + "keyframes queried", "", static_cast<double>(r->queries), 0, ""});
-    m.push_back({p + "early exits (best cosine below min_cosine)", "", static_cast<double>(r->early_exits), 0, ""});
+    m.push_back({p + "early exits (no candidate passes min_cosine and min_z)", "", static_cast<double>(r->early_exits), 0, ""});
     m.push_back({p + "ORB verifications", "", static_cast<double>(r->verifications), 0, ""});
     m.push_back({p + "ORB matching + RANSAC", "ms", r->ms_matching, 0, ""});
     m.push_back({p + "wall time per keyframe (both agents)", "ms", r->ms_per_keyframe, 0, ""});

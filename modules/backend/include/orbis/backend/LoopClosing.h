@@ -39,7 +39,7 @@ struct LoopClosingParams : core::ParamsBase<LoopClosingParams> {
   double min_time_gap_s = 15;       ///< candidates at least this much older than the query
   int consistency = 3;              ///< ORB-SLAM2: 3 consecutive consistent keyframes
   int min_bow_matches = 20;         ///< ORB-SLAM2: 20
-  int window_keyframes = 5;         ///< the candidate's best covisible keyframes matched with it (ORB-SLAM3's window; 0: the candidate alone)
+  int window_keyframes = 0;         ///< the candidate's best covisible keyframes matched with it (ORB-SLAM3's window); 0: the candidate alone (ORB-SLAM2)
   int ransac_iterations = 200;
   int ransac_min_inliers = 20;
   double ransac_chi2 = 9.21;        ///< reprojection error bound (2 DoF, 99%), times the level's sigma^2
