@@ -13,22 +13,11 @@
 #include "orbis/core/Binary.h"
 #include "orbis/core/Error.h"
 
-namespace {
-void le(std::string& out, uint64_t v, int bytes) {
-  for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
-}
-}  // namespace
-
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
   const uint32_t version = 1 + data[0] % 2;
   const std::string payload(reinterpret_cast<const char*>(data) + 1, size - 1);
-  std::string file = "ORBISAPP";
-  le(file, version, 4);
-  le(file, 0, 4);
-  le(file, payload.size(), 8);
-  le(file, orbis::core::fnv1a64(payload.data(), payload.size()), 8);
-  file += payload;
+  const std::string file = orbis::core::checksummedHeader("ORBISAPP", version, 0, payload) + payload;
   const std::string path = orbis::fuzz::tempPath(".appmap");
   if (!orbis::fuzz::writeTemp(path, file.data(), file.size())) return 0;
   try {

@@ -15,24 +15,12 @@
 #include "orbis/core/Error.h"
 #include "orbis/pipeline/MapFile.h"
 
-namespace {
-
-void le(std::string& out, uint64_t v, int bytes) {
-  for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
-}
-}  // namespace
-
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
   // First byte: the section count the header claims (the real files have 3 or 4).
   const uint32_t sections = data[0] % 8;
   const std::string payload(reinterpret_cast<const char*>(data) + 1, size - 1);
-  std::string file = "ORBISMAP";
-  le(file, orbis::pipeline::kMapFileVersion, 4);
-  le(file, sections, 4);
-  le(file, payload.size(), 8);
-  le(file, orbis::core::fnv1a64(payload.data(), payload.size()), 8);
-  file += payload;
+  const std::string file = orbis::core::checksummedHeader("ORBISMAP", orbis::pipeline::kMapFileVersion, sections, payload) + payload;
   if (!orbis::fuzz::writeTemp(orbis::fuzz::tempPath(".orbismap"), file.data(), file.size())) return 0;
   try {
     const auto m = orbis::pipeline::MapFile::read(orbis::fuzz::tempPath(".orbismap"));

@@ -229,13 +229,8 @@ void AppearanceMap::write(const std::string& path) const {
   }
   p.i32(dims());
   p.raw(D_.data(), sizeof(float) * static_cast<size_t>(D_.size()));
-  core::BinaryWriter h;
-  h.raw(kMagic, 8);
-  h.u32(onnx ? kAppearanceMapVersion : 1);
-  h.u32(0);
-  h.u64(p.size());
-  h.u64(core::fnv1a64(p.bytes().data(), p.size()));
-  core::writeFileAtomically(path, {&h.bytes(), &p.bytes()}, "the appearance map");
+  const std::string header = core::checksummedHeader(kMagic, onnx ? kAppearanceMapVersion : 1, 0, p.bytes());
+  core::writeFileAtomically(path, {&header, &p.bytes()}, "the appearance map");
 }
 
 std::vector<Eigen::VectorXf> AppearanceMap::describeTurned(const cv::Mat& image, int rotations) const {

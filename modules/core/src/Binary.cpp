@@ -45,6 +45,16 @@ uint64_t fnv1a64(const void* data, size_t size, uint64_t h) {
   return h;
 }
 
+std::string checksummedHeader(const char* magic, uint32_t version, uint32_t count, const std::string& payload) {
+  BinaryWriter h;
+  h.raw(magic, 8);
+  h.u32(version);
+  h.u32(count);
+  h.u64(payload.size());
+  h.u64(fnv1a64(payload.data(), payload.size()));
+  return h.bytes();
+}
+
 std::string hex64(uint64_t v) {
   char s[17];
   std::snprintf(s, sizeof s, "%016llx", static_cast<unsigned long long>(v));

@@ -111,13 +111,8 @@ void saveMapFile(const std::string& path, const MapFileSource& src) {
   section(payload, "MAPS", maps.bytes());
   section(payload, "GEO_", geo.bytes());
   if (src.dense) section(payload, "DENS", dense.bytes());
-  core::BinaryWriter header;
-  header.raw(kMagic, 8);
-  header.u32(kMapFileVersion);
-  header.u32(src.dense ? 4 : 3);
-  header.u64(payload.size());
-  header.u64(core::fnv1a64(payload.bytes().data(), payload.size()));
-  core::writeFileAtomically(path, {&header.bytes(), &payload.bytes()}, "the map file");
+  const std::string header = core::checksummedHeader(kMagic, kMapFileVersion, src.dense ? 4 : 3, payload.bytes());
+  core::writeFileAtomically(path, {&header, &payload.bytes()}, "the map file");
 }
 
 MapFile MapFile::read(const std::string& path) {

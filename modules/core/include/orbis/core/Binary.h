@@ -26,6 +26,11 @@ uint64_t fnv1a64(const void* data, size_t size, uint64_t h = 0xcbf29ce484222325U
 /** 16 lowercase hex digits. */
 std::string hex64(uint64_t v);
 
+/** The 32-byte header of Orbis's checksummed files (.orbismap, .appmap): `magic` (its first 8 bytes), the
+ * format version and a count (u32 each), the payload's size and its FNV-1a checksum (u64 each),
+ * little-endian. */
+std::string checksummedHeader(const char* magic, uint32_t version, uint32_t count, const std::string& payload);
+
 class BinaryWriter {
  public:
   void u8(uint8_t v) { raw(&v, 1); }
