@@ -652,6 +652,28 @@ nlohmann::json readSummary(const std::string& path) {
 }
 }  // namespace
 
+TEST(Cli, WholePhotoSurveyIsTrackedInOneMap) {
+  // The whole simulated survey (88 photos, five lines and their turns; tilts of 10-14 degrees
+  // between some photos leave them a third of their ground in common). Before the two-view
+  // fallback tried the other model and the ground's plane, 82 photos in 2 maps (lost at two tilted
+  // photos whose eight-point RANSAC found nothing); measured after: 87 in one map, Sim3 RMSE 8 m.
+  test::TempDir d("photo_survey_all");
+  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/uav_photo_survey.ini -o " +
+                           d / "s.rawlog");
+  ASSERT_EQ(s.rc, 0) << s.output;
+  ASSERT_EQ(test::runTracker("sim_uav_photo_survey.ini", d / "s.rawlog", d / "out").rc, 0);
+  const auto summary = readSummary(d / "out/summary.json");
+  ASSERT_FALSE(summary.is_null());
+  const int frames = summary["frames"].get<int>(), tracked = summary["tracked_frames"].get<int>();
+  std::printf("whole photo survey: %d of %d photos tracked, %d maps\n", tracked, frames, summary["maps"]["count"].get<int>());
+  EXPECT_GE(tracked, 0.95 * frames);
+  EXPECT_EQ(summary["maps"]["count"].get<int>(), 1);
+  const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
+  ASSERT_FALSE(j.is_null());
+  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);
+}
+
+
 TEST(Cli, StopSignalsWriteTheOutputsAndAKillKeepsTheFramesSoFar) {
   test::TempDir d("signals");
   ASSERT_EQ(simulateCar(d, "--set sim.duration_s=12")

@@ -70,7 +70,7 @@ void GnssAssist::update(const tracking::TrackResult& r, double time_s, map::Atla
   }
   if (a.valid != last_valid_ || (a.valid && map_id != last_valid_map_)) {
     char line[256];
-    std::snprintf(line, sizeof(line), "GPS alignment of map %d %s at %zu keyframes (%d/%d inliers, rmse %.2f m, scale %.4f)%s%s", map_id,
+    std::snprintf(line, sizeof(line), "GPS alignment of map %d %s at %zu keyframes (%zu/%zu inliers, rmse %.2f m, scale %.4f)%s%s", map_id,
                   a.valid ? "valid" : "not valid", keyframes.size(), a.inliers, a.pairs, a.rmse_m, a.scale, a.valid ? "" : ": ",
                   a.valid ? "" : a.status.c_str());
     core::logInfo(line);

@@ -286,7 +286,12 @@ bool Tracker::trackTwoViewFromKeyFrame(Frame& f, int& matches) {
   if (matches < params_.init_min_matches) return false;
   std::vector<cv::Point2f> p1, p2;
   pairPixels(kf.features.keypoints, f.features.keypoints, pairs, p1, p2);
-  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, twoViewOptions(params_));
+  // No later frame to wait for, as the initialiser can: when R_H's model fails, the other one,
+  // then the matches of the ground's plane alone (photos that share a third of their ground).
+  TwoViewOptions options = twoViewOptions(params_);
+  options.other_model_on_failure = true;
+  options.planar_subset_on_failure = true;
+  const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, options);
   // The scale: depths of the keyframe's own map points over their two-view depths (|t| = 1).
   std::vector<double> ratios;
   if (tv.ok)
@@ -297,7 +302,9 @@ bool Tracker::trackTwoViewFromKeyFrame(Frame& f, int& matches) {
       if (z_map > 0 && tv.points[m].z() > 0) ratios.push_back(z_map / tv.points[m].z());
     }
   core::logDebug("frame " + std::to_string(f.id) + ": two-view from keyframe " + std::to_string(kf.frame_id) + ": " +
-                 std::to_string(matches) + " matches, " + (tv.ok ? tv.model + ", " + std::to_string(tv.triangulated) + " triangulated, " +
+                 std::to_string(matches) + " matches, " + (tv.ok ? tv.model + (tv.other_model ? " (R_H " + std::to_string(tv.ratio_h) + " chose the other)" : std::string()) +
+                                (tv.planar_subset > 0 ? " on the dominant plane's " + std::to_string(tv.planar_subset) + " matches" : std::string()) +
+                                ", " + std::to_string(tv.triangulated) + " triangulated, " +
                                                                    std::to_string(ratios.size()) + " with map points"
                                                              : tv.reason));
   if (!tv.ok) return false;

@@ -306,103 +306,147 @@ TwoViewResult reconstructTwoView(const std::vector<cv::Point2f>& q1, const std::
   r.ratio_h = r.score_h / (r.score_h + r.score_f);
   Eigen::Matrix3d K;
   K << cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1;
-  std::vector<std::pair<Eigen::Matrix3d, Eigen::Vector3d>> hypotheses;
-  std::vector<Eigen::Vector3d> plane_normals;  // homography: per hypothesis, camera 1
-  const std::vector<bool>* inlier = nullptr;
-  double similar_share = 0;
-  if (r.ratio_h > o.homography_ratio) {
-    r.model = "homography";
-    inlier = &in_h;
-    similar_share = 0.75;
-    cv::Mat Hcv(3, 3, CV_64F), Kcv(3, 3, CV_64F);
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) Hcv.at<double>(i, j) = H21(i, j), Kcv.at<double>(i, j) = K(i, j);
-    std::vector<cv::Mat> Rs, ts, normals;
-    cv::decomposeHomographyMat(Hcv, Kcv, Rs, ts, normals);
-    for (size_t k = 0; k < Rs.size(); ++k) {
-      Eigen::Matrix3d R;
-      Eigen::Vector3d t;
-      for (int i = 0; i < 3; ++i) {
-        t[i] = ts[k].at<double>(i);
-        for (int j = 0; j < 3; ++j) R(i, j) = Rs[k].at<double>(i, j);
+  // One model's motion hypotheses, their cheirality checks and the choice among them; `base`
+  // carries the scores.
+  TwoViewResult base;
+  auto solve = [&](bool homography) {
+    TwoViewResult v = base;
+    std::vector<std::pair<Eigen::Matrix3d, Eigen::Vector3d>> hypotheses;
+    std::vector<Eigen::Vector3d> plane_normals;  // homography: per hypothesis, camera 1
+    const std::vector<bool>* inlier = nullptr;
+    double similar_share = 0;
+    if (homography) {
+      v.model = "homography";
+      inlier = &in_h;
+      similar_share = 0.75;
+      cv::Mat Hcv(3, 3, CV_64F), Kcv(3, 3, CV_64F);
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) Hcv.at<double>(i, j) = H21(i, j), Kcv.at<double>(i, j) = K(i, j);
+      std::vector<cv::Mat> Rs, ts, normals;
+      cv::decomposeHomographyMat(Hcv, Kcv, Rs, ts, normals);
+      for (size_t k = 0; k < Rs.size(); ++k) {
+        Eigen::Matrix3d R;
+        Eigen::Vector3d t;
+        for (int i = 0; i < 3; ++i) {
+          t[i] = ts[k].at<double>(i);
+          for (int j = 0; j < 3; ++j) R(i, j) = Rs[k].at<double>(i, j);
+        }
+        if (t.norm() < 1e-9) continue;  // a pure rotation gives no structure
+        hypotheses.emplace_back(R, t);
+        plane_normals.emplace_back(normals[k].at<double>(0), normals[k].at<double>(1), normals[k].at<double>(2));
       }
-      if (t.norm() < 1e-9) continue;  // a pure rotation gives no structure
-      hypotheses.emplace_back(R, t);
-      plane_normals.emplace_back(normals[k].at<double>(0), normals[k].at<double>(1), normals[k].at<double>(2));
+    } else {
+      v.model = "fundamental";
+      inlier = &in_f;
+      similar_share = 0.7;
+      const Eigen::Matrix3d E = K.transpose() * F21 * K;
+      Eigen::JacobiSVD<Eigen::Matrix3d> svd(E, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      const Eigen::Matrix3d U = svd.matrixU(), V = svd.matrixV();
+      Eigen::Matrix3d W;
+      W << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+      Eigen::Matrix3d Ra = U * W * V.transpose(), Rb = U * W.transpose() * V.transpose();
+      if (Ra.determinant() < 0) Ra = -Ra;
+      if (Rb.determinant() < 0) Rb = -Rb;
+      const Eigen::Vector3d t = U.col(2).normalized();
+      hypotheses = {{Ra, t}, {Ra, -t}, {Rb, t}, {Rb, -t}};
     }
-  } else {
-    r.model = "fundamental";
-    inlier = &in_f;
-    similar_share = 0.7;
-    const Eigen::Matrix3d E = K.transpose() * F21 * K;
-    Eigen::JacobiSVD<Eigen::Matrix3d> svd(E, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    const Eigen::Matrix3d U = svd.matrixU(), V = svd.matrixV();
-    Eigen::Matrix3d W;
-    W << 0, -1, 0, 1, 0, 0, 0, 0, 1;
-    Eigen::Matrix3d Ra = U * W * V.transpose(), Rb = U * W.transpose() * V.transpose();
-    if (Ra.determinant() < 0) Ra = -Ra;
-    if (Rb.determinant() < 0) Rb = -Rb;
-    const Eigen::Vector3d t = U.col(2).normalized();
-    hypotheses = {{Ra, t}, {Ra, -t}, {Rb, t}, {Rb, -t}};
-  }
-  for (bool b : *inlier) r.inliers += b ? 1 : 0;
-  int best = -1, best_good = 0;
-  std::vector<MotionCheck> checks;
-  for (size_t k = 0; k < hypotheses.size(); ++k) {
-    checks.push_back(checkMotion(hypotheses[k].first, hypotheses[k].second, p1, p2, *inlier, K, o.sigma_px));
-    if (checks.back().good > best_good) best_good = checks.back().good, best = static_cast<int>(k);
-  }
-  for (size_t k = 0; k < checks.size(); ++k)
-    core::logDebug("two-view " + r.model + " hypothesis " + std::to_string(k) + ": " + std::to_string(checks[k].good) +
-                   " good points, parallax " + std::to_string(checks[k].parallax_deg) + " deg" +
-                   (k < plane_normals.size() ? ", plane normal z " + std::to_string(plane_normals[k].z()) : std::string()));
-  int similar = 0;
-  // A rival counts only with parallax of its own: a hypothesis whose points barely move passes the
-  // cheirality test without meaning anything (a homography's low-translation decompositions).
-  for (const auto& c : checks) similar += c.good > similar_share * best_good && c.parallax_deg >= o.min_parallax_deg ? 1 : 0;
-  const int min_good = std::max(static_cast<int>(0.9 * r.inliers), o.min_triangulated);
-  if (best < 0 || best_good < min_good) {
-    r.reason = r.model + ": " + std::to_string(best_good) + " of " + std::to_string(r.inliers) +
-               " inliers triangulate (need " + std::to_string(min_good) + ")";
-    return r;
-  }
-  if (similar > 1 && o.prefer_fronto_parallel_plane && !plane_normals.empty()) {
-    // Among the rivals, the plane that faces the camera, if clearly so.
-    std::vector<std::pair<double, int>> facing;
+    for (bool b : *inlier) v.inliers += b ? 1 : 0;
+    int best = -1, best_good = 0;
+    std::vector<MotionCheck> checks;
+    for (size_t k = 0; k < hypotheses.size(); ++k) {
+      checks.push_back(checkMotion(hypotheses[k].first, hypotheses[k].second, p1, p2, *inlier, K, o.sigma_px));
+      if (checks.back().good > best_good) best_good = checks.back().good, best = static_cast<int>(k);
+    }
     for (size_t k = 0; k < checks.size(); ++k)
-      if (checks[k].good > similar_share * best_good && checks[k].parallax_deg >= o.min_parallax_deg)
-        facing.emplace_back(std::abs(plane_normals[k].z()) / plane_normals[k].norm(), static_cast<int>(k));
-    std::sort(facing.rbegin(), facing.rend());
-    if (facing.size() >= 2 && facing[0].first - facing[1].first > 0.1) {
-      best = facing[0].second;
-      similar = 1;
-      r.disambiguated = true;
+      core::logDebug("two-view " + v.model + " hypothesis " + std::to_string(k) + ": " + std::to_string(checks[k].good) +
+                     " good points, parallax " + std::to_string(checks[k].parallax_deg) + " deg" +
+                     (k < plane_normals.size() ? ", plane normal z " + std::to_string(plane_normals[k].z()) : std::string()));
+    int similar = 0;
+    // A rival counts only with parallax of its own: a hypothesis whose points barely move passes the
+    // cheirality test without meaning anything (a homography's low-translation decompositions).
+    for (const auto& c : checks) similar += c.good > similar_share * best_good && c.parallax_deg >= o.min_parallax_deg ? 1 : 0;
+    const int min_good = std::max(static_cast<int>(0.9 * v.inliers), o.min_triangulated);
+    if (best < 0 || best_good < min_good) {
+      v.reason = v.model + ": " + std::to_string(best_good) + " of " + std::to_string(v.inliers) +
+                 " inliers triangulate (need " + std::to_string(min_good) + ")";
+      return v;
     }
+    if (similar > 1 && o.prefer_fronto_parallel_plane && !plane_normals.empty()) {
+      // Among the rivals, the plane that faces the camera, if clearly so.
+      std::vector<std::pair<double, int>> facing;
+      for (size_t k = 0; k < checks.size(); ++k)
+        if (checks[k].good > similar_share * best_good && checks[k].parallax_deg >= o.min_parallax_deg)
+          facing.emplace_back(std::abs(plane_normals[k].z()) / plane_normals[k].norm(), static_cast<int>(k));
+      std::sort(facing.rbegin(), facing.rend());
+      if (facing.size() >= 2 && facing[0].first - facing[1].first > 0.1) {
+        best = facing[0].second;
+        similar = 1;
+        v.disambiguated = true;
+      }
+    }
+    if (similar > 1) {
+      v.reason = v.model + ": ambiguous motion (" + std::to_string(similar) + " hypotheses explain the matches)";
+      return v;
+    }
+    const MotionCheck& c = checks[static_cast<size_t>(best)];
+    v.parallax_deg = c.parallax_deg;
+    if (c.parallax_deg < o.min_parallax_deg) {
+      v.reason = v.model + ": parallax " + std::to_string(c.parallax_deg) + " deg is too low";
+      return v;
+    }
+    // Unit baseline (a homography's translation comes scaled by the plane distance).
+    const double scale = 1.0 / hypotheses[static_cast<size_t>(best)].second.norm();
+    v.T_21.linear() = hypotheses[static_cast<size_t>(best)].first;
+    v.T_21.translation() = hypotheses[static_cast<size_t>(best)].second * scale;
+    v.points = c.points;
+    for (auto& X : v.points) X *= scale;
+    v.good = c.triangulated;
+    for (bool g : v.good) v.triangulated += g ? 1 : 0;
+    if (v.triangulated < o.min_triangulated) {
+      v.reason = v.model + ": only " + std::to_string(v.triangulated) + " points with parallax";
+      return v;
+    }
+    v.ok = true;
+    return v;
+  };
+  const bool first = r.ratio_h > o.homography_ratio;
+  base = r;
+  TwoViewResult chosen = solve(first);
+  if (chosen.ok || !o.other_model_on_failure) return chosen;
+  TwoViewResult other = solve(!first);
+  if (other.ok) {
+    other.other_model = true;
+    return other;
   }
-  if (similar > 1) {
-    r.reason = r.model + ": ambiguous motion (" + std::to_string(similar) + " hypotheses explain the matches)";
-    return r;
+  chosen.reason += "; " + other.reason;
+  if (!o.planar_subset_on_failure) return chosen;
+  std::vector<unsigned char> mask;
+  const cv::Mat H = cv::findHomography(q1, q2, cv::RANSAC, 4.0, mask, 2000, 0.999);
+  std::vector<size_t> subset;
+  std::vector<cv::Point2f> plane1, plane2;
+  for (size_t i = 0; !H.empty() && i < n; ++i)
+    if (mask[i]) subset.push_back(i), plane1.push_back(q1[i]), plane2.push_back(q2[i]);
+  if (static_cast<int>(subset.size()) < o.min_triangulated) {
+    chosen.reason += "; the dominant plane has only " + std::to_string(subset.size()) + " matches";
+    return chosen;
   }
-  const MotionCheck& c = checks[static_cast<size_t>(best)];
-  r.parallax_deg = c.parallax_deg;
-  if (c.parallax_deg < o.min_parallax_deg) {
-    r.reason = r.model + ": parallax " + std::to_string(c.parallax_deg) + " deg is too low";
-    return r;
+  TwoViewOptions inner = o;
+  inner.planar_subset_on_failure = false;
+  TwoViewResult p = reconstructTwoView(plane1, plane2, cam, inner);
+  if (!p.ok) {
+    chosen.reason += "; on the dominant plane's " + std::to_string(subset.size()) + " matches: " + p.reason;
+    return chosen;
   }
-  // Unit baseline (a homography's translation comes scaled by the plane distance).
-  const double scale = 1.0 / hypotheses[static_cast<size_t>(best)].second.norm();
-  r.T_21.linear() = hypotheses[static_cast<size_t>(best)].first;
-  r.T_21.translation() = hypotheses[static_cast<size_t>(best)].second * scale;
-  r.points = c.points;
-  for (auto& X : r.points) X *= scale;
-  r.good = c.triangulated;
-  for (bool g : r.good) r.triangulated += g ? 1 : 0;
-  if (r.triangulated < o.min_triangulated) {
-    r.reason = r.model + ": only " + std::to_string(r.triangulated) + " points with parallax";
-    return r;
+  // Back to the caller's match indices.
+  TwoViewResult out = p;
+  out.planar_subset = static_cast<int>(subset.size());
+  out.points.assign(n, Eigen::Vector3d::Zero());
+  out.good.assign(n, false);
+  for (size_t k = 0; k < subset.size(); ++k) {
+    out.points[subset[k]] = p.points[k];
+    out.good[subset[k]] = p.good[k];
   }
-  r.ok = true;
-  return r;
+  return out;
 }
 
 }  // namespace orbis::tracking

@@ -113,3 +113,53 @@ TEST(TwoView, MinimalSolversAreExactOnNoiseFreeData) {
     EXPECT_LT((q - Eigen::Vector2d(plane.p2[i].x, plane.p2[i].y)).norm(), 0.05);
   }
 }
+
+TEST(TwoView, OtherModelIsTriedWhenTheChosenOneFails) {
+  // A plane that R_H is made to send to the fundamental matrix (a threshold no score reaches):
+  // the eight-point F of a plane is degenerate and its motion fails; the homography then holds.
+  const Eigen::Isometry3d T = motion(2, Eigen::Vector3d(-1.5, 0.0, 0.1));
+  const Scene s = makeScene(true, T, 0.5, 30, 7);
+  tracking::TwoViewOptions o;
+  o.homography_ratio = 0.999;
+  const auto plain = tracking::reconstructTwoView(s.p1, s.p2, camera(), o);
+  ASSERT_FALSE(plain.ok) << "the fundamental matrix of a plane should not give the motion";
+  EXPECT_EQ(plain.model, "fundamental");
+  o.other_model_on_failure = true;
+  const auto r = tracking::reconstructTwoView(s.p1, s.p2, camera(), o);
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_TRUE(r.other_model);
+  EXPECT_EQ(r.model, "homography");
+  EXPECT_LT(angleDeg(r.T_21.linear(), T.linear()), 0.5);
+  EXPECT_GT(r.T_21.translation().dot(T.translation().normalized()), 0.99);
+}
+
+TEST(TwoView, DominantPlaneRecoversTheMotionWhenMostMatchesAreWrong) {
+  // Two photos sharing a third of their ground: 200 of 300 matches wrong. Eight-point samples
+  // of right matches only are one in about 6,600 draws: both models fail. The plane's four-point
+  // homography finds the 100 right ones and the motion comes from them.
+  const Eigen::Isometry3d T = motion(2, Eigen::Vector3d(-1.5, 0.0, 0.1));
+  const Scene s = makeScene(true, T, 0.5, 200, 8);
+  tracking::TwoViewOptions o;
+  o.other_model_on_failure = true;
+  const auto plain = tracking::reconstructTwoView(s.p1, s.p2, camera(), o);
+  EXPECT_FALSE(plain.ok);
+  EXPECT_EQ(plain.planar_subset, 0);
+  o.planar_subset_on_failure = true;
+  const auto r = tracking::reconstructTwoView(s.p1, s.p2, camera(), o);
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_GE(r.planar_subset, 90);
+  EXPECT_LE(r.planar_subset, 110);
+  EXPECT_EQ(r.model, "homography");
+  EXPECT_LT(angleDeg(r.T_21.linear(), T.linear()), 0.5);
+  EXPECT_GT(r.T_21.translation().dot(T.translation().normalized()), 0.99);
+  // Per match of the caller (300), good only among the right ones.
+  ASSERT_EQ(r.good.size(), s.p1.size());
+  int good_wrong = 0, good_right = 0;
+  for (size_t i = 0; i < s.p1.size(); ++i) {
+    bool wrong = false;
+    for (int k = 0; k < 200; ++k) wrong = wrong || static_cast<size_t>(k * 7 % 300) == i;
+    if (r.good[i]) ++(wrong ? good_wrong : good_right);
+  }
+  EXPECT_GE(good_right, 80);
+  EXPECT_LE(good_wrong, 3);
+}

@@ -34,19 +34,31 @@ struct TwoViewOptions {
    * With this set, the one whose plane faces the first camera most (normal nearest its optical
    * axis, by a margin of 0.1 in cosine) is taken: right for nadir cameras over flat ground. */
   bool prefer_fronto_parallel_plane = false;
+  /** The model R_H chose failed (too few points triangulate, an ambiguous or too-small motion):
+   * reconstruct from the other one too (same RANSAC). ORB-SLAM's initialiser waits for another
+   * frame instead; tracking photo to photo has none to wait for, and a scene of ground with trees
+   * and buildings sits between the two models. */
+  bool other_model_on_failure = false;
+  /** Both models failed: find the matches of the dominant plane by a homography from four-point
+   * samples (OpenCV's RANSAC: 2000 iterations, 4 px, a fixed seed) and reconstruct from those.
+   * Photos that share a third of their ground have mostly wrong matches, and eight-point samples
+   * (ORB-SLAM's, for both models) then almost never draw only right ones; four-point ones do. */
+  bool planar_subset_on_failure = false;
 };
 
 struct TwoViewResult {
   bool ok = false;
   std::string model;      ///< "homography" or "fundamental"
-  std::string reason;     ///< why it failed, for the log
+  std::string reason;     ///< why it failed, for the log (both models' reasons when both were tried)
+  bool other_model = false;  ///< reconstructed by the model R_H did not choose (other_model_on_failure)
+  int planar_subset = 0;     ///< reconstructed from this many matches of the dominant plane (planar_subset_on_failure); 0: from all
   double score_h = 0, score_f = 0, ratio_h = 0;
   int inliers = 0;        ///< of the chosen model
   int triangulated = 0;   ///< good points of the accepted motion
   double parallax_deg = 0;
   bool disambiguated = false;  ///< a planar ambiguity resolved by prefer_fronto_parallel_plane
   Eigen::Isometry3d T_21 = Eigen::Isometry3d::Identity();  ///< camera 1 to camera 2 (|t| = 1)
-  std::vector<Eigen::Vector3d> points;  ///< per match, in camera 1 (valid where `good`)
+  std::vector<Eigen::Vector3d> points;  ///< per match, in camera 1 (valid where `good`; false outside a planar subset)
   std::vector<bool> good;
 };
 
