@@ -625,6 +625,26 @@ TEST(Cli, SavedMapLocalisesItsOwnLogAndRefusesBadMaps) {
   EXPECT_NE(novoc.output.find("car.orbismap: the map was built with vocabulary orbis_k10l4.voc"), std::string::npos) << novoc.output;
 }
 
+namespace {
+nlohmann::json readSummary(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return {};
+  return nlohmann::json::parse(in, nullptr, false);
+}
+
+/** The simulated photo survey (rawlogs/uav_photo_survey.ini, `sim_set`: extra --set options)
+ * tracked with sim_uav_photo_survey.ini into d/out; false when either step failed. */
+bool trackSurvey(const test::TempDir& d, const std::string& sim_set) {
+  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/uav_photo_survey.ini -o " +
+                           d / "s.rawlog" + sim_set);
+  if (s.rc != 0) {
+    ADD_FAILURE() << s.output;
+    return false;
+  }
+  return test::runTracker("sim_uav_photo_survey.ini", d / "s.rawlog", d / "out").rc == 0;
+}
+}  // namespace
+
 TEST(Cli, PhotoSurveyIsTrackedPhotoToPhoto) {
   // The first line of the simulated photo survey (rawlogs/uav_photo_survey.ini: nadir photos 40 m
   // apart at 100 m, attitude noise, no IMU): two photos share 55-65 % of their ground, three only
@@ -632,10 +652,7 @@ TEST(Cli, PhotoSurveyIsTrackedPhotoToPhoto) {
   // pair is tracked, and right once the map is Sim3-aligned. Measured: 25 of 26 photos, RMSE
   // 3.0 m (without the fallback: 16 photos, 156 m).
   test::TempDir d("photo_survey");
-  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/uav_photo_survey.ini -o " +
-                           d / "s.rawlog --set sim.duration_s=150");
-  ASSERT_EQ(s.rc, 0) << s.output;
-  ASSERT_EQ(test::runTracker("sim_uav_photo_survey.ini", d / "s.rawlog", d / "out").rc, 0);
+  ASSERT_TRUE(trackSurvey(d, " --set sim.duration_s=150"));
   const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
   ASSERT_FALSE(j.is_null());
   std::printf("photo survey, two-view fallback: %d of %d photos, Sim3 RMSE %.2f m\n", j["matched_poses"].get<int>(),
@@ -644,24 +661,13 @@ TEST(Cli, PhotoSurveyIsTrackedPhotoToPhoto) {
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 8.0);
 }
 
-namespace {
-nlohmann::json readSummary(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return {};
-  return nlohmann::json::parse(in, nullptr, false);
-}
-}  // namespace
-
 TEST(Cli, WholePhotoSurveyIsTrackedInOneMap) {
   // The whole simulated survey (88 photos, five lines and their turns; tilts of 10-14 degrees
   // between some photos leave them a third of their ground in common). Before the two-view
   // fallback tried the other model and the ground's plane, 82 photos in 2 maps (lost at two tilted
   // photos whose eight-point RANSAC found nothing); measured after: 87 in one map, Sim3 RMSE 8 m.
   test::TempDir d("photo_survey_all");
-  const auto s = test::run(test::orbis() + " simulate -c " + std::string(ORBIS_SOURCE_DIR) + "/rawlogs/uav_photo_survey.ini -o " +
-                           d / "s.rawlog");
-  ASSERT_EQ(s.rc, 0) << s.output;
-  ASSERT_EQ(test::runTracker("sim_uav_photo_survey.ini", d / "s.rawlog", d / "out").rc, 0);
+  ASSERT_TRUE(trackSurvey(d, ""));
   const auto summary = readSummary(d / "out/summary.json");
   ASSERT_FALSE(summary.is_null());
   const int frames = summary["frames"].get<int>(), tracked = summary["tracked_frames"].get<int>();
@@ -672,7 +678,6 @@ TEST(Cli, WholePhotoSurveyIsTrackedInOneMap) {
   ASSERT_FALSE(j.is_null());
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);
 }
-
 
 TEST(Cli, StopSignalsWriteTheOutputsAndAKillKeepsTheFramesSoFar) {
   test::TempDir d("signals");
