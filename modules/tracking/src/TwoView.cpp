@@ -306,11 +306,10 @@ TwoViewResult reconstructTwoView(const std::vector<cv::Point2f>& q1, const std::
   r.ratio_h = r.score_h / (r.score_h + r.score_f);
   Eigen::Matrix3d K;
   K << cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1;
-  // One model's motion hypotheses, their cheirality checks and the choice among them; `base`
-  // carries the scores.
-  TwoViewResult base;
+  // One model's motion hypotheses, their cheirality checks and the choice among them, on a copy of
+  // `r` (the scores).
   auto solve = [&](bool homography) {
-    TwoViewResult v = base;
+    TwoViewResult v = r;
     std::vector<std::pair<Eigen::Matrix3d, Eigen::Vector3d>> hypotheses;
     std::vector<Eigen::Vector3d> plane_normals;  // homography: per hypothesis, camera 1
     const std::vector<bool>* inlier = nullptr;
@@ -410,7 +409,6 @@ TwoViewResult reconstructTwoView(const std::vector<cv::Point2f>& q1, const std::
     return v;
   };
   const bool first = r.ratio_h > o.homography_ratio;
-  base = r;
   TwoViewResult chosen = solve(first);
   if (chosen.ok || !o.other_model_on_failure) return chosen;
   TwoViewResult other = solve(!first);

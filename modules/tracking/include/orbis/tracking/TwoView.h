@@ -58,8 +58,8 @@ struct TwoViewResult {
   double parallax_deg = 0;
   bool disambiguated = false;  ///< a planar ambiguity resolved by prefer_fronto_parallel_plane
   Eigen::Isometry3d T_21 = Eigen::Isometry3d::Identity();  ///< camera 1 to camera 2 (|t| = 1)
-  std::vector<Eigen::Vector3d> points;  ///< per match, in camera 1 (valid where `good`; false outside a planar subset)
-  std::vector<bool> good;
+  std::vector<Eigen::Vector3d> points;  ///< per match, in camera 1 (valid where `good`)
+  std::vector<bool> good;               ///< per match; false outside a planar subset
 };
 
 /** Matches for initialisation between two frames: for each keypoint of `f1` (octave 0 and 1),
