@@ -15,7 +15,7 @@
 namespace orbis::mapping {
 
 void CloudParams::describe(core::ParamTable& t) {
-  t.add("matcher", matcher, "dense stereo: sgbm (OpenCV StereoSGBM, semi-global) or bm (StereoBM, block matching: faster, sparser)").oneOf({"sgbm", "bm"});
+  t.add("matcher", matcher, "dense stereo: sgbm (OpenCV StereoSGBM, semi-global, 5 paths), sgbm3 (its 3-way mode: faster, 3 paths) or bm (StereoBM, block matching: fastest, sparser)").oneOf({"sgbm", "sgbm3", "bm"});
   t.add("block_size", block_size, "matching window in pixels (odd; bm: at least 5)").range(1, 51);
   t.add("min_depth_m", min_depth_m, "nearer points are dropped; sets the disparity search range (baseline x fx / this)").min(0.05);
   t.add("max_depth_m", max_depth_m, "farther points are dropped (stereo depth noise grows with depth squared)").min(0.1);
@@ -101,7 +101,10 @@ PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Cam
     bm->compute(pl, pr, padded);
   } else {
     const int cn = 1, b = p.block_size;
-    auto sgbm = cv::StereoSGBM::create(0, num, b, 8 * cn * b * b, 32 * cn * b * b, 1, 63, 10, 100, 2, cv::StereoSGBM::MODE_SGBM);
+    // MODE_SGBM_3WAY runs on OpenCV's threads in a fixed number of stripes (4, whatever the
+    // number of threads), so its result is the same on every machine.
+    auto sgbm = cv::StereoSGBM::create(0, num, b, 8 * cn * b * b, 32 * cn * b * b, 1, 63, 10, 100, 2,
+                                       p.matcher == "sgbm3" ? cv::StereoSGBM::MODE_SGBM_3WAY : cv::StereoSGBM::MODE_SGBM);
     sgbm->compute(pl, pr, padded);
   }
   const cv::Mat disp16 = padded(cv::Rect(num, 0, gl.cols, gl.rows));
@@ -163,67 +166,192 @@ PointCloud voxelDownsample(const PointCloud& cloud, double leaf) {
   return out;
 }
 
-std::vector<std::vector<int>> nearestNeighbours(const PointCloud& cloud, int k, double radius) {
-  std::vector<std::vector<int>> out(cloud.size());
-  if (cloud.empty() || k <= 0 || radius <= 0) return out;
-  std::unordered_map<VoxelKey, std::vector<int>, VoxelHash> cells;
-  cells.reserve(cloud.size());
-  for (size_t i = 0; i < cloud.size(); ++i) cells[keyOf(cloud.xyz[i], radius)].push_back(static_cast<int>(i));
-  // Cell by cell: the 27 cells around a cell are looked up once for all of its points.
-  std::vector<const std::vector<int>*> around;
+namespace {
+/** The points sorted by their cell of side `radius` (coordinates in structure-of-arrays form, so
+ * that the distance loop vectorises), and each cell's range in that order. */
+struct CellGrid {
+  std::vector<int> index;  // original point index, cell by cell
+  std::vector<float> x, y, z;
+  std::vector<VoxelKey> keys;                // one per cell, in the order of their first points
+  std::vector<std::pair<int, int>> ranges;   // [begin, end) of each cell in `index`
+  std::unordered_map<VoxelKey, int, VoxelHash> cell_of;
+};
+
+CellGrid makeGrid(const PointCloud& cloud, double radius) {
+  CellGrid g;
+  const size_t n = cloud.size();
+  std::vector<int> cell(n);
+  g.cell_of.reserve(n);
+  for (size_t i = 0; i < n; ++i) {
+    auto [it, inserted] = g.cell_of.emplace(keyOf(cloud.xyz[i], radius), static_cast<int>(g.keys.size()));
+    if (inserted) g.keys.push_back(it->first);
+    cell[i] = it->second;
+  }
+  std::vector<int> start(g.keys.size() + 1, 0);
+  for (int c : cell) ++start[static_cast<size_t>(c) + 1];
+  for (size_t c = 0; c < g.keys.size(); ++c) start[c + 1] += start[c];
+  g.ranges.resize(g.keys.size());
+  for (size_t c = 0; c < g.keys.size(); ++c) g.ranges[c] = {start[c], start[c]};
+  g.index.resize(n), g.x.resize(n), g.y.resize(n), g.z.resize(n);
+  for (size_t i = 0; i < n; ++i) {  // ascending original index within each cell
+    const int at = g.ranges[static_cast<size_t>(cell[i])].second++;
+    g.index[static_cast<size_t>(at)] = static_cast<int>(i);
+    g.x[static_cast<size_t>(at)] = cloud.xyz[i].x(), g.y[static_cast<size_t>(at)] = cloud.xyz[i].y(), g.z[static_cast<size_t>(at)] = cloud.xyz[i].z();
+  }
+  return g;
+}
+
+/** Neighbour lists in one block: point i's are entries [offset[i], offset[i + 1]), nearest first
+ * (ties by index), with their squared distances. */
+struct NeighbourLists {
+  std::vector<size_t> offset;
+  std::vector<int> index;
+  std::vector<float> d2;
+  size_t size(size_t i) const { return offset[i + 1] - offset[i]; }
+};
+
+/** The k nearest neighbours within `radius` of every point, never the point itself. */
+NeighbourLists neighbourLists(const PointCloud& cloud, int k, double radius) {
+  NeighbourLists out;
+  const size_t n = cloud.size();
+  out.offset.assign(n + 1, 0);
+  if (n == 0 || k <= 0 || radius <= 0) return out;
+  const CellGrid g = makeGrid(cloud, radius);
+  const float r2 = static_cast<float>(radius * radius);
+  // Per point: its list, stored at its own slot of at most k entries, then compacted.
+  const size_t kk = static_cast<size_t>(k);
+  std::vector<int> count(n, 0);
+  std::vector<int> idx(n * kk);
+  std::vector<float> dist(n * kk);
+  std::vector<std::pair<int, int>> around;
+  std::vector<float> d;
   std::vector<std::pair<float, int>> cand;
-  for (const auto& [c, members] : cells) {
+  for (size_t c = 0; c < g.keys.size(); ++c) {
+    // The 27 cells around this one, looked up once for all of its points.
     around.clear();
+    const VoxelKey& key = g.keys[c];
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
-          auto it = cells.find({c.x + dx, c.y + dy, c.z + dz});
-          if (it != cells.end()) around.push_back(&it->second);
+          auto it = g.cell_of.find({key.x + dx, key.y + dy, key.z + dz});
+          if (it != g.cell_of.end()) around.push_back(g.ranges[static_cast<size_t>(it->second)]);
         }
-    for (int i : members) {
-      const Eigen::Vector3f& p = cloud.xyz[static_cast<size_t>(i)];
+    for (int a = g.ranges[c].first; a < g.ranges[c].second; ++a) {
+      const float px = g.x[static_cast<size_t>(a)], py = g.y[static_cast<size_t>(a)], pz = g.z[static_cast<size_t>(a)];
       cand.clear();
-      for (const auto* cell : around)
-        for (int j : *cell)
-          if (j != i) cand.emplace_back((cloud.xyz[static_cast<size_t>(j)] - p).squaredNorm(), j);
-      const size_t n = std::min(cand.size(), static_cast<size_t>(k));
-      // The n smallest (distance, index) pairs in order: the same as a partial sort (pairs are
-      // distinct), at a fraction of its cost over a few hundred candidates.
-      if (n < cand.size()) std::nth_element(cand.begin(), cand.begin() + static_cast<long>(n), cand.end());
-      std::sort(cand.begin(), cand.begin() + static_cast<long>(n));
-      auto& o = out[static_cast<size_t>(i)];
-      o.reserve(n);
-      for (size_t m = 0; m < n; ++m) o.push_back(cand[m].second);
+      for (const auto& [b, e] : around) {
+        d.resize(static_cast<size_t>(e - b));
+        const float* X = g.x.data() + b;
+        const float* Y = g.y.data() + b;
+        const float* Z = g.z.data() + b;
+        for (int m = 0; m < e - b; ++m) {
+          const float dx = X[m] - px, dy = Y[m] - py, dz = Z[m] - pz;
+          d[static_cast<size_t>(m)] = dx * dx + dy * dy + dz * dz;
+        }
+        for (int m = 0; m < e - b; ++m)
+          if (d[static_cast<size_t>(m)] <= r2 && b + m != a) cand.emplace_back(d[static_cast<size_t>(m)], g.index[static_cast<size_t>(b + m)]);
+      }
+      const size_t take = std::min(cand.size(), kk);
+      // The `take` smallest (distance, index) pairs in order: the same as a partial sort (pairs are
+      // distinct), at a fraction of its cost.
+      if (take < cand.size()) std::nth_element(cand.begin(), cand.begin() + static_cast<long>(take), cand.end());
+      std::sort(cand.begin(), cand.begin() + static_cast<long>(take));
+      const size_t i = static_cast<size_t>(g.index[static_cast<size_t>(a)]);
+      count[i] = static_cast<int>(take);
+      for (size_t m = 0; m < take; ++m) idx[i * kk + m] = cand[m].second, dist[i * kk + m] = cand[m].first;
     }
   }
+  for (size_t i = 0; i < n; ++i) out.offset[i + 1] = out.offset[i] + static_cast<size_t>(count[i]);
+  out.index.resize(out.offset[n]);
+  out.d2.resize(out.offset[n]);
+  for (size_t i = 0; i < n; ++i) {
+    std::copy_n(idx.begin() + static_cast<long>(i * kk), count[i], out.index.begin() + static_cast<long>(out.offset[i]));
+    std::copy_n(dist.begin() + static_cast<long>(i * kk), count[i], out.d2.begin() + static_cast<long>(out.offset[i]));
+  }
+  return out;
+}
+
+/** Statistical outlier removal on neighbour lists: which points to keep. */
+std::vector<bool> inlierMask(const PointCloud& cloud, const NeighbourLists& nn, int k, double std_mul, double radius) {
+  std::vector<double> mean_d(cloud.size(), -1);
+  double sum = 0, sum2 = 0;
+  size_t n = 0;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    if (nn.size(i) == 0) continue;
+    double s = 0;
+    for (size_t m = nn.offset[i]; m < nn.offset[i + 1]; ++m) s += std::sqrt(static_cast<double>(nn.d2[m]));
+    // Missing neighbours (fewer than k within the search radius) count as at the radius.
+    s += radius * static_cast<double>(static_cast<size_t>(k) - nn.size(i));
+    mean_d[i] = s / k;
+    sum += mean_d[i], sum2 += mean_d[i] * mean_d[i], ++n;
+  }
+  std::vector<bool> keep(cloud.size(), false);
+  if (n == 0) return keep;
+  const double mu = sum / static_cast<double>(n);
+  const double sd = std::sqrt(std::max(0.0, sum2 / static_cast<double>(n) - mu * mu));
+  const double limit = mu + std_mul * sd;
+  for (size_t i = 0; i < cloud.size(); ++i) keep[i] = mean_d[i] >= 0 && mean_d[i] <= limit;
+  return keep;
+}
+
+PointCloud subset(const PointCloud& cloud, const std::vector<bool>& keep) {
+  PointCloud out;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    if (!keep[i]) continue;
+    out.xyz.push_back(cloud.xyz[i]);
+    if (cloud.coloured()) out.rgb.push_back(cloud.rgb[i]);
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<std::vector<int>> nearestNeighbours(const PointCloud& cloud, int k, double radius) {
+  const NeighbourLists nn = neighbourLists(cloud, k, radius);
+  std::vector<std::vector<int>> out(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) out[i].assign(nn.index.begin() + static_cast<long>(nn.offset[i]), nn.index.begin() + static_cast<long>(nn.offset[i + 1]));
   return out;
 }
 
 PointCloud removeStatisticalOutliers(const PointCloud& cloud, int k, double std_mul, double radius) {
   if (k <= 0 || cloud.size() < 2) return cloud;
-  const auto nn = nearestNeighbours(cloud, k, radius);
-  std::vector<double> mean_d(cloud.size(), -1);
-  double sum = 0, sum2 = 0;
-  size_t n = 0;
-  for (size_t i = 0; i < cloud.size(); ++i) {
-    if (nn[i].empty()) continue;
-    double s = 0;
-    for (int j : nn[i]) s += (cloud.xyz[static_cast<size_t>(j)] - cloud.xyz[i]).norm();
-    // Missing neighbours (fewer than k within the search) count as at the search radius.
-    s += radius * static_cast<double>(static_cast<size_t>(k) - nn[i].size());
-    mean_d[i] = s / k;
-    sum += mean_d[i], sum2 += mean_d[i] * mean_d[i], ++n;
+  return subset(cloud, inlierMask(cloud, neighbourLists(cloud, k, radius), k, std_mul, radius));
+}
+
+FilteredCloud filterWithNormals(const PointCloud& cloud, int outlier_k, double std_mul, int normal_k, double radius,
+                                const Eigen::Vector3f& viewpoint) {
+  FilteredCloud out;
+  if (outlier_k <= 0 || cloud.size() < 2 || normal_k > outlier_k) {
+    // Nothing to share: the two searches apart.
+    out.cloud = removeStatisticalOutliers(cloud, outlier_k, std_mul, radius);
+    out.normals = estimateNormals(out.cloud, nearestNeighbours(out.cloud, normal_k, radius), viewpoint);
+    return out;
   }
-  PointCloud out;
-  if (n == 0) return out;
-  const double mu = sum / static_cast<double>(n);
-  const double sd = std::sqrt(std::max(0.0, sum2 / static_cast<double>(n) - mu * mu));
-  const double limit = mu + std_mul * sd;
+  const NeighbourLists nn = neighbourLists(cloud, outlier_k, radius);
+  const std::vector<bool> keep = inlierMask(cloud, nn, outlier_k, std_mul, radius);
+  std::vector<int> renumber(cloud.size(), -1);
+  int kept = 0;
+  for (size_t i = 0; i < cloud.size(); ++i)
+    if (keep[i]) renumber[i] = kept++;
+  out.cloud = subset(cloud, keep);
+  // A kept point's nearest kept neighbours, in order, are the kept ones of its outlier list (the
+  // new numbering keeps the old order, so ties fall the same way). That list is the whole answer
+  // when it holds normal_k kept points, or when it was not cut at outlier_k (every point within
+  // the radius is in it); otherwise the filtered cloud is searched again for that point.
+  std::vector<std::vector<int>> normal_nn(out.cloud.size());
+  std::vector<size_t> again;
   for (size_t i = 0; i < cloud.size(); ++i) {
-    if (mean_d[i] < 0 || mean_d[i] > limit) continue;
-    out.xyz.push_back(cloud.xyz[i]);
-    if (cloud.coloured()) out.rgb.push_back(cloud.rgb[i]);
+    if (!keep[i]) continue;
+    auto& o = normal_nn[static_cast<size_t>(renumber[i])];
+    o.reserve(static_cast<size_t>(normal_k));
+    for (size_t m = nn.offset[i]; m < nn.offset[i + 1] && static_cast<int>(o.size()) < normal_k; ++m)
+      if (keep[static_cast<size_t>(nn.index[m])]) o.push_back(renumber[static_cast<size_t>(nn.index[m])]);
+    if (static_cast<int>(o.size()) < normal_k && static_cast<int>(nn.size(i)) == outlier_k) again.push_back(static_cast<size_t>(renumber[i]));
   }
+  if (!again.empty()) {
+    const auto full = nearestNeighbours(out.cloud, normal_k, radius);
+    for (size_t i : again) normal_nn[i] = full[i];
+  }
+  out.normals = estimateNormals(out.cloud, normal_nn, viewpoint);
   return out;
 }
 

@@ -173,8 +173,10 @@ void MapBuilder::makeCloud(int map, long keyframe, const cv::Mat& left, const cv
   KeyFrameCloud k;
   const PointCloud raw = stereoCloud(left, right, camera_, cloud_);
   const PointCloud voxel = voxelDownsample(raw, cloud_.voxel_m);
-  k.cloud = removeStatisticalOutliers(voxel, cloud_.outlier_k, cloud_.outlier_std, cloud_.neighbour_radius_m);
-  k.normals = estimateNormals(k.cloud, nearestNeighbours(k.cloud, cloud_.normal_k, cloud_.neighbour_radius_m), Eigen::Vector3f::Zero());
+  FilteredCloud f = filterWithNormals(voxel, cloud_.outlier_k, cloud_.outlier_std, cloud_.normal_k, cloud_.neighbour_radius_m,
+                                      Eigen::Vector3f::Zero());
+  k.cloud = std::move(f.cloud);
+  k.normals = std::move(f.normals);
   const double ms = msSince(t0);
   std::lock_guard<std::mutex> lock(mutex_);
   raw_points_ += raw.size();

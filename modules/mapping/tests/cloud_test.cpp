@@ -45,6 +45,47 @@ TEST(Cloud, NearestNeighboursAreTheClosestOnesInOrder) {
   }
 }
 
+TEST(Cloud, NeighboursLieWithinTheSearchRadius) {
+  PointCloud c = plane(0.1, 7);
+  const auto nn = nearestNeighbours(c, 50, 0.15);
+  // Within 0.15 m of a grid point of step 0.1: its 4 direct neighbours (the diagonals are 0.141).
+  const size_t centre = 3 * 7 + 3;
+  ASSERT_EQ(nn[centre].size(), 8u);
+  for (size_t m = 0; m < nn[centre].size(); ++m) {
+    const float d = (c.xyz[static_cast<size_t>(nn[centre][m])] - c.xyz[centre]).norm();
+    EXPECT_LE(d, 0.15f);
+    EXPECT_NEAR(d, m < 4 ? 0.1f : 0.1414f, 1e-3);  // nearest first
+  }
+  EXPECT_EQ(nn[0].size(), 3u);  // a corner: two direct neighbours and one diagonal
+}
+
+TEST(Cloud, FilterWithNormalsEqualsTheTwoSearches) {
+  // A floor and a wall with noise near them: some kept points lose neighbours to the filter, so
+  // both the shared lists and the second search are exercised.
+  PointCloud c = plane(0.05, 24);
+  for (int i = 0; i < 24; ++i)
+    for (int k = 1; k < 16; ++k) c.xyz.emplace_back(1.2f, static_cast<float>(i * 0.05), static_cast<float>(k * 0.05));
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.2f), near(-0.04f, 0.04f);
+  for (int i = 0; i < 120; ++i) c.xyz.emplace_back(u(rng), u(rng), std::abs(near(rng)) * 3 + (i % 3 == 0 ? 0.3f : 0.0f));
+  for (size_t i = 0; i < c.size(); ++i) c.rgb.push_back({static_cast<uint8_t>(i % 256), 0, 0});
+  const Eigen::Vector3f view(0.5f, 0.5f, 1.5f);
+  for (const auto& [ok, nk] : {std::pair{20, 8}, std::pair{8, 8}, std::pair{8, 12}, std::pair{0, 8}}) {
+    const PointCloud f = removeStatisticalOutliers(c, ok, 1.0, 0.2);
+    const auto normals = estimateNormals(f, nearestNeighbours(f, nk, 0.2), view);
+    const FilteredCloud g = filterWithNormals(c, ok, 1.0, nk, 0.2, view);
+    ASSERT_EQ(g.cloud.size(), f.size()) << ok << " " << nk;
+    ASSERT_EQ(g.normals.size(), f.size());
+    ASSERT_EQ(g.cloud.rgb.size(), f.rgb.size());
+    for (size_t i = 0; i < f.size(); ++i) {
+      EXPECT_EQ(g.cloud.xyz[i], f.xyz[i]);
+      EXPECT_EQ(g.cloud.rgb[i], f.rgb[i]);
+      EXPECT_EQ(g.normals[i], normals[i]) << "point " << i << ", outlier_k " << ok << ", normal_k " << nk;
+    }
+    if (ok > 0) EXPECT_LT(f.size(), c.size());
+  }
+}
+
 TEST(Cloud, StatisticalOutlierRemovalDropsIsolatedPointsOnly) {
   PointCloud c = plane(0.05, 30);  // 900 points, 1.5 m square
   const size_t inliers = c.size();

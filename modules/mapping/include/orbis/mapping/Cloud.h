@@ -21,7 +21,7 @@
 namespace orbis::mapping {
 
 struct CloudParams : core::ParamsBase<CloudParams> {
-  std::string matcher = "sgbm";  ///< sgbm | bm (OpenCV StereoSGBM / StereoBM)
+  std::string matcher = "sgbm";  ///< sgbm | sgbm3 | bm (OpenCV StereoSGBM, its 3-way mode, StereoBM)
   int block_size = 5;            ///< matching window (odd)
   double min_depth_m = 1.0;      ///< nearer points are dropped; sets the disparity search range
   double max_depth_m = 20.0;     ///< farther points are dropped (depth noise grows with z^2)
@@ -59,15 +59,25 @@ PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Cam
  * of the voxels' first points. leaf_m <= 0 returns the cloud unchanged. */
 PointCloud voxelDownsample(const PointCloud& cloud, double leaf_m);
 
-/** The k nearest neighbours of every point (excluding itself), by a voxel hash of side
- * `radius_m`: neighbours farther than about radius_m may be missed, so a point may get fewer
- * than k. Deterministic. */
+/** The k nearest neighbours of every point within `radius_m` (excluding itself), nearest first,
+ * ties by index; a point may get fewer than k. Deterministic. */
 std::vector<std::vector<int>> nearestNeighbours(const PointCloud& cloud, int k, double radius_m);
 
 /** Statistical outlier removal: keeps the points whose mean distance to their k nearest
- * neighbours is at most mean + std_mul x std over the cloud (a point without neighbours in the
- * search radius is removed). `radius_m` bounds the neighbour search. */
+ * neighbours is at most mean + std_mul x std over the cloud. Neighbours are searched within
+ * `radius_m`; missing ones count as at that distance, and a point without any is removed. */
 PointCloud removeStatisticalOutliers(const PointCloud& cloud, int k, double std_mul, double radius_m);
+
+struct FilteredCloud {
+  PointCloud cloud;
+  std::vector<Eigen::Vector3f> normals;  ///< one per point of `cloud`
+};
+
+/** removeStatisticalOutliers, then estimateNormals over each kept point's `normal_k` nearest kept
+ * neighbours: the same result as the two calls, with one neighbour search where normal_k <=
+ * outlier_k (the kept points' lists are taken from the outlier search's). */
+FilteredCloud filterWithNormals(const PointCloud& cloud, int outlier_k, double std_mul, int normal_k, double radius_m,
+                                const Eigen::Vector3f& viewpoint);
 
 /** Unit surface normals (PCA of each point and its neighbours), oriented towards `viewpoint`;
  * zero for a point with fewer than 3 neighbours. */
