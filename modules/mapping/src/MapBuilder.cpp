@@ -13,6 +13,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <memory>
 #include <sstream>
 
 #include "orbis/core/Error.h"
@@ -584,11 +586,33 @@ nlohmann::json MapBuilder::writeMerged(const std::vector<Part>& parts, const Map
     filtered_points += b.filtered_points_;
     ms_per_keyframe.insert(ms_per_keyframe.end(), b.ms_per_keyframe_.begin(), b.ms_per_keyframe_.end());
   }
-  // assemble() reads the parameters only (cloud_, grid_): no lock of `first` is needed.
-  const Assembled a = first.assemble(placed);
   const OctomapParams& octomap_ = first.octomap_;
   const GridParams& grid_ = first.grid_;
   const MappingParams& mapping_ = first.mapping_;
+  // The OctoMap is built on a second thread while this one assembles the cloud and the grid:
+  // the three maps are independent, so the outputs do not depend on the timing.
+  std::future<std::unique_ptr<octomap::OcTree>> octree;
+  if (octomap_.enabled)
+    octree = std::async(std::launch::async, [&placed, &octomap_] {
+      auto tree = std::make_unique<octomap::OcTree>(octomap_.resolution_m);
+      for (const Placed& p : placed) {
+        octomap::Pointcloud pc;
+        pc.reserve(p.xyz.size());
+        for (const auto& x : p.xyz) pc.push_back(x.x(), x.y(), x.z());
+        // discretize: one ray per end voxel (OctoMap's fast insertion of dense clouds).
+        tree->insertPointCloud(pc, octomap::point3d(static_cast<float>(p.sensor.x()), static_cast<float>(p.sensor.y()),
+                                                    static_cast<float>(p.sensor.z())),
+                               octomap_.max_range_m, true, true);
+      }
+      // Lazy insertion (inner nodes left stale) and one pass over the inner nodes at the end: the
+      // same occupancy as updating them after every ray, and faster.
+      tree->updateInnerOccupancy();
+      tree->prune();
+      return tree;
+    });
+  // assemble() reads the parameters only (cloud_, grid_): no lock of `first` is needed. Should it
+  // throw, the future's destructor waits for the OctoMap thread, which reads `placed`.
+  const Assembled a = first.assemble(placed);
   nlohmann::json files = nlohmann::json::object();
   auto size = [](const std::string& p) { return fs::exists(p) ? static_cast<double>(fs::file_size(p)) : 0.0; };
   if (mapping_.save_cloud) {
@@ -614,17 +638,8 @@ nlohmann::json MapBuilder::writeMerged(const std::vector<Part>& parts, const Map
                  {"unknown_cells", c.unknown}};
   }
   if (octomap_.enabled) {
-    octomap::OcTree tree(octomap_.resolution_m);
-    for (const Placed& p : placed) {
-      octomap::Pointcloud pc;
-      pc.reserve(p.xyz.size());
-      for (const auto& x : p.xyz) pc.push_back(x.x(), x.y(), x.z());
-      // discretize: one ray per end voxel (OctoMap's fast insertion of dense clouds).
-      tree.insertPointCloud(pc, octomap::point3d(static_cast<float>(p.sensor.x()), static_cast<float>(p.sensor.y()),
-                                                 static_cast<float>(p.sensor.z())),
-                            octomap_.max_range_m, false, true);
-    }
-    tree.updateInnerOccupancy();
+    const std::unique_ptr<octomap::OcTree> built = octree.get();
+    octomap::OcTree& tree = *built;
     const std::string bt = (fs::path(dir) / "octomap.bt").string();
     bool written = false;
     {
