@@ -306,7 +306,7 @@ LoopCandidateRecord LoopDetector::verify(const map::Map& map, long query, long c
     int best_d = tracking::kThLow + 1, best_i = -1;
     for (int i : near) {
       if (used[static_cast<size_t>(i)]) continue;
-      const int d = features::descriptorDistance(P.descriptor, q.features.descriptors.row(i));
+      const int d = features::descriptorDistance(P.descriptor.ptr<uint8_t>(), q.features.descriptors.ptr<uint8_t>(i));
       if (d < best_d) best_d = d, best_i = i;
     }
     if (best_i < 0) continue;

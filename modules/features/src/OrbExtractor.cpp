@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cstring>
 #include <array>
 #include <cmath>
 #include <numeric>
@@ -423,12 +424,15 @@ OrbFeatures OrbExtractor::extract(const cv::Mat& image) const {
 #else
 #define ORBIS_POPCNT_CLONES __attribute__((target_clones("popcnt", "default")))
 #endif
-ORBIS_POPCNT_CLONES int descriptorDistance(const cv::Mat& a, const cv::Mat& b) {
-  const uint64_t* pa = a.ptr<uint64_t>();
-  const uint64_t* pb = b.ptr<uint64_t>();
+ORBIS_POPCNT_CLONES int descriptorDistance(const uint8_t* a, const uint8_t* b) {
+  uint64_t wa[4], wb[4];
+  std::memcpy(wa, a, 32);  // any alignment (a row of a descriptor matrix is 8-byte aligned, a view need not be)
+  std::memcpy(wb, b, 32);
   int d = 0;
-  for (int i = 0; i < 4; ++i) d += __builtin_popcountll(pa[i] ^ pb[i]);
+  for (int i = 0; i < 4; ++i) d += __builtin_popcountll(wa[i] ^ wb[i]);
   return d;
 }
+
+int descriptorDistance(const cv::Mat& a, const cv::Mat& b) { return descriptorDistance(a.ptr<uint8_t>(), b.ptr<uint8_t>()); }
 
 }  // namespace orbis::features

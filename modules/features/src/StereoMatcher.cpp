@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace orbis::features {
 
 void StereoParams::describe(core::ParamTable& t) {
@@ -13,6 +17,53 @@ void StereoParams::describe(core::ParamTable& t) {
   t.add("min_depth_m", min_depth_m, "nearest accepted depth").min(0.0);
 }
 
+namespace {
+/** SAD between the left window at (ul, vl) and the right windows at (ur0 + inc, vl), inc in
+ * [-L, L], each with its centre intensity subtracted (illumination-robust, as ORB-SLAM2); windows
+ * of (2w + 1)^2 pixels; dists[inc + L]. The caller keeps every window inside its image. */
+void windowSads(const cv::Mat& il, const cv::Mat& ir, int ul, int vl, int ur0, int w, int L, int* dists) {
+  const int cl = il.at<uint8_t>(vl, ul);
+#if defined(__SSE2__)
+  // All 2L + 1 windows at once, one 16-bit lane each: exact while a window's sum fits in 16 bits
+  // ((2w + 1)^2 x 510 < 65536, i.e. w <= 5) and the 16-byte loads stay inside the row.
+  if (L <= 7 && w <= 5 && ur0 - L + w + 16 <= ir.cols) {
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i centre = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ir.ptr<uint8_t>(vl) + ur0 - L));
+    const __m128i cr_lo = _mm_unpacklo_epi8(centre, zero), cr_hi = _mm_unpackhi_epi8(centre, zero);
+    __m128i acc_lo = zero, acc_hi = zero;
+    for (int dv = -w; dv <= w; ++dv) {
+      const uint8_t* a = il.ptr<uint8_t>(vl + dv) + ul;
+      const uint8_t* b = ir.ptr<uint8_t>(vl + dv) + ur0 - L;
+      for (int du = -w; du <= w; ++du) {
+        const __m128i ac = _mm_set1_epi16(static_cast<short>(a[du] - cl));
+        const __m128i r = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + du));
+        const __m128i d_lo = _mm_sub_epi16(ac, _mm_sub_epi16(_mm_unpacklo_epi8(r, zero), cr_lo));
+        const __m128i d_hi = _mm_sub_epi16(ac, _mm_sub_epi16(_mm_unpackhi_epi8(r, zero), cr_hi));
+        acc_lo = _mm_add_epi16(acc_lo, _mm_max_epi16(d_lo, _mm_sub_epi16(zero, d_lo)));
+        acc_hi = _mm_add_epi16(acc_hi, _mm_max_epi16(d_hi, _mm_sub_epi16(zero, d_hi)));
+      }
+    }
+    alignas(16) uint16_t lanes[16];
+    _mm_store_si128(reinterpret_cast<__m128i*>(lanes), acc_lo);
+    _mm_store_si128(reinterpret_cast<__m128i*>(lanes + 8), acc_hi);
+    for (int k = 0; k <= 2 * L; ++k) dists[k] = lanes[k];
+    return;
+  }
+#endif
+  for (int inc = -L; inc <= L; ++inc) {
+    const int ur = ur0 + inc;
+    const int cr = ir.at<uint8_t>(vl, ur);
+    int sad = 0;
+    for (int dv = -w; dv <= w; ++dv) {
+      const uint8_t* a = il.ptr<uint8_t>(vl + dv) + ul;
+      const uint8_t* b = ir.ptr<uint8_t>(vl + dv) + ur;
+      for (int du = -w; du <= w; ++du) sad += std::abs((a[du] - cl) - (b[du] - cr));
+    }
+    dists[inc + L] = sad;
+  }
+}
+}  // namespace
+
 StereoMatcher::StereoMatcher(const StereoParams& p, const OrbExtractor& e) : params_(p), extractor_(e) {
   params_.validate();
 }
@@ -22,13 +73,18 @@ std::vector<StereoMatch> StereoMatcher::match(const OrbFeatures& L, const OrbFea
   std::vector<StereoMatch> out;
   if (L.keypoints.empty() || R.keypoints.empty()) return out;
   const int rows = lp[0].rows;
-  // Right keypoints indexed by the rows their band covers.
-  std::vector<std::vector<int>> by_row(static_cast<size_t>(rows));
+  // Right keypoints indexed by the rows their band covers, with what the search tests first.
+  struct Candidate {
+    float x;
+    int octave;
+    int index;
+  };
+  std::vector<std::vector<Candidate>> by_row(static_cast<size_t>(rows));
   for (int i = 0; i < static_cast<int>(R.keypoints.size()); ++i) {
     const auto& k = R.keypoints[static_cast<size_t>(i)];
     const double r = 2.0 * extractor_.scales()[static_cast<size_t>(k.octave)];
     const int y0 = std::max(0, static_cast<int>(std::floor(k.pt.y - r))), y1 = std::min(rows - 1, static_cast<int>(std::ceil(k.pt.y + r)));
-    for (int y = y0; y <= y1; ++y) by_row[static_cast<size_t>(y)].push_back(i);
+    for (int y = y0; y <= y1; ++y) by_row[static_cast<size_t>(y)].push_back({k.pt.x, k.octave, i});
   }
   const double min_d = 0, max_d = fx * baseline / std::max(params_.min_depth_m, 1e-6);
   const int w = params_.sad_window_px, L_search = params_.sad_search_px;
@@ -39,11 +95,12 @@ std::vector<StereoMatch> StereoMatcher::match(const OrbFeatures& L, const OrbFea
     if (y < 0 || y >= rows) continue;
     const double min_u = kl.pt.x - max_d, max_u = kl.pt.x - min_d;
     int best = params_.max_descriptor_distance + 1, best_j = -1;
-    for (int j : by_row[static_cast<size_t>(y)]) {
-      const auto& kr = R.keypoints[static_cast<size_t>(j)];
+    const uint8_t* dl = L.descriptors.ptr<uint8_t>(i);
+    for (const Candidate& kr : by_row[static_cast<size_t>(y)]) {
       if (kr.octave < kl.octave - 1 || kr.octave > kl.octave + 1) continue;
-      if (kr.pt.x < min_u || kr.pt.x > max_u) continue;
-      const int d = descriptorDistance(L.descriptors.row(i), R.descriptors.row(j));
+      if (kr.x < min_u || kr.x > max_u) continue;
+      const int j = kr.index;
+      const int d = descriptorDistance(dl, R.descriptors.ptr<uint8_t>(j));
       if (d < best) {
         best = d;
         best_j = j;
@@ -62,28 +119,13 @@ std::vector<StereoMatch> StereoMatcher::match(const OrbFeatures& L, const OrbFea
     const int ur0 = static_cast<int>(std::lround((R.keypoints[static_cast<size_t>(best_j)].pt.x + 0.5) / sx - 0.5));
     if (vl - w < 0 || vl + w >= il.rows || ul - w < 0 || ul + w >= il.cols) continue;
     if (ur0 - L_search - w < 0 || ur0 + L_search + w >= ir.cols) continue;
-    std::vector<int> dists(static_cast<size_t>(2 * L_search + 1));
+    int dists[2 * 30 + 1];  // sad_search_px <= 30
+    windowSads(il, ir, ul, vl, ur0, w, L_search, dists);
     int best_sad = INT32_MAX, best_inc = 0;
-    // SAD on windows with their centre intensity subtracted (illumination-robust, as ORB-SLAM2).
-    const int cl = il.at<uint8_t>(vl, ul);
-    for (int inc = -L_search; inc <= L_search; ++inc) {
-      const int ur = ur0 + inc;
-      const int cr = ir.at<uint8_t>(vl, ur);
-      int sad = 0;
-      for (int dv = -w; dv <= w; ++dv) {
-        const uint8_t* a = il.ptr<uint8_t>(vl + dv) + ul;
-        const uint8_t* b = ir.ptr<uint8_t>(vl + dv) + ur;
-        for (int du = -w; du <= w; ++du) sad += std::abs((a[du] - cl) - (b[du] - cr));
-      }
-      dists[static_cast<size_t>(inc + L_search)] = sad;
-      if (sad < best_sad) {
-        best_sad = sad;
-        best_inc = inc;
-      }
-    }
+    for (int inc = -L_search; inc <= L_search; ++inc)
+      if (dists[inc + L_search] < best_sad) best_sad = dists[inc + L_search], best_inc = inc;
     if (best_inc == -L_search || best_inc == L_search) continue;  // minimum at the border: no fit
-    const double d1 = dists[static_cast<size_t>(best_inc + L_search - 1)], d2 = dists[static_cast<size_t>(best_inc + L_search)],
-                 d3 = dists[static_cast<size_t>(best_inc + L_search + 1)];
+    const double d1 = dists[best_inc + L_search - 1], d2 = dists[best_inc + L_search], d3 = dists[best_inc + L_search + 1];
     // Parabola through the three SAD values around the minimum (an equiangular fit, tried for
     // the L1 cost, measured worse on simulated pairs: 0.30 vs 0.25 px median at octave 0).
     const double denom = 2.0 * (d1 + d3 - 2.0 * d2);

@@ -59,7 +59,7 @@ Verification verifyPair(const KeyFrameView& query, const KeyFrameView& candidate
     const cv::Mat dq = kq.descriptors.row(pq[i].index);
     int best = 1 << 30, second = 1 << 30, best_j = -1;
     for (size_t j : js) {
-      const int d = features::descriptorDistance(dq, kc.descriptors.row(pc[j].index));
+      const int d = features::descriptorDistance(dq.ptr<uint8_t>(), kc.descriptors.ptr<uint8_t>(pc[j].index));
       if (d < best) {
         second = best;
         best = d;

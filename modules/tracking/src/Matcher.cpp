@@ -39,7 +39,7 @@ int searchByProjection(Frame& cur, const Frame& last, const Map& map, const Came
     for (int j : cur.featuresInArea(uvr.x(), uvr.y(), r, std::max(0, level - 1), std::min(top, level + 1))) {
       if (cur.map_points[static_cast<size_t>(j)] >= 0) continue;
       if (cur.u_right[static_cast<size_t>(j)] >= 0 && std::abs(uvr.z() - cur.u_right[static_cast<size_t>(j)]) > r) continue;
-      const int d = features::descriptorDistance(mp.descriptor, cur.features.descriptors.row(j));
+      const int d = features::descriptorDistance(mp.descriptor.ptr<uint8_t>(), cur.features.descriptors.ptr<uint8_t>(j));
       if (d < best) {
         best = d;
         best_idx = j;
@@ -85,7 +85,7 @@ int searchByProjection(Frame& f, const std::vector<long>& points, Map& map, cons
       const long other = f.map_points[static_cast<size_t>(j)];
       if (other >= 0 && map.pointIsGood(other) && map.point(other).observations.size() > 0) continue;
       if (f.u_right[static_cast<size_t>(j)] >= 0 && std::abs(uvr.z() - f.u_right[static_cast<size_t>(j)]) > r) continue;
-      const int d = features::descriptorDistance(mp.descriptor, f.features.descriptors.row(j));
+      const int d = features::descriptorDistance(mp.descriptor.ptr<uint8_t>(), f.features.descriptors.ptr<uint8_t>(j));
       const int lv = f.features.keypoints[static_cast<size_t>(j)].octave;
       if (d < best) {
         second = best;
@@ -139,7 +139,7 @@ int matchKeyFrameGroups(Frame& f, const KeyFrame& kf, const Map& map, double rat
       const cv::Mat d0 = kf.features.descriptors.row(i);
       int best = 256, second = 256, best_j = -1;
       for (int j : frame_indices) {
-        const int d = features::descriptorDistance(d0, f.features.descriptors.row(j));
+        const int d = features::descriptorDistance(d0.ptr<uint8_t>(), f.features.descriptors.ptr<uint8_t>(j));
         if (d < best) {
           second = best;
           best = d;
@@ -188,7 +188,7 @@ int searchMutualBest(Frame& f, const std::vector<long>& points, const Map& map, 
     const cv::Mat& d0 = map.point(points[p]).descriptor;
     if (d0.empty()) continue;
     for (size_t j = 0; j < n; ++j) {
-      const int d = features::descriptorDistance(d0, f.features.descriptors.row(static_cast<int>(j)));
+      const int d = features::descriptorDistance(d0.ptr<uint8_t>(), f.features.descriptors.ptr<uint8_t>(static_cast<int>(j)));
       if (d < best_p[p]) second_p[p] = best_p[p], best_p[p] = d, best_p_kp[p] = static_cast<int>(j);
       else if (d < second_p[p]) second_p[p] = d;
       if (d < best_f[j]) second_f[j] = best_f[j], best_f[j] = d, best_f_point[j] = static_cast<int>(p);
@@ -230,7 +230,7 @@ std::vector<std::pair<int, int>> searchForTriangulation(const KeyFrame& kf1, con
       int best = kThLow + 1, best_i2 = -1;
       for (int i2 : nodes2) {
         if (kf2.map_points[static_cast<size_t>(i2)] >= 0) continue;
-        const int d = features::descriptorDistance(d1, kf2.features.descriptors.row(i2));
+        const int d = features::descriptorDistance(d1.ptr<uint8_t>(), kf2.features.descriptors.ptr<uint8_t>(i2));
         if (d > kThLow || d >= best) continue;
         const auto& k2 = kf2.features.keypoints[static_cast<size_t>(i2)];
         if (!stereo1 && !kf2.stereo(i2)) {
@@ -292,7 +292,7 @@ int fuse(long target, const std::vector<long>& points, Map& map, const Camera& c
         th = core::kChi2StereoRounded;
       }
       if (e2 * inv_sigma2[static_cast<size_t>(k.octave)] > th) continue;
-      const int d = features::descriptorDistance(mp.descriptor, kf.features.descriptors.row(j));
+      const int d = features::descriptorDistance(mp.descriptor.ptr<uint8_t>(), kf.features.descriptors.ptr<uint8_t>(j));
       if (d < best) {
         best = d;
         best_idx = j;

@@ -178,7 +178,7 @@ std::vector<std::pair<int, int>> matchForInitialisation(const Frame& f1, const F
     int best = std::numeric_limits<int>::max(), second = best, best_j = -1;
     for (int j : cand) {
       if (radius_px <= 0 && std::abs(k2[static_cast<size_t>(j)].octave - kp.octave) > 1) continue;
-      const int d = features::descriptorDistance(d1, f2.features.descriptors.row(j));
+      const int d = features::descriptorDistance(d1.ptr<uint8_t>(), f2.features.descriptors.ptr<uint8_t>(j));
       if (d < best) {
         second = best;
         best = d;

@@ -86,5 +86,8 @@ class OrbExtractor {
 
 /** Hamming distance between two 32-byte descriptors. */
 int descriptorDistance(const cv::Mat& a, const cv::Mat& b);
+/** The same on the descriptors' bytes (descriptors.ptr<uint8_t>(row)): no matrix header is made
+ * per pair, which matters in the matchers' inner loops. */
+int descriptorDistance(const uint8_t* a, const uint8_t* b);
 
 }  // namespace orbis::features
