@@ -674,6 +674,10 @@ TEST(Cli, WholePhotoSurveyIsTrackedInOneMap) {
   std::printf("whole photo survey: %d of %d photos tracked, %d maps\n", tracked, frames, summary["maps"]["count"].get<int>());
   EXPECT_GE(tracked, 0.95 * frames);
   EXPECT_EQ(summary["maps"]["count"].get<int>(), 1);
+  // The photo configs' pose graph is the spanning tree and the loops only (no covisibility edges:
+  // the GPS priors reshape the weakly tracked map; bench survey-sim: geo RMSE 7.6 -> 3.9 m).
+  const auto& b = summary["backend"];
+  EXPECT_EQ(b["pose_graph"]["edges"].get<int>(), b["pose_graph"]["vertices"].get<int>() - 1 + b["loops_accepted"].get<int>());
   const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
   ASSERT_FALSE(j.is_null());
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);

@@ -29,6 +29,9 @@ void BackendParams::describe(core::ParamTable& t) {
   t.add("odometry_sigma_trans_m", odometry_sigma_trans_m, "spanning-tree edge translation sigma").min(1e-6, false);
   t.add("odometry_sigma_trans_ratio", odometry_sigma_trans_ratio, "... plus this share of the edge length").min(0);
   t.add("odometry_sigma_log_scale", odometry_sigma_log_scale, "monocular maps (Sim(3) edges): log-scale sigma").min(1e-6, false);
+  t.add("covisibility_edges", covisibility_edges,
+        "covisibility edges besides the spanning tree (ORB-SLAM's essential graph); false: spanning tree and loops only, so that "
+        "GPS priors can reshape a map whose tracked shape is weak (photo surveys)");
   t.add("covisibility_min_points", covisibility_min_points, "covisibility edges between keyframes sharing at least this many points (ORB-SLAM2: 100); sigmas shrink with sqrt(shared / this)").min(1);
   t.add("loop_sigma_rot_deg", loop_sigma_rot_deg, "loop edge rotation sigma").min(1e-6, false);
   t.add("loop_sigma_trans_m", loop_sigma_trans_m, "loop edge translation sigma").min(1e-6, false);
@@ -255,7 +258,7 @@ PoseGraph Backend::buildGraph(const map::Map& m, const MapState& s, std::optiona
     linked.insert({std::min(e.from, e.to), std::max(e.from, e.to)});
   }
   for (const auto& [id, kf] : m.keyframes()) {
-    if (kf.bad || !g.hasVertex(id)) continue;
+    if (!params_.covisibility_edges || kf.bad || !g.hasVertex(id)) continue;
     for (const auto& [other, shared] : kf.covisibility) {
       if (other <= id || shared < params_.covisibility_min_points || !g.hasVertex(other)) continue;
       if (!linked.insert({id, other}).second) continue;

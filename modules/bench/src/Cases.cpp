@@ -329,6 +329,22 @@ std::vector<Metric> surveyCase(const Options& o, const fs::path& w) {
                0, ""});
   m.push_back({"maps, grass texture", "", static_cast<double>(sg.maps), 0, ""});
   m.push_back({"photos tracked within 5 m of the truth, grass texture", "%", rightPercent("grass", "grass", sg), 0, ""});
+  // The same scenario with other random seeds (other heading and tilt noise, other fields), never
+  // tuned on: what a held-out survey of the same kind may give.
+  for (const int seed : {21, 22, 23}) {
+    const std::string stem = "seed" + std::to_string(seed);
+    sim::SimConfig sc = simConfig(o, "uav_photo_survey.ini", "[sim]\nseed = " + std::to_string(seed) + "\n");
+    sim::simulate(sc, (w / (stem + ".rawlog")).string());
+    const auto r = pipeline::run(runConfig(o, "sim_uav_photo_survey.ini"), (w / (stem + ".rawlog")).string(), (w / stem).string());
+    const std::string label = "seed " + std::to_string(seed) + ": ";
+    m.push_back({label + "photos tracked", "%", r.frames > 0 ? 100.0 * static_cast<double>(r.tracked) / static_cast<double>(r.frames) : 0, 0, ""});
+    m.push_back({label + "maps", "", static_cast<double>(r.maps), 0, ""});
+    m.push_back({label + "photos tracked within 5 m of the truth", "%", rightPercent(stem, stem, r), 0, ""});
+    m.push_back({label + "geo-referenced keyframes, horizontal RMSE to the truth", "m",
+                 eval::geoKeyframeRmse((w / stem / "keyframes_geo.csv").string(), (w / (stem + "_origin.txt")).string(),
+                                       io::readTrajectory((w / (stem + "_gt_camera.tum")).string())),
+                 0, ""});
+  }
   return m;
 }
 
@@ -1181,7 +1197,7 @@ std::vector<Case> cases(const Options& o) {
       {"highway", "simulated 1.5 km highway at up to 25 m/s, far features, no GPS, dense maps off: drift and the scale error of "
                   "far-point-heavy stretches, far stereo matches at weight 0.25, 1 and 0 (about 45 min)",
        [o](const fs::path& w) { return highwayCase(o, w); }},
-      {"survey-sim", "simulated UAV photo survey: nadir photos 40 m apart at 100 m with heading and tilt noise, no IMU, farmland texture: photos tracked (and over the grass texture)",
+      {"survey-sim", "simulated UAV photo survey: nadir photos 40 m apart at 100 m with heading and tilt noise, no IMU, farmland texture: photos tracked (and over the grass texture, and with three other seeds)",
        [o](const fs::path& w) { return surveyCase(o, w); }},
       {"sim-car-1km", "simulated 1 km car loop (no loop closure): drift and losses",
        [o](const fs::path& w) {

@@ -46,6 +46,7 @@ struct BackendParams : core::ParamsBase<BackendParams> {
   double odometry_sigma_trans_m = 0.01;  ///< translation sigma ...
   double odometry_sigma_trans_ratio = 0.01;    ///< ... plus this share of the edge length
   double odometry_sigma_log_scale = 0.01;      ///< monocular (Sim(3)) edges: log-scale sigma
+  bool covisibility_edges = true;        ///< covisibility edges besides the spanning tree (ORB-SLAM's essential graph)
   int covisibility_min_points = 100;     ///< covisibility edges between keyframes sharing this many points
   double loop_sigma_rot_deg = 0.2;
   double loop_sigma_trans_m = 0.05;
