@@ -683,6 +683,24 @@ TEST(Cli, WholePhotoSurveyIsTrackedInOneMap) {
   EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);
 }
 
+TEST(Cli, GrassSurveyIsTrackedPhotoToPhotoInOneMap) {
+  // The same flight over the grass texture (sparse speckles on flat grey from 100 m): 40-100
+  // matches between consecutive photos. With the initialiser's thresholds (100 matches, 50
+  // points) the photo-to-photo fallback refused them: 67 of 88 photos in 4 maps. Its own
+  // (two_view_fallback_min_matches 50, _min_points 30): 87 in one map.
+  test::TempDir d("photo_survey_grass");
+  ASSERT_TRUE(trackSurvey(d, " --set sim_world.field_texture=grass"));
+  const auto summary = readSummary(d / "out/summary.json");
+  ASSERT_FALSE(summary.is_null());
+  const int frames = summary["frames"].get<int>(), tracked = summary["tracked_frames"].get<int>();
+  std::printf("grass photo survey: %d of %d photos tracked, %d maps\n", tracked, frames, summary["maps"]["count"].get<int>());
+  EXPECT_GE(tracked, 0.95 * frames);
+  EXPECT_EQ(summary["maps"]["count"].get<int>(), 1);
+  const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
+  ASSERT_FALSE(j.is_null());
+  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);
+}
+
 TEST(Cli, StopSignalsWriteTheOutputsAndAKillKeepsTheFramesSoFar) {
   test::TempDir d("signals");
   ASSERT_EQ(simulateCar(d, "--set sim.duration_s=12")

@@ -49,6 +49,11 @@ void TrackingParams::describe(core::ParamTable& t) {
         "monocular, when the motion model, the prior and the reference keyframe fail: the relative pose to the last keyframe "
         "from their own keypoint matches (two-view geometry, as the initialisation), scaled by the keyframe's map points among "
         "them, before the recent-keyframe PnP fallback (photo surveys whose photos overlap two by two but little three by three)");
+  t.add("two_view_fallback_min_matches", two_view_fallback_min_matches,
+        "two-view fallback: keypoint matches with the last keyframe it needs (fewer than the initialisation's init_min_matches: "
+        "it tracks one photo, the map's points check it, it does not found a map)").min(8);
+  t.add("two_view_fallback_min_points", two_view_fallback_min_points,
+        "two-view fallback: points its reconstruction must triangulate (init_min_triangulated for the initialisation)").min(8);
   t.add("far_disparity_weight", far_disparity_weight,
         "weight of a far stereo match's right-image residual in pose optimisation and bundle adjustment (beyond [stereo] "
         "close_depth_baselines): 1 = a full stereo observation (ORB-SLAM2), 0 = a monocular bearing").range(0, 1);
@@ -283,12 +288,17 @@ bool Tracker::trackTwoViewFromKeyFrame(Frame& f, int& matches) {
   view.features = kf.features;
   const auto pairs = matchForInitialisation(view, f, 0);
   matches = static_cast<int>(pairs.size());
-  if (matches < params_.init_min_matches) return false;
+  if (matches < params_.two_view_fallback_min_matches) {
+    core::logDebug("frame " + std::to_string(f.id) + ": two-view from keyframe " + std::to_string(kf.frame_id) + ": " +
+                   std::to_string(matches) + " matches (need " + std::to_string(params_.two_view_fallback_min_matches) + ")");
+    return false;
+  }
   std::vector<cv::Point2f> p1, p2;
   pairPixels(kf.features.keypoints, f.features.keypoints, pairs, p1, p2);
   // No later frame to wait for, as the initialiser can: when R_H's model fails, the other one,
   // then the matches of the ground's plane alone (photos that share a third of their ground).
   TwoViewOptions options = twoViewOptions(params_);
+  options.min_triangulated = params_.two_view_fallback_min_points;
   options.other_model_on_failure = true;
   options.planar_subset_on_failure = true;
   const TwoViewResult tv = reconstructTwoView(p1, p2, cam_, options);

@@ -33,6 +33,8 @@ struct TrackingParams : core::ParamsBase<TrackingParams> {
   int relocalisation_candidates = 10;
   int pnp_fallback_keyframes = 5;            ///< when no prediction holds: BoW + PnP over this many recent keyframes (0 = off)
   bool two_view_fallback = false;            ///< monocular: the relative pose from the last keyframe's keypoints (two-view), scaled by its map points
+  int two_view_fallback_min_matches = 50;    ///< ... matches it needs (the initialiser: init_min_matches)
+  int two_view_fallback_min_points = 30;     ///< ... points its reconstruction must triangulate (the initialiser: init_min_triangulated)
   int ransac_seed = 42;
   double prior_consistency_factor = 2.0;    ///< tracked poses beyond this many prior radii are failures (0 = off)
   double far_disparity_weight = 0.25;       ///< right-residual weight of far stereo matches (optimizePose())
