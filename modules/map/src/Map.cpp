@@ -281,12 +281,29 @@ void Map::clear() {
 }
 
 std::vector<long> Map::pointsOf(const std::vector<long>& keyframes) const {
+  std::vector<const KeyFrame*> kfs;
+  kfs.reserve(keyframes.size());
+  size_t slots = 0;
+  for (long kf : keyframes) {
+    kfs.push_back(&keyframes_.at(kf));
+    slots += kfs.back()->map_points.size();
+  }
+  // Membership only (the order is the keyframes' own): an open-addressing table of ids, at most
+  // half full, instead of a node-based set (one allocation per point, called every frame).
+  size_t size = 16;
+  while (size < 2 * slots) size *= 2;
+  std::vector<long> table(size, -1);
+  const size_t mask = size - 1;
   std::vector<long> out;
-  std::unordered_set<long> seen;  // membership only: the order is the keyframes' own
-  seen.reserve(keyframes.size() * 512);
-  for (long kf : keyframes)
-    for (long pid : keyframes_.at(kf).map_points)
-      if (pid >= 0 && seen.insert(pid).second && pointIsGood(pid)) out.push_back(pid);
+  for (const KeyFrame* kf : kfs)
+    for (long pid : kf->map_points) {
+      if (pid < 0) continue;
+      size_t h = (static_cast<uint64_t>(pid) * 0x9E3779B97F4A7C15ull) >> 20 & mask;
+      while (table[h] >= 0 && table[h] != pid) h = (h + 1) & mask;
+      if (table[h] == pid) continue;
+      table[h] = pid;
+      if (pointIsGood(pid)) out.push_back(pid);
+    }
   return out;
 }
 
