@@ -643,6 +643,25 @@ bool trackSurvey(const test::TempDir& d, const std::string& sim_set) {
   }
   return test::runTracker("sim_uav_photo_survey.ini", d / "s.rawlog", d / "out").rc == 0;
 }
+
+/** The whole simulated survey (`sim_set` as trackSurvey's), checked: at least 95 % of the photos
+ * tracked, in one map, Sim3 RMSE under 15 m. Returns the run's summary (null on failure). */
+nlohmann::json expectWholeSurveyInOneMap(const test::TempDir& d, const std::string& sim_set, const char* label) {
+  if (!trackSurvey(d, sim_set)) return nullptr;
+  auto summary = readSummary(d / "out/summary.json");
+  if (summary.is_null()) {
+    ADD_FAILURE() << "no summary.json";
+    return summary;
+  }
+  const int frames = summary["frames"].get<int>(), tracked = summary["tracked_frames"].get<int>();
+  std::printf("%s: %d of %d photos tracked, %d maps\n", label, tracked, frames, summary["maps"]["count"].get<int>());
+  EXPECT_GE(tracked, 0.95 * frames);
+  EXPECT_EQ(summary["maps"]["count"].get<int>(), 1);
+  const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
+  EXPECT_FALSE(j.is_null());
+  if (!j.is_null()) EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);
+  return summary;
+}
 }  // namespace
 
 TEST(Cli, PhotoSurveyIsTrackedPhotoToPhoto) {
@@ -667,20 +686,12 @@ TEST(Cli, WholePhotoSurveyIsTrackedInOneMap) {
   // fallback tried the other model and the ground's plane, 82 photos in 2 maps (lost at two tilted
   // photos whose eight-point RANSAC found nothing); measured after: 87 in one map, Sim3 RMSE 8 m.
   test::TempDir d("photo_survey_all");
-  ASSERT_TRUE(trackSurvey(d, ""));
-  const auto summary = readSummary(d / "out/summary.json");
+  const auto summary = expectWholeSurveyInOneMap(d, "", "whole photo survey");
   ASSERT_FALSE(summary.is_null());
-  const int frames = summary["frames"].get<int>(), tracked = summary["tracked_frames"].get<int>();
-  std::printf("whole photo survey: %d of %d photos tracked, %d maps\n", tracked, frames, summary["maps"]["count"].get<int>());
-  EXPECT_GE(tracked, 0.95 * frames);
-  EXPECT_EQ(summary["maps"]["count"].get<int>(), 1);
   // The photo configs' pose graph is the spanning tree and the loops only (no covisibility edges:
   // the GPS priors reshape the weakly tracked map; bench survey-sim: geo RMSE 7.6 -> 3.9 m).
   const auto& b = summary["backend"];
   EXPECT_EQ(b["pose_graph"]["edges"].get<int>(), b["pose_graph"]["vertices"].get<int>() - 1 + b["loops_accepted"].get<int>());
-  const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
-  ASSERT_FALSE(j.is_null());
-  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);
 }
 
 TEST(Cli, GrassSurveyIsTrackedPhotoToPhotoInOneMap) {
@@ -689,16 +700,7 @@ TEST(Cli, GrassSurveyIsTrackedPhotoToPhotoInOneMap) {
   // points) the photo-to-photo fallback refused them: 67 of 88 photos in 4 maps. Its own
   // (two_view_fallback_min_matches 50, _min_points 30): 87 in one map.
   test::TempDir d("photo_survey_grass");
-  ASSERT_TRUE(trackSurvey(d, " --set sim_world.field_texture=grass"));
-  const auto summary = readSummary(d / "out/summary.json");
-  ASSERT_FALSE(summary.is_null());
-  const int frames = summary["frames"].get<int>(), tracked = summary["tracked_frames"].get<int>();
-  std::printf("grass photo survey: %d of %d photos tracked, %d maps\n", tracked, frames, summary["maps"]["count"].get<int>());
-  EXPECT_GE(tracked, 0.95 * frames);
-  EXPECT_EQ(summary["maps"]["count"].get<int>(), 1);
-  const auto j = test::evalJson(d / "s_gt_camera.tum", d / "out/trajectory_tum.txt", "sim3");
-  ASSERT_FALSE(j.is_null());
-  EXPECT_LT(j["ape"]["translation_m"]["rmse"].get<double>(), 15.0);
+  EXPECT_FALSE(expectWholeSurveyInOneMap(d, " --set sim_world.field_texture=grass", "grass photo survey").is_null());
 }
 
 TEST(Cli, StopSignalsWriteTheOutputsAndAKillKeepsTheFramesSoFar) {
