@@ -306,6 +306,7 @@ void LoopServer::finish() {
           linked.insert({std::min(e.from, e.to), std::max(e.from, e.to)});
           ++odometry;
         }
+        if (!backend_.covisibility_edges) continue;
         for (const auto& [other, shared] : kf.covisibility) {
           if (other <= id || shared < backend_.covisibility_min_points || !graph.hasVertex(other)) continue;
           if (!linked.insert({id, other}).second) continue;
