@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <set>
-#include <unordered_set>
 
 #include "orbis/core/Error.h"
 #include "orbis/map/Events.h"
