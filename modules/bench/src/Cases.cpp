@@ -298,16 +298,16 @@ std::vector<Metric> highwayCase(const Options& o, const fs::path& w) {
 /** Item 2 of issue 13: the simulated photo survey (rawlogs/uav_photo_survey.ini: nadir photos 40
  * m apart at 100 m, heading and tilt noise, no IMU), run with the real photo sets' settings. */
 std::vector<Metric> surveyCase(const Options& o, const fs::path& w) {
-  sim::SimConfig c = simConfig(o, "uav_photo_survey.ini");
-  sim::simulate(c, (w / "survey.rawlog").string());
-  const auto s = pipeline::run(runConfig(o, "sim_uav_photo_survey.ini"), (w / "survey.rawlog").string(), (w / "run").string());
-  std::vector<Metric> m;
-  const double frames = static_cast<double>(s.frames), tracked = static_cast<double>(s.tracked);
-  m.push_back({"photos tracked", "%", frames > 0 ? 100 * tracked / frames : 0, 95.0, ">="});
-  m.push_back({"photos", "", frames, 0, ""});
-  m.push_back({"maps", "", static_cast<double>(s.maps), 1.0, "<="});
-  m.push_back({"losses", "", static_cast<double>(s.losses), 0, ""});
-  m.push_back({"keyframes in the final map", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
+  // One flight of the scenario (`sim_extra` on top of it) simulated as <stem>.rawlog and tracked
+  // into w/<run>.
+  auto fly = [&](const std::string& stem, const std::string& run, const std::string& sim_extra) {
+    sim::SimConfig c = simConfig(o, "uav_photo_survey.ini", sim_extra);
+    sim::simulate(c, (w / (stem + ".rawlog")).string());
+    return pipeline::run(runConfig(o, "sim_uav_photo_survey.ini"), (w / (stem + ".rawlog")).string(), (w / run).string());
+  };
+  auto trackedPercent = [](const pipeline::RunSummary& r) {
+    return r.frames > 0 ? 100.0 * static_cast<double>(r.tracked) / static_cast<double>(r.frames) : 0.0;
+  };
   // Tracked is not right: the photos whose pose is within 5 m of the truth once each map is
   // aligned on its own (Sim3), and the geo-referenced keyframes against the true positions.
   auto rightPercent = [&](const std::string& stem, const std::string& run, const pipeline::RunSummary& r) {
@@ -316,34 +316,34 @@ std::vector<Metric> surveyCase(const Options& o, const fs::path& w) {
                                                                    eval::readFrameMaps((w / run / "frames.csv").string()), "sim3", 5.0));
     return r.frames > 0 ? 100.0 * (static_cast<double>(r.tracked) - wrong) / static_cast<double>(r.frames) : 0.0;
   };
+  auto geoRmse = [&](const std::string& stem, const std::string& run) {
+    return eval::geoKeyframeRmse((w / run / "keyframes_geo.csv").string(), (w / (stem + "_origin.txt")).string(),
+                                 io::readTrajectory((w / (stem + "_gt_camera.tum")).string()));
+  };
+  const auto s = fly("survey", "run", "");
+  std::vector<Metric> m;
+  m.push_back({"photos tracked", "%", trackedPercent(s), 95.0, ">="});
+  m.push_back({"photos", "", static_cast<double>(s.frames), 0, ""});
+  m.push_back({"maps", "", static_cast<double>(s.maps), 1.0, "<="});
+  m.push_back({"losses", "", static_cast<double>(s.losses), 0, ""});
+  m.push_back({"keyframes in the final map", "", static_cast<double>(s.json["keyframes_in_map"].get<size_t>()), 0, ""});
   m.push_back({"photos tracked within 5 m of the truth (each map Sim3-aligned)", "%", rightPercent("survey", "run", s), 0, ""});
-  m.push_back({"geo-referenced keyframes, horizontal RMSE to the truth", "m",
-               eval::geoKeyframeRmse((w / "run" / "keyframes_geo.csv").string(), (w / "survey_origin.txt").string(),
-                                     io::readTrajectory((w / "survey_gt_camera.tum").string())),
-               0, ""});
+  m.push_back({"geo-referenced keyframes, horizontal RMSE to the truth", "m", geoRmse("survey", "run"), 0, ""});
   // The same flight over the low-flight grass texture (sparse speckles on flat grey from 100 m).
-  sim::SimConfig g = simConfig(o, "uav_photo_survey.ini", "[sim_world]\nfield_texture = grass\n");
-  sim::simulate(g, (w / "grass.rawlog").string());
-  const auto sg = pipeline::run(runConfig(o, "sim_uav_photo_survey.ini"), (w / "grass.rawlog").string(), (w / "grass").string());
-  m.push_back({"photos tracked, grass texture", "%", sg.frames > 0 ? 100.0 * static_cast<double>(sg.tracked) / static_cast<double>(sg.frames) : 0,
-               0, ""});
+  const auto sg = fly("grass", "grass", "[sim_world]\nfield_texture = grass\n");
+  m.push_back({"photos tracked, grass texture", "%", trackedPercent(sg), 0, ""});
   m.push_back({"maps, grass texture", "", static_cast<double>(sg.maps), 0, ""});
   m.push_back({"photos tracked within 5 m of the truth, grass texture", "%", rightPercent("grass", "grass", sg), 0, ""});
   // The same scenario with other random seeds (other heading and tilt noise, other fields), never
   // tuned on: what a held-out survey of the same kind may give.
   for (const int seed : {21, 22, 23}) {
     const std::string stem = "seed" + std::to_string(seed);
-    sim::SimConfig sc = simConfig(o, "uav_photo_survey.ini", "[sim]\nseed = " + std::to_string(seed) + "\n");
-    sim::simulate(sc, (w / (stem + ".rawlog")).string());
-    const auto r = pipeline::run(runConfig(o, "sim_uav_photo_survey.ini"), (w / (stem + ".rawlog")).string(), (w / stem).string());
+    const auto r = fly(stem, stem, "[sim]\nseed = " + std::to_string(seed) + "\n");
     const std::string label = "seed " + std::to_string(seed) + ": ";
-    m.push_back({label + "photos tracked", "%", r.frames > 0 ? 100.0 * static_cast<double>(r.tracked) / static_cast<double>(r.frames) : 0, 0, ""});
+    m.push_back({label + "photos tracked", "%", trackedPercent(r), 0, ""});
     m.push_back({label + "maps", "", static_cast<double>(r.maps), 0, ""});
     m.push_back({label + "photos tracked within 5 m of the truth", "%", rightPercent(stem, stem, r), 0, ""});
-    m.push_back({label + "geo-referenced keyframes, horizontal RMSE to the truth", "m",
-                 eval::geoKeyframeRmse((w / stem / "keyframes_geo.csv").string(), (w / (stem + "_origin.txt")).string(),
-                                       io::readTrajectory((w / (stem + "_gt_camera.tum")).string())),
-                 0, ""});
+    m.push_back({label + "geo-referenced keyframes, horizontal RMSE to the truth", "m", geoRmse(stem, stem), 0, ""});
   }
   return m;
 }
