@@ -18,6 +18,11 @@ void LocalMappingParams::describe(core::ParamTable& t) {
   t.add("triangulation", triangulation, "triangulate new points against covisible keyframes (needs the vocabulary)");
   t.add("triangulation_neighbours", triangulation_neighbours, "covisible keyframes to triangulate against").min(1);
   t.add("min_parallax_deg", min_parallax_deg, "least parallax of two monocular rays to triangulate").range(0.01, 45);
+  t.add("new_point_depth", new_point_depth,
+        "position of a new point that a keyframe sees in stereo: parallax = ORB-SLAM2's two-view triangulation when its "
+        "measured parallax beats the stereo one (a choice biased towards short depths); stereo = the new keyframe's stereo "
+        "depth, else the neighbour's (two-view triangulation only for points neither sees in stereo)")
+      .oneOf({"parallax", "stereo"});
   t.add("ba_iterations", ba_iterations, "Levenberg-Marquardt iterations of local bundle adjustment").min(1);
   t.add("fuse", fuse, "merge duplicated map points with the neighbours");
   t.add("fuse_neighbours", fuse_neighbours, "covisible keyframes to fuse with (plus 5 of each of theirs)").min(1);
@@ -213,6 +218,7 @@ int LocalMapper::triangulate(Map& map, long kfid) {
   const Eigen::Vector3d O1 = kf1.centre();
   const double min_cos = std::cos(params_.min_parallax_deg * M_PI / 180.0);
   const double ratio_factor = 1.5 * orb_.scaleFactor();
+  const bool stereo_first = params_.new_point_depth == "stereo";
   int created = 0;
   for (long n : map.bestCovisible(kfid, static_cast<size_t>(params_.triangulation_neighbours))) {
     const KeyFrame& kf2 = map.keyframe(n);
@@ -244,7 +250,12 @@ int LocalMapper::triangulate(Map& map, long kfid) {
       const double cos_stereo2 = s2 ? std::cos(2 * std::atan2(cam_.baseline_m / 2, kf2.depth_m[static_cast<size_t>(i2)])) : cos_rays + 1;
       const double cos_stereo = std::min(cos_stereo1, cos_stereo2);
       Eigen::Vector3d X;
-      if (cos_rays < cos_stereo && cos_rays > 0 && (s1 || s2 || cos_rays < min_cos)) {
+      if (stereo_first && (s1 || s2)) {
+        // The stereo depth, whatever the rays' parallax, and the new keyframe's where it has one:
+        // choosing by a noisy measurement (the larger parallax, the nearer depth) would again
+        // keep the measurements whose noise shortened the depth.
+        X = s1 ? kf1.unprojectWorld(i1, cam_.fx, cam_.fy, cam_.cx, cam_.cy) : kf2.unprojectWorld(i2, cam_.fx, cam_.fy, cam_.cx, cam_.cy);
+      } else if (cos_rays < cos_stereo && cos_rays > 0 && (s1 || s2 || cos_rays < min_cos)) {
         X = triangulateLinear(xn1.head<2>(), xn2.head<2>(), P1, P2);
         if (!X.allFinite()) continue;
       } else if (s1 && cos_stereo1 < cos_stereo2) {

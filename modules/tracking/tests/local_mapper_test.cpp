@@ -122,6 +122,79 @@ TEST(LocalMapper, TriangulatesMonocularMatchesExactly) {
   EXPECT_LT(worst, 1e-3);  // relative error; keypoints are exact up to float rounding
 }
 
+namespace {
+/** Two stereo keyframes 3 m apart, driving forward past points 10-40 m away, with pixel noise on
+ * every keypoint and right x; the mean signed error of the new points' inverse depths (the
+ * quantity a disparity measures without bias) in the new keyframe, in percent, under
+ * `new_point_depth`. Positive: too near. */
+double meanNewPointInverseDepthErrorPercent(const std::string& mode, int* created) {
+  Scene scene = makeScene(1500, 10, 40, 23);
+  for (auto& p : scene.points) p.x() *= 1.5;  // wide: rays from 0 to 40 degrees off the axis
+  Map map;
+  std::vector<int> idx1, idx2;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 0.3);
+  auto noisy = [&](Frame f) {
+    for (size_t i = 0; i < f.size(); ++i) {
+      auto& k = f.features.keypoints[i];
+      k.pt.x += static_cast<float>(noise(rng));
+      k.pt.y += static_cast<float>(noise(rng));
+      f.u_right[i] += noise(rng);
+      const double disparity = k.pt.x - f.u_right[i];
+      f.depth_m[i] = disparity > 0 ? kCam.bf() / disparity : -1;
+      if (disparity <= 0) f.u_right[i] = -1;
+      f.close[i] = f.depth_m[i] > 0 && f.depth_m[i] < 40 * kCam.baseline_m;
+    }
+    f.buildGrid(kCam);
+    return f;
+  };
+  const long k1 = map.addKeyFrame(noisy(view(scene, pose(0, 0, 0), true, 0, &idx1)));
+  const long k2 = map.addKeyFrame(noisy(view(scene, pose(0, 3.0, 0), true, 1, &idx2)));
+  int anchors = 0;
+  for (size_t i = 0; i < scene.points.size() && anchors < 30; ++i) {
+    if (idx1[i] < 0 || idx2[i] < 0) continue;
+    const long pid = map.addMapPoint(scene.points[i], k1, idx1[i]);
+    map.addObservation(pid, k2, idx2[i]);
+    ++anchors;
+  }
+  map.updateConnections(k1);
+  map.updateConnections(k2);
+  const auto extractor = orb();
+  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+  LocalMappingParams lp;
+  lp.local_bundle_adjustment = lp.fuse = lp.keyframe_culling = false;
+  lp.new_point_depth = mode;
+  LocalMapper mapper(lp, kCam, extractor);
+  const size_t before = map.points().size();
+  *created = mapper.process(map, k2).triangulated;
+  const Eigen::Vector3d O2 = map.keyframe(k2).centre();
+  double sum = 0;
+  int n = 0;
+  for (const auto& [id, p] : map.points()) {
+    if (static_cast<size_t>(id) < before || p.bad) continue;
+    const int kp = p.observations.at(k2);
+    const size_t truth = static_cast<size_t>(std::find(idx2.begin(), idx2.end(), kp) - idx2.begin());
+    if (truth >= scene.points.size()) continue;
+    sum += (scene.points[truth] - O2).norm() / (p.position - O2).norm() - 1;
+    ++n;
+  }
+  return n ? 100 * sum / n : 0;
+}
+}  // namespace
+
+// ORB-SLAM2 triangulates a stereo-seen point from two keyframes when the rays' measured parallax
+// beats the stereo parallax: the noise that widens the parallax also shortens the depth, so the
+// chosen points sit too near, and a stereo tracker on them under-measures its motion.
+TEST(LocalMapper, NewStereoPointsAreNotBiasedTowardsTheCamera) {
+  int parallax_created = 0, stereo_created = 0;
+  const double parallax = meanNewPointInverseDepthErrorPercent("parallax", &parallax_created);
+  const double stereo = meanNewPointInverseDepthErrorPercent("stereo", &stereo_created);
+  ASSERT_GT(parallax_created, 300);
+  ASSERT_GT(stereo_created, 300);
+  EXPECT_GT(parallax, 0.3) << "the parallax choice should show its bias here; stereo " << stereo;
+  EXPECT_LT(std::abs(stereo), 0.5 * std::abs(parallax)) << "parallax " << parallax;
+}
+
 TEST(LocalMapper, CullsRedundantKeyFramesAndKeepsTheirPoses) {
   const Scene scene = makeScene(250, 5, 15, 11);
   Map map;

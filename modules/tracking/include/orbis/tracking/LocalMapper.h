@@ -29,6 +29,15 @@ struct LocalMappingParams : core::ParamsBase<LocalMappingParams> {
   bool triangulation = true;
   int triangulation_neighbours = 10;   ///< ORB-SLAM2: 10 for stereo, 20 for mono
   double min_parallax_deg = 1.15;      ///< ORB-SLAM2: cos 0.9998 for two monocular rays
+  /** Where a new point that a keyframe sees in stereo gets its position. "parallax" (ORB-SLAM2,
+   * the default): the two-view triangulation when the two rays' measured parallax beats the
+   * stereo parallax, else the stereo depth. That choice keeps the triangulations whose noise
+   * widened the parallax, so the new points sit too near (map points of the simulated city before
+   * any BA: 0.4 % at 8-16 px of disparity, 1.4 % at 4-8, 3.6 % at 2-4). "stereo": the new
+   * keyframe's stereo depth (the neighbour's where the new one has none), two-view triangulation
+   * only for points that neither sees in stereo: no bias, but measured no better after local BA
+   * (doc/tracking.md), so not the default. */
+  std::string new_point_depth = "parallax";
   bool fuse = true;
   int fuse_neighbours = 10;
   double point_min_found_ratio = 0.25;
