@@ -83,15 +83,10 @@ void addScenePoints(Map& map, const Scene& scene, const std::vector<long>& ids, 
   for (long id : ids) map.updateConnections(id);
   for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
 }
-}  // namespace
 
-TEST(LocalMapper, TriangulatesMonocularMatchesExactly) {
-  const Scene scene = makeScene(300, 8, 30, 7);
-  Map map;
-  std::vector<int> idx1, idx2;
-  const long k1 = map.addKeyFrame(view(scene, pose(0, 0, 0), false, 0, &idx1));
-  const long k2 = map.addKeyFrame(view(scene, pose(2.0, 1.0, 5), false, 1, &idx2));
-  // 30 points already mapped in both keyframes make them covisible.
+/** 30 scene points already mapped in both keyframes, so that they are covisible. */
+void addAnchors(Map& map, const Scene& scene, long k1, long k2, const std::vector<int>& idx1, const std::vector<int>& idx2,
+                const features::OrbExtractor& extractor) {
   int anchors = 0;
   for (size_t i = 0; i < scene.points.size() && anchors < 30; ++i) {
     if (idx1[i] < 0 || idx2[i] < 0) continue;
@@ -101,8 +96,18 @@ TEST(LocalMapper, TriangulatesMonocularMatchesExactly) {
   }
   map.updateConnections(k1);
   map.updateConnections(k2);
-  const auto extractor = orb();
   for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+}
+}  // namespace
+
+TEST(LocalMapper, TriangulatesMonocularMatchesExactly) {
+  const Scene scene = makeScene(300, 8, 30, 7);
+  Map map;
+  std::vector<int> idx1, idx2;
+  const long k1 = map.addKeyFrame(view(scene, pose(0, 0, 0), false, 0, &idx1));
+  const long k2 = map.addKeyFrame(view(scene, pose(2.0, 1.0, 5), false, 1, &idx2));
+  const auto extractor = orb();
+  addAnchors(map, scene, k1, k2, idx1, idx2, extractor);
   LocalMappingParams lp;
   lp.local_bundle_adjustment = lp.fuse = lp.keyframe_culling = false;
   LocalMapper mapper(lp, kCam, extractor);
@@ -150,17 +155,8 @@ double meanNewPointInverseDepthErrorPercent(const std::string& mode, int* create
   };
   const long k1 = map.addKeyFrame(noisy(view(scene, pose(0, 0, 0), true, 0, &idx1)));
   const long k2 = map.addKeyFrame(noisy(view(scene, pose(0, 3.0, 0), true, 1, &idx2)));
-  int anchors = 0;
-  for (size_t i = 0; i < scene.points.size() && anchors < 30; ++i) {
-    if (idx1[i] < 0 || idx2[i] < 0) continue;
-    const long pid = map.addMapPoint(scene.points[i], k1, idx1[i]);
-    map.addObservation(pid, k2, idx2[i]);
-    ++anchors;
-  }
-  map.updateConnections(k1);
-  map.updateConnections(k2);
   const auto extractor = orb();
-  for (const auto& [id, p] : map.points()) map.updatePoint(id, extractor);
+  addAnchors(map, scene, k1, k2, idx1, idx2, extractor);
   LocalMappingParams lp;
   lp.local_bundle_adjustment = lp.fuse = lp.keyframe_culling = false;
   lp.new_point_depth = mode;
