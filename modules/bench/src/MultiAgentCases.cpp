@@ -147,6 +147,49 @@ void lidarMetrics(std::vector<Metric>& m, const std::string& tag, const multiage
   }
 }
 
+
+/** The LiDAR links of a run's merged pose graph: how many of each kind, and how many disagree
+ * with the truth (the true relative pose of their two keyframes' cameras) by more than 0.3 m or
+ * 1 deg. */
+void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const multiagent::MultiRunSummary& s, const std::vector<AgentTruth>& truth) {
+  const std::string p = tag + ": ";
+  size_t between = 0, same = 0, sequential = 0, wrong = 0;
+  double ms = 0, worst_m = 0;
+  auto truthAt = [&](const std::string& agent, double t) -> const io::StampedPose* {
+    for (const auto& a : truth)
+      if (a.name == agent) return io::nearestInTime(a.gt, t, 0.06);
+    return nullptr;
+  };
+  for (const auto& g : s.json["multiagent"]["joint_optimisation"].value("groups", nlohmann::json::array())) {
+    if (!g.contains("lidar_links")) continue;
+    const auto& l = g["lidar_links"];
+    ms += l.value("ms", 0.0);
+    for (const auto& k : l.value("links", nlohmann::json::array())) {
+      if (k["sequential"].get<bool>())
+        ++sequential;
+      else if (k["from_agent"] == k["to_agent"])
+        ++same;
+      else
+        ++between;
+      const auto* a = truthAt(k["from_agent"], k["from_keyframe_time_s"]);
+      const auto* b = truthAt(k["to_agent"], k["to_keyframe_time_s"]);
+      if (!a || !b) continue;
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      const auto& q = k["T_from_to"]["q_xyzw"];
+      T.linear() = Eigen::Quaterniond(q[3].get<double>(), q[0].get<double>(), q[1].get<double>(), q[2].get<double>()).toRotationMatrix();
+      T.translation() = Eigen::Vector3d(k["T_from_to"]["t"][0].get<double>(), k["T_from_to"]["t"][1].get<double>(), k["T_from_to"]["t"][2].get<double>());
+      const Eigen::Isometry3d d = (a->pose.inverse() * b->pose).inverse() * T;
+      worst_m = std::max(worst_m, d.translation().norm());
+      if (d.translation().norm() > 0.3 || Eigen::AngleAxisd(d.linear()).angle() * 180 / M_PI > 1.0) ++wrong;
+    }
+  }
+  m.push_back({p + "LiDAR links between agents", "", static_cast<double>(between), 0, ""});
+  m.push_back({p + "LiDAR links along each agent's path (sequential)", "", static_cast<double>(sequential), 0, ""});
+  m.push_back({p + "LiDAR links of an agent's revisits", "", static_cast<double>(same), 0, ""});
+  m.push_back({p + "LiDAR links off the truth by > 0.3 m or 1 deg", "", static_cast<double>(wrong), 0, ""});
+  m.push_back({p + "LiDAR links: largest error against the truth", "m", worst_m, 0, ""});
+  m.push_back({p + "LiDAR links: ICP time, all rounds", "ms", ms, 0, ""});
+}
 }  // namespace
 
 std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
@@ -166,6 +209,10 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   const std::string no_maps = "[mapping]\nenabled = false\n";
   const auto holistic = multiagent::runAgents(rc, multiAgentParams(o, ""), logs, (w / "holistic").string());
   const Outcome h = evaluateRun(holistic, w / "holistic", truth);
+  // The same without LiDAR links: the visual loops alone.
+  const auto visual = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps), multiAgentParams(o, "[multiagent]\nlidar_links = false\n"), logs,
+                                            (w / "visual").string());
+  const Outcome v = evaluateRun(visual, w / "visual", truth);
   const auto bow = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps), multiAgentParams(o, "[multiagent]\ndetector = bow\n"), logs,
                                          (w / "bow").string());
   const Outcome b = evaluateRun(bow, w / "bow", truth);
@@ -198,6 +245,10 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
     m.push_back({p + "ORB matching + RANSAC", "ms", r->ms_matching, 0, ""});
     m.push_back({p + "wall time per keyframe (both agents)", "ms", r->ms_per_keyframe, 0, ""});
   }
+  lidarLinkMetrics(m, "holistic", holistic, truth);
+  m.push_back({"holistic, LiDAR links off: joint ATE, both agents under one alignment", "m", v.joint_ate, 0, ""});
+  for (size_t k = 0; k < truth.size(); ++k)
+    m.push_back({"holistic, LiDAR links off: agent " + truth[k].name + " ATE under the joint alignment", "m", v.merged_ate[k], 0, ""});
   lidarMetrics(m, "holistic", holistic, w / "holistic", h, truth, world);
   m.push_back({"ORB verifications cut by the holistic prefilter against bow", "%", cut, 80, ">="});
   m.push_back({"agent A's external odometry alone: ATE (se3, against the body's truth)", "m", odo_ate, 0, ""});
@@ -214,6 +265,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
                    100.0 * (1.0 - r->self_ate[k] / std::max(1e-9, alone)), 90, ">="});
     }
   }
+  lidarLinkMetrics(m, "odometry as pose source, local BA on", odometry_ba, truth);
   lidarMetrics(m, "odometry as pose source, local BA on", odometry_ba, w / "odometry_ba", eb, truth, world);
   return m;
 }

@@ -60,6 +60,29 @@ void MultiAgentParams::describe(core::ParamTable& t) {
       .range(6, 100000);
   t.add("joint_optimisation", joint_optimisation, "at the end, solve the pose graph of merged maps with every accepted inter-map loop");
   t.add("joint_iterations", joint_iterations, "solver iterations of that pose graph").range(1, 10000);
+  t.add("lidar_links", lidar_links,
+        "joint optimisation: register the merged agents' LiDAR scans that are near in the merged frame by point-to-plane ICP and add "
+        "them as loop edges (RTAB-Map's proximity links; any direction of travel); agents without a LiDAR have none");
+  t.add("lidar_voxel_m", lidar_voxel_m, "LiDAR links: scans voxelised to this").range(0.01, 5);
+  t.add("lidar_submap_scans", lidar_submap_scans, "LiDAR links: each scan registered with this many of its agent's scans before and after it").range(0, 20);
+  t.add("lidar_link_radius_m", lidar_link_radius_m, "LiDAR links: scans whose sensors are this near in the merged frame are paired").range(0.1, 100);
+  t.add("lidar_link_spacing_m", lidar_link_spacing_m, "LiDAR links: one attempt per this much of the querying agent's travel").range(0, 1000);
+  t.add("lidar_sequential_links", lidar_sequential_links,
+        "LiDAR links: also each scan to its agent's next one lidar_link_spacing_m further along its path (LiDAR odometry, "
+        "RTAB-Map's neighbour link refining: the pose graph gets the LiDAR's metric scale)");
+  t.add("lidar_min_time_gap_s", lidar_min_time_gap_s, "LiDAR links: two scans of one agent are paired only this far apart in time").min(0.0);
+  t.add("lidar_min_inliers", lidar_min_inliers, "LiDAR links: share of the source points ICP pairs within lidar_icp_end_m").range(0, 1);
+  t.add("lidar_min_conditioning", lidar_min_conditioning,
+        "LiDAR links: smallest over largest eigenvalue of the ICP's translation information (a flat street leaves the motion along "
+        "it free: refused)")
+      .range(0, 1);
+  t.add("lidar_icp_start_m", lidar_icp_start_m, "LiDAR links: ICP pairing distance of the first iteration").range(0.05, 20);
+  t.add("lidar_icp_end_m", lidar_icp_end_m, "LiDAR links: ... shrinking to this").range(0.01, 20);
+  t.add("lidar_gate_m", lidar_gate_m, "LiDAR links: an ICP result this far from the merged poses is refused").min(0.0);
+  t.add("lidar_gate_deg", lidar_gate_deg, "LiDAR links: ... or rotated this much from them").min(0.0);
+  t.add("lidar_sigma_m", lidar_sigma_m, "LiDAR links: translation sigma of the edge").min(1e-4);
+  t.add("lidar_sigma_deg", lidar_sigma_deg, "LiDAR links: rotation sigma of the edge").min(1e-4);
+  t.add("lidar_rounds", lidar_rounds, "LiDAR links: propose, register and solve this many times (each from the last one's poses)").range(1, 10);
   t.add("merged_map", merged_map,
         "write the merged group as one map, <out>/merged.orbismap (orbis localize, orbis inspect): every agent's keyframes and "
         "points, duplicate points fused across agents, covisibility and spanning tree rebuilt from the shared points");
@@ -71,6 +94,9 @@ void MultiAgentParams::describe(core::ParamTable& t) {
 
 void MultiAgentParams::checkConsistency(std::vector<std::string>& problems) const {
   if (const auto p = spec().problem(); !p.empty()) problems.push_back("[multiagent] holistic descriptor: " + p);
+  if (lidar_icp_end_m > lidar_icp_start_m)
+    problems.push_back("[multiagent] lidar_icp_end_m = " + std::to_string(lidar_icp_end_m) + " is above lidar_icp_start_m = " +
+                       std::to_string(lidar_icp_start_m) + " (the pairing distance shrinks)");
 }
 
 std::vector<std::string> MultiAgentParams::agentNames(const std::vector<std::string>& logs) const {

@@ -18,6 +18,7 @@
 #include "orbis/core/Process.h"
 #include "orbis/core/Stats.h"
 #include "orbis/mapping/MapBuilder.h"
+#include "orbis/multiagent/LidarLinks.h"
 #include "orbis/multiagent/MergedMap.h"
 #include "orbis/pipeline/MapFile.h"
 #include "orbis/pipeline/LogSession.h"
@@ -259,11 +260,16 @@ void LoopServer::finish() {
     for (const auto& e : edges_)
       if (root(map::mapOf(e.from)) == r && root(map::mapOf(e.to)) == r) loops.push_back(&e);
     g["loop_edges"] = loops.size();
-    if (!params_.joint_optimisation || loops.empty()) {
+    // LiDAR scans of this group's maps, per agent.
+    std::map<int, std::vector<pipeline::AnchoredScan>> scans;
+    if (params_.lidar_links)
+      for (const auto& [agent, list] : lidar_)
+        for (const auto& sc : list)
+          if (map_agent_.count(sc.map) && root(sc.map) == r) scans[agent].push_back(sc);
+    if (!params_.joint_optimisation || (loops.empty() && scans.size() < 1)) {
       groups.push_back(g);
       continue;
     }
-    backend::PoseGraph graph;
     std::map<int, std::map<long, Eigen::Isometry3d>> base;
     std::map<int, uint64_t> generation;
     size_t biggest = 0;
@@ -281,67 +287,133 @@ void LoopServer::finish() {
       }
       if (good > biggest) biggest = good, gauge = first;
     }
-    for (const auto& [m, kfs] : base)
-      for (const auto& [id, T] : kfs) graph.addVertex(id, core::Sim3::fromIsometry(T.inverse()), id == gauge);
     auto sigmas = [&](backend::Edge& e, double factor) {
       const double len = e.T_from_to.t.norm();
       e.sigma_rot_rad = factor * (backend_.odometry_sigma_rot_deg + backend_.odometry_sigma_rot_deg_per_m * len) * kDeg;
       e.sigma_trans = factor * (backend_.odometry_sigma_trans_m + backend_.odometry_sigma_trans_ratio * len);
     };
-    size_t odometry = 0;
-    for (int m : maps) {
-      const auto mr = atlasOf(m).read(m);
-      std::set<std::pair<long, long>> linked;
-      auto rel = [&](long a, long b) { return graph.pose(a).inverse() * graph.pose(b); };
-      for (const auto& [id, kf] : mr->keyframes()) {
-        if (!graph.hasVertex(id)) continue;
-        if (kf.parent >= 0 && graph.hasVertex(kf.parent)) {
-          backend::Edge e;
-          e.from = kf.parent;
-          e.to = id;
-          e.T_from_to = rel(kf.parent, id);
-          e.kind = backend::EdgeKind::Odometry;
-          sigmas(e, 1.0);
-          graph.addEdge(e);
-          linked.insert({std::min(e.from, e.to), std::max(e.from, e.to)});
-          ++odometry;
-        }
-        if (!backend_.covisibility_edges) continue;
-        for (const auto& [other, shared] : kf.covisibility) {
-          if (other <= id || shared < backend_.covisibility_min_points || !graph.hasVertex(other)) continue;
-          if (!linked.insert({id, other}).second) continue;
-          backend::Edge e;
-          e.from = id;
-          e.to = other;
-          e.T_from_to = rel(id, other);
-          e.kind = backend::EdgeKind::Covisibility;
-          sigmas(e, std::sqrt(static_cast<double>(backend_.covisibility_min_points) / shared));
-          graph.addEdge(e);
-          ++odometry;
+    // The graph from the maps' poses, their odometry and the visual loops, plus `links`; each
+    // LiDAR round builds it afresh with the links proposed from the previous round's poses.
+    std::map<long, core::Sim3> base_T_wc;
+    for (const auto& [m, kfs] : base)
+      for (const auto& [id, T] : kfs) base_T_wc[id] = core::Sim3::fromIsometry(T.inverse());
+    // `start`: the poses the solve starts from (null: the maps' own).
+    auto build = [&](backend::PoseGraph& graph, const std::vector<LidarLink>& links, const backend::PoseGraph* start, size_t& odometry,
+                     size_t& used) {
+      for (const auto& [id, T] : base_T_wc) graph.addVertex(id, start && start->hasVertex(id) ? start->pose(id) : T, id == gauge);
+      odometry = used = 0;
+      for (int m : maps) {
+        const auto mr = atlasOf(m).read(m);
+        std::set<std::pair<long, long>> linked;
+        auto rel = [&](long a, long b) { return base_T_wc.at(a).inverse() * base_T_wc.at(b); };
+        for (const auto& [id, kf] : mr->keyframes()) {
+          if (!graph.hasVertex(id)) continue;
+          if (kf.parent >= 0 && graph.hasVertex(kf.parent)) {
+            backend::Edge e;
+            e.from = kf.parent;
+            e.to = id;
+            e.T_from_to = rel(kf.parent, id);
+            e.kind = backend::EdgeKind::Odometry;
+            sigmas(e, 1.0);
+            graph.addEdge(e);
+            linked.insert({std::min(e.from, e.to), std::max(e.from, e.to)});
+            ++odometry;
+          }
+          if (!backend_.covisibility_edges) continue;
+          for (const auto& [other, shared] : kf.covisibility) {
+            if (other <= id || shared < backend_.covisibility_min_points || !graph.hasVertex(other)) continue;
+            if (!linked.insert({id, other}).second) continue;
+            backend::Edge e;
+            e.from = id;
+            e.to = other;
+            e.T_from_to = rel(id, other);
+            e.kind = backend::EdgeKind::Covisibility;
+            sigmas(e, std::sqrt(static_cast<double>(backend_.covisibility_min_points) / shared));
+            graph.addEdge(e);
+            ++odometry;
+          }
         }
       }
-    }
-    size_t used = 0;
-    for (const Edge* l : loops) {
-      if (!graph.hasVertex(l->from) || !graph.hasVertex(l->to)) continue;
-      backend::Edge e;
-      e.from = l->from;
-      e.to = l->to;
-      e.T_from_to = core::Sim3::fromIsometry(l->T_from_to);
-      e.kind = backend::EdgeKind::Loop;
-      e.sigma_rot_rad = backend_.loop_sigma_rot_deg * kDeg;
-      e.sigma_trans = backend_.loop_sigma_trans_m;
-      graph.addEdge(e);
-      ++used;
-    }
+      for (const Edge* l : loops) {
+        if (!graph.hasVertex(l->from) || !graph.hasVertex(l->to)) continue;
+        backend::Edge e;
+        e.from = l->from;
+        e.to = l->to;
+        e.T_from_to = core::Sim3::fromIsometry(l->T_from_to);
+        e.kind = backend::EdgeKind::Loop;
+        e.sigma_rot_rad = backend_.loop_sigma_rot_deg * kDeg;
+        e.sigma_trans = backend_.loop_sigma_trans_m;
+        graph.addEdge(e);
+        ++used;
+      }
+      for (const LidarLink& l : links) {
+        if (!graph.hasVertex(l.from) || !graph.hasVertex(l.to) || l.from == l.to) continue;
+        backend::Edge e;
+        e.from = l.from;
+        e.to = l.to;
+        e.T_from_to = core::Sim3::fromIsometry(l.T_from_to);
+        e.kind = backend::EdgeKind::Loop;
+        e.sigma_rot_rad = params_.lidar_sigma_deg * kDeg;
+        e.sigma_trans = params_.lidar_sigma_m;
+        graph.addEdge(e);
+      }
+    };
     backend::GraphOptions o;
     o.max_time_s = 0;  // deterministic: bounded by iterations only
     o.max_iterations = params_.joint_iterations;
     o.estimate_alignment = false;
-    const auto res = graph.optimise(o);
-    g["vertices"] = graph.poses().size();
+    auto graph = std::make_unique<backend::PoseGraph>();
+    size_t odometry = 0, used = 0;
+    std::vector<LidarLink> links;
+    build(*graph, links, nullptr, odometry, used);
+    backend::GraphResult res;
+    if (!loops.empty()) res = graph->optimise(o);
+    else res.solved = true;  // nothing to solve yet: the LiDAR rounds start from the merged poses
+    LidarLinkStats lidar_stats;
+    nlohmann::json rounds = nlohmann::json::array();
+    if (res.solved && !scans.empty())
+      for (int round = 0; round < params_.lidar_rounds; ++round) {
+        const backend::PoseGraph& current = *graph;
+        LidarLinkStats st;
+        links = lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> {
+          if (!current.hasVertex(id)) return std::nullopt;
+          return current.pose(id).isometry();
+        }, params_, st);
+        auto next = std::make_unique<backend::PoseGraph>();
+        build(*next, links, graph.get(), odometry, used);
+        if (links.empty() && loops.empty()) break;
+        res = next->optimise(o);
+        rounds.push_back(st.json());
+        lidar_stats.proposed += st.proposed;
+        lidar_stats.ms += st.ms;
+        lidar_stats.accepted = st.accepted;  // the last round's links are the graph's
+        lidar_stats.between_agents = st.between_agents;
+        lidar_stats.same_agent = st.same_agent;
+        lidar_stats.sequential = st.sequential;
+        graph = std::move(next);
+        if (!res.solved) break;
+      }
+    g["vertices"] = graph->poses().size();
     g["odometry_edges"] = odometry;
     g["loop_edges_used"] = used;
+    nlohmann::json link_list = nlohmann::json::array();
+    auto keyFrameTime = [&](long id) {
+      const int m = map::mapOf(id);
+      if (!map_agent_.count(m)) return -1.0;
+      const auto mr = atlasOf(m).read(m);
+      return mr->hasKeyFrame(id) ? mr->keyframe(id).time_s : -1.0;
+    };
+    for (const LidarLink& l : links)
+      link_list.push_back({{"from_agent", agents_.at(l.agent_from).name}, {"to_agent", agents_.at(l.agent_to).name}, {"sequential", l.sequential},
+                           {"from", l.from}, {"to", l.to},
+                           {"from_keyframe_time_s", keyFrameTime(l.from)}, {"to_keyframe_time_s", keyFrameTime(l.to)},
+                           {"from_scan_time_s", l.time_from_s}, {"to_scan_time_s", l.time_to_s}, {"T_from_to", poseJson(l.T_from_to)},
+                           {"inlier_fraction", l.inlier_fraction}, {"conditioning", l.conditioning}, {"rmse_m", l.rmse_m},
+                           {"correction_m", l.correction_m}, {"correction_deg", l.correction_deg}});
+    g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"links_used", links.size()},
+                        {"between_agents", lidar_stats.between_agents}, {"same_agent", lidar_stats.same_agent},
+                        {"sequential", lidar_stats.sequential},
+                        {"ms", lidar_stats.ms}, {"rounds", rounds}, {"links", link_list}};
     g["solved"] = res.solved;
     g["initial_cost"] = res.initial_cost;
     g["final_cost"] = res.final_cost;
@@ -350,6 +422,10 @@ void LoopServer::finish() {
     if (!res.solved) {
       g["message"] = res.message;
       core::logWarn("multi-agent: the merged pose graph of map " + std::to_string(r) + " was not solved: " + res.message);
+      groups.push_back(g);
+      continue;
+    }
+    if (loops.empty() && links.empty()) {
       groups.push_back(g);
       continue;
     }
@@ -362,7 +438,7 @@ void LoopServer::finish() {
       for (const auto& [id, T] : kfs) {
         map::PoseCorrection::Entry en;
         en.T_cw_base = T;
-        en.T_cw = graph.pose(id).isometry().inverse();
+        en.T_cw = graph->pose(id).isometry().inverse();
         largest = std::max(largest, (en.T_cw.inverse().translation() - T.inverse().translation()).norm());
         c.keyframes[id] = en;
       }
@@ -633,6 +709,8 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
     if (progress) progress(done, total);
   }
   for (auto& s : sessions) s->endSlam();
+  if (params.lidar_links && params.joint_optimisation)
+    for (size_t k = 0; k < sessions.size(); ++k) server.setLidarScans(static_cast<int>(k), sessions[k]->anchoredLidarScans(params.lidar_voxel_m, 0.5));
   server.finish();
   // Outputs: each agent's folder (its error after its outputs), then the server's.
   std::vector<std::string> errors;

@@ -8,6 +8,7 @@
 #include "orbis/map/Atlas.h"
 #include "orbis/multiagent/HolisticIndex.h"
 #include "orbis/multiagent/InterMapMatcher.h"
+#include "orbis/multiagent/LidarLinks.h"
 #include "orbis/multiagent/MergedMap.h"
 #include "orbis/pipeline/MapFile.h"
 #include <filesystem>
@@ -429,4 +430,99 @@ TEST(LoopServer, AnOnnxNetworkAsTheHolisticDescriptorMergesAndAMissingModelIsRef
     EXPECT_NE(std::string(e.what()).find("missing.onnx"), std::string::npos) << e.what();
   }
   std::filesystem::remove_all(dir);
+}
+
+namespace {
+/** A street along x (facades at y = +-8 m with doorway recesses every 10 m, a side street, posts
+ * and the ground) as a spinning LiDAR at `T_w_sensor` samples it within 25 m: points in the
+ * sensor frame, another random sampling per scan. */
+std::vector<Eigen::Vector3f> streetScan(const Eigen::Isometry3d& T_w_sensor, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::normal_distribution<double> n(0, 0.02);
+  std::vector<Eigen::Vector3f> out;
+  const Eigen::Isometry3d T_sensor_w = T_w_sensor.inverse();
+  const Eigen::Vector3d c = T_w_sensor.translation();
+  auto add = [&](double x, double y, double z) {
+    const Eigen::Vector3d w(x + n(rng), y + n(rng), z + n(rng));
+    if ((w - c).head<2>().norm() <= 25) out.push_back((T_sensor_w * w).cast<float>());
+  };
+  for (int i = 0; i < 3000; ++i) add(c.x() - 25 + 50 * u(rng), -8 + 16 * u(rng), -1.9);
+  for (int side = -1; side <= 1; side += 2)
+    for (int i = 0; i < 4000; ++i) {
+      const double x = c.x() - 25 + 50 * u(rng), z = -1.9 + 8 * u(rng);
+      if (side > 0 && std::fmod(x + 1000, 60) < 8) continue;  // side streets
+      const bool recess = std::fmod(x + 1000, 10) < 3;
+      add(x, side * (recess ? 9.5 : 8.0), z);
+    }
+  // The doorways' side walls (what fixes the motion along the street).
+  for (double x = std::floor((c.x() - 25) / 10) * 10; x < c.x() + 25; x += 10)
+    for (double edge : {0.0, 3.0})
+      for (int side = -1; side <= 1; side += 2)
+        for (int k = 0; k < 150; ++k) add(x + edge, side * (8.0 + 1.5 * u(rng)), -1.9 + 8 * u(rng));
+  for (double x = std::floor((c.x() - 25) / 7) * 7; x < c.x() + 25; x += 7)
+    for (int k = 0; k < 60; ++k) {
+      const double a = 6.2832 * u(rng);
+      add(x + 0.15 * std::cos(a), 6.5 + 0.15 * std::sin(a), -1.9 + 3 * u(rng));
+    }
+  return out;
+}
+
+Eigen::Isometry3d planar(double x, double y, double yaw_deg) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, 0);
+  return T;
+}
+}  // namespace
+
+TEST(LidarLinks, RegisterTwoAgentsPassingInOppositeDirectionsAndRecoverTheirTrueOffset) {
+  // Agent 0 drives +x, agent 1 drives -x along the same street; one scan per keyframe, the
+  // sensor 1 m ahead of the keyframe's camera. Agent 1's estimated poses are off by 0.8 m and
+  // 2 deg (its merge was imprecise); the links must give the true relative poses.
+  Eigen::Isometry3d T_kf_sensor = Eigen::Isometry3d::Identity();
+  T_kf_sensor.translation() = Eigen::Vector3d(1, 0, 0);
+  std::map<long, Eigen::Isometry3d> truth, estimate;
+  std::map<int, std::vector<pipeline::AnchoredScan>> scans;
+  const Eigen::Isometry3d error = planar(0.6, -0.5, 2.0);
+  for (int agent = 0; agent < 2; ++agent)
+    for (int k = 0; k < 12; ++k) {
+      const long id = agent * 1000 + k;
+      const double x = agent == 0 ? 5.0 * k : 55.0 - 5.0 * k;
+      truth[id] = planar(x, agent == 0 ? -2.0 : 2.0, agent == 0 ? 0.0 : 180.0);
+      estimate[id] = agent == 0 ? truth[id] : error * truth[id];
+      pipeline::AnchoredScan sc;
+      sc.time_s = 100 + k;
+      sc.map = agent * 1000;
+      sc.keyframe = id;
+      sc.T_keyframe_sensor = T_kf_sensor;
+      sc.points = streetScan(truth[id] * T_kf_sensor, static_cast<unsigned>(id + 7));
+      scans[agent].push_back(std::move(sc));
+    }
+  MultiAgentParams p;
+  p.lidar_submap_scans = 1;
+  LidarLinkStats stats;
+  const auto links = lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return estimate.at(id); }, p, stats);
+  EXPECT_GE(stats.between_agents, 4u) << stats.json().dump();
+  EXPECT_GE(stats.sequential, 8u);  // each agent's scans 10 m on along its own path
+  EXPECT_EQ(stats.same_agent, 0u);  // 12 s of one agent: no revisit
+  for (const auto& l : links) {
+    if (l.sequential)
+      EXPECT_EQ(l.agent_from, l.agent_to);
+    else
+      EXPECT_TRUE(l.agent_from == 0 && l.agent_to == 1);
+    const Eigen::Isometry3d T_true = truth.at(l.from).inverse() * truth.at(l.to);
+    const Eigen::Isometry3d d = T_true.inverse() * l.T_from_to;
+    EXPECT_LT(d.translation().norm(), 0.05) << l.from << " -> " << l.to << ": " << d.translation().transpose();
+    EXPECT_LT(Eigen::AngleAxisd(d.linear()).angle() * 180 / M_PI, 0.2);
+    if (!l.sequential) {
+      EXPECT_GT(l.correction_m, 0.3);  // it did correct the merge's error
+    }
+  }
+  // A gate below the estimate's 0.8 m error: every link refused, none bent into a wrong one.
+  p.lidar_gate_m = 0.2;
+  p.lidar_sequential_links = false;  // (an agent's own scans agree with its poses: not gated)
+  LidarLinkStats gated;
+  EXPECT_TRUE(lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return estimate.at(id); }, p, gated).empty());
+  EXPECT_GT(gated.gated, 0u);
 }

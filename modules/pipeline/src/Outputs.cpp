@@ -230,6 +230,37 @@ nlohmann::json writeLocalization(const std::string& dir, const std::vector<Frame
 
 }  // namespace
 
+void forEachLidarScan(const std::string& rawlog, const std::string& label, const std::optional<Eigen::Isometry3d>& pose_override,
+                      const std::function<void(double, const Eigen::Isometry3d&, const std::vector<Eigen::Vector3f>&)>& f) {
+  if (label.empty()) return;
+  try {
+    io::RawlogReader reader(rawlog);
+    io::RawlogItem item;
+    std::vector<Eigen::Vector3f> pts;
+    while (reader.next(item)) {
+      if (!item.observation || item.observation->sensorLabel != label) continue;
+      pts.clear();
+      if (auto pc = std::dynamic_pointer_cast<mrpt::obs::CObservationPointCloud>(item.observation)) {
+        if (!pc->pointcloud) continue;
+        const auto& xs = pc->pointcloud->getPointsBufferRef_x();
+        const auto& ys = pc->pointcloud->getPointsBufferRef_y();
+        const auto& zs = pc->pointcloud->getPointsBufferRef_z();
+        for (size_t k = 0; k < xs.size(); ++k) pts.emplace_back(xs[k], ys[k], zs[k]);
+      } else if (auto rs = std::dynamic_pointer_cast<mrpt::obs::CObservation3DRangeScan>(item.observation)) {
+        if (!rs->hasPoints3D) continue;
+        for (size_t k = 0; k < rs->points3D_x.size(); ++k) pts.emplace_back(rs->points3D_x[k], rs->points3D_y[k], rs->points3D_z[k]);
+      } else {
+        continue;
+      }
+      mrpt::poses::CPose3D pose;
+      item.observation->getSensorPose(pose);
+      f(io::toUnixSeconds(item.observation->timestamp), pose_override ? *pose_override : io::toEigen(pose), pts);
+    }
+  } catch (const std::exception& e) {  // a truncated log: the scans read so far still count
+    core::logWarn("LiDAR scans of " + rawlog + ": " + e.what());
+  }
+}
+
 const std::vector<std::string>& runOutputNames() {
   static const std::vector<std::string> names = {
       "trajectory_tum.txt", "keyframes_tum.txt", "trajectory_kitti.txt", "trajectory_enu_tum.txt", "frames.csv", "map_points.csv", "summary.json",
@@ -524,31 +555,10 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
         T.translation() = (1 - u) * a.second.translation() + u * b.second.translation();
         return T;
       });
-      try {
-        io::RawlogReader reader(rawlog);
-        io::RawlogItem item;
-        while (reader.next(item)) {
-          if (!item.observation || item.observation->sensorLabel != ctx.lidar_label) continue;
-          std::vector<Eigen::Vector3f> pts;
-          if (auto pc = std::dynamic_pointer_cast<mrpt::obs::CObservationPointCloud>(item.observation)) {
-            if (!pc->pointcloud) continue;
-            const auto& xs = pc->pointcloud->getPointsBufferRef_x();
-            const auto& ys = pc->pointcloud->getPointsBufferRef_y();
-            const auto& zs = pc->pointcloud->getPointsBufferRef_z();
-            for (size_t k = 0; k < xs.size(); ++k) pts.emplace_back(xs[k], ys[k], zs[k]);
-          } else if (auto rs = std::dynamic_pointer_cast<mrpt::obs::CObservation3DRangeScan>(item.observation)) {
-            if (!rs->hasPoints3D) continue;
-            for (size_t k = 0; k < rs->points3D_x.size(); ++k) pts.emplace_back(rs->points3D_x[k], rs->points3D_y[k], rs->points3D_z[k]);
-          } else {
-            continue;
-          }
-          mrpt::poses::CPose3D pose;
-          item.observation->getSensorPose(pose);
-          builder->addScan(io::toUnixSeconds(item.observation->timestamp), ctx.lidar_pose ? *ctx.lidar_pose : io::toEigen(pose), pts);
-        }
-      } catch (const std::exception& e) {  // a truncated log: the scans read so far still count
-        core::logWarn(std::string("LiDAR scans for the maps: ") + e.what());
-      }
+      forEachLidarScan(rawlog, ctx.lidar_label, ctx.lidar_pose,
+                       [builder](double t, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& pts) {
+                         builder->addScan(t, T_vehicle_sensor, pts);
+                       });
     }
     const Eigen::Isometry3d T_vehicle_rect = rect.T_vehicle_rect();
     const auto frame =

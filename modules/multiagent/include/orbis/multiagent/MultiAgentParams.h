@@ -52,6 +52,22 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   int loop_edge_min_inliers = 40; ///< inliers a loop between maps already merged needs (the gate checks it too)
   bool joint_optimisation = true;  ///< solve the merged maps' pose graph with every inter-map loop at the end
   int joint_iterations = 100;
+  // LiDAR links (RTAB-Map's proximity detection with ICP): in the merged pose graph, scans of
+  // the merged agents whose sensors are near in the merged frame are registered by ICP and
+  // become loop edges, in either direction of travel (see doc/multiagent.md).
+  bool lidar_links = true;
+  double lidar_voxel_m = 0.2;          ///< scans voxelised to this
+  int lidar_submap_scans = 2;          ///< each scan with this many scans before and after it (the agent's own poses)
+  double lidar_link_radius_m = 8.0;    ///< scans this near (sensor positions, merged frame) are paired
+  double lidar_link_spacing_m = 8.0;   ///< one link attempt per this much of the querying agent's travel
+  bool lidar_sequential_links = true; ///< also each scan to its agent's next one lidar_link_spacing_m on (the LiDAR's scale)
+  double lidar_min_time_gap_s = 30.0;  ///< scans of one agent are paired only this far apart in time (a revisit)
+  double lidar_min_inliers = 0.5;      ///< share of the source points paired within lidar_icp_end_m
+  double lidar_min_conditioning = 0.02;  ///< smallest over largest eigenvalue of the ICP translation information
+  double lidar_icp_start_m = 2.0, lidar_icp_end_m = 0.3;
+  double lidar_gate_m = 3.0, lidar_gate_deg = 5.0;  ///< an ICP result this far from the merged poses is refused
+  double lidar_sigma_m = 0.05, lidar_sigma_deg = 0.2;  ///< a LiDAR link's weight in the pose graph
+  int lidar_rounds = 2;                ///< propose, register and solve this many times (the second from the first's poses)
   // One map of the merged group (<out>/merged.orbismap).
   bool merged_map = true;         ///< write the merged group as one map: keyframes and points of every agent, duplicates fused
   double fuse_radius_m = 10.0;    ///< keyframes of two agents whose cameras are this close...

@@ -28,6 +28,7 @@
 #include "orbis/multiagent/HolisticIndex.h"
 #include "orbis/multiagent/InterMapMatcher.h"
 #include "orbis/multiagent/MultiAgentParams.h"
+#include "orbis/pipeline/LogSession.h"
 #include "orbis/pipeline/Run.h"
 
 namespace orbis::multiagent {
@@ -66,8 +67,11 @@ class LoopServer {
   void addAgent(int agent, const std::string& name, map::Atlas& atlas, const map::Camera& camera, double scale_factor);
   /** Every event of agent `agent`'s Atlas (its subscriber). */
   void onEvent(int agent, const map::Event& e);
+  /** Agent `agent`'s LiDAR scans for the LiDAR links of the merged pose graph (before finish()). */
+  void setLidarScans(int agent, std::vector<pipeline::AnchoredScan> scans) { lidar_[agent] = std::move(scans); }
   /** The merged pose graph of each group of merged maps, solved and applied (after every
-   * agent's SLAM system has finished). */
+   * agent's SLAM system has finished): the inter-map loops and, with `lidar_links`, the LiDAR
+   * links of the group's scans (LidarLinks.h). */
   void finish();
 
   /** The group (root map id) a map belongs to. */
@@ -116,6 +120,7 @@ class LoopServer {
   std::vector<CandidateRecord> records_;
   std::vector<MergeRecord> merges_;
   std::vector<Edge> edges_;
+  std::map<int, std::vector<pipeline::AnchoredScan>> lidar_;
   std::map<std::pair<int, int>, std::vector<Estimate>> estimates_;
   // Statistics.
   size_t queries_ = 0, early_exits_ = 0, verifications_ = 0, accepted_ = 0;

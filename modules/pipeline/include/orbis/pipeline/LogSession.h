@@ -15,12 +15,25 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
 
 #include "orbis/pipeline/Run.h"
 
 namespace orbis::pipeline {
 
 class SlamSystem;
+
+/** A LiDAR scan tied to a keyframe: its pose relative to that keyframe follows the keyframe
+ * through every later correction (the multi-agent server's LiDAR links). */
+struct AnchoredScan {
+  double time_s = 0;
+  int map = -1;
+  long keyframe = -1;  ///< the reference keyframe of the tracked frame at or before the scan
+  Eigen::Isometry3d T_keyframe_sensor = Eigen::Isometry3d::Identity();  ///< the sensor in that keyframe's (rectified) camera frame
+  std::vector<Eigen::Vector3f> points;  ///< sensor frame, voxelised
+};
 
 class LogSession {
  public:
@@ -56,6 +69,12 @@ class LogSession {
    * calls finish()). */
   void endSlam();
 
+  /** After endSlam(): the log's LiDAR scans (its "lidar" label; none without one), each at the
+   * vehicle's interpolated pose between two tracked frames of one map at most 0.5 s apart, tied
+   * to the earlier frame's reference keyframe; voxelised to `voxel_m`, and only once the vehicle
+   * has moved `min_travel_m` since the last kept one. Reads the log again (the scans are not kept
+   * during the run). */
+  std::vector<AnchoredScan> anchoredLidarScans(double voxel_m, double min_travel_m);
   /** Null before the first frame. */
   SlamSystem* system();
   /** What finish() wrote (also when it threw the log's input error afterwards). */

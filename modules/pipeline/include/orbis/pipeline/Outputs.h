@@ -11,6 +11,7 @@
 #include <optional>
 
 #include <fstream>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,13 @@ struct OutputContext {
   std::string error;  ///< the input error that ended the run early ("" when none)
   SkippedFrames skipped;  ///< frames the source left out (missing image files, time stamps out of order)
 };
+
+/** Calls `f(time_s, T_vehicle_sensor, points_sensor)` for every LiDAR scan of `label` in the log
+ * (CObservationPointCloud or CObservation3DRangeScan with points), in log order; the sensor pose
+ * is `pose_override` when given, else the observation's own. A log that ends in a corrupt record
+ * gives the scans before it (a warning names the log). Nothing for an empty label. */
+void forEachLidarScan(const std::string& rawlog, const std::string& label, const std::optional<Eigen::Isometry3d>& pose_override,
+                      const std::function<void(double, const Eigen::Isometry3d&, const std::vector<Eigen::Vector3f>&)>& f);
 
 /** Every file a run or a localisation writes into its folder (besides config_effective.ini),
  * "map/..." for those of its dense-map folder. */

@@ -1,0 +1,142 @@
+#include "orbis/multiagent/LidarLinks.h"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "orbis/core/Stats.h"
+#include "orbis/mapping/Cloud.h"
+#include "orbis/mapping/Icp.h"
+
+namespace orbis::multiagent {
+
+nlohmann::json LidarLinkStats::json() const {
+  return {{"proposed", proposed},     {"accepted", accepted}, {"between_agents", between_agents}, {"same_agent", same_agent}, {"sequential", sequential},
+          {"icp_failed", icp_failed}, {"few_inliers", few_inliers}, {"degenerate", degenerate}, {"gated", gated},
+          {"ms", ms}};
+}
+
+std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::AnchoredScan>>& scans,
+                                  const std::function<std::optional<Eigen::Isometry3d>(long)>& T_wc_of, const MultiAgentParams& p,
+                                  LidarLinkStats& stats) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<LidarLink> out;
+  // Every scan's sensor pose in the shared world now (nullopt: its keyframe is not in the graph).
+  std::map<int, std::vector<std::optional<Eigen::Isometry3d>>> pose;
+  for (const auto& [agent, list] : scans)
+    for (const auto& sc : list) {
+      const auto T = T_wc_of(sc.keyframe);
+      pose[agent].push_back(T ? std::optional<Eigen::Isometry3d>(*T * sc.T_keyframe_sensor) : std::nullopt);
+    }
+  // A scan with `around` of its agent's scans on either side (same map), in its own sensor frame.
+  auto submap = [&](int agent, size_t i, int around) {
+    const auto& list = scans.at(agent);
+    const auto& P = pose.at(agent);
+    mapping::PointCloud c;
+    const Eigen::Isometry3d T_i_w = P[i]->inverse();
+    const size_t n = static_cast<size_t>(std::max(0, around));
+    const size_t lo = i >= n ? i - n : 0;
+    const size_t hi = std::min(list.size() - 1, i + n);
+    for (size_t k = lo; k <= hi; ++k) {
+      if (!P[k] || list[k].map != list[i].map) continue;
+      const Eigen::Isometry3f T = (T_i_w * *P[k]).cast<float>();
+      for (const auto& x : list[k].points) c.xyz.push_back(T * x);
+    }
+    return mapping::voxelDownsample(c, p.lidar_voxel_m).xyz;
+  };
+  mapping::IcpParams icp;
+  icp.max_correspondence_start_m = p.lidar_icp_start_m;
+  icp.max_correspondence_end_m = p.lidar_icp_end_m;
+  // Registers scan j of agent `other` onto scan i of `agent`; an accepted link joins `out`.
+  auto tryLink = [&](int agent, size_t i, int other, size_t j, bool sequential) {
+    const auto& list = scans.at(agent);
+    const auto& olist = scans.at(other);
+    const auto& Pi = *pose.at(agent)[i];
+    const auto& Pj = *pose.at(other)[j];
+    ++stats.proposed;
+    // Along one path the scans register alone: a submap is placed by the agent's own (visual)
+    // poses and would carry their scale into the link.
+    const int around = sequential ? 0 : p.lidar_submap_scans;
+    const auto target = submap(agent, i, around);
+    const auto source = submap(other, j, around);
+    const Eigen::Isometry3d initial = Pi.inverse() * Pj;  // scan j's sensor in scan i's
+    const mapping::IcpResult r = mapping::icpPointToPlane(source, target, initial, icp);
+    if (!r.valid) {
+      ++stats.icp_failed;
+      return;
+    }
+    if (r.inlier_fraction < p.lidar_min_inliers) {
+      ++stats.few_inliers;
+      return;
+    }
+    if (r.translation_conditioning < p.lidar_min_conditioning) {
+      ++stats.degenerate;
+      return;
+    }
+    const Eigen::Isometry3d d = initial.inverse() * r.T_target_source;
+    const double dm = d.translation().norm(), ddeg = Eigen::AngleAxisd(d.linear()).angle() * 180 / M_PI;
+    if (dm > p.lidar_gate_m || ddeg > p.lidar_gate_deg) {
+      ++stats.gated;
+      return;
+    }
+    LidarLink l;
+    l.agent_from = agent;
+    l.agent_to = other;
+    l.sequential = sequential;
+    l.from = list[i].keyframe;
+    l.to = olist[j].keyframe;
+    l.time_from_s = list[i].time_s;
+    l.time_to_s = olist[j].time_s;
+    l.T_from_to = list[i].T_keyframe_sensor * r.T_target_source * olist[j].T_keyframe_sensor.inverse();
+    l.inlier_fraction = r.inlier_fraction;
+    l.conditioning = r.translation_conditioning;
+    l.rmse_m = r.rmse_m;
+    l.correction_m = dm;
+    l.correction_deg = ddeg;
+    out.push_back(l);
+    ++stats.accepted;
+    ++(sequential ? stats.sequential : other == agent ? stats.same_agent : stats.between_agents);
+  };
+  for (const auto& [agent, list] : scans) {
+    const auto& P = pose.at(agent);
+    std::optional<Eigen::Vector3d> last_query;
+    for (size_t i = 0; i < list.size(); ++i) {
+      if (!P[i]) continue;
+      const Eigen::Vector3d c = P[i]->translation();
+      if (last_query && (c - *last_query).norm() < p.lidar_link_spacing_m) continue;
+      bool attempted = false;
+      for (const auto& [other, olist] : scans) {
+        if (other < agent) continue;
+        // The nearest scan of that agent within the radius (the same agent: only older revisits).
+        const auto& OP = pose.at(other);
+        double best = p.lidar_link_radius_m;
+        size_t best_j = std::numeric_limits<size_t>::max();
+        for (size_t j = 0; j < olist.size(); ++j) {
+          if (!OP[j]) continue;
+          if (other == agent && !(list[i].time_s - olist[j].time_s >= p.lidar_min_time_gap_s)) continue;
+          const double d = (OP[j]->translation() - c).norm();
+          if (d < best) best = d, best_j = j;
+        }
+        if (best_j == std::numeric_limits<size_t>::max()) continue;
+        attempted = true;
+        tryLink(agent, i, other, best_j, false);
+      }
+      // Along the agent's own path: the next scan lidar_link_spacing_m further on (LiDAR odometry,
+      // RTAB-Map's neighbour link refining: it gives the visual chain the LiDAR's metric scale).
+      if (p.lidar_sequential_links) {
+        for (size_t j = i + 1; j < list.size(); ++j) {
+          if (!P[j] || list[j].map != list[i].map) continue;
+          if ((P[j]->translation() - c).norm() < std::max(p.lidar_link_spacing_m, 1.0)) continue;
+          attempted = true;
+          tryLink(agent, i, agent, j, true);
+          break;
+        }
+      }
+      if (attempted) last_query = c;
+    }
+  }
+  stats.ms += core::msSince(t0);
+  return out;
+}
+
+}  // namespace orbis::multiagent
