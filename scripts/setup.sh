@@ -15,6 +15,8 @@ PACKAGES=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-features2d-dev
   libopencv-calib3d-dev libopencv-flann-dev libopencv-dnn-dev
   libeigen3-dev libceres-dev liboctomap-dev libgeographiclib-dev libexif-dev zlib1g-dev
+  # nanoflann (header only): the k-d tree of the LiDAR ICP (mapping/src/Icp.cpp)
+  libnanoflann-dev
   # jpeglib.h: the program replaces libjpeg's process-ending error handler (io/src/JpegGuard.cpp)
   libjpeg-dev
   libgtest-dev libcli11-dev nlohmann-json3-dev
