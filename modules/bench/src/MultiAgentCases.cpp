@@ -153,7 +153,7 @@ void lidarMetrics(std::vector<Metric>& m, const std::string& tag, const multiage
  * 1 deg. */
 void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const multiagent::MultiRunSummary& s, const std::vector<AgentTruth>& truth) {
   const std::string p = tag + ": ";
-  size_t between = 0, same = 0, sequential = 0, wrong = 0;
+  size_t between = 0, same = 0, wrong = 0;
   double ms = 0, worst_m = 0;
   auto truthAt = [&](const std::string& agent, double t) -> const io::StampedPose* {
     for (const auto& a : truth)
@@ -165,9 +165,7 @@ void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const mult
     const auto& l = g["lidar_links"];
     ms += l.value("ms", 0.0);
     for (const auto& k : l.value("links", nlohmann::json::array())) {
-      if (k["sequential"].get<bool>())
-        ++sequential;
-      else if (k["from_agent"] == k["to_agent"])
+      if (k["from_agent"] == k["to_agent"])
         ++same;
       else
         ++between;
@@ -184,7 +182,6 @@ void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const mult
     }
   }
   m.push_back({p + "LiDAR links between agents", "", static_cast<double>(between), 0, ""});
-  m.push_back({p + "LiDAR links along each agent's path (sequential)", "", static_cast<double>(sequential), 0, ""});
   m.push_back({p + "LiDAR links of an agent's revisits", "", static_cast<double>(same), 0, ""});
   m.push_back({p + "LiDAR links off the truth by > 0.3 m or 1 deg", "", static_cast<double>(wrong), 0, ""});
   m.push_back({p + "LiDAR links: largest error against the truth", "m", worst_m, 0, ""});

@@ -11,7 +11,7 @@
 namespace orbis::multiagent {
 
 nlohmann::json LidarLinkStats::json() const {
-  return {{"proposed", proposed},     {"accepted", accepted}, {"between_agents", between_agents}, {"same_agent", same_agent}, {"sequential", sequential},
+  return {{"proposed", proposed},     {"accepted", accepted}, {"between_agents", between_agents}, {"same_agent", same_agent},
           {"icp_failed", icp_failed}, {"few_inliers", few_inliers}, {"degenerate", degenerate}, {"gated", gated},
           {"ms", ms}};
 }
@@ -28,13 +28,14 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
       const auto T = T_wc_of(sc.keyframe);
       pose[agent].push_back(T ? std::optional<Eigen::Isometry3d>(*T * sc.T_keyframe_sensor) : std::nullopt);
     }
-  // A scan with `around` of its agent's scans on either side (same map), in its own sensor frame.
-  auto submap = [&](int agent, size_t i, int around) {
+  // A scan with lidar_submap_scans of its agent's scans on either side (same map), placed by the
+  // current poses, in its own sensor frame.
+  auto submap = [&](int agent, size_t i) {
     const auto& list = scans.at(agent);
     const auto& P = pose.at(agent);
     mapping::PointCloud c;
     const Eigen::Isometry3d T_i_w = P[i]->inverse();
-    const size_t n = static_cast<size_t>(std::max(0, around));
+    const size_t n = static_cast<size_t>(std::max(0, p.lidar_submap_scans));
     const size_t lo = i >= n ? i - n : 0;
     const size_t hi = std::min(list.size() - 1, i + n);
     for (size_t k = lo; k <= hi; ++k) {
@@ -48,17 +49,14 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
   icp.max_correspondence_start_m = p.lidar_icp_start_m;
   icp.max_correspondence_end_m = p.lidar_icp_end_m;
   // Registers scan j of agent `other` onto scan i of `agent`; an accepted link joins `out`.
-  auto tryLink = [&](int agent, size_t i, int other, size_t j, bool sequential) {
+  auto tryLink = [&](int agent, size_t i, int other, size_t j) {
     const auto& list = scans.at(agent);
     const auto& olist = scans.at(other);
     const auto& Pi = *pose.at(agent)[i];
     const auto& Pj = *pose.at(other)[j];
     ++stats.proposed;
-    // Along one path the scans register alone: a submap is placed by the agent's own (visual)
-    // poses and would carry their scale into the link.
-    const int around = sequential ? 0 : p.lidar_submap_scans;
-    const auto target = submap(agent, i, around);
-    const auto source = submap(other, j, around);
+    const auto target = submap(agent, i);
+    const auto source = submap(other, j);
     const Eigen::Isometry3d initial = Pi.inverse() * Pj;  // scan j's sensor in scan i's
     const mapping::IcpResult r = mapping::icpPointToPlane(source, target, initial, icp);
     if (!r.valid) {
@@ -82,7 +80,6 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
     LidarLink l;
     l.agent_from = agent;
     l.agent_to = other;
-    l.sequential = sequential;
     l.from = list[i].keyframe;
     l.to = olist[j].keyframe;
     l.time_from_s = list[i].time_s;
@@ -95,7 +92,7 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
     l.correction_deg = ddeg;
     out.push_back(l);
     ++stats.accepted;
-    ++(sequential ? stats.sequential : other == agent ? stats.same_agent : stats.between_agents);
+    ++(other == agent ? stats.same_agent : stats.between_agents);
   };
   for (const auto& [agent, list] : scans) {
     const auto& P = pose.at(agent);
@@ -119,18 +116,7 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
         }
         if (best_j == std::numeric_limits<size_t>::max()) continue;
         attempted = true;
-        tryLink(agent, i, other, best_j, false);
-      }
-      // Along the agent's own path: the next scan lidar_link_spacing_m further on (LiDAR odometry,
-      // RTAB-Map's neighbour link refining: it gives the visual chain the LiDAR's metric scale).
-      if (p.lidar_sequential_links) {
-        for (size_t j = i + 1; j < list.size(); ++j) {
-          if (!P[j] || list[j].map != list[i].map) continue;
-          if ((P[j]->translation() - c).norm() < std::max(p.lidar_link_spacing_m, 1.0)) continue;
-          attempted = true;
-          tryLink(agent, i, agent, j, true);
-          break;
-        }
+        tryLink(agent, i, other, best_j);
       }
       if (attempted) last_query = c;
     }

@@ -67,9 +67,6 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("lidar_submap_scans", lidar_submap_scans, "LiDAR links: each scan registered with this many of its agent's scans before and after it").range(0, 20);
   t.add("lidar_link_radius_m", lidar_link_radius_m, "LiDAR links: scans whose sensors are this near in the merged frame are paired").range(0.1, 100);
   t.add("lidar_link_spacing_m", lidar_link_spacing_m, "LiDAR links: one attempt per this much of the querying agent's travel").range(0, 1000);
-  t.add("lidar_sequential_links", lidar_sequential_links,
-        "LiDAR links: also each scan to its agent's next one lidar_link_spacing_m further along its path (LiDAR odometry, "
-        "RTAB-Map's neighbour link refining: the pose graph gets the LiDAR's metric scale)");
   t.add("lidar_min_time_gap_s", lidar_min_time_gap_s, "LiDAR links: two scans of one agent are paired only this far apart in time").min(0.0);
   t.add("lidar_min_inliers", lidar_min_inliers, "LiDAR links: share of the source points ICP pairs within lidar_icp_end_m").range(0, 1);
   t.add("lidar_min_conditioning", lidar_min_conditioning,

@@ -389,7 +389,6 @@ void LoopServer::finish() {
         lidar_stats.accepted = st.accepted;  // the last round's links are the graph's
         lidar_stats.between_agents = st.between_agents;
         lidar_stats.same_agent = st.same_agent;
-        lidar_stats.sequential = st.sequential;
         graph = std::move(next);
         if (!res.solved) break;
       }
@@ -404,7 +403,7 @@ void LoopServer::finish() {
       return mr->hasKeyFrame(id) ? mr->keyframe(id).time_s : -1.0;
     };
     for (const LidarLink& l : links)
-      link_list.push_back({{"from_agent", agents_.at(l.agent_from).name}, {"to_agent", agents_.at(l.agent_to).name}, {"sequential", l.sequential},
+      link_list.push_back({{"from_agent", agents_.at(l.agent_from).name}, {"to_agent", agents_.at(l.agent_to).name},
                            {"from", l.from}, {"to", l.to},
                            {"from_keyframe_time_s", keyFrameTime(l.from)}, {"to_keyframe_time_s", keyFrameTime(l.to)},
                            {"from_scan_time_s", l.time_from_s}, {"to_scan_time_s", l.time_to_s}, {"T_from_to", poseJson(l.T_from_to)},
@@ -412,7 +411,6 @@ void LoopServer::finish() {
                            {"correction_m", l.correction_m}, {"correction_deg", l.correction_deg}});
     g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"links_used", links.size()},
                         {"between_agents", lidar_stats.between_agents}, {"same_agent", lidar_stats.same_agent},
-                        {"sequential", lidar_stats.sequential},
                         {"ms", lidar_stats.ms}, {"rounds", rounds}, {"links", link_list}};
     g["solved"] = res.solved;
     g["initial_cost"] = res.initial_cost;

@@ -503,25 +503,19 @@ TEST(LidarLinks, RegisterTwoAgentsPassingInOppositeDirectionsAndRecoverTheirTrue
   p.lidar_submap_scans = 1;
   LidarLinkStats stats;
   const auto links = lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return estimate.at(id); }, p, stats);
-  EXPECT_GE(stats.between_agents, 4u) << stats.json().dump();
-  EXPECT_GE(stats.sequential, 8u);  // each agent's scans 10 m on along its own path
+  ASSERT_GE(links.size(), 4u) << stats.json().dump();
   EXPECT_EQ(stats.same_agent, 0u);  // 12 s of one agent: no revisit
   for (const auto& l : links) {
-    if (l.sequential)
-      EXPECT_EQ(l.agent_from, l.agent_to);
-    else
-      EXPECT_TRUE(l.agent_from == 0 && l.agent_to == 1);
+    EXPECT_EQ(l.agent_from, 0);
+    EXPECT_EQ(l.agent_to, 1);
     const Eigen::Isometry3d T_true = truth.at(l.from).inverse() * truth.at(l.to);
     const Eigen::Isometry3d d = T_true.inverse() * l.T_from_to;
     EXPECT_LT(d.translation().norm(), 0.05) << l.from << " -> " << l.to << ": " << d.translation().transpose();
     EXPECT_LT(Eigen::AngleAxisd(d.linear()).angle() * 180 / M_PI, 0.2);
-    if (!l.sequential) {
-      EXPECT_GT(l.correction_m, 0.3);  // it did correct the merge's error
-    }
+    EXPECT_GT(l.correction_m, 0.3);  // it did correct the merge's error
   }
   // A gate below the estimate's 0.8 m error: every link refused, none bent into a wrong one.
   p.lidar_gate_m = 0.2;
-  p.lidar_sequential_links = false;  // (an agent's own scans agree with its poses: not gated)
   LidarLinkStats gated;
   EXPECT_TRUE(lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return estimate.at(id); }, p, gated).empty());
   EXPECT_GT(gated.gated, 0u);

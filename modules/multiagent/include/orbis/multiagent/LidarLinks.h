@@ -24,7 +24,6 @@ namespace orbis::multiagent {
 
 struct LidarLink {
   int agent_from = -1, agent_to = -1;
-  bool sequential = false;  ///< along one agent's path (LiDAR odometry), not a revisit
   long from = -1, to = -1;  ///< keyframes the two scans are tied to
   double time_from_s = 0, time_to_s = 0;
   Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();  ///< keyframe `to`'s camera in keyframe `from`'s
@@ -33,7 +32,7 @@ struct LidarLink {
 };
 
 struct LidarLinkStats {
-  size_t proposed = 0, accepted = 0, between_agents = 0, same_agent = 0, sequential = 0;
+  size_t proposed = 0, accepted = 0, between_agents = 0, same_agent = 0;
   size_t icp_failed = 0, few_inliers = 0, degenerate = 0, gated = 0;
   double ms = 0;
   nlohmann::json json() const;
@@ -43,8 +42,7 @@ struct LidarLinkStats {
  * keyframe (nullopt: not in the graph); returns the accepted links (deterministic). Agent X's
  * scans, one per `lidar_link_spacing_m` of its travel, are paired with the nearest scan of each
  * agent after X within `lidar_link_radius_m`, and with X's own nearest one at least
- * `lidar_min_time_gap_s` older, and (`lidar_sequential_links`) with its own next scan
- * `lidar_link_spacing_m` further along its path. Each scan is registered as a submap: itself and
+ * `lidar_min_time_gap_s` older. Each scan is registered as a submap: itself and
  * `lidar_submap_scans` of its agent's scans on either side, placed by the current poses. */
 std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::AnchoredScan>>& scans,
                                   const std::function<std::optional<Eigen::Isometry3d>(long keyframe)>& T_wc_of, const MultiAgentParams& params,

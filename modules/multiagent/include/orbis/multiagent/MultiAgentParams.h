@@ -60,7 +60,6 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   int lidar_submap_scans = 2;          ///< each scan with this many scans before and after it (the agent's own poses)
   double lidar_link_radius_m = 8.0;    ///< scans this near (sensor positions, merged frame) are paired
   double lidar_link_spacing_m = 8.0;   ///< one link attempt per this much of the querying agent's travel
-  bool lidar_sequential_links = true; ///< also each scan to its agent's next one lidar_link_spacing_m on (the LiDAR's scale)
   double lidar_min_time_gap_s = 30.0;  ///< scans of one agent are paired only this far apart in time (a revisit)
   double lidar_min_inliers = 0.5;      ///< share of the source points paired within lidar_icp_end_m
   double lidar_min_conditioning = 0.02;  ///< smallest over largest eigenvalue of the ICP translation information
