@@ -114,6 +114,22 @@ TEST(MultiAgent, TwoAgentsOnOneRouteAreMergedIntoOneFrame) {
   // B alone, aligned by itself, is no better than that by much: the merge placed it right.
   const auto alone = eval::computeApe(gtb, estb, eval::associate(gtb, estb, 0.01), "se3");
   EXPECT_LT(joint.translation_m.rmse, alone.translation_m.rmse + 0.3);
+  // LiDAR links: the agents' scans registered by ICP where the merged frame puts them together,
+  // each agreeing with the true relative pose of its two keyframes' cameras.
+  const auto& groups = m["joint_optimisation"]["groups"];
+  ASSERT_EQ(groups.size(), 1u) << m["joint_optimisation"].dump();
+  const auto& links = groups[0]["lidar_links"];
+  EXPECT_GT(links["between_agents"].get<size_t>(), 5u) << links.dump().substr(0, 2000);
+  for (const auto& l : links["links"]) {
+    const auto* a = io::nearestInTime(l["from_agent"] == "A" ? gta : gtb, l["from_keyframe_time_s"].get<double>(), 0.06);
+    const auto* b = io::nearestInTime(l["to_agent"] == "A" ? gta : gtb, l["to_keyframe_time_s"].get<double>(), 0.06);
+    ASSERT_TRUE(a && b) << l.dump();
+    const auto& q = l["T_from_to"]["q_xyzw"];
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = Eigen::Quaterniond(q[3].get<double>(), q[0].get<double>(), q[1].get<double>(), q[2].get<double>()).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(l["T_from_to"]["t"][0].get<double>(), l["T_from_to"]["t"][1].get<double>(), l["T_from_to"]["t"][2].get<double>());
+    EXPECT_LT(((a->pose.inverse() * b->pose).inverse() * T).translation().norm(), 0.3) << l.dump();
+  }
   // The merged LiDAR maps: both agents' scans (2 Hz, 20 s each) in one cloud, grid and OctoMap.
   const auto& maps = s["maps"];
   EXPECT_EQ(maps["agents"].size(), 2u) << maps.dump(2).substr(0, 2000);

@@ -266,7 +266,7 @@ void LoopServer::finish() {
       for (const auto& [agent, list] : lidar_)
         for (const auto& sc : list)
           if (map_agent_.count(sc.map) && root(sc.map) == r) scans[agent].push_back(sc);
-    if (!params_.joint_optimisation || (loops.empty() && scans.size() < 1)) {
+    if (!params_.joint_optimisation || (loops.empty() && scans.empty())) {
       groups.push_back(g);
       continue;
     }
