@@ -64,6 +64,10 @@ void MultiAgentParams::describe(core::ParamTable& t) {
         "joint optimisation: register the merged agents' LiDAR scans that are near in the merged frame by point-to-plane ICP and add "
         "them as loop edges (RTAB-Map's proximity links; any direction of travel); agents without a LiDAR have none");
   t.add("lidar_voxel_m", lidar_voxel_m, "LiDAR links: scans voxelised to this").range(0.01, 5);
+  t.add("lidar_scan_spacing_m", lidar_scan_spacing_m,
+        "LiDAR links: a scan is kept once the vehicle has moved this far since the last kept one (a 10 Hz LiDAR at 10 m/s keeps one "
+        "in two; memory)")
+      .range(0, 100);
   t.add("lidar_submap_scans", lidar_submap_scans, "LiDAR links: each scan registered with this many of its agent's scans before and after it").range(0, 20);
   t.add("lidar_link_radius_m", lidar_link_radius_m, "LiDAR links: scans whose sensors are this near in the merged frame are paired").range(0.1, 100);
   t.add("lidar_link_spacing_m", lidar_link_spacing_m, "LiDAR links: one attempt per this much of the querying agent's travel").range(0, 1000);

@@ -708,7 +708,7 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
   }
   for (auto& s : sessions) s->endSlam();
   if (params.lidar_links && params.joint_optimisation)
-    for (size_t k = 0; k < sessions.size(); ++k) server.setLidarScans(static_cast<int>(k), sessions[k]->anchoredLidarScans(params.lidar_voxel_m, 0.5));
+    for (size_t k = 0; k < sessions.size(); ++k) server.setLidarScans(static_cast<int>(k), sessions[k]->anchoredLidarScans(params.lidar_voxel_m, params.lidar_scan_spacing_m));
   server.finish();
   // Outputs: each agent's folder (its error after its outputs), then the server's.
   std::vector<std::string> errors;

@@ -57,6 +57,7 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   // become loop edges, in either direction of travel (see doc/multiagent.md).
   bool lidar_links = true;
   double lidar_voxel_m = 0.2;          ///< scans voxelised to this
+  double lidar_scan_spacing_m = 2.0;   ///< a scan is kept once the vehicle moved this far since the last kept one (memory)
   int lidar_submap_scans = 2;          ///< each scan with this many scans before and after it (the agent's own poses)
   double lidar_link_radius_m = 8.0;    ///< scans this near (sensor positions, merged frame) are paired
   double lidar_link_spacing_m = 8.0;   ///< one link attempt per this much of the querying agent's travel
