@@ -120,6 +120,7 @@ TEST(MultiAgent, TwoAgentsOnOneRouteAreMergedIntoOneFrame) {
   ASSERT_EQ(groups.size(), 1u) << m["joint_optimisation"].dump();
   const auto& links = groups[0]["lidar_links"];
   EXPECT_GT(links["between_agents"].get<size_t>(), 5u) << links.dump().substr(0, 2000);
+  EXPECT_FALSE(links["merge_check"].value("suspect", true)) << links["merge_check"].dump();  // a true merge: its pairs register
   for (const auto& l : links["links"]) {
     const auto* a = io::nearestInTime(l["from_agent"] == "A" ? gta : gtb, l["from_keyframe_time_s"].get<double>(), 0.06);
     const auto* b = io::nearestInTime(l["to_agent"] == "A" ? gta : gtb, l["to_keyframe_time_s"].get<double>(), 0.06);

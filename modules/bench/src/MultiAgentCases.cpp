@@ -186,6 +186,11 @@ void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const mult
   m.push_back({p + "LiDAR links off the truth by > 0.3 m or 1 deg", "", static_cast<double>(wrong), 0, ""});
   m.push_back({p + "LiDAR links: largest error against the truth", "m", worst_m, 0, ""});
   m.push_back({p + "LiDAR links: ICP time, all rounds", "ms", ms, 0, ""});
+  // The merge check: the share of the first round's pairs that registered.
+  for (const auto& g : s.json["multiagent"]["joint_optimisation"].value("groups", nlohmann::json::array()))
+    if (g.contains("lidar_links") && g["lidar_links"]["merge_check"].contains("share"))
+      m.push_back({p + "LiDAR check of the merge: share of the first round's pairs registered", "%",
+                   100.0 * g["lidar_links"]["merge_check"]["share"].get<double>(), 0, ""});
 }
 }  // namespace
 
@@ -243,6 +248,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
     m.push_back({p + "wall time per keyframe (both agents)", "ms", r->ms_per_keyframe, 0, ""});
   }
   lidarLinkMetrics(m, "holistic", holistic, truth);
+  lidarLinkMetrics(m, "bow", bow, truth);
   m.push_back({"holistic, LiDAR links off: joint ATE, both agents under one alignment", "m", v.joint_ate, 0, ""});
   for (size_t k = 0; k < truth.size(); ++k)
     m.push_back({"holistic, LiDAR links off: agent " + truth[k].name + " ATE under the joint alignment", "m", v.merged_ate[k], 0, ""});

@@ -11,7 +11,7 @@
 namespace orbis::multiagent {
 
 nlohmann::json LidarLinkStats::json() const {
-  return {{"proposed", proposed},     {"accepted", accepted}, {"between_agents", between_agents}, {"same_agent", same_agent},
+  return {{"proposed", proposed}, {"proposed_between_agents", proposed_between_agents},     {"accepted", accepted}, {"between_agents", between_agents}, {"same_agent", same_agent},
           {"icp_failed", icp_failed}, {"few_inliers", few_inliers}, {"degenerate", degenerate}, {"gated", gated},
           {"ms", ms}};
 }
@@ -55,6 +55,7 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
     const auto& Pi = *pose.at(agent)[i];
     const auto& Pj = *pose.at(other)[j];
     ++stats.proposed;
+    if (other != agent) ++stats.proposed_between_agents;
     const auto target = submap(agent, i);
     const auto source = submap(other, j);
     const Eigen::Isometry3d initial = Pi.inverse() * Pj;  // scan j's sensor in scan i's

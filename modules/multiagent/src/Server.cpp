@@ -369,7 +369,7 @@ void LoopServer::finish() {
     backend::GraphResult res;
     if (!loops.empty()) res = graph->optimise(o);
     else res.solved = true;  // nothing to solve yet: the LiDAR rounds start from the merged poses
-    LidarLinkStats lidar_stats;
+    LidarLinkStats lidar_stats, first_round;
     nlohmann::json rounds = nlohmann::json::array();
     if (res.solved && !scans.empty())
       for (int round = 0; round < params_.lidar_rounds; ++round) {
@@ -384,6 +384,7 @@ void LoopServer::finish() {
         if (links.empty() && loops.empty()) break;
         res = next->optimise(o);
         rounds.push_back(st.json());
+        if (round == 0) first_round = st;
         lidar_stats.proposed += st.proposed;
         lidar_stats.ms += st.ms;
         lidar_stats.accepted = st.accepted;  // the last round's links are the graph's
@@ -409,7 +410,20 @@ void LoopServer::finish() {
                            {"from_scan_time_s", l.time_from_s}, {"to_scan_time_s", l.time_to_s}, {"T_from_to", poseJson(l.T_from_to)},
                            {"inlier_fraction", l.inlier_fraction}, {"conditioning", l.conditioning}, {"rmse_m", l.rmse_m},
                            {"correction_m", l.correction_m}, {"correction_deg", l.correction_deg}});
-    g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"links_used", links.size()},
+    // A check of the merge itself: where the merged frame puts two agents' scans together they
+    // should register (the same street); a merge on a look-alike place leaves most pairs refused.
+    nlohmann::json check = {{"pairs", first_round.proposed_between_agents}, {"registered", first_round.between_agents}};
+    if (first_round.proposed_between_agents >= 10) {
+      const double share = static_cast<double>(first_round.between_agents) / static_cast<double>(first_round.proposed_between_agents);
+      check["share"] = share;
+      check["suspect"] = share < 0.5;
+      if (share < 0.5)
+        core::logWarn("multi-agent: only " + std::to_string(first_round.between_agents) + " of " + std::to_string(first_round.proposed_between_agents) +
+                      " LiDAR pairs of merged group " + std::to_string(r) +
+                      " registered where the merge put them together: the merge may join two different places (its loop: see "
+                      "summary.json candidates)");
+    }
+    g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"links_used", links.size()}, {"merge_check", check},
                         {"between_agents", lidar_stats.between_agents}, {"same_agent", lidar_stats.same_agent},
                         {"ms", lidar_stats.ms}, {"rounds", rounds}, {"links", link_list}};
     g["solved"] = res.solved;
