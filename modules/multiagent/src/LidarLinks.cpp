@@ -1,5 +1,6 @@
 #include "orbis/multiagent/LidarLinks.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -11,9 +12,11 @@
 namespace orbis::multiagent {
 
 nlohmann::json LidarLinkStats::json() const {
-  return {{"proposed", proposed}, {"proposed_between_agents", proposed_between_agents},     {"accepted", accepted}, {"between_agents", between_agents}, {"same_agent", same_agent},
-          {"icp_failed", icp_failed}, {"few_inliers", few_inliers}, {"degenerate", degenerate}, {"gated", gated},
-          {"ms", ms}};
+  return {{"proposed", proposed},     {"proposed_between_agents", proposed_between_agents},
+          {"accepted", accepted},     {"between_agents", between_agents},
+          {"same_agent", same_agent}, {"icp_failed", icp_failed},
+          {"few_inliers", few_inliers}, {"degenerate", degenerate},
+          {"gated", gated},           {"ms", ms}};
 }
 
 std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::AnchoredScan>>& scans,
