@@ -252,6 +252,8 @@ void forEachLidarScan(const std::string& rawlog, const std::string& label, const
       } else {
         continue;
       }
+      // No-return beams some drivers write as NaN or infinity.
+      pts.erase(std::remove_if(pts.begin(), pts.end(), [](const Eigen::Vector3f& x) { return !x.allFinite(); }), pts.end());
       mrpt::poses::CPose3D pose;
       item.observation->getSensorPose(pose);
       f(io::toUnixSeconds(item.observation->timestamp), pose_override ? *pose_override : io::toEigen(pose), pts);
