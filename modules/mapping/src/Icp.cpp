@@ -31,9 +31,19 @@ double conditioning(const Eigen::Matrix3d& H) {
 
 }  // namespace
 
-IcpResult icpPointToPlane(const std::vector<Eigen::Vector3f>& full_source, const std::vector<Eigen::Vector3f>& target,
+IcpResult icpPointToPlane(const std::vector<Eigen::Vector3f>& given_source, const std::vector<Eigen::Vector3f>& given_target,
                           const Eigen::Isometry3d& initial, const IcpParams& p) {
   IcpResult out;
+  // Non-finite points (no-return beams) are left out of both clouds.
+  auto finite = [](const std::vector<Eigen::Vector3f>& in, std::vector<Eigen::Vector3f>& copy) -> const std::vector<Eigen::Vector3f>& {
+    if (std::all_of(in.begin(), in.end(), [](const Eigen::Vector3f& x) { return x.allFinite(); })) return in;
+    for (const auto& x : in)
+      if (x.allFinite()) copy.push_back(x);
+    return copy;
+  };
+  std::vector<Eigen::Vector3f> finite_source, finite_target;
+  const std::vector<Eigen::Vector3f>& full_source = finite(given_source, finite_source);
+  const std::vector<Eigen::Vector3f>& target = finite(given_target, finite_target);
   std::vector<Eigen::Vector3f> thinned;
   if (p.max_source_points > 0 && full_source.size() > p.max_source_points) {
     const double stride = static_cast<double>(full_source.size()) / static_cast<double>(p.max_source_points);

@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include <cstdio>
+#include <limits>
 #include <random>
 
 #include "orbis/mapping/Icp.h"
@@ -74,7 +74,6 @@ TEST(Icp, RecoversAKnownMotionBetweenTwoSamplingsOfAStreet) {
   EXPECT_GT(r.inlier_fraction, 0.8);
   EXPECT_LT(r.rmse_m, 0.05);
   EXPECT_GT(r.translation_conditioning, 0.01);
-  std::printf("street conditioning %g, %d iterations\n", r.translation_conditioning, r.iterations);
   // Deterministic.
   const IcpResult again = icpPointToPlane(source, target, Eigen::Isometry3d::Identity());
   EXPECT_TRUE(again.T_target_source.isApprox(r.T_target_source, 0));
@@ -99,4 +98,17 @@ TEST(Icp, DisjointCloudsAreNotValidOrHaveFewInliers) {
   const IcpResult r = icpPointToPlane(transformed(target, far), target, Eigen::Isometry3d::Identity());
   EXPECT_FALSE(r.valid && r.inlier_fraction > 0.1);
   EXPECT_FALSE(icpPointToPlane({}, target, Eigen::Isometry3d::Identity()).valid);
+}
+
+TEST(Icp, NonFinitePointsAreIgnored) {
+  Points target = street(6, false, 0.02);
+  const Eigen::Isometry3d T_true = motion(0.4, 0.2, 1.0);
+  Points source = transformed(street(7, false, 0.02), T_true.inverse());
+  for (Points* c : {&target, &source}) {
+    c->emplace_back(std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f);
+    c->emplace_back(0.0f, std::numeric_limits<float>::infinity(), 1.0f);
+  }
+  const IcpResult r = icpPointToPlane(source, target, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(r.valid);
+  EXPECT_LT((T_true.inverse() * r.T_target_source).translation().norm(), 0.03);
 }

@@ -19,7 +19,7 @@ struct IcpParams {
   int max_iterations = 40;
   double max_correspondence_start_m = 2.0;  ///< pairing distance of the first iteration...
   double max_correspondence_end_m = 0.3;    ///< ...shrinking geometrically to this one (and kept)
-  double normal_radius_m = 1.0;             ///< target normals: PCA over the target points this near
+  double normal_radius_m = 1.0;             ///< target normals: PCA over the (up to 20) nearest target points this near
   int normal_min_neighbours = 5;
   double max_planarity = 0.15;              ///< a target point is used when its smallest PCA eigenvalue is at most this share of their sum
   double huber_m = 0.1;                     ///< Huber kernel on the point-to-plane distance
@@ -43,7 +43,8 @@ struct IcpResult {
   double rotation_conditioning = 0;
 };
 
-/** Registers `source` onto `target` from `initial` (x_target = T * x_source). Deterministic. */
+/** Registers `source` onto `target` from `initial` (x_target = T * x_source); non-finite points
+ * of either are ignored. Deterministic. */
 IcpResult icpPointToPlane(const std::vector<Eigen::Vector3f>& source, const std::vector<Eigen::Vector3f>& target,
                           const Eigen::Isometry3d& initial, const IcpParams& params = {});
 
