@@ -369,7 +369,8 @@ void LoopServer::finish() {
     backend::GraphResult res;
     if (!loops.empty()) res = graph->optimise(o);
     else res.solved = true;  // nothing to solve yet: the LiDAR rounds start from the merged poses
-    LidarLinkStats lidar_stats, first_round;
+    LidarLinkStats first_round;
+    double lidar_ms = 0;
     nlohmann::json rounds = nlohmann::json::array();
     if (res.solved && !scans.empty())
       for (int round = 0; round < params_.lidar_rounds; ++round) {
@@ -379,17 +380,13 @@ void LoopServer::finish() {
           if (!current.hasVertex(id)) return std::nullopt;
           return current.pose(id).isometry();
         }, params_, st);
+        if (links.empty() && loops.empty()) break;
         auto next = std::make_unique<backend::PoseGraph>();
         build(*next, links, graph.get(), odometry, used);
-        if (links.empty() && loops.empty()) break;
         res = next->optimise(o);
         rounds.push_back(st.json());
         if (round == 0) first_round = st;
-        lidar_stats.proposed += st.proposed;
-        lidar_stats.ms += st.ms;
-        lidar_stats.accepted = st.accepted;  // the last round's links are the graph's
-        lidar_stats.between_agents = st.between_agents;
-        lidar_stats.same_agent = st.same_agent;
+        lidar_ms += st.ms;
         graph = std::move(next);
         if (!res.solved) break;
       }
@@ -423,9 +420,11 @@ void LoopServer::finish() {
                       " registered where the merge put them together: the merge may join two different places (its loop: see "
                       "summary.json candidates)");
     }
+    // The graph's links are the last round's.
+    const auto same_agent = static_cast<size_t>(std::count_if(links.begin(), links.end(), [](const LidarLink& l) { return l.agent_from == l.agent_to; }));
     g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"links_used", links.size()}, {"merge_check", check},
-                        {"between_agents", lidar_stats.between_agents}, {"same_agent", lidar_stats.same_agent},
-                        {"ms", lidar_stats.ms}, {"rounds", rounds}, {"links", link_list}};
+                        {"between_agents", links.size() - same_agent}, {"same_agent", same_agent},
+                        {"ms", lidar_ms}, {"rounds", rounds}, {"links", link_list}};
     g["solved"] = res.solved;
     g["initial_cost"] = res.initial_cost;
     g["final_cost"] = res.final_cost;

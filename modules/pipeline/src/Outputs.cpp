@@ -230,6 +230,33 @@ nlohmann::json writeLocalization(const std::string& dir, const std::vector<Frame
 
 }  // namespace
 
+std::optional<Eigen::Isometry3d> finalFramePose(const map::Atlas& atlas, const FrameRecord& r) {
+  if (!r.result.has_pose || r.result.reference_keyframe < 0 || !atlas.hasMap(r.result.map_index)) return std::nullopt;
+  const auto map = atlas.read(r.result.map_index);
+  if (!map->hasKeyFrame(r.result.reference_keyframe)) return std::nullopt;
+  Eigen::Isometry3d T_ref_c = r.result.T_ref_c;
+  T_ref_c.translation() *= map->scaleSince(r.result.map_corrections, r.result.reference_keyframe);  // rescaled since
+  return map->keyFramePose(r.result.reference_keyframe).inverse() * T_ref_c;
+}
+
+std::optional<InterpolatedPose> interpolatePose(const std::vector<std::pair<double, Eigen::Isometry3d>>& samples, double t, double max_gap_s) {
+  auto it = std::lower_bound(samples.begin(), samples.end(), t, [](const auto& v, double x) { return v.first < x; });
+  if (it != samples.end() && std::abs(it->first - t) < 1e-6) {
+    const auto i = static_cast<size_t>(it - samples.begin());
+    return InterpolatedPose{it->second, i, i};
+  }
+  if (it == samples.end() || it == samples.begin()) return std::nullopt;
+  const auto& b = *it;
+  const auto& a = *(it - 1);
+  if (b.first - a.first > max_gap_s) return std::nullopt;
+  const double u = (t - a.first) / (b.first - a.first);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::Quaterniond(a.second.linear()).slerp(u, Eigen::Quaterniond(b.second.linear())).toRotationMatrix();
+  T.translation() = (1 - u) * a.second.translation() + u * b.second.translation();
+  const auto hi = static_cast<size_t>(it - samples.begin());
+  return InterpolatedPose{T, hi - 1, hi};
+}
+
 void forEachLidarScan(const std::string& rawlog, const std::string& label, const std::optional<Eigen::Isometry3d>& pose_override,
                       const std::function<void(double, const Eigen::Isometry3d&, const std::vector<Eigen::Vector3f>&)>& f) {
   if (label.empty()) return;
@@ -374,15 +401,7 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
       continue;
     }
     ++s.tracked;
-    Eigen::Isometry3d T_wc = r.result.T_wc;
-    if (tracker && r.result.reference_keyframe >= 0 && tracker->atlas().hasMap(r.result.map_index)) {
-      auto map = tracker->atlas().read(r.result.map_index);
-      if (map->hasKeyFrame(r.result.reference_keyframe)) {
-        Eigen::Isometry3d T_ref_c = r.result.T_ref_c;
-        T_ref_c.translation() *= map->scaleSince(r.result.map_corrections, r.result.reference_keyframe);  // rescaled since
-        T_wc = map->keyFramePose(r.result.reference_keyframe).inverse() * T_ref_c;
-      }
-    }
+    const Eigen::Isometry3d T_wc = tracker ? finalFramePose(tracker->atlas(), r).value_or(r.result.T_wc) : r.result.T_wc;
     // Report the original (unrectified) left camera: T_w_left = T_w_rect * T_rect_left.
     traj.push_back({r.time_s, T_wc * T_rect_left});
     frame_maps.push_back(r.result.map_index);
@@ -543,19 +562,9 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
         if (frame_maps[i] == current_map) vehicle.emplace_back(traj[i].time_s, traj[i].pose * T_left_vehicle);
       mapping::MapBuilder* builder = system->mapBuilder();
       builder->setVehiclePoses([vehicle](double t) -> std::optional<Eigen::Isometry3d> {
-        auto it = std::lower_bound(vehicle.begin(), vehicle.end(), t, [](const auto& v, double x) { return v.first < x; });
-        if (it == vehicle.end() || it == vehicle.begin()) {
-          if (it != vehicle.end() && std::abs(it->first - t) < 1e-6) return it->second;
-          return std::nullopt;
-        }
-        const auto& b = *it;
-        const auto& a = *(it - 1);
-        if (b.first - a.first > 0.5) return std::nullopt;
-        const double u = (t - a.first) / (b.first - a.first);
-        Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-        T.linear() = Eigen::Quaterniond(a.second.linear()).slerp(u, Eigen::Quaterniond(b.second.linear())).toRotationMatrix();
-        T.translation() = (1 - u) * a.second.translation() + u * b.second.translation();
-        return T;
+        const auto p = interpolatePose(vehicle, t, 0.5);
+        if (!p) return std::nullopt;
+        return p->T;
       });
       forEachLidarScan(rawlog, ctx.lidar_label, ctx.lidar_pose,
                        [builder](double t, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& pts) {

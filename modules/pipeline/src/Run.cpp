@@ -18,6 +18,7 @@
 #include <map>
 #include <optional>
 #include <thread>
+#include <tuple>
 #include <utility>
 
 #include "orbis/core/Log.h"
@@ -492,53 +493,30 @@ std::vector<AnchoredScan> LogSession::anchoredLidarScans(double voxel_m, double 
   const std::string label = s.roles.labelFor("lidar");
   if (label.empty() || !s.system) return out;
   tracking::Tracker& tracker = s.system->tracker();
-  const Rectification rect = s.system->rectification();
-  Eigen::Isometry3d T_rect_left = Eigen::Isometry3d::Identity();
-  T_rect_left.linear() = rect.R_rect_left;
-  const Eigen::Isometry3d T_c_vehicle = T_rect_left * rect.T_vehicle_left.inverse();
-  // Each tracked frame's final pose (relative to its reference keyframe, as the outputs do).
-  struct Posed {
-    double t;
-    int map;
-    long reference;
-    Eigen::Isometry3d T_wc;
-  };
-  std::vector<Posed> frames;
+  const Eigen::Isometry3d T_c_vehicle = s.system->rectification().T_vehicle_rect().inverse();
+  // Each tracked frame's final pose, with its map and reference keyframe (the scan's anchor,
+  // which must still be a good keyframe).
+  std::vector<std::pair<double, Eigen::Isometry3d>> poses;
+  std::vector<std::pair<int, long>> anchor;
   for (const auto& r : s.records) {
-    if (!r.result.has_pose || r.result.reference_keyframe < 0 || !tracker.atlas().hasMap(r.result.map_index)) continue;
-    const auto map = tracker.atlas().read(r.result.map_index);
-    if (!map->hasKeyFrame(r.result.reference_keyframe) || map->keyframe(r.result.reference_keyframe).bad) continue;
-    Eigen::Isometry3d T_ref_c = r.result.T_ref_c;
-    T_ref_c.translation() *= map->scaleSince(r.result.map_corrections, r.result.reference_keyframe);
-    frames.push_back({r.time_s, r.result.map_index, r.result.reference_keyframe, map->keyFramePose(r.result.reference_keyframe).inverse() * T_ref_c});
+    const auto T_wc = finalFramePose(tracker.atlas(), r);
+    if (!T_wc || tracker.atlas().read(r.result.map_index)->keyframe(r.result.reference_keyframe).bad) continue;
+    poses.emplace_back(r.time_s, *T_wc);
+    anchor.emplace_back(r.result.map_index, r.result.reference_keyframe);
   }
   std::optional<Eigen::Vector3d> last;
   std::optional<Eigen::Isometry3d> pose_override;
   if (const auto pose = s.cfg.sensors.poseOverride("lidar")) pose_override = io::toEigen(*pose);
   forEachLidarScan(s.rawlog, label, pose_override, [&](double t, const Eigen::Isometry3d& T_vehicle_sensor, const std::vector<Eigen::Vector3f>& pts) {
-    auto it = std::lower_bound(frames.begin(), frames.end(), t, [](const Posed& f, double x) { return f.t < x; });
-    if (it == frames.end()) return;
-    const Posed* a = nullptr;
-    const Posed* b = &*it;
-    if (std::abs(b->t - t) < 1e-6) {
-      a = b;
-    } else {
-      if (it == frames.begin()) return;
-      a = &*(it - 1);
-    }
-    if (a->map != b->map || b->t - a->t > 0.5) return;
-    const double u = b->t > a->t ? (t - a->t) / (b->t - a->t) : 0.0;
-    Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
-    T_wc.linear() = Eigen::Quaterniond(a->T_wc.linear()).slerp(u, Eigen::Quaterniond(b->T_wc.linear())).toRotationMatrix();
-    T_wc.translation() = (1 - u) * a->T_wc.translation() + u * b->T_wc.translation();
-    const Eigen::Isometry3d T_w_sensor = T_wc * T_c_vehicle * T_vehicle_sensor;
+    const auto p = interpolatePose(poses, t, 0.5);
+    if (!p || anchor[p->lo].first != anchor[p->hi].first) return;  // between two maps
+    const Eigen::Isometry3d T_w_sensor = p->T * T_c_vehicle * T_vehicle_sensor;
     if (last && (T_w_sensor.translation() - *last).norm() < min_travel_m) return;
     last = T_w_sensor.translation();
     AnchoredScan sc;
     sc.time_s = t;
-    sc.map = a->map;
-    sc.keyframe = a->reference;
-    sc.T_keyframe_sensor = tracker.atlas().read(a->map)->keyFramePose(a->reference) * T_w_sensor;
+    std::tie(sc.map, sc.keyframe) = anchor[p->lo];
+    sc.T_keyframe_sensor = tracker.atlas().read(sc.map)->keyFramePose(sc.keyframe) * T_w_sensor;
     mapping::PointCloud cloud;
     cloud.xyz = pts;
     sc.points = mapping::voxelDownsample(cloud, voxel_m).xyz;

@@ -39,6 +39,19 @@ struct OutputContext {
   SkippedFrames skipped;  ///< frames the source left out (missing image files, time stamps out of order)
 };
 
+/** A tracked frame's final pose T_wc (rectified camera): its pose relative to its reference
+ * keyframe, rescaled by the map's corrections since, on that keyframe's final pose; nullopt for
+ * a frame without a pose or whose reference keyframe (or map) is gone. */
+std::optional<Eigen::Isometry3d> finalFramePose(const map::Atlas& atlas, const FrameRecord& record);
+
+struct InterpolatedPose {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  size_t lo = 0, hi = 0;  ///< the samples it lies between (equal: one sample's own time)
+};
+/** The pose at `t` from time-sorted `samples`: a sample's own at its time, else slerp and linear
+ * between the two around `t` when they are at most `max_gap_s` apart; nullopt outside them. */
+std::optional<InterpolatedPose> interpolatePose(const std::vector<std::pair<double, Eigen::Isometry3d>>& samples, double t, double max_gap_s);
+
 /** Calls `f(time_s, T_vehicle_sensor, points_sensor)` for every LiDAR scan of `label` in the log
  * (CObservationPointCloud or CObservation3DRangeScan with points), in log order; the sensor pose
  * is `pose_override` when given, else the observation's own. A log that ends in a corrupt record
