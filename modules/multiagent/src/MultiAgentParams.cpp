@@ -94,9 +94,9 @@ void MultiAgentParams::describe(core::ParamTable& t) {
 }
 
 void MultiAgentParams::checkConsistency(std::vector<std::string>& problems) const {
-  if (const auto p = spec().problem(); !p.empty()) problems.push_back("[multiagent] holistic descriptor: " + p);
+  if (const auto p = spec().problem(); !p.empty()) problems.push_back("holistic descriptor: " + p);
   if (lidar_icp_end_m > lidar_icp_start_m)
-    problems.push_back("[multiagent] lidar_icp_end_m = " + std::to_string(lidar_icp_end_m) + " is above lidar_icp_start_m = " +
+    problems.push_back("lidar_icp_end_m = " + std::to_string(lidar_icp_end_m) + " is above lidar_icp_start_m = " +
                        std::to_string(lidar_icp_start_m) + " (the pairing distance shrinks)");
 }
 
