@@ -41,7 +41,7 @@ struct Outcome {
   std::vector<double> self_ate;          ///< each agent aligned by itself
   std::vector<double> merged_ate;        ///< each agent's error under the joint alignment
   double first_merge_s = -1;             ///< from the first agent's start
-  size_t merges = 0, used_loops = 0, false_used = 0, verifications = 0, queries = 0, early_exits = 0;
+  size_t merges = 0, merges_undone = 0, used_loops = 0, false_used = 0, verifications = 0, queries = 0, early_exits = 0;
   double ms_per_keyframe = 0, mb_per_keyframe = 0, ms_matching = 0;
   size_t keyframes = 0;
   core::Sim3 joint_alignment;               ///< estimate -> world, all agents
@@ -69,8 +69,14 @@ Outcome evaluateRun(const multiagent::MultiRunSummary& s, const fs::path& out, c
   }
   const auto& m = s.json["multiagent"];
   const double t0 = truth.front().gt.empty() ? 0 : truth.front().gt.front().time_s;
-  if (!m["merges"].empty()) r.first_merge_s = m["merges"][0]["time_s"].get<double>() - t0;
-  r.merges = m["merges"].size();
+  for (const auto& mg : m["merges"]) {
+    if (mg.value("undone", false)) {
+      ++r.merges_undone;
+      continue;
+    }
+    if (r.merges == 0) r.first_merge_s = mg["time_s"].get<double>() - t0;
+    ++r.merges;
+  }
   auto truePosition = [&](const std::string& agent, double t) -> Eigen::Vector3d {
     for (const auto& a : truth)
       if (a.name == agent)
@@ -233,12 +239,14 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   for (const auto& [tag, r] : {std::pair{"holistic", &h}, std::pair{"bow", &b}}) {
     const std::string p = std::string(tag) + ": ";
     m.push_back({p + "maps merged", "", static_cast<double>(r->merges), 0, ""});
+    m.push_back({p + "merges undone by the LiDAR check", "", static_cast<double>(r->merges_undone), 0, ""});
     m.push_back({p + "first merge after agent A's start", "s", r->first_merge_s, 0, ""});
     m.push_back({p + "inter-map loops used (merge, loop edges, waiting)", "", static_cast<double>(r->used_loops), 0, ""});
     m.push_back({p + "false inter-map loops used (true distance > 15 m)", "", static_cast<double>(r->false_used), 0, "<="});
-    m.push_back({p + "joint ATE, both agents under one alignment", "m", r->joint_ate, 0, ""});
+    // Without a merge (none made, or the one made undone) the agents are in frames of their own.
+    if (r->merges > 0) m.push_back({p + "joint ATE, both agents under one alignment", "m", r->joint_ate, 0, ""});
     for (size_t k = 0; k < truth.size(); ++k) {
-      m.push_back({p + "agent " + truth[k].name + " ATE under the joint alignment", "m", r->merged_ate[k], 0.10, "<="});
+      if (r->merges > 0) m.push_back({p + "agent " + truth[k].name + " ATE under the joint alignment", "m", r->merged_ate[k], 0.10, "<="});
       m.push_back({p + "agent " + truth[k].name + " ATE aligned by itself", "m", r->self_ate[k], 0, ""});
     }
     m.push_back({p + "keyframes queried", "", static_cast<double>(r->queries), 0, ""});
@@ -259,6 +267,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   for (const auto& [tag, r] : {std::pair{"odometry as pose source, local BA off", &e}, std::pair{"odometry as pose source, local BA on", &eb}}) {
     const std::string p = std::string(tag) + ": ";
     m.push_back({p + "maps merged", "", static_cast<double>(r->merges), 0, ""});
+    m.push_back({p + "merges undone by the LiDAR check", "", static_cast<double>(r->merges_undone), 0, ""});
     m.push_back({p + "false inter-map loops used", "", static_cast<double>(r->false_used), 0, "<="});
     m.push_back({p + "joint ATE, both agents", "m", r->joint_ate, 0, ""});
     for (size_t k = 0; k < truth.size(); ++k) {
@@ -288,7 +297,8 @@ std::vector<Metric> multiAgentWorldsCase(const Options& o, const fs::path& w) {
        "agent_b.ini\n[sim_world]\ncity_style = market\n[sim_lidar]\nenabled = false\n"},
       {"open field", "agent_a.ini\n[sim_world]\ncity_style = open_field\n[sim_lidar]\nenabled = false\n",
        "agent_b.ini\n[sim_world]\ncity_style = open_field\n[sim_lidar]\nenabled = false\n"},
-      {"city, B at dusk", "agent_a.ini\n[sim_lidar]\nenabled = false\n", "agent_b_dusk.ini\n[sim_lidar]\nenabled = false\n"}};
+      // With the pair's LiDAR: the LiDAR check of a merge (doc/multiagent.md) judges the one made here.
+      {"city, B at dusk", "agent_a.ini", "agent_b_dusk.ini"}};
   for (const auto& v : variants) {
     std::string dir = v.tag;
     std::replace(dir.begin(), dir.end(), ' ', '_');
@@ -304,6 +314,7 @@ std::vector<Metric> multiAgentWorldsCase(const Options& o, const fs::path& w) {
     for (const auto& a : s.agents) frames += a.summary.frames, tracked += a.summary.tracked;
     m.push_back({p + "frames tracked (both agents)", "%", frames ? 100.0 * static_cast<double>(tracked) / static_cast<double>(frames) : 0, 0, ""});
     m.push_back({p + "maps merged", "", static_cast<double>(r.merges), 0, ""});
+    m.push_back({p + "merges undone by the LiDAR check", "", static_cast<double>(r.merges_undone), 0, ""});
     m.push_back({p + "first merge after agent A's start", "s", r.first_merge_s, 0, ""});
     m.push_back({p + "inter-map loops used", "", static_cast<double>(r.used_loops), 0, ""});
     m.push_back({p + "false inter-map loops used (true distance > 15 m)", "", static_cast<double>(r.false_used), 0, "<="});

@@ -84,6 +84,16 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("lidar_sigma_m", lidar_sigma_m, "LiDAR links: translation sigma of the edge").min(1e-4);
   t.add("lidar_sigma_deg", lidar_sigma_deg, "LiDAR links: rotation sigma of the edge").min(1e-4);
   t.add("lidar_rounds", lidar_rounds, "LiDAR links: propose, register and solve this many times (each from the last one's poses)").range(1, 10);
+  t.add("merge_check_min_pairs", merge_check_min_pairs,
+        "LiDAR check of a merge: the first LiDAR round must propose this many pairs between the group's agents before the check "
+        "judges it")
+      .min(1);
+  t.add("merge_check_min_share", merge_check_min_share,
+        "LiDAR check of a merge: below this share of those pairs registered, the merge is suspect (it may join two look-alike places)")
+      .range(0, 1);
+  t.add("undo_suspect_merges", undo_suspect_merges,
+        "LiDAR check of a merge: undo a suspect merge, moving the moved map back to its own frame and dropping the loops between the "
+        "two (only where the group was formed by one merge; else it is reported only)");
   t.add("merged_map", merged_map,
         "write the merged group as one map, <out>/merged.orbismap (orbis localize, orbis inspect): every agent's keyframes and "
         "points, duplicate points fused across agents, covisibility and spanning tree rebuilt from the shared points");

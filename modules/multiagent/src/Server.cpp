@@ -370,6 +370,10 @@ void LoopServer::finish() {
     if (!loops.empty()) res = graph->optimise(o);
     else res.solved = true;  // nothing to solve yet: the LiDAR rounds start from the merged poses
     LidarLinkStats first_round;
+    auto suspect = [&](const LidarLinkStats& st) {
+      return st.proposed_between_agents >= static_cast<size_t>(params_.merge_check_min_pairs) &&
+             static_cast<double>(st.between_agents) < params_.merge_check_min_share * static_cast<double>(st.proposed_between_agents);
+    };
     double lidar_ms = 0;
     nlohmann::json rounds = nlohmann::json::array();
     if (res.solved && !scans.empty())
@@ -389,6 +393,7 @@ void LoopServer::finish() {
         lidar_ms += st.ms;
         graph = std::move(next);
         if (!res.solved) break;
+        if (round == 0 && params_.undo_suspect_merges && suspect(st)) break;  // the merge goes: no more rounds over it
       }
     g["vertices"] = graph->poses().size();
     g["odometry_edges"] = odometry;
@@ -410,15 +415,29 @@ void LoopServer::finish() {
     // A check of the merge itself: where the merged frame puts two agents' scans together they
     // should register (the same street); a merge on a look-alike place leaves most pairs refused.
     nlohmann::json check = {{"pairs", first_round.proposed_between_agents}, {"registered", first_round.between_agents}};
-    if (first_round.proposed_between_agents >= 10) {
+    if (first_round.proposed_between_agents >= static_cast<size_t>(params_.merge_check_min_pairs)) {
       const double share = static_cast<double>(first_round.between_agents) / static_cast<double>(first_round.proposed_between_agents);
       check["share"] = share;
-      check["suspect"] = share < 0.5;
-      if (share < 0.5)
+      check["suspect"] = suspect(first_round);
+      if (suspect(first_round)) {
         core::logWarn("multi-agent: only " + std::to_string(first_round.between_agents) + " of " + std::to_string(first_round.proposed_between_agents) +
                       " LiDAR pairs of merged group " + std::to_string(r) +
                       " registered where the merge put them together: the merge may join two different places (its loop: see "
                       "summary.json candidates)");
+        if (params_.undo_suspect_merges) {
+          const std::string why = undoMerge(r);
+          check["undone"] = why.empty();
+          if (!why.empty()) {
+            check["not_undone"] = why;
+            core::logWarn("multi-agent: the suspect merge of group " + std::to_string(r) + " is kept: " + why);
+          } else {
+            // The maps are back in their own frames; this group's graph (built on the merge) is not applied.
+            g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"merge_check", check}, {"ms", lidar_ms}, {"rounds", rounds}};
+            groups.push_back(g);
+            continue;
+          }
+        }
+      }
     }
     // The graph's links are the last round's.
     const auto same_agent = static_cast<size_t>(std::count_if(links.begin(), links.end(), [](const LidarLink& l) { return l.agent_from == l.agent_to; }));
@@ -461,6 +480,43 @@ void LoopServer::finish() {
   joint_["groups"] = groups;
 }
 
+std::string LoopServer::undoMerge(int r) {
+  std::vector<size_t> recs;
+  std::set<size_t> events;
+  for (size_t i = 0; i < merges_.size(); ++i)
+    if (!merges_[i].undone && root(merges_[i].into_map) == r) recs.push_back(i), events.insert(merges_[i].loop);
+  if (events.size() != 1)
+    return "the group was formed by " + std::to_string(events.size()) + " merges, and the check cannot tell which one is wrong";
+  // One merge: one map moved into one other (a moved group of several maps took an earlier merge).
+  std::set<int> moved, into;
+  for (size_t i : recs) moved.insert(merges_[i].moved_map), into.insert(merges_[i].into_map);
+  for (const auto& [m, a] : map_agent_)
+    if (root(m) == r && !moved.count(m) && !into.count(m)) return "map " + std::to_string(m) + " joined the group otherwise";
+  for (size_t i : recs) {
+    MergeRecord& mr = merges_[i];
+    map::Atlas& atlas = atlasOf(mr.moved_map);
+    const uint64_t generation = atlas.read(mr.moved_map)->generation();
+    const auto res = atlas.apply(map::PoseCorrection::wholeMap(mr.moved_map, generation, core::Sim3::fromIsometry(mr.T_into_moved.inverse()), "merge undone"));
+    if (!res.applied) throw core::Error("multi-agent: undoing the merge of map " + std::to_string(mr.moved_map) + ": " + res.reason);
+    mr.undone = true;
+  }
+  for (int m : moved) parent_.erase(m);
+  // The loops between the two sides were made in the merged frame: none stands now.
+  auto across = [&](int a, int b) { return (moved.count(a) && into.count(b)) || (moved.count(b) && into.count(a)); };
+  edges_.erase(std::remove_if(edges_.begin(), edges_.end(), [&](const Edge& e) { return across(map::mapOf(e.from), map::mapOf(e.to)); }), edges_.end());
+  for (size_t i : recs) records_[merges_[i].loop].verdict = "merge undone (LiDAR check)";
+  for (auto& rec : records_)
+    if (rec.verdict.rfind("accepted", 0) == 0 && across(rec.query_map, rec.match_map)) rec.verdict = "dropped (its merge was undone)";
+  const MergeRecord& first = merges_[recs.front()];
+  core::logWarn("multi-agent: the merge of agent " + agents_.at(first.moved_agent).name + "'s map " + std::to_string(first.moved_map) + " into agent " +
+                agents_.at(first.into_agent).name + "'s map " + std::to_string(first.into_map) + " is undone: each goes back to its own frame");
+  return "";
+}
+
+size_t LoopServer::mergesKept() const {
+  return static_cast<size_t>(std::count_if(merges_.begin(), merges_.end(), [](const MergeRecord& m) { return !m.undone; }));
+}
+
 size_t LoopServer::acceptedCandidates() const {
   return static_cast<size_t>(std::count_if(records_.begin(), records_.end(), [](const CandidateRecord& r) { return r.verdict.rfind("accepted", 0) == 0; }));
 }
@@ -490,7 +546,7 @@ nlohmann::json LoopServer::json() const {
   for (const auto& r : merges_)
     m.push_back({{"time_s", r.time_s}, {"into_map", r.into_map}, {"into_agent", agents_.at(r.into_agent).name}, {"moved_map", r.moved_map},
                  {"moved_agent", agents_.at(r.moved_agent).name}, {"moved_keyframes", r.moved_keyframes}, {"T_into_moved", poseJson(r.T_into_moved)},
-                 {"candidate", r.loop}});
+                 {"candidate", r.loop}, {"undone", r.undone}});
   j["merges"] = m;
   nlohmann::json groups = nlohmann::json::object();
   for (const auto& [mp, a] : map_agent_) groups[std::to_string(mp)] = root(mp);
@@ -756,7 +812,7 @@ MultiRunSummary runAgents(const pipeline::RunConfig& config, const MultiAgentPar
                       {"error", a.error}});
   }
   j["agents"] = agents;
-  out.merges = server.merges().size();
+  out.merges = server.mergesKept();
   out.loops = server.acceptedCandidates();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double rss = core::residentMegabytes();

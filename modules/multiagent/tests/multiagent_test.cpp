@@ -520,3 +520,64 @@ TEST(LidarLinks, RegisterTwoAgentsPassingInOppositeDirectionsAndRecoverTheirTrue
   EXPECT_TRUE(lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return estimate.at(id); }, p, gated).empty());
   EXPECT_GT(gated.gated, 0u);
 }
+
+TEST(LoopServer, AMergeWhoseLidarScansDoNotRegisterIsUndone) {
+  // The merge of MergesTwoAgentsMapsWithAKnownTransform, but the agents' LiDAR scans show two
+  // different places: agent A a street, agent B a cloud of scattered points that no surface of
+  // A's fits. The LiDAR check finds the merge suspect and undoes it (or, told not to, keeps it).
+  for (bool undo : {true, false}) {
+    SCOPED_TRACE(undo ? "undo" : "keep");
+    const auto cam = camera();
+    Scene scene(500);
+    const Eigen::Isometry3d G = pose(40, 0.5, -12, 70);
+    const Eigen::Isometry3d TB = pose(0.8, 0, 0.5, 4) * G.inverse();
+    MultiAgentParams p;
+    p.consistency = 1;
+    p.merge_check_min_pairs = 1;
+    p.lidar_link_spacing_m = 0;
+    p.lidar_submap_scans = 0;
+    p.undo_suspect_merges = undo;
+    TwoAgentServer t(p);
+    const long ka0 = t.insert(t.a, view(scene, pose(0, 0, 0, 0), cam));
+    const long ka1 = t.insert(t.a, view(scene, pose(-1, 0, 0, 0), cam));
+    t.a.flush();
+    const long kb = t.insert(t.b, view(scene, TB, cam, G));
+    t.b.flush();
+    ASSERT_EQ(t.server.merges().size(), 1u);
+    const Eigen::Isometry3d merged_pose = t.b.read(kAgentMapStride)->keyFramePose(kb);
+    auto scan = [&](int map, long kf, std::vector<Eigen::Vector3f> pts) {
+      pipeline::AnchoredScan sc;
+      sc.time_s = 100;
+      sc.map = map;
+      sc.keyframe = kf;
+      sc.points = std::move(pts);
+      return sc;
+    };
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-20, 20);
+    std::vector<Eigen::Vector3f> scattered;
+    for (int i = 0; i < 6000; ++i) scattered.emplace_back(u(rng), 0.2f * u(rng), u(rng));
+    t.server.setLidarScans(0, {scan(0, ka0, streetScan(Eigen::Isometry3d::Identity(), 1)), scan(0, ka1, streetScan(Eigen::Isometry3d::Identity(), 2))});
+    t.server.setLidarScans(1, {scan(kAgentMapStride, kb, scattered)});
+    t.server.finish();
+    const auto j = t.server.json();
+    const auto& check = j["joint_optimisation"]["groups"][0]["lidar_links"]["merge_check"];
+    EXPECT_TRUE(check["suspect"].get<bool>()) << check.dump();
+    EXPECT_EQ(check["registered"].get<size_t>(), 0u);
+    const Eigen::Isometry3d after = t.b.read(kAgentMapStride)->keyFramePose(kb);
+    if (undo) {
+      EXPECT_TRUE(t.server.merges()[0].undone);
+      EXPECT_TRUE(j["merges"][0]["undone"].get<bool>());
+      EXPECT_EQ(t.server.mergesKept(), 0u);
+      EXPECT_EQ(t.server.groupOf(kAgentMapStride), kAgentMapStride);  // its own group again
+      EXPECT_LT((after.matrix() - TB.matrix()).norm(), 1e-9);         // back in B's own world
+      EXPECT_EQ(t.server.candidates()[t.server.merges()[0].loop].verdict, "merge undone (LiDAR check)");
+      EXPECT_EQ(t.server.acceptedCandidates(), 0u);
+    } else {
+      EXPECT_FALSE(t.server.merges()[0].undone);
+      EXPECT_EQ(t.server.mergesKept(), 1u);
+      EXPECT_EQ(t.server.groupOf(kAgentMapStride), 0);
+      EXPECT_LT((after.inverse().translation() - merged_pose.inverse().translation()).norm(), 0.5);  // still in A's world
+    }
+  }
+}

@@ -68,6 +68,11 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   double lidar_gate_m = 3.0, lidar_gate_deg = 5.0;  ///< an ICP result this far from the merged poses is refused
   double lidar_sigma_m = 0.05, lidar_sigma_deg = 0.2;  ///< a LiDAR link's weight in the pose graph
   int lidar_rounds = 2;                ///< propose, register and solve this many times (the second from the first's poses)
+  // The LiDAR check of a merge: where the merged frame puts two agents' scans together they must
+  // register; a merge on a look-alike place leaves most of those pairs refused.
+  int merge_check_min_pairs = 10;        ///< between-agent pairs the first round must propose before the check judges
+  double merge_check_min_share = 0.5;    ///< a merge whose share of registered pairs is below this is suspect
+  bool undo_suspect_merges = true;       ///< a suspect merge is undone (the maps go back to their own frames)
   // One map of the merged group (<out>/merged.orbismap).
   bool merged_map = true;         ///< write the merged group as one map: keyframes and points of every agent, duplicates fused
   double fuse_radius_m = 10.0;    ///< keyframes of two agents whose cameras are this close...

@@ -56,6 +56,7 @@ struct MergeRecord {
   size_t moved_keyframes = 0;
   Eigen::Isometry3d T_into_moved = Eigen::Isometry3d::Identity();
   size_t loop = 0;  ///< index in the candidate records
+  bool undone = false;  ///< undone at the end by the LiDAR check of the merge ([multiagent] undo_suspect_merges)
 };
 
 /** Used on one thread: every agent's events are delivered sequentially (runAgents keeps SLAM
@@ -78,6 +79,8 @@ class LoopServer {
   int groupOf(int map) const;
   const std::vector<CandidateRecord>& candidates() const { return records_; }
   const std::vector<MergeRecord>& merges() const { return merges_; }
+  /** Merges that stand (not undone by the LiDAR check). */
+  size_t mergesKept() const;
   /** Candidates whose verdict is one of the "accepted (...)" ones (merge, loop edge, waiting). */
   size_t acceptedCandidates() const;
   nlohmann::json json() const;
@@ -105,6 +108,9 @@ class LoopServer {
   void keyFrameInserted(int agent, const map::Event& e);
   void handleAccepted(size_t record, const Eigen::Isometry3d& T_q_c);
   void merge(int root_a, int root_b, const Eigen::Isometry3d& T_a_b, size_t record, double time_s);
+  /** Undoes the merge that formed group `root` (the moved map back to its own frame, the loops
+   * between the two dropped); "" when done, else why not. */
+  std::string undoMerge(int root);
   int root(int map) const;
   size_t groupKeyFrames(int root) const;
   map::Atlas& atlasOf(int map) const;
