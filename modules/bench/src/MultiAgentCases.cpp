@@ -41,7 +41,7 @@ struct Outcome {
   std::vector<double> self_ate;          ///< each agent aligned by itself
   std::vector<double> merged_ate;        ///< each agent's error under the joint alignment
   double first_merge_s = -1;             ///< from the first agent's start
-  size_t merges = 0, merges_undone = 0, used_loops = 0, false_used = 0, verifications = 0, queries = 0, early_exits = 0;
+  size_t merges = 0, merges_undone = 0, out_of_reach = 0, used_loops = 0, false_used = 0, verifications = 0, queries = 0, early_exits = 0;
   double ms_per_keyframe = 0, mb_per_keyframe = 0, ms_matching = 0;
   size_t keyframes = 0;
   core::Sim3 joint_alignment;               ///< estimate -> world, all agents
@@ -91,6 +91,7 @@ Outcome evaluateRun(const multiagent::MultiRunSummary& s, const fs::path& out, c
     if (d > 15.0) ++r.false_used;
   }
   r.verifications = m["orb_verifications"].get<size_t>();
+  r.out_of_reach = m.value("out_of_reach", size_t{0});
   r.queries = m["keyframes_queried"].get<size_t>();
   r.early_exits = m["early_exits"].get<size_t>();
   r.ms_matching = m["ms"]["orb_matching_total"].get<double>() + m["ms"]["ransac_total"].get<double>();
@@ -252,6 +253,7 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
     m.push_back({p + "keyframes queried", "", static_cast<double>(r->queries), 0, ""});
     m.push_back({p + "early exits (no candidate passes min_cosine and min_z)", "", static_cast<double>(r->early_exits), 0, ""});
     m.push_back({p + "ORB verifications", "", static_cast<double>(r->verifications), 0, ""});
+    m.push_back({p + "candidates out of reach in the merged frame (not matched)", "", static_cast<double>(r->out_of_reach), 0, ""});
     m.push_back({p + "ORB matching + RANSAC", "ms", r->ms_matching, 0, ""});
     m.push_back({p + "wall time per keyframe (both agents)", "ms", r->ms_per_keyframe, 0, ""});
   }

@@ -55,6 +55,9 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("consistency_deg", consistency_deg, "... and this rotation").min(0.0);
   t.add("loop_gate_m", loop_gate_m, "a loop between maps merged already is refused when the merged poses disagree with it by more than this").min(0.0);
   t.add("loop_gate_deg", loop_gate_deg, "... or this rotation").min(0.0);
+  t.add("reach_check", reach_check,
+        "between maps merged already, a candidate whose camera is farther from the query's in the merged frame than 2 x max_depth_m "
+        "+ loop_gate_m is not ORB-matched (no verification could give a loop the gate accepts) and the next best takes its place");
   t.add("loop_edge_min_inliers", loop_edge_min_inliers,
         "RANSAC inliers a loop between two maps already merged needs (it must also agree with the merged poses: loop_gate_m/deg)")
       .range(6, 100000);

@@ -96,22 +96,20 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
   ++queries_;
   // Candidates from the other maps: holistic (with the early exit) or bag of words.
   const auto t1 = std::chrono::steady_clock::now();
-  std::vector<Candidate> candidates;
+  // With the reach check every candidate is ranked, so that one out of reach gives its place to the next.
+  const size_t n_verify = static_cast<size_t>(params_.candidates);
+  const size_t n_rank = params_.reach_check ? std::numeric_limits<size_t>::max() : n_verify;
+  std::vector<Candidate> ranked;
   if (params_.detector == "holistic") {
     if (params_.centred && index_.meanCount() >= static_cast<size_t>(params_.centred_min_keyframes))
-      candidates = index_.byCentredCosine(entry.descriptor, e.map, params_.min_centred_cosine, static_cast<size_t>(params_.candidates));
+      ranked = index_.byCentredCosine(entry.descriptor, e.map, params_.min_centred_cosine, n_rank);
     else
-      candidates = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, static_cast<size_t>(params_.candidates), nullptr,
-                                   {params_.min_z, static_cast<size_t>(params_.z_min_keyframes)});
-    if (candidates.empty()) ++early_exits_;
+      ranked = index_.byCosine(entry.descriptor, e.map, params_.min_cosine, n_rank, nullptr, {params_.min_z, static_cast<size_t>(params_.z_min_keyframes)});
+    if (ranked.empty()) ++early_exits_;
   } else {
-    candidates = index_.byBow(entry.bow, entry.descriptor, e.map, params_.bow_min_score, static_cast<size_t>(params_.candidates));
+    ranked = index_.byBow(entry.bow, entry.descriptor, e.map, params_.bow_min_score, n_rank);
   }
-  ms_search_ += msSince(t1);
-  // Verification of each, best first; the best accepted one (most inliers) is used.
-  std::optional<size_t> chosen;
-  Eigen::Isometry3d chosen_T = Eigen::Isometry3d::Identity();
-  for (const auto& c : candidates) {
+  auto record = [&](const Candidate& c) {
     const IndexEntry& other = index_.entries()[c.entry];
     CandidateRecord r;
     r.query_agent = agent;
@@ -126,6 +124,41 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
     r.z = c.z;
     r.score = c.score;
     if (!entry.bow.empty() && !other.bow.empty()) r.bow_score = features::Vocabulary::score(entry.bow, other.bow);
+    return r;
+  };
+  // The reach check: between maps merged already, a candidate whose camera is farther from the
+  // query's, in the merged frame, than two max_depth_m (the verification's points are within
+  // max_depth_m of both cameras) plus loop_gate_m cannot give a loop the gate accepts.
+  const double reach_m = 2 * params_.max_depth_m + params_.loop_gate_m;
+  auto centre = [&](int m, long kf) -> std::optional<Eigen::Vector3d> {
+    const auto mr = atlasOf(m).read(m);
+    if (!mr->hasKeyFrame(kf)) return std::nullopt;
+    return mr->keyFramePose(kf).inverse().translation();
+  };
+  std::vector<Candidate> candidates;
+  const auto query_centre = params_.reach_check ? centre(e.map, id) : std::nullopt;
+  for (size_t k = 0; k < ranked.size() && candidates.size() < n_verify; ++k) {
+    const IndexEntry& other = index_.entries()[ranked[k].entry];
+    if (query_centre && root(other.map) == root(e.map)) {
+      const auto c = centre(other.map, other.keyframe);
+      if (c && (*c - *query_centre).norm() > reach_m) {
+        if (k < n_verify) {  // counted and recorded where it would have been matched without the check
+          ++out_of_reach_;
+          records_.push_back(record(ranked[k]));
+          records_.back().verdict = "out of reach in the merged frame";
+        }
+        continue;
+      }
+    }
+    candidates.push_back(ranked[k]);
+  }
+  ms_search_ += msSince(t1);
+  // Verification of each, best first; the best accepted one (most inliers) is used.
+  std::optional<size_t> chosen;
+  Eigen::Isometry3d chosen_T = Eigen::Isometry3d::Identity();
+  for (const auto& c : candidates) {
+    const IndexEntry& other = index_.entries()[c.entry];
+    CandidateRecord r = record(c);
     Verification v;
     {
       const auto mq = atlasOf(e.map).read(e.map);
@@ -527,6 +560,7 @@ nlohmann::json LoopServer::json() const {
   j["keyframes_queried"] = queries_;
   j["early_exits"] = early_exits_;
   j["orb_verifications"] = verifications_;
+  j["out_of_reach"] = out_of_reach_;
   j["accepted"] = accepted_;
   j["accepted_records"] = acceptedCandidates();
   j["loop_edges"] = edges_.size();

@@ -581,3 +581,39 @@ TEST(LoopServer, AMergeWhoseLidarScansDoNotRegisterIsUndone) {
     }
   }
 }
+
+TEST(LoopServer, CandidatesOutOfReachInTheMergedFrameAreNotMatched) {
+  // After the merge of MergesTwoAgentsMapsWithAKnownTransform, agent B adds a keyframe 150 m
+  // from every keyframe of A in the merged frame, whose image is the same as theirs (cosine 1).
+  // No verification could give a loop the gate accepts: with the reach check they are not matched.
+  for (bool reach : {true, false}) {
+    SCOPED_TRACE(reach ? "reach check" : "no reach check");
+    const auto cam = camera();
+    Scene scene(500);
+    const Eigen::Isometry3d G = pose(40, 0.5, -12, 70);
+    MultiAgentParams p;
+    p.consistency = 1;
+    p.reach_check = reach;
+    TwoAgentServer t(p);
+    t.insert(t.a, view(scene, pose(0, 0, 0, 0), cam));
+    t.insert(t.a, view(scene, pose(-1, 0, 0, 0), cam));
+    t.a.flush();
+    t.insert(t.b, view(scene, pose(0.8, 0, 0.5, 4) * G.inverse(), cam, G));
+    t.b.flush();
+    ASSERT_EQ(t.server.merges().size(), 1u);
+    const size_t before = t.server.json()["orb_verifications"].get<size_t>();
+    // B's map is in A's world now (the tracker goes on there): a camera at (150, 0, 0).
+    t.insert(t.b, view(scene, pose(-150, 0, 0, 0), cam));
+    t.b.flush();
+    const auto j = t.server.json();
+    const size_t after = j["orb_verifications"].get<size_t>();
+    if (reach) {
+      EXPECT_EQ(after, before);
+      EXPECT_EQ(j["out_of_reach"].get<size_t>(), 2u);
+      EXPECT_EQ(t.server.candidates().back().verdict, "out of reach in the merged frame");
+    } else {
+      EXPECT_EQ(after, before + 2);
+      EXPECT_EQ(j["out_of_reach"].get<size_t>(), 0u);
+    }
+  }
+}

@@ -49,6 +49,7 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   double consistency_deg = 3.0; ///< ... and rotation
   double loop_gate_m = 3.0;     ///< a loop between maps already merged: refused when the merged poses disagree with it by more
   double loop_gate_deg = 5.0;
+  bool reach_check = true;      ///< between maps merged already, candidates beyond 2 max_depth_m + loop_gate_m in the merged frame are not matched
   int loop_edge_min_inliers = 40; ///< inliers a loop between maps already merged needs (the gate checks it too)
   bool joint_optimisation = true;  ///< solve the merged maps' pose graph with every inter-map loop at the end
   int joint_iterations = 100;

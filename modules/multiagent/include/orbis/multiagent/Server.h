@@ -129,7 +129,7 @@ class LoopServer {
   std::map<int, std::vector<pipeline::AnchoredScan>> lidar_;
   std::map<std::pair<int, int>, std::vector<Estimate>> estimates_;
   // Statistics.
-  size_t queries_ = 0, early_exits_ = 0, verifications_ = 0, accepted_ = 0;
+  size_t queries_ = 0, early_exits_ = 0, verifications_ = 0, accepted_ = 0, out_of_reach_ = 0;
   double ms_descriptor_ = 0, ms_search_ = 0, ms_matching_ = 0, ms_ransac_ = 0;
   nlohmann::json joint_;
 };
