@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -285,8 +286,20 @@ void LoopServer::finish() {
   nlohmann::json groups = nlohmann::json::array();
   std::map<int, std::vector<int>> members;
   for (const auto& [m, a] : map_agent_) members[root(m)].push_back(m);
-  for (const auto& [r, maps] : members) {
-    if (maps.size() < 2) continue;
+  // Groups to solve; a merge undone below gives back its two maps as groups of their own.
+  std::deque<std::pair<int, std::vector<int>>> work(members.begin(), members.end());
+  auto hasScans = [&](int map) {
+    for (const auto& [agent, list] : lidar_)
+      for (const auto& sc : list)
+        if (sc.map == map) return true;
+    return false;
+  };
+  while (!work.empty()) {
+    const auto [r, maps] = work.front();
+    work.pop_front();
+    // A map alone (an agent that met no other, or one whose merge was undone) only for its own
+    // LiDAR revisits.
+    if (maps.size() < 2 && !(params_.lidar_links && params_.joint_optimisation && hasScans(r))) continue;
     nlohmann::json g{{"root_map", r}, {"maps", maps}};
     // Loop edges inside this group.
     std::vector<const Edge*> loops;
@@ -464,9 +477,11 @@ void LoopServer::finish() {
             check["not_undone"] = why;
             core::logWarn("multi-agent: the suspect merge of group " + std::to_string(r) + " is kept: " + why);
           } else {
-            // The maps are back in their own frames; this group's graph (built on the merge) is not applied.
+            // The maps are back in their own frames; this group's graph (built on the merge) is
+            // not applied, and each map is solved again on its own.
             g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"merge_check", check}, {"ms", lidar_ms}, {"rounds", rounds}};
             groups.push_back(g);
+            for (int m : maps) work.push_back({m, {m}});
             continue;
           }
         }

@@ -617,3 +617,35 @@ TEST(LoopServer, CandidatesOutOfReachInTheMergedFrameAreNotMatched) {
     }
   }
 }
+
+TEST(LoopServer, AMapAloneIsCorrectedByItsOwnLidarRevisit) {
+  // Agent A passes one street twice, 40 s apart; its second keyframe is estimated 0.35 m and
+  // 1 deg off. No other agent is met, yet the LiDAR revisit link corrects it at the end.
+  MultiAgentParams p;
+  p.lidar_submap_scans = 0;
+  TwoAgentServer t(p);
+  const Eigen::Isometry3d truth0 = planar(0, 0, 0), truth1 = planar(0.5, 0, 0), estimate1 = planar(0.8, 0.2, 1.0);
+  map::Frame f0, f1;
+  f0.T_cw = truth0.inverse();
+  f1.T_cw = estimate1.inverse();
+  f0.has_pose = f1.has_pose = true;
+  const long k0 = t.insert(t.a, f0), k1 = t.insert(t.a, f1);
+  t.a.flush();
+  auto scan = [&](long kf, double time_s, const Eigen::Isometry3d& T_w_sensor, unsigned seed) {
+    pipeline::AnchoredScan sc;
+    sc.time_s = time_s;
+    sc.map = 0;
+    sc.keyframe = kf;
+    sc.points = streetScan(T_w_sensor, seed);
+    return sc;
+  };
+  t.server.setLidarScans(0, {scan(k0, 100, truth0, 1), scan(k1, 140, truth1, 2)});
+  t.server.finish();
+  const auto j = t.server.json();
+  ASSERT_EQ(j["joint_optimisation"]["groups"].size(), 1u) << j["joint_optimisation"].dump();
+  EXPECT_EQ(j["joint_optimisation"]["groups"][0]["lidar_links"]["same_agent"].get<size_t>(), 1u);
+  const Eigen::Isometry3d after0 = t.a.read(0)->keyFramePose(k0).inverse(), after1 = t.a.read(0)->keyFramePose(k1).inverse();
+  const Eigen::Isometry3d rel = after0.inverse() * after1, rel_true = truth0.inverse() * truth1;
+  EXPECT_LT((rel.translation() - rel_true.translation()).norm(), 0.05) << rel.translation().transpose();
+  EXPECT_LT(Eigen::AngleAxisd(rel.linear() * rel_true.linear().transpose()).angle() * 180 / M_PI, 0.2);
+}
