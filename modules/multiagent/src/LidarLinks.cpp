@@ -58,7 +58,12 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
     const auto& Pi = *pose.at(agent)[i];
     const auto& Pj = *pose.at(other)[j];
     ++stats.proposed;
-    if (other != agent) ++stats.proposed_between_agents;
+    LidarAttempt* attempt = nullptr;
+    if (other != agent) {
+      ++stats.proposed_between_agents;
+      stats.between_attempts.push_back({agent, other, Pi.translation(), false});
+      attempt = &stats.between_attempts.back();
+    }
     const auto target = submap(agent, i);
     const auto source = submap(other, j);
     const Eigen::Isometry3d initial = Pi.inverse() * Pj;  // scan j's sensor in scan i's
@@ -95,6 +100,7 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
     l.correction_m = dm;
     l.correction_deg = ddeg;
     out.push_back(l);
+    if (attempt) attempt->accepted = true;
     ++stats.accepted;
     ++(other == agent ? stats.same_agent : stats.between_agents);
   };

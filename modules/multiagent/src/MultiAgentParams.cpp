@@ -87,10 +87,11 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("lidar_sigma_m", lidar_sigma_m, "LiDAR links: translation sigma of the edge").min(1e-4);
   t.add("lidar_sigma_deg", lidar_sigma_deg, "LiDAR links: rotation sigma of the edge").min(1e-4);
   t.add("lidar_rounds", lidar_rounds, "LiDAR links: propose, register and solve this many times (each from the last one's poses)").range(1, 10);
-  t.add("merge_check_min_pairs", merge_check_min_pairs,
-        "LiDAR check of a merge: the first LiDAR round must propose this many pairs between the group's agents before the check "
-        "judges it")
-      .min(1);
+  t.add("merge_check_radius_m", merge_check_radius_m,
+        "LiDAR check of a merge: it judges the first LiDAR round's pairs of the merge loop's two agents within this of the loop's two "
+        "keyframes (farther away, drift rather than the merge decides whether they register)")
+      .min(1.0);
+  t.add("merge_check_min_pairs", merge_check_min_pairs, "LiDAR check of a merge: it judges only with at least this many such pairs").min(1);
   t.add("merge_check_min_share", merge_check_min_share,
         "LiDAR check of a merge: below this share of those pairs registered, the merge is suspect (it may join two look-alike places)")
       .range(0, 1);

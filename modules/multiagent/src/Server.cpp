@@ -415,11 +415,39 @@ void LoopServer::finish() {
     backend::GraphResult res;
     if (!loops.empty()) res = graph->optimise(o);
     else res.solved = true;  // nothing to solve yet: the LiDAR rounds start from the merged poses
-    LidarLinkStats first_round;
-    auto suspect = [&](const LidarLinkStats& st) {
-      return st.proposed_between_agents >= static_cast<size_t>(params_.merge_check_min_pairs) &&
-             static_cast<double>(st.between_agents) < params_.merge_check_min_share * static_cast<double>(st.proposed_between_agents);
+    // The LiDAR check of each merge that formed this group, on the first round's pairs: those of
+    // the merge loop's two agents tried within merge_check_radius_m of its two keyframes (where
+    // the poses put them), and how many registered. Far from the merge, pairs that do not
+    // register say more about drift than about the merge.
+    struct MergeCheck {
+      double time_s = 0;
+      size_t pairs = 0, registered = 0;
+      bool judged = false, suspect = false;
     };
+    std::vector<MergeCheck> checks;
+    auto checkMerges = [&](const LidarLinkStats& st, const backend::PoseGraph& poses) {
+      std::set<size_t> seen;
+      for (const auto& mr : merges_) {
+        if (mr.undone || root(mr.into_map) != r || !seen.insert(mr.loop).second) continue;
+        const CandidateRecord& lr = records_[mr.loop];
+        MergeCheck c;
+        c.time_s = mr.time_s;
+        if (poses.hasVertex(lr.query) && poses.hasVertex(lr.match)) {
+          const Eigen::Vector3d centre = 0.5 * (poses.pose(lr.query).isometry().translation() + poses.pose(lr.match).isometry().translation());
+          for (const auto& a : st.between_attempts) {
+            const bool these = (a.agent_from == lr.query_agent && a.agent_to == lr.match_agent) ||
+                               (a.agent_from == lr.match_agent && a.agent_to == lr.query_agent);
+            if (!these || (a.position - centre).norm() > params_.merge_check_radius_m) continue;
+            ++c.pairs;
+            if (a.accepted) ++c.registered;
+          }
+        }
+        c.judged = c.pairs >= static_cast<size_t>(params_.merge_check_min_pairs);
+        c.suspect = c.judged && static_cast<double>(c.registered) < params_.merge_check_min_share * static_cast<double>(c.pairs);
+        checks.push_back(c);
+      }
+    };
+    auto anySuspect = [&] { return std::any_of(checks.begin(), checks.end(), [](const MergeCheck& c) { return c.suspect; }); };
     double lidar_ms = 0;
     nlohmann::json rounds = nlohmann::json::array();
     if (res.solved && !scans.empty())
@@ -430,16 +458,16 @@ void LoopServer::finish() {
           if (!current.hasVertex(id)) return std::nullopt;
           return current.pose(id).isometry();
         }, params_, st);
+        if (round == 0) checkMerges(st, current);
         if (links.empty() && loops.empty()) break;
         auto next = std::make_unique<backend::PoseGraph>();
         build(*next, links, graph.get(), odometry, used);
         res = next->optimise(o);
         rounds.push_back(st.json());
-        if (round == 0) first_round = st;
         lidar_ms += st.ms;
         graph = std::move(next);
         if (!res.solved) break;
-        if (round == 0 && params_.undo_suspect_merges && suspect(st)) break;  // the merge goes: no more rounds over it
+        if (round == 0 && params_.undo_suspect_merges && anySuspect()) break;  // the merge goes: no more rounds over it
       }
     g["vertices"] = graph->poses().size();
     g["odometry_edges"] = odometry;
@@ -460,30 +488,32 @@ void LoopServer::finish() {
                            {"correction_m", l.correction_m}, {"correction_deg", l.correction_deg}});
     // A check of the merge itself: where the merged frame puts two agents' scans together they
     // should register (the same street); a merge on a look-alike place leaves most pairs refused.
-    nlohmann::json check = {{"pairs", first_round.proposed_between_agents}, {"registered", first_round.between_agents}};
-    if (first_round.proposed_between_agents >= static_cast<size_t>(params_.merge_check_min_pairs)) {
-      const double share = static_cast<double>(first_round.between_agents) / static_cast<double>(first_round.proposed_between_agents);
-      check["share"] = share;
-      check["suspect"] = suspect(first_round);
-      if (suspect(first_round)) {
-        core::logWarn("multi-agent: only " + std::to_string(first_round.between_agents) + " of " + std::to_string(first_round.proposed_between_agents) +
-                      " LiDAR pairs of merged group " + std::to_string(r) +
-                      " registered where the merge put them together: the merge may join two different places (its loop: see "
-                      "summary.json candidates)");
-        if (params_.undo_suspect_merges) {
-          const std::string why = undoMerge(r);
-          check["undone"] = why.empty();
-          if (!why.empty()) {
-            check["not_undone"] = why;
-            core::logWarn("multi-agent: the suspect merge of group " + std::to_string(r) + " is kept: " + why);
-          } else {
-            // The maps are back in their own frames; this group's graph (built on the merge) is
-            // not applied, and each map is solved again on its own.
-            g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"merge_check", check}, {"ms", lidar_ms}, {"rounds", rounds}};
-            groups.push_back(g);
-            for (int m : maps) work.push_back({m, {m}});
-            continue;
-          }
+    nlohmann::json check = nlohmann::json::object(), check_list = nlohmann::json::array();
+    for (const auto& c : checks) {
+      nlohmann::json cj = {{"merge_time_s", c.time_s}, {"radius_m", params_.merge_check_radius_m}, {"pairs", c.pairs}, {"registered", c.registered}};
+      if (c.judged) cj["share"] = static_cast<double>(c.registered) / static_cast<double>(c.pairs), cj["suspect"] = c.suspect;
+      check_list.push_back(cj);
+      // The group's check: its one merge's, else the worst judged one.
+      if (check.empty() || (c.judged && (!check.contains("share") || cj["share"].get<double>() < check["share"].get<double>()))) check = cj;
+    }
+    if (checks.size() > 1) check["merges"] = check_list;
+    if (anySuspect()) {
+      core::logWarn("multi-agent: only " + std::to_string(check["registered"].get<size_t>()) + " of " + std::to_string(check["pairs"].get<size_t>()) +
+                    " LiDAR pairs near the merge at t " + std::to_string(check["merge_time_s"].get<double>()) + " s (group " + std::to_string(r) +
+                    ") registered where the merge put them together: it may join two different places (its loop: see summary.json candidates)");
+      if (params_.undo_suspect_merges) {
+        const std::string why = undoMerge(r);
+        check["undone"] = why.empty();
+        if (!why.empty()) {
+          check["not_undone"] = why;
+          core::logWarn("multi-agent: the suspect merge of group " + std::to_string(r) + " is kept: " + why);
+        } else {
+          // The maps are back in their own frames; this group's graph (built on the merge) is
+          // not applied, and each map is solved again on its own.
+          g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"merge_check", check}, {"ms", lidar_ms}, {"rounds", rounds}};
+          groups.push_back(g);
+          for (int m : maps) work.push_back({m, {m}});
+          continue;
         }
       }
     }

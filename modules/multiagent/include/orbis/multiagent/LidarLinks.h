@@ -31,8 +31,16 @@ struct LidarLink {
   double correction_m = 0, correction_deg = 0;  ///< ICP against the poses it started from
 };
 
+/** One pair of two agents' scans that was registered (accepted or not): what checks a merge. */
+struct LidarAttempt {
+  int agent_from = -1, agent_to = -1;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< the querying scan's sensor, shared world
+  bool accepted = false;
+};
+
 struct LidarLinkStats {
   size_t proposed = 0, accepted = 0, between_agents = 0, same_agent = 0;
+  std::vector<LidarAttempt> between_attempts;  ///< every pair of two agents tried, in order
   size_t proposed_between_agents = 0;  ///< of `proposed`: pairs of two agents (what checks a merge)
   size_t icp_failed = 0, few_inliers = 0, degenerate = 0, gated = 0;
   double ms = 0;

@@ -71,7 +71,8 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   int lidar_rounds = 2;                ///< propose, register and solve this many times (the second from the first's poses)
   // The LiDAR check of a merge: where the merged frame puts two agents' scans together they must
   // register; a merge on a look-alike place leaves most of those pairs refused.
-  int merge_check_min_pairs = 10;        ///< between-agent pairs the first round must propose before the check judges
+  double merge_check_radius_m = 50.0;    ///< the pairs it judges: within this of the merge loop's two keyframes
+  int merge_check_min_pairs = 5;         ///< ...at least this many of them, else it does not judge
   double merge_check_min_share = 0.5;    ///< a merge whose share of registered pairs is below this is suspect
   bool undo_suspect_merges = true;       ///< a suspect merge is undone (the maps go back to their own frames)
   // One map of the merged group (<out>/merged.orbismap).
