@@ -564,7 +564,7 @@ std::string LoopServer::undoMerge(int r) {
   for (size_t i = 0; i < merges_.size(); ++i)
     if (!merges_[i].undone && root(merges_[i].into_map) == r) recs.push_back(i), events.insert(merges_[i].loop);
   if (events.size() != 1)
-    return "the group was formed by " + std::to_string(events.size()) + " merges, and the check cannot tell which one is wrong";
+    return "the group was formed by " + std::to_string(events.size()) + " merges: undoing one would have to split the group where the others hold it (not done)";
   // One merge: one map moved into one other (a moved group of several maps took an earlier merge).
   std::set<int> moved, into;
   for (size_t i : recs) moved.insert(merges_[i].moved_map), into.insert(merges_[i].into_map);
