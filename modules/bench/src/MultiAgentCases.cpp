@@ -196,7 +196,7 @@ void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const mult
   // The merge check: the share of the first round's pairs that registered.
   for (const auto& g : s.json["multiagent"]["joint_optimisation"].value("groups", nlohmann::json::array()))
     if (g.contains("lidar_links") && g["lidar_links"]["merge_check"].contains("share"))
-      m.push_back({p + "LiDAR check of the merge: share of the first round's pairs registered", "%",
+      m.push_back({p + "LiDAR check of the merge: share of its pairs within merge_check_radius_m registered", "%",
                    100.0 * g["lidar_links"]["merge_check"]["share"].get<double>(), 0, ""});
 }
 }  // namespace
