@@ -649,3 +649,70 @@ TEST(LoopServer, AMapAloneIsCorrectedByItsOwnLidarRevisit) {
   EXPECT_LT((rel.translation() - rel_true.translation()).norm(), 0.05) << rel.translation().transpose();
   EXPECT_LT(Eigen::AngleAxisd(rel.linear() * rel_true.linear().transpose()).angle() * 180 / M_PI, 0.2);
 }
+
+TEST(LoopServer, TheLidarCheckJudgesAMergeOnThePairsNearItOnly) {
+  // A true merge: near it, the two agents' scans show the same street and register. Far from
+  // it (200 m on), drift has put them out of register (here: B's scans there show scattered
+  // points). Three far pairs fail against two near ones that register: judged on every pair the
+  // merge would be suspect; judged near it, it stands.
+  const auto cam = camera();
+  Scene scene(500);
+  const Eigen::Isometry3d G = pose(40, 0.5, -12, 70);
+  MultiAgentParams p;
+  p.consistency = 1;
+  p.merge_check_min_pairs = 1;
+  p.lidar_link_spacing_m = 0;
+  p.lidar_submap_scans = 0;
+  TwoAgentServer t(p);
+  const long a0 = t.insert(t.a, view(scene, pose(0, 0, 0, 0), cam));
+  const long a1 = t.insert(t.a, view(scene, pose(-1, 0, 0, 0), cam));
+  t.a.flush();
+  const long b0 = t.insert(t.b, view(scene, pose(0.8, 0, 0.5, 4) * G.inverse(), cam, G));
+  t.b.flush();
+  ASSERT_EQ(t.server.merges().size(), 1u);
+  std::vector<long> a_far, b_far;
+  for (int k = 0; k < 3; ++k) a_far.push_back(t.insert(t.a, view(scene, pose(-200 - 20.0 * k, 0, 0, 0), cam)));
+  for (int k = 0; k < 3; ++k) b_far.push_back(t.insert(t.b, view(scene, pose(-201 - 20.0 * k, 0, 0, 0), cam)));
+  t.a.flush();
+  t.b.flush();
+  // Each scan's sensor placed at S (merged frame) through its keyframe's current pose.
+  auto scan = [&](map::Atlas& atlas, int map, long kf, double time_s, const Eigen::Isometry3d& S, std::vector<Eigen::Vector3f> pts) {
+    pipeline::AnchoredScan sc;
+    sc.time_s = time_s;
+    sc.map = map;
+    sc.keyframe = kf;
+    sc.T_keyframe_sensor = atlas.read(map)->keyFramePose(kf) * S;
+    sc.points = std::move(pts);
+    return sc;
+  };
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-20, 20);
+  auto scattered = [&] {
+    std::vector<Eigen::Vector3f> v;
+    for (int i = 0; i < 6000; ++i) v.emplace_back(u(rng), 0.2f * u(rng), u(rng));
+    return v;
+  };
+  std::vector<pipeline::AnchoredScan> sa, sb;
+  sa.push_back(scan(t.a, 0, a0, 100, planar(0, 0, 0), streetScan(planar(0, 0, 0), 1)));
+  sa.push_back(scan(t.a, 0, a1, 101, planar(1, 0, 0), streetScan(planar(1, 0, 0), 2)));
+  sb.push_back(scan(t.b, kAgentMapStride, b0, 100, planar(0.5, 0.3, 0), streetScan(planar(0.5, 0.3, 0), 3)));
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Isometry3d S = planar(200 + 20.0 * k, 0, 0);
+    sa.push_back(scan(t.a, 0, a_far[static_cast<size_t>(k)], 110 + k, S, streetScan(S, 10 + static_cast<unsigned>(k))));
+    sb.push_back(scan(t.b, kAgentMapStride, b_far[static_cast<size_t>(k)], 110 + k, planar(201 + 20.0 * k, 0, 0), scattered()));
+  }
+  t.server.setLidarScans(0, sa);
+  t.server.setLidarScans(1, sb);
+  t.server.finish();
+  const auto j = t.server.json();
+  const auto& g = j["joint_optimisation"]["groups"][0];
+  const auto& round0 = g["lidar_links"]["rounds"][0];
+  EXPECT_EQ(round0["proposed_between_agents"].get<size_t>(), 5u) << round0.dump();
+  EXPECT_EQ(round0["between_agents"].get<size_t>(), 2u) << round0.dump();  // the two near ones
+  const auto& check = g["lidar_links"]["merge_check"];
+  EXPECT_EQ(check["pairs"].get<size_t>(), 2u) << check.dump();
+  EXPECT_EQ(check["registered"].get<size_t>(), 2u);
+  EXPECT_FALSE(check["suspect"].get<bool>());
+  EXPECT_FALSE(t.server.merges()[0].undone);
+  EXPECT_EQ(t.server.mergesKept(), 1u);
+}
