@@ -12,7 +12,7 @@
 namespace orbis::multiagent {
 
 nlohmann::json LidarLinkStats::json() const {
-  return {{"proposed", proposed},     {"proposed_between_agents", proposed_between_agents},
+  return {{"proposed", proposed},     {"proposed_between_agents", between_attempts.size()},
           {"accepted", accepted},     {"between_agents", between_agents},
           {"same_agent", same_agent}, {"icp_failed", icp_failed},
           {"few_inliers", few_inliers}, {"degenerate", degenerate},
@@ -60,7 +60,6 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
     ++stats.proposed;
     LidarAttempt* attempt = nullptr;
     if (other != agent) {
-      ++stats.proposed_between_agents;
       stats.between_attempts.push_back({agent, other, Pi.translation(), false});
       attempt = &stats.between_attempts.back();
     }

@@ -288,18 +288,9 @@ void LoopServer::finish() {
   for (const auto& [m, a] : map_agent_) members[root(m)].push_back(m);
   // Groups to solve; a merge undone below gives back its two maps as groups of their own.
   std::deque<std::pair<int, std::vector<int>>> work(members.begin(), members.end());
-  auto hasScans = [&](int map) {
-    for (const auto& [agent, list] : lidar_)
-      for (const auto& sc : list)
-        if (sc.map == map) return true;
-    return false;
-  };
   while (!work.empty()) {
     const auto [r, maps] = work.front();
     work.pop_front();
-    // A map alone (an agent that met no other, or one whose merge was undone) only for its own
-    // LiDAR revisits.
-    if (maps.size() < 2 && !(params_.lidar_links && params_.joint_optimisation && hasScans(r))) continue;
     nlohmann::json g{{"root_map", r}, {"maps", maps}};
     // Loop edges inside this group.
     std::vector<const Edge*> loops;
@@ -312,6 +303,9 @@ void LoopServer::finish() {
       for (const auto& [agent, list] : lidar_)
         for (const auto& sc : list)
           if (map_agent_.count(sc.map) && root(sc.map) == r) scans[agent].push_back(sc);
+    // A map alone (an agent that met no other, or one whose merge was undone) only for its own
+    // LiDAR revisits.
+    if (maps.size() < 2 && (!params_.joint_optimisation || scans.empty())) continue;
     if (!params_.joint_optimisation || (loops.empty() && scans.empty())) {
       groups.push_back(g);
       continue;

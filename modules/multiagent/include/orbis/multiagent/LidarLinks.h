@@ -41,7 +41,6 @@ struct LidarAttempt {
 struct LidarLinkStats {
   size_t proposed = 0, accepted = 0, between_agents = 0, same_agent = 0;
   std::vector<LidarAttempt> between_attempts;  ///< every pair of two agents tried, in order
-  size_t proposed_between_agents = 0;  ///< of `proposed`: pairs of two agents (what checks a merge)
   size_t icp_failed = 0, few_inliers = 0, degenerate = 0, gated = 0;
   double ms = 0;
   nlohmann::json json() const;
