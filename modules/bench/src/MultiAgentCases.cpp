@@ -160,7 +160,7 @@ void lidarMetrics(std::vector<Metric>& m, const std::string& tag, const multiage
  * 1 deg. */
 void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const multiagent::MultiRunSummary& s, const std::vector<AgentTruth>& truth) {
   const std::string p = tag + ": ";
-  size_t between = 0, same = 0, wrong = 0;
+  size_t between = 0, same = 0, sequential = 0, wrong = 0;
   double ms = 0, worst_m = 0;
   auto truthAt = [&](const std::string& agent, double t) -> const io::StampedPose* {
     for (const auto& a : truth)
@@ -172,7 +172,9 @@ void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const mult
     const auto& l = g["lidar_links"];
     ms += l.value("ms", 0.0);
     for (const auto& k : l.value("links", nlohmann::json::array())) {
-      if (k["from_agent"] == k["to_agent"])
+      if (k.value("kind", "") == "sequential")
+        ++sequential;
+      else if (k["from_agent"] == k["to_agent"])
         ++same;
       else
         ++between;
@@ -190,6 +192,7 @@ void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const mult
   }
   m.push_back({p + "LiDAR links between agents", "", static_cast<double>(between), 0, ""});
   m.push_back({p + "LiDAR links of an agent's revisits", "", static_cast<double>(same), 0, ""});
+  m.push_back({p + "sequential LiDAR links (each agent's scans lidar_sequential_m apart)", "", static_cast<double>(sequential), 0, ""});
   m.push_back({p + "LiDAR links off the truth by > 0.3 m or 1 deg", "", static_cast<double>(wrong), 0, ""});
   m.push_back({p + "LiDAR links: largest error against the truth", "m", worst_m, 0, ""});
   m.push_back({p + "LiDAR links: ICP time, all rounds", "ms", ms, 0, ""});
@@ -222,6 +225,12 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   const auto visual = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps), multiAgentParams(o, "[multiagent]\nlidar_links = false\n"), logs,
                                             (w / "visual").string());
   const Outcome v = evaluateRun(visual, w / "visual", truth);
+  // With the LiDAR links of session 17 only (between agents and revisits): what the sequential
+  // links (LiDAR odometry) add.
+  const std::string no_sequential = "[multiagent]\nlidar_sequential_m = 0\n";
+  const auto revisits = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps), multiAgentParams(o, no_sequential), logs,
+                                              (w / "revisits").string());
+  const Outcome rv = evaluateRun(revisits, w / "revisits", truth);
   const auto bow = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps), multiAgentParams(o, "[multiagent]\ndetector = bow\n"), logs,
                                          (w / "bow").string());
   const Outcome b = evaluateRun(bow, w / "bow", truth);
@@ -232,6 +241,9 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   const auto odometry = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps + "[local_mapping]\nlocal_bundle_adjustment = false\n"),
                                               multiAgentParams(o, pose_files), logs, (w / "odometry").string());
   const Outcome e = evaluateRun(odometry, w / "odometry", truth);
+  const auto odometry_ns = multiagent::runAgents(runConfig(o, "sim_two_agents.ini", no_maps + "[local_mapping]\nlocal_bundle_adjustment = false\n"),
+                                                 multiAgentParams(o, pose_files + "lidar_sequential_m = 0\n"), logs, (w / "odometry_ns").string());
+  const Outcome ens = evaluateRun(odometry_ns, w / "odometry_ns", truth);
   const auto odometry_ba = multiagent::runAgents(runConfig(o, "sim_two_agents.ini"), multiAgentParams(o, pose_files), logs, (w / "odometry_ba").string());
   const Outcome eb = evaluateRun(odometry_ba, w / "odometry_ba", truth);
   const double odo_b_ate = odometryAte("B");
@@ -262,11 +274,16 @@ std::vector<Metric> multiAgentPairCase(const Options& o, const fs::path& w) {
   m.push_back({"holistic, LiDAR links off: joint ATE, both agents under one alignment", "m", v.joint_ate, 0, ""});
   for (size_t k = 0; k < truth.size(); ++k)
     m.push_back({"holistic, LiDAR links off: agent " + truth[k].name + " ATE under the joint alignment", "m", v.merged_ate[k], 0, ""});
+  m.push_back({"holistic, no sequential LiDAR links: joint ATE, both agents under one alignment", "m", rv.joint_ate, 0, ""});
+  for (size_t k = 0; k < truth.size(); ++k)
+    m.push_back({"holistic, no sequential LiDAR links: agent " + truth[k].name + " ATE under the joint alignment", "m", rv.merged_ate[k], 0, ""});
   lidarMetrics(m, "holistic", holistic, w / "holistic", h, truth, world);
   m.push_back({"ORB verifications cut by the holistic prefilter against bow", "%", cut, 80, ">="});
   m.push_back({"agent A's external odometry alone: ATE (se3, against the body's truth)", "m", odo_ate, 0, ""});
   m.push_back({"agent B's external odometry alone: ATE (se3, against the body's truth)", "m", odo_b_ate, 0, ""});
-  for (const auto& [tag, r] : {std::pair{"odometry as pose source, local BA off", &e}, std::pair{"odometry as pose source, local BA on", &eb}}) {
+  for (const auto& [tag, r] : {std::pair{"odometry as pose source, local BA off", &e},
+                               std::pair{"odometry as pose source, local BA off, no sequential LiDAR links", &ens},
+                               std::pair{"odometry as pose source, local BA on", &eb}}) {
     const std::string p = std::string(tag) + ": ";
     m.push_back({p + "maps merged", "", static_cast<double>(r->merges), 0, ""});
     m.push_back({p + "merges undone by the LiDAR check", "", static_cast<double>(r->merges_undone), 0, ""});

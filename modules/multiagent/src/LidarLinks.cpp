@@ -16,7 +16,8 @@ nlohmann::json LidarLinkStats::json() const {
           {"accepted", accepted},     {"between_agents", between_agents},
           {"same_agent", same_agent}, {"icp_failed", icp_failed},
           {"few_inliers", few_inliers}, {"degenerate", degenerate},
-          {"gated", gated},           {"ms", ms}};
+          {"gated", gated},           {"sequential_proposed", sequential_proposed},
+          {"sequential", sequential}, {"ms", ms}};
 }
 
 std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::AnchoredScan>>& scans,
@@ -52,12 +53,13 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
   icp.max_correspondence_start_m = p.lidar_icp_start_m;
   icp.max_correspondence_end_m = p.lidar_icp_end_m;
   // Registers scan j of agent `other` onto scan i of `agent`; an accepted link joins `out`.
-  auto tryLink = [&](int agent, size_t i, int other, size_t j) {
+  auto tryLink = [&](int agent, size_t i, int other, size_t j, bool sequential) {
     const auto& list = scans.at(agent);
     const auto& olist = scans.at(other);
     const auto& Pi = *pose.at(agent)[i];
     const auto& Pj = *pose.at(other)[j];
     ++stats.proposed;
+    if (sequential) ++stats.sequential_proposed;
     LidarAttempt* attempt = nullptr;
     if (other != agent) {
       stats.between_attempts.push_back({agent, other, Pi.translation(), false});
@@ -98,10 +100,11 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
     l.rmse_m = r.rmse_m;
     l.correction_m = dm;
     l.correction_deg = ddeg;
+    l.sequential = sequential;
     out.push_back(l);
     if (attempt) attempt->accepted = true;
     ++stats.accepted;
-    ++(other == agent ? stats.same_agent : stats.between_agents);
+    ++(sequential ? stats.sequential : other == agent ? stats.same_agent : stats.between_agents);
   };
   for (const auto& [agent, list] : scans) {
     const auto& P = pose.at(agent);
@@ -125,11 +128,38 @@ std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::Anch
         }
         if (best_j == std::numeric_limits<size_t>::max()) continue;
         attempted = true;
-        tryLink(agent, i, other, best_j);
+        tryLink(agent, i, other, best_j, false);
       }
       if (attempted) last_query = c;
     }
   }
+  // Sequential links: a chain along each agent's travel (same map), one link per
+  // lidar_sequential_m of it, measured on the current poses.
+  if (p.lidar_sequential_m > 0)
+    for (const auto& [agent, list] : scans) {
+      const auto& P = pose.at(agent);
+      size_t i = 0;
+      while (i < list.size() && !P[i]) ++i;
+      while (i < list.size()) {
+        double travel = 0;
+        size_t prev = i, next = list.size();
+        for (size_t j = i + 1; j < list.size(); ++j) {
+          if (!P[j]) continue;
+          if (list[j].map != list[i].map) {  // a new map: the chain starts again there
+            next = j;
+            break;
+          }
+          travel += (P[j]->translation() - P[prev]->translation()).norm();
+          prev = j;
+          if (travel >= p.lidar_sequential_m) {
+            tryLink(agent, i, agent, j, true);
+            next = j;
+            break;
+          }
+        }
+        i = next;
+      }
+    }
   stats.ms += core::msSince(t0);
   return out;
 }

@@ -86,6 +86,16 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("lidar_gate_deg", lidar_gate_deg, "LiDAR links: ... or rotated this much from them").min(0.0);
   t.add("lidar_sigma_m", lidar_sigma_m, "LiDAR links: translation sigma of the edge").min(1e-4);
   t.add("lidar_sigma_deg", lidar_sigma_deg, "LiDAR links: rotation sigma of the edge").min(1e-4);
+  t.add("lidar_sequential_m", lidar_sequential_m,
+        "LiDAR links: each agent's scan is also registered with its own scan this much travel further on (LiDAR odometry; the same "
+        "ICP checks), so that the graph holds the pose source's local scale and heading errors to the LiDAR's; 0: revisits and "
+        "agent pairs only")
+      .range(0, 1000);
+  t.add("lidar_sequential_sigma_m", lidar_sequential_sigma_m, "LiDAR links: translation sigma of a sequential link").min(1e-4);
+  t.add("lidar_sequential_sigma_deg", lidar_sequential_sigma_deg, "LiDAR links: rotation sigma of a sequential link").min(1e-4);
+  t.add("lidar_sequential_replaces_covisibility", lidar_sequential_replaces_covisibility,
+        "LiDAR links: in the joint graph, a map with sequential links keeps its spanning tree of visual edges but not its "
+        "covisibility edges (they repeat the pose source's local scale error once per pair of keyframes and outweigh the LiDAR)");
   t.add("lidar_rounds", lidar_rounds, "LiDAR links: propose, register and solve this many times (each from the last one's poses)").range(1, 10);
   t.add("merge_check_radius_m", merge_check_radius_m,
         "LiDAR check of a merge: it judges the first LiDAR round's pairs of the merge loop's two agents within this of the loop's two "

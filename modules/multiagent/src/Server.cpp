@@ -342,8 +342,16 @@ void LoopServer::finish() {
                      size_t& used) {
       for (const auto& [id, T] : base_T_wc) graph.addVertex(id, start && start->hasVertex(id) ? start->pose(id) : T, id == gauge);
       odometry = used = 0;
+      // Maps held by sequential LiDAR links: their covisibility edges carry the pose source's
+      // local scale error many times over (one per shared-point pair, all with the same bias)
+      // and would outweigh the LiDAR; their spanning tree stays.
+      std::set<int> lidar_held;
+      if (params_.lidar_sequential_replaces_covisibility)
+        for (const LidarLink& l : links)
+          if (l.sequential) lidar_held.insert(map::mapOf(l.from));
       for (int m : maps) {
         const auto mr = atlasOf(m).read(m);
+        const bool covisibility = backend_.covisibility_edges && !lidar_held.count(m);
         std::set<std::pair<long, long>> linked;
         auto rel = [&](long a, long b) { return base_T_wc.at(a).inverse() * base_T_wc.at(b); };
         for (const auto& [id, kf] : mr->keyframes()) {
@@ -359,7 +367,7 @@ void LoopServer::finish() {
             linked.insert({std::min(e.from, e.to), std::max(e.from, e.to)});
             ++odometry;
           }
-          if (!backend_.covisibility_edges) continue;
+          if (!covisibility) continue;
           for (const auto& [other, shared] : kf.covisibility) {
             if (other <= id || shared < backend_.covisibility_min_points || !graph.hasVertex(other)) continue;
             if (!linked.insert({id, other}).second) continue;
@@ -393,8 +401,8 @@ void LoopServer::finish() {
         e.to = l.to;
         e.T_from_to = core::Sim3::fromIsometry(l.T_from_to);
         e.kind = backend::EdgeKind::Loop;
-        e.sigma_rot_rad = params_.lidar_sigma_deg * kDeg;
-        e.sigma_trans = params_.lidar_sigma_m;
+        e.sigma_rot_rad = (l.sequential ? params_.lidar_sequential_sigma_deg : params_.lidar_sigma_deg) * kDeg;
+        e.sigma_trans = l.sequential ? params_.lidar_sequential_sigma_m : params_.lidar_sigma_m;
         graph.addEdge(e);
       }
     };
@@ -479,7 +487,8 @@ void LoopServer::finish() {
                            {"from_keyframe_time_s", keyFrameTime(l.from)}, {"to_keyframe_time_s", keyFrameTime(l.to)},
                            {"from_scan_time_s", l.time_from_s}, {"to_scan_time_s", l.time_to_s}, {"T_from_to", poseJson(l.T_from_to)},
                            {"inlier_fraction", l.inlier_fraction}, {"conditioning", l.conditioning}, {"rmse_m", l.rmse_m},
-                           {"correction_m", l.correction_m}, {"correction_deg", l.correction_deg}});
+                           {"correction_m", l.correction_m}, {"correction_deg", l.correction_deg},
+                           {"kind", l.sequential ? "sequential" : l.agent_from == l.agent_to ? "revisit" : "between agents"}});
     // A check of the merge itself: where the merged frame puts two agents' scans together they
     // should register (the same street); a merge on a look-alike place leaves most pairs refused.
     nlohmann::json check = nlohmann::json::object(), check_list = nlohmann::json::array();
@@ -512,9 +521,11 @@ void LoopServer::finish() {
       }
     }
     // The graph's links are the last round's.
-    const auto same_agent = static_cast<size_t>(std::count_if(links.begin(), links.end(), [](const LidarLink& l) { return l.agent_from == l.agent_to; }));
+    const auto same_agent = static_cast<size_t>(
+        std::count_if(links.begin(), links.end(), [](const LidarLink& l) { return l.agent_from == l.agent_to && !l.sequential; }));
+    const auto sequential = static_cast<size_t>(std::count_if(links.begin(), links.end(), [](const LidarLink& l) { return l.sequential; }));
     g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"links_used", links.size()}, {"merge_check", check},
-                        {"between_agents", links.size() - same_agent}, {"same_agent", same_agent},
+                        {"between_agents", links.size() - same_agent - sequential}, {"same_agent", same_agent}, {"sequential", sequential},
                         {"ms", lidar_ms}, {"rounds", rounds}, {"links", link_list}};
     g["solved"] = res.solved;
     g["initial_cost"] = res.initial_cost;

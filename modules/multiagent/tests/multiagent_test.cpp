@@ -501,6 +501,7 @@ TEST(LidarLinks, RegisterTwoAgentsPassingInOppositeDirectionsAndRecoverTheirTrue
     }
   MultiAgentParams p;
   p.lidar_submap_scans = 1;
+  p.lidar_sequential_m = 0;  // between the agents only (SequentialLinks... tests those)
   LidarLinkStats stats;
   const auto links = lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return estimate.at(id); }, p, stats);
   ASSERT_GE(links.size(), 4u) << stats.json().dump();
@@ -519,6 +520,93 @@ TEST(LidarLinks, RegisterTwoAgentsPassingInOppositeDirectionsAndRecoverTheirTrue
   LidarLinkStats gated;
   EXPECT_TRUE(lidarLinks(scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return estimate.at(id); }, p, gated).empty());
   EXPECT_GT(gated.gated, 0u);
+}
+
+namespace {
+/** One agent driving +x along streetScan's street, a keyframe (and its scan, the sensor 1 m
+ * ahead) every 5 m; its estimated path is 3 % short, as a pose source with a scale error gives
+ * it. Keyframes from `new_map_at` on are in a second map. */
+struct ShortPath {
+  Eigen::Isometry3d T_kf_sensor = Eigen::Isometry3d::Identity();
+  std::map<long, Eigen::Isometry3d> truth, estimate;
+  std::map<int, std::vector<pipeline::AnchoredScan>> scans;
+  explicit ShortPath(int keyframes, int new_map_at = 1 << 20) {
+    T_kf_sensor.translation() = Eigen::Vector3d(1, 0, 0);
+    for (int k = 0; k < keyframes; ++k) {
+      const long id = k;
+      truth[id] = planar(5.0 * k, 0, 0);
+      estimate[id] = planar(0.97 * 5.0 * k, 0, 0);
+      pipeline::AnchoredScan sc;
+      sc.time_s = 100 + k;
+      sc.map = k < new_map_at ? 0 : 1;
+      sc.keyframe = id;
+      sc.T_keyframe_sensor = T_kf_sensor;
+      sc.points = streetScan(truth[id] * T_kf_sensor, static_cast<unsigned>(id + 3));
+      scans[0].push_back(std::move(sc));
+    }
+  }
+};
+}  // namespace
+
+TEST(LidarLinks, SequentialLinksGiveTheTrueLengthOfAPathEstimatedTooShort) {
+  // Links every 10 m of estimated travel (three keyframes: 14.55 m estimated, 15 m true), in a
+  // chain (each link starts where the last one ended), none across the change of map.
+  const ShortPath path(12, 8);
+  MultiAgentParams p;
+  p.lidar_submap_scans = 0;  // (a submap placed by the short path would carry its error into the ICP)
+  p.lidar_sequential_m = 10;
+  LidarLinkStats stats;
+  const auto links = lidarLinks(path.scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return path.estimate.at(id); }, p, stats);
+  // Map 0 holds keyframes 0-7: links 0 -> 3 -> 6; map 1 holds 8-11: 8 -> 11.
+  ASSERT_EQ(links.size(), 3u) << stats.json().dump();
+  EXPECT_EQ(stats.sequential, 3u);
+  EXPECT_EQ(stats.same_agent, 0u);  // 12 s: no revisit
+  const std::vector<std::pair<long, long>> expected{{0, 3}, {3, 6}, {8, 11}};
+  for (size_t i = 0; i < links.size(); ++i) {
+    const auto& l = links[i];
+    EXPECT_TRUE(l.sequential);
+    EXPECT_EQ(std::make_pair(l.from, l.to), expected[i]);
+    const Eigen::Isometry3d T_true = path.truth.at(l.from).inverse() * path.truth.at(l.to);
+    EXPECT_LT((l.T_from_to.translation() - T_true.translation()).norm(), 0.05) << l.from << " -> " << l.to << ": "
+                                                                               << l.T_from_to.translation().transpose();
+    EXPECT_GT(l.correction_m, 0.3);  // the 0.45 m the estimate lacks
+  }
+  // Off: no sequential link.
+  p.lidar_sequential_m = 0;
+  LidarLinkStats off;
+  EXPECT_TRUE(lidarLinks(path.scans, [&](long id) -> std::optional<Eigen::Isometry3d> { return path.estimate.at(id); }, p, off).empty());
+}
+
+TEST(LoopServer, SequentialLidarLinksGiveALoneMapItsTrueScale) {
+  // A lone map whose path the pose source made 3 % short: in the joint graph, its spanning tree
+  // (the short path) and the sequential LiDAR links; the LiDAR wins.
+  const ShortPath path(12);
+  MultiAgentParams p;
+  p.lidar_submap_scans = 0;
+  p.lidar_sequential_m = 10;
+  TwoAgentServer t(p);
+  std::vector<long> ids;
+  for (int k = 0; k < 12; ++k) {
+    map::Frame f;
+    f.T_cw = path.estimate.at(k).inverse();
+    f.has_pose = true;
+    ids.push_back(t.insert(t.a, f));
+    if (k > 0) t.a.write(0)->keyframe(ids.back()).parent = ids[ids.size() - 2];
+  }
+  t.a.flush();
+  std::vector<pipeline::AnchoredScan> scans = path.scans.at(0);
+  for (size_t k = 0; k < scans.size(); ++k) scans[k].keyframe = ids[k];
+  t.server.setLidarScans(0, scans);
+  t.server.finish();
+  const auto j = t.server.json();
+  ASSERT_EQ(j["joint_optimisation"]["groups"].size(), 1u) << j["joint_optimisation"].dump();
+  EXPECT_EQ(j["joint_optimisation"]["groups"][0]["lidar_links"]["sequential"].get<size_t>(), 3u);
+  // The links chain keyframes 0 -> 3 -> 6 -> 9 (45 m true, 43.65 m estimated); 9 -> 11 has no
+  // link (9.7 m of estimated travel) and keeps the pose source's 3 %.
+  const auto r = t.a.read(0);
+  auto centre = [&](size_t k) -> Eigen::Vector3d { return r->keyFramePose(ids[k]).inverse().translation(); };
+  EXPECT_NEAR((centre(9) - centre(0)).norm(), 45.0, 0.1);
+  EXPECT_NEAR((centre(11) - centre(9)).norm(), 9.7, 0.1);
 }
 
 TEST(LoopServer, AMergeWhoseLidarScansDoNotRegisterIsUndone) {

@@ -29,6 +29,7 @@ struct LidarLink {
   Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();  ///< keyframe `to`'s camera in keyframe `from`'s
   double inlier_fraction = 0, conditioning = 0, rmse_m = 0;
   double correction_m = 0, correction_deg = 0;  ///< ICP against the poses it started from
+  bool sequential = false;  ///< one agent's scan and its own scan lidar_sequential_m further on
 };
 
 /** One pair of two agents' scans that was registered (accepted or not): what checks a merge. */
@@ -39,7 +40,8 @@ struct LidarAttempt {
 };
 
 struct LidarLinkStats {
-  size_t proposed = 0, accepted = 0, between_agents = 0, same_agent = 0;
+  size_t proposed = 0, accepted = 0, between_agents = 0, same_agent = 0;  ///< same_agent: revisits
+  size_t sequential_proposed = 0, sequential = 0;
   std::vector<LidarAttempt> between_attempts;  ///< every pair of two agents tried, in order
   size_t icp_failed = 0, few_inliers = 0, degenerate = 0, gated = 0;
   double ms = 0;
@@ -50,8 +52,10 @@ struct LidarLinkStats {
  * keyframe (nullopt: not in the graph); returns the accepted links (deterministic). Agent X's
  * scans, one per `lidar_link_spacing_m` of its travel, are paired with the nearest scan of each
  * agent after X within `lidar_link_radius_m`, and with X's own nearest one at least
- * `lidar_min_time_gap_s` older. Each scan is registered as a submap: itself and
- * `lidar_submap_scans` of its agent's scans on either side, placed by the current poses. */
+ * `lidar_min_time_gap_s` older; and, where `lidar_sequential_m` > 0, each agent's scans in a chain
+ * along its travel, each with its own first scan of the same map that lies `lidar_sequential_m`
+ * of travel further on. Each scan is registered as a submap: itself and `lidar_submap_scans` of
+ * its agent's scans on either side, placed by the current poses. */
 std::vector<LidarLink> lidarLinks(const std::map<int, std::vector<pipeline::AnchoredScan>>& scans,
                                   const std::function<std::optional<Eigen::Isometry3d>(long keyframe)>& T_wc_of, const MultiAgentParams& params,
                                   LidarLinkStats& stats);

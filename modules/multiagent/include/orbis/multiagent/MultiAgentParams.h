@@ -69,6 +69,12 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   double lidar_gate_m = 3.0, lidar_gate_deg = 5.0;  ///< an ICP result this far from the merged poses is refused
   double lidar_sigma_m = 0.05, lidar_sigma_deg = 0.2;  ///< a LiDAR link's weight in the pose graph
   int lidar_rounds = 2;                ///< propose, register and solve this many times (the second from the first's poses)
+  // Sequential LiDAR links (LiDAR odometry): each agent's scans registered with its own scan this
+  // much travel further on, so that the graph holds the tracker's or odometry's local scale and
+  // heading errors to the LiDAR's; 0: revisits and agent pairs only.
+  double lidar_sequential_m = 16.0;
+  double lidar_sequential_sigma_m = 0.005, lidar_sequential_sigma_deg = 0.05;  ///< their weight in the pose graph
+  bool lidar_sequential_replaces_covisibility = true;  ///< a map with sequential links keeps only its spanning tree of visual edges
   // The LiDAR check of a merge: where the merged frame puts two agents' scans together they must
   // register; a merge on a look-alike place leaves most of those pairs refused.
   double merge_check_radius_m = 50.0;    ///< the pairs it judges: within this of the merge loop's two keyframes
