@@ -209,4 +209,42 @@ Verification verifyPair(const KeyFrameView& query, const KeyFrameView& candidate
   return out;
 }
 
+namespace {
+/** Whether a sample of camera a's view lies in camera b's (see viewsCanShare). */
+bool sampleSeen(const Eigen::Isometry3d& T_wc_a, const map::Camera& a, const Eigen::Isometry3d& T_wc_b, const map::Camera& b, double max_depth_m,
+                double max_view_angle_deg, double slack_m, double slack_deg) {
+  const Eigen::Isometry3d T_bw = T_wc_b.inverse();
+  const double deg = M_PI / 180;
+  // b's field of view as angles from its axis (pixel edges), in x and y.
+  const double bx_lo = std::atan2(-b.cx - 0.5, b.fx), bx_hi = std::atan2(b.width - 0.5 - b.cx, b.fx);
+  const double by_lo = std::atan2(-b.cy - 0.5, b.fy), by_hi = std::atan2(b.height - 0.5 - b.cy, b.fy);
+  for (int iu = 0; iu < 7; ++iu)
+    for (int iv = 0; iv < 5; ++iv) {
+      const double u = -0.5 + a.width * iu / 6.0, v = -0.5 + a.height * iv / 4.0;
+      const Eigen::Vector3d ray((u - a.cx) / a.fx, (v - a.cy) / a.fy, 1.0);
+      for (int k = 1; k <= 10; ++k) {
+        const double z = max_depth_m * k / 10.0;
+        const Eigen::Vector3d p_w = T_wc_a * (ray * z);
+        const Eigen::Vector3d q = T_bw * p_w;
+        const double dist = q.norm();
+        if (dist < 1e-9 || dist > max_depth_m + slack_m) continue;
+        const double delta = slack_deg * deg + std::atan(slack_m / dist);
+        if (q.z() <= 0 && delta < M_PI / 2) continue;  // behind b
+        const double ax = std::atan2(q.x(), q.z()), ay = std::atan2(q.y(), q.z());
+        if (ax < bx_lo - delta || ax > bx_hi + delta || ay < by_lo - delta || ay > by_hi + delta) continue;
+        const Eigen::Vector3d ra = p_w - T_wc_a.translation(), rb = p_w - T_wc_b.translation();
+        const double angle = std::acos(std::clamp(ra.dot(rb) / (ra.norm() * rb.norm()), -1.0, 1.0));
+        if (angle <= max_view_angle_deg * deg + delta) return true;
+      }
+    }
+  return false;
+}
+}  // namespace
+
+bool viewsCanShare(const Eigen::Isometry3d& T_wc_a, const map::Camera& camera_a, const Eigen::Isometry3d& T_wc_b, const map::Camera& camera_b,
+                   double max_depth_m, double max_view_angle_deg, double slack_m, double slack_deg) {
+  return sampleSeen(T_wc_a, camera_a, T_wc_b, camera_b, max_depth_m, max_view_angle_deg, slack_m, slack_deg) ||
+         sampleSeen(T_wc_b, camera_b, T_wc_a, camera_a, max_depth_m, max_view_angle_deg, slack_m, slack_deg);
+}
+
 }  // namespace orbis::multiagent

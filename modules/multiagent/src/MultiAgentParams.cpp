@@ -58,6 +58,11 @@ void MultiAgentParams::describe(core::ParamTable& t) {
   t.add("reach_check", reach_check,
         "between maps merged already, a candidate whose camera is farther from the query's in the merged frame than 2 x max_depth_m "
         "+ loop_gate_m is not ORB-matched (no verification could give a loop the gate accepts) and the next best takes its place");
+  t.add("reach_view_angle_deg", reach_view_angle_deg,
+        "reach check: nor is a candidate whose view, in the merged frame, can share no point with the query's: none within "
+        "max_depth_m of both cameras, in both fields of view, seen from directions at most this far apart (ORB-SLAM's 60 deg), "
+        "with loop_gate_m / loop_gate_deg of slack; 0: distance only")
+      .range(0, 180);
   t.add("loop_edge_min_inliers", loop_edge_min_inliers,
         "RANSAC inliers a loop between two maps already merged needs (it must also agree with the merged poses: loop_gate_m/deg)")
       .range(6, 100000);

@@ -131,22 +131,30 @@ void LoopServer::keyFrameInserted(int agent, const map::Event& e) {
   // query's, in the merged frame, than two max_depth_m (the verification's points are within
   // max_depth_m of both cameras) plus loop_gate_m cannot give a loop the gate accepts.
   const double reach_m = 2 * params_.max_depth_m + params_.loop_gate_m;
-  auto centre = [&](int m, long kf) -> std::optional<Eigen::Vector3d> {
+  // Nor can one whose view shares no point with the query's (viewsCanShare).
+  auto poseOf = [&](int m, long kf) -> std::optional<Eigen::Isometry3d> {
     const auto mr = atlasOf(m).read(m);
     if (!mr->hasKeyFrame(kf)) return std::nullopt;
-    return mr->keyFramePose(kf).inverse().translation();
+    return mr->keyFramePose(kf).inverse();
   };
   std::vector<Candidate> candidates;
-  const auto query_centre = params_.reach_check ? centre(e.map, id) : std::nullopt;
+  const auto query_pose = params_.reach_check ? poseOf(e.map, id) : std::nullopt;
   for (size_t k = 0; k < ranked.size() && candidates.size() < n_verify; ++k) {
     const IndexEntry& other = index_.entries()[ranked[k].entry];
-    if (query_centre && root(other.map) == root(e.map)) {
-      const auto c = centre(other.map, other.keyframe);
-      if (c && (*c - *query_centre).norm() > reach_m) {
+    if (query_pose && root(other.map) == root(e.map)) {
+      const auto c = poseOf(other.map, other.keyframe);
+      const char* why = nullptr;
+      if (c && (c->translation() - query_pose->translation()).norm() > reach_m)
+        why = "out of reach in the merged frame";
+      else if (c && params_.reach_view_angle_deg > 0 &&
+               !viewsCanShare(*query_pose, agents_.at(agent).camera, *c, agents_.at(other.agent).camera, params_.max_depth_m,
+                              params_.reach_view_angle_deg, params_.loop_gate_m, params_.loop_gate_deg))
+        why = "no view in common in the merged frame";
+      if (why) {
         if (k < n_verify) {  // counted and recorded where it would have been matched without the check
           ++out_of_reach_;
           records_.push_back(record(ranked[k]));
-          records_.back().verdict = "out of reach in the merged frame";
+          records_.back().verdict = why;
         }
         continue;
       }

@@ -231,6 +231,30 @@ TEST(InterMapMatcher, OrientationHistogramDropsInconsistentRotations) {
   EXPECT_GT(v.orb_matches, seen / 2);
 }
 
+TEST(InterMapMatcher, ViewsCanShareOnlyWhatBothCamerasSeeFromNearbyDirections) {
+  // Cameras looking along +z (optical axis) unless turned about y; 40 m of depth, 60 deg.
+  const auto cam = camera();
+  auto at = [](double x, double z, double yaw_deg) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(x, 0, z);
+    return T;
+  };
+  auto share = [&](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double slack_m = 0, double slack_deg = 0) {
+    return viewsCanShare(a, cam, b, cam, 40, 60, slack_m, slack_deg);
+  };
+  EXPECT_TRUE(share(at(0, 0, 0), at(2, 1, 10)));     // side by side
+  EXPECT_TRUE(share(at(0, 0, 0), at(0, 30, 0)));     // 30 m ahead on the same street, same way
+  EXPECT_FALSE(share(at(0, 0, 0), at(0, 0, 180)));   // back to back
+  EXPECT_FALSE(share(at(0, 0, 0), at(0, 20, 180)));  // facing each other: the space between, from opposite sides
+  EXPECT_FALSE(share(at(0, 0, 0), at(0, 0, 120)));   // fields of view apart (65 deg wide each)
+  // Turned 70 deg: the edges of the fields of view meet (5 deg apart), and 6 deg of slack closes
+  // the gap.
+  EXPECT_FALSE(share(at(0, 0, 0), at(0, 0, 70)));
+  EXPECT_TRUE(share(at(0, 0, 0), at(0, 0, 70), 0, 6));
+  EXPECT_FALSE(share(at(0, 0, 0), at(0, 90, 0)));    // beyond the depth of both
+}
+
 TEST(MultiAgentParams, NamesFromStemsMadeUniqueOrGiven) {
   MultiAgentParams p;
   EXPECT_EQ(p.agentNames({"/x/a.rawlog", "/y/a.rawlog", "b.rawlog"}), (std::vector<std::string>{"a", "a_2", "b"}));

@@ -39,4 +39,13 @@ struct KeyFrameView {
 Verification verifyPair(const KeyFrameView& query, const KeyFrameView& candidate, const MultiAgentParams& params, double scale_factor,
                         unsigned seed);
 
+/** Whether two cameras (T_wc, camera to world) can see a point in common: some point within
+ * `max_depth_m` of both, inside both fields of view, whose two viewing rays differ by at most
+ * `max_view_angle_deg` (ORB-SLAM predicts a map point visible within 60 deg of its viewing
+ * direction). The poses may be off by `slack_m` and `slack_deg`: the fields of view widen by
+ * slack_deg + atan(slack_m / distance), the range and the angle limit by as much. Sampled: a 7 x 5
+ * grid of pixels of each camera at ten depths up to max_depth_m, tested in the other. */
+bool viewsCanShare(const Eigen::Isometry3d& T_wc_a, const map::Camera& camera_a, const Eigen::Isometry3d& T_wc_b, const map::Camera& camera_b,
+                   double max_depth_m, double max_view_angle_deg, double slack_m, double slack_deg);
+
 }  // namespace orbis::multiagent

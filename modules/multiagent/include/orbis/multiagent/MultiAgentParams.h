@@ -50,6 +50,7 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   double loop_gate_m = 3.0;     ///< a loop between maps already merged: refused when the merged poses disagree with it by more
   double loop_gate_deg = 5.0;
   bool reach_check = true;      ///< between maps merged already, candidates beyond 2 max_depth_m + loop_gate_m in the merged frame are not matched
+  double reach_view_angle_deg = 60;  ///< ... nor those whose view can share no point with the query's (viewsCanShare); 0: distance only
   int loop_edge_min_inliers = 40; ///< inliers a loop between maps already merged needs (the gate checks it too)
   bool joint_optimisation = true;  ///< solve the merged maps' pose graph with every inter-map loop at the end
   int joint_iterations = 100;
@@ -68,7 +69,7 @@ struct MultiAgentParams : core::ParamsBase<MultiAgentParams> {
   double lidar_icp_start_m = 2.0, lidar_icp_end_m = 0.3;
   double lidar_gate_m = 3.0, lidar_gate_deg = 5.0;  ///< an ICP result this far from the merged poses is refused
   double lidar_sigma_m = 0.05, lidar_sigma_deg = 0.2;  ///< a LiDAR link's weight in the pose graph
-  int lidar_rounds = 2;                ///< propose, register and solve this many times (the second from the first's poses)
+  int lidar_rounds = 4;                ///< propose, register and solve this many times (each from the last one's poses)
   // Sequential LiDAR links (LiDAR odometry): each agent's scans registered with its own scan this
   // much travel further on, so that the graph holds the tracker's or odometry's local scale and
   // heading errors to the LiDAR's; 0: revisits and agent pairs only.
