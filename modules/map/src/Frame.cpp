@@ -2,7 +2,12 @@
 
 #include <chrono>
 #include <cmath>
-#include <future>
+#include <condition_variable>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <utility>
 
 namespace orbis::map {
 
@@ -16,6 +21,72 @@ void clearPerKeypoint(Frame& frame) {
   frame.map_points.assign(n, -1);
   frame.outlier.assign(n, false);
 }
+
+/** One helper thread of the calling thread, kept for its lifetime: the right image's extraction
+ * runs there while the caller extracts the left. A thread started per frame (std::async) would
+ * cost its start and, above all, fresh thread-local extraction buffers (the blurred pyramid,
+ * FAST's keypoints) at every frame: page faults and zeroing of a few MB. */
+class Helper {
+ public:
+  Helper() : thread_([this] { loop(); }) {}
+  ~Helper() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stopping_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  Helper(const Helper&) = delete;
+  Helper& operator=(const Helper&) = delete;
+  void start(std::function<void()> job) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      job_ = std::move(job);
+      done_ = false;
+      error_ = nullptr;
+    }
+    cv_.notify_all();
+  }
+  /** Waits for the job; rethrows what it threw. */
+  void wait() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    cv_.wait(lock, [this] { return done_; });
+    if (error_) std::rethrow_exception(std::exchange(error_, nullptr));
+  }
+
+ private:
+  void loop() {
+    for (;;) {
+      std::function<void()> job;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [this] { return stopping_ || job_; });
+        if (!job_) return;  // stopping, nothing left
+        job = std::move(job_);
+        job_ = nullptr;
+      }
+      std::exception_ptr error;
+      try {
+        job();
+      } catch (...) {
+        error = std::current_exception();
+      }
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        error_ = error;
+        done_ = true;
+      }
+      cv_.notify_all();
+    }
+  }
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  bool done_ = true, stopping_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;  // last: started once the members above exist
+};
 }  // namespace
 
 void Frame::buildGrid(const Camera& cam) {
@@ -71,12 +142,19 @@ Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat
                       double* stereo_ms) {
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
-  auto right_future = std::async(std::launch::async, [&] { return orb.extract(right); });
+  thread_local Helper helper;
+  features::OrbFeatures right_features;
+  helper.start([&] { right_features = orb.extract(right); });
   Frame frame;
   frame.id = id;
   frame.time_s = time_s;
-  frame.features = orb.extract(left);
-  const auto right_features = right_future.get();
+  try {
+    frame.features = orb.extract(left);
+  } catch (...) {
+    helper.wait();  // the job refers to this frame's locals
+    throw;
+  }
+  helper.wait();
   const auto& left_pyr = frame.features.pyramid;
   const auto& right_pyr = right_features.pyramid;
   const auto t1 = clock::now();

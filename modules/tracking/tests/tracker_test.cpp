@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <map>
 
+#include <opencv2/imgproc.hpp>
+
 #include "orbis/core/Error.h"
 #include "orbis/sim/Simulator.h"
 #include "orbis/tracking/Tracker.h"
@@ -240,4 +242,32 @@ TEST(Tracker, DeferredLocalBAGivesTheSameResultsEveryRunAndIsApplied) {
   const double travelled = rig.route.at((frames - 1) / rig.c.camera.rate_hz).s;
   EXPECT_LT(a.final_err, 0.01 * travelled);
   EXPECT_LT(a.final_err, inline_ba.final_err + 0.005 * travelled);
+}
+
+TEST(StereoFrame, TheRightImageOnTheHelperThreadGivesTheSameFrameAndItsErrorsReachTheCaller) {
+  // The right image is extracted on the calling thread's helper (kept between frames): the same
+  // features as extracting it here, frame after frame; a bad right image's error is thrown to
+  // the caller, and the helper serves the next frame.
+  const SimRig rig;
+  for (long i = 0; i < 3; ++i) {
+    const tracking::Frame f = rig.frame(i, i * 0.1, i * 0.1);
+    const auto right = rig.orb.extract(f.right);
+    features::StereoMatcher stereo{features::StereoParams{}, rig.orb};
+    const auto left = rig.orb.extract(f.left);
+    const auto matches = stereo.match(left, right, left.pyramid, right.pyramid, rig.cam.fx, rig.cam.baseline_m);
+    ASSERT_EQ(f.size(), left.keypoints.size());
+    size_t stereo_points = 0;
+    for (size_t k = 0; k < f.size(); ++k) stereo_points += f.u_right[k] >= 0 ? 1 : 0;
+    EXPECT_EQ(stereo_points, matches.size());
+    for (const auto& m : matches) EXPECT_DOUBLE_EQ(f.u_right[static_cast<size_t>(m.left)], m.u_right);
+  }
+  const tracking::Frame good = rig.frame(5, 0.5, 0.5);
+  cv::Mat colour;
+  cv::cvtColor(good.right, colour, cv::COLOR_GRAY2BGR);
+  EXPECT_THROW(tracking::makeStereoFrame(6, 0.6, good.left, colour, rig.cam, rig.orb, rig.stereo), core::InputError);
+  cv::Mat colour_left;
+  cv::cvtColor(good.left, colour_left, cv::COLOR_GRAY2BGR);
+  EXPECT_THROW(tracking::makeStereoFrame(7, 0.7, colour_left, good.right, rig.cam, rig.orb, rig.stereo), core::InputError);
+  const tracking::Frame again = tracking::makeStereoFrame(8, 0.8, good.left, good.right, rig.cam, rig.orb, rig.stereo);
+  EXPECT_EQ(again.u_right, good.u_right);
 }
