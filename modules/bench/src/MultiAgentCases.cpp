@@ -172,12 +172,8 @@ void lidarLinkMetrics(std::vector<Metric>& m, const std::string& tag, const mult
     const auto& l = g["lidar_links"];
     ms += l.value("ms", 0.0);
     for (const auto& k : l.value("links", nlohmann::json::array())) {
-      if (k.value("kind", "") == "sequential")
-        ++sequential;
-      else if (k["from_agent"] == k["to_agent"])
-        ++same;
-      else
-        ++between;
+      const std::string kind = k["kind"];
+      ++(kind == "sequential" ? sequential : kind == "revisit" ? same : between);
       const auto* a = truthAt(k["from_agent"], k["from_keyframe_time_s"]);
       const auto* b = truthAt(k["to_agent"], k["to_keyframe_time_s"]);
       if (!a || !b) continue;

@@ -496,7 +496,7 @@ void LoopServer::finish() {
                            {"from_scan_time_s", l.time_from_s}, {"to_scan_time_s", l.time_to_s}, {"T_from_to", poseJson(l.T_from_to)},
                            {"inlier_fraction", l.inlier_fraction}, {"conditioning", l.conditioning}, {"rmse_m", l.rmse_m},
                            {"correction_m", l.correction_m}, {"correction_deg", l.correction_deg},
-                           {"kind", l.sequential ? "sequential" : l.agent_from == l.agent_to ? "revisit" : "between agents"}});
+                           {"kind", l.kind()}});
     // A check of the merge itself: where the merged frame puts two agents' scans together they
     // should register (the same street); a merge on a look-alike place leaves most pairs refused.
     nlohmann::json check = nlohmann::json::object(), check_list = nlohmann::json::array();
@@ -529,11 +529,10 @@ void LoopServer::finish() {
       }
     }
     // The graph's links are the last round's.
-    const auto same_agent = static_cast<size_t>(
-        std::count_if(links.begin(), links.end(), [](const LidarLink& l) { return l.agent_from == l.agent_to && !l.sequential; }));
-    const auto sequential = static_cast<size_t>(std::count_if(links.begin(), links.end(), [](const LidarLink& l) { return l.sequential; }));
+    std::map<std::string, size_t> of_kind;
+    for (const LidarLink& l : links) ++of_kind[l.kind()];
     g["lidar_links"] = {{"enabled", params_.lidar_links}, {"agents_with_scans", scans.size()}, {"links_used", links.size()}, {"merge_check", check},
-                        {"between_agents", links.size() - same_agent - sequential}, {"same_agent", same_agent}, {"sequential", sequential},
+                        {"between_agents", of_kind["between agents"]}, {"same_agent", of_kind["revisit"]}, {"sequential", of_kind["sequential"]},
                         {"ms", lidar_ms}, {"rounds", rounds}, {"links", link_list}};
     g["solved"] = res.solved;
     g["initial_cost"] = res.initial_cost;

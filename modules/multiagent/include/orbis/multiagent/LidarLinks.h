@@ -30,6 +30,9 @@ struct LidarLink {
   double inlier_fraction = 0, conditioning = 0, rmse_m = 0;
   double correction_m = 0, correction_deg = 0;  ///< ICP against the poses it started from
   bool sequential = false;  ///< one agent's scan and its own scan lidar_sequential_m further on
+  /** "sequential", "revisit" (one agent's own, lidar_min_time_gap_s apart) or "between agents"
+   * (summary.json's `kind` of a link). */
+  const char* kind() const { return sequential ? "sequential" : agent_from == agent_to ? "revisit" : "between agents"; }
 };
 
 /** One pair of two agents' scans that was registered (accepted or not): what checks a merge. */
