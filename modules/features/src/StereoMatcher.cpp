@@ -15,6 +15,7 @@ void StereoParams::describe(core::ParamTable& t) {
   t.add("sad_search_px", sad_search_px, "SAD search range around the descriptor match").range(1, 30);
   t.add("close_depth_baselines", close_depth_baselines, "close points are nearer than this many baselines").min(1);
   t.add("min_depth_m", min_depth_m, "nearest accepted depth").min(0.0);
+  t.add("disparity_offset_px", disparity_offset_px, "added to every measured disparity (a rectification residual)").range(-5, 5);
 }
 
 namespace {
@@ -131,7 +132,7 @@ std::vector<StereoMatch> StereoMatcher::match(const OrbFeatures& L, const OrbFea
     const double denom = 2.0 * (d1 + d3 - 2.0 * d2);
     const double delta = denom != 0 ? (d1 - d3) / denom : 0.0;
     if (delta < -1 || delta > 1) continue;
-    const double u_right = (ur0 + best_inc + delta + 0.5) * sx - 0.5;
+    const double u_right = (ur0 + best_inc + delta + 0.5) * sx - 0.5 - params_.disparity_offset_px;
     const double disparity = kl.pt.x - u_right;
     if (disparity <= min_d || disparity >= max_d) continue;
     StereoMatch m;

@@ -137,6 +137,22 @@ Eigen::Vector3d Frame::unprojectCamera(int i, const Camera& cam) const {
   return {(p.x - cam.cx) * z / cam.fx, (p.y - cam.cy) * z / cam.fy, z};
 }
 
+void shiftDisparities(const std::vector<cv::KeyPoint>& keypoints, std::vector<double>& u_right, std::vector<double>& depth_m,
+                      double delta_px) {
+  if (delta_px == 0) return;
+  for (size_t i = 0; i < u_right.size() && i < keypoints.size() && i < depth_m.size(); ++i) {
+    if (u_right[i] < 0) continue;
+    const double d = keypoints[i].pt.x - u_right[i];
+    if (!(d > 0) || !(d + delta_px > 0) || !(depth_m[i] > 0)) {
+      u_right[i] = -1, depth_m[i] = -1;
+      continue;
+    }
+    depth_m[i] *= d / (d + delta_px);
+    u_right[i] -= delta_px;
+    if (u_right[i] < 0) u_right[i] = -1, depth_m[i] = -1;  // would read as "unmatched" anyway
+  }
+}
+
 Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const Camera& cam,
                       const features::OrbExtractor& orb, const features::StereoMatcher& stereo, double* extract_ms,
                       double* stereo_ms) {
@@ -164,6 +180,7 @@ Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat
     frame.depth_m[static_cast<size_t>(m.left)] = m.depth_m;
     frame.close[static_cast<size_t>(m.left)] = m.close;
   }
+  frame.disparity_offset_px = stereo.params().disparity_offset_px;
   frame.buildGrid(cam);
   frame.features.pyramid.clear();  // not needed after stereo matching; frames are copied around
   frame.left = left;

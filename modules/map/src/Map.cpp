@@ -44,6 +44,12 @@ Frame KeyFrame::asFrame() const {
   return f;
 }
 
+void Map::shiftDisparities(double delta_px) {
+  if (delta_px == 0) return;
+  for (auto& [id, kf] : keyframes_) map::shiftDisparities(kf.features.keypoints, kf.u_right, kf.depth_m, delta_px);
+  disparity_offset_px_ += delta_px;
+}
+
 long Map::addKeyFrame(const Frame& f) {
   KeyFrame kf;
   kf.id = makeId(id_, next_kf_++);
@@ -54,6 +60,8 @@ long Map::addKeyFrame(const Frame& f) {
   kf.u_right = f.u_right;
   kf.depth_m = f.depth_m;
   kf.close = f.close;
+  if (keyframes_.empty()) disparity_offset_px_ = f.disparity_offset_px;
+  else map::shiftDisparities(kf.features.keypoints, kf.u_right, kf.depth_m, disparity_offset_px_ - f.disparity_offset_px);
   kf.bow = f.bow;
   kf.fv = f.fv;
   kf.map_points.assign(f.size(), -1);
@@ -397,6 +405,7 @@ void Map::announceKeyFrame(long id) {
   e.sensors = std::move(kf.sensors);
   kf.sensors = {};
   e.parent = kf.parent;
+  e.disparity_offset_px = disparity_offset_px_;
   e.covisible = bestCovisible(id, kf.covisibility.size());
   for (long pid : kf.map_points) e.map_points += pid >= 0 && pointIsGood(pid) ? 1 : 0;
   post(std::move(e));

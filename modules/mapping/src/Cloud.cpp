@@ -69,6 +69,11 @@ VoxelKey keyOf(const Eigen::Vector3f& p, double leaf) {
 }  // namespace
 
 PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Camera& cam, const CloudParams& p) {
+  return stereoCloud(left, right, cam, p, 0.0);
+}
+
+PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Camera& cam, const CloudParams& p,
+                       double disparity_offset_px) {
   PointCloud out;
   if (left.empty() || right.empty()) return out;
   if (left.size() != right.size())
@@ -111,11 +116,12 @@ PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Cam
   const bool colour = p.colour;
   const bool bgr = colour_src.channels() >= 3;
   const double min_d = bf / p.max_depth_m;
+  const double offset = disparity_offset_px / std::max(1, p.decimation);  // in the matched images' pixels
   for (int v = 0; v < disp16.rows; v += p.pixel_step) {
     const int16_t* row = disp16.ptr<int16_t>(v);
     for (int u = 0; u < disp16.cols; u += p.pixel_step) {
       if (row[u] <= 0) continue;  // invalid (OpenCV marks them negative)
-      const double d = row[u] / 16.0;
+      const double d = row[u] / 16.0 + offset;
       if (d < min_d || u - d < 0) continue;  // the match would lie outside the right image (padding)
       const double z = bf / d;
       if (z < p.min_depth_m || z > p.max_depth_m) continue;

@@ -113,7 +113,7 @@ void MapBuilder::onEvent(const map::Event& e) {
   }
   if (!mapping_.stereo_clouds) return;
   if (!worker_.joinable()) {
-    makeCloud(e.map, e.keyframes.front().id, e.left, e.right);
+    makeCloud(e.map, e.keyframes.front().id, e.left, e.right, e.disparity_offset_px);
     return;
   }
   std::unique_lock<std::mutex> lock(queue_mutex_);
@@ -123,7 +123,7 @@ void MapBuilder::onEvent(const map::Event& e) {
     worker_error_ = nullptr;
     std::rethrow_exception(error);
   }
-  jobs_.push_back({e.map, e.keyframes.front().id, e.left, e.right});
+  jobs_.push_back({e.map, e.keyframes.front().id, e.left, e.right, e.disparity_offset_px});
   lock.unlock();
   queue_cv_.notify_all();
 }
@@ -145,7 +145,7 @@ void MapBuilder::workerLoop() {
     queue_cv_.notify_all();  // room in the queue
     std::exception_ptr error;
     try {
-      makeCloud(job.map, job.keyframe, job.left, job.right);
+      makeCloud(job.map, job.keyframe, job.left, job.right, job.disparity_offset_px);
     } catch (...) {
       error = std::current_exception();
     }
@@ -170,10 +170,10 @@ void MapBuilder::finish() const {
   }
 }
 
-void MapBuilder::makeCloud(int map, long keyframe, const cv::Mat& left, const cv::Mat& right) {
+void MapBuilder::makeCloud(int map, long keyframe, const cv::Mat& left, const cv::Mat& right, double disparity_offset_px) {
   const auto t0 = std::chrono::steady_clock::now();
   KeyFrameCloud k;
-  const PointCloud raw = stereoCloud(left, right, camera_, cloud_);
+  const PointCloud raw = stereoCloud(left, right, camera_, cloud_, disparity_offset_px);
   const PointCloud voxel = voxelDownsample(raw, cloud_.voxel_m);
   FilteredCloud f = filterWithNormals(voxel, cloud_.outlier_k, cloud_.outlier_std, cloud_.normal_k, cloud_.neighbour_radius_m,
                                       Eigen::Vector3f::Zero());

@@ -38,6 +38,8 @@ MergedMapStats buildMergedMap(const std::vector<MergedMapPart>& parts, const map
       if (kf.bad) continue;
       map::Frame f = kf.asFrame();
       f.map_points.assign(f.size(), -1);
+      // Each agent's stereo as its own run corrected it: no disparity shift between parts.
+      f.disparity_offset_px = m.keyframes().empty() ? src.disparityOffset() : m.disparityOffset();
       const long nid = m.addKeyFrame(f);
       // What asFrame() leaves out: the close-stereo flags, the bag of words, the priors.
       map::KeyFrame& nk = m.keyframe(nid);

@@ -77,7 +77,8 @@ void saveMapFile(const std::string& path, const MapFileSource& src) {
     size_t good_kf = 0;
     for (const auto& [k, kf] : m->keyframes()) good_kf += kf.bad ? 0 : 1;
     per_map.push_back({{"id", id}, {"keyframes", good_kf}, {"keyframes_stored", m->keyframes().size()},
-                       {"map_points", m->goodPoints()}, {"map_points_stored", m->points().size()}});
+                       {"map_points", m->goodPoints()}, {"map_points_stored", m->points().size()},
+                       {"disparity_offset_px", m->disparityOffset()}});
   }
   core::BinaryWriter geo;
   geo.boolean(src.enu_origin.has_value());
@@ -239,6 +240,10 @@ void MapFile::loadInto(map::Atlas& atlas) const {
     const int id = atlas.createMap();
     auto w = atlas.write(id);
     map::MapSerial::read(r, *w);
+    // The stereo offset its keyframes carry (files before it have none: 0).
+    const auto& entry = meta_.at("maps").at(i);
+    if (entry.contains("disparity_offset_px") && entry["disparity_offset_px"].is_number())
+      w->setDisparityOffset(entry["disparity_offset_px"].get<double>());
   }
   if (!r.atEnd()) r.fail("data after the last map");
 }

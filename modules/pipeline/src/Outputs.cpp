@@ -604,7 +604,9 @@ RunSummary writeOutputs(const OutputContext& ctx, const std::vector<FrameRecord>
             {"maps", maps_json},
             {"camera", {{"fx", rect.camera.fx}, {"fy", rect.camera.fy}, {"cx", rect.camera.cx}, {"cy", rect.camera.cy},
                         {"baseline_m", rect.camera.baseline_m}, {"width", rect.camera.width}, {"height", rect.camera.height},
-                        {"rectified_here", rect.needed}}},
+                        {"rectified_here", rect.needed},
+                        // The offset added to every measured disparity: [stereo] disparity_offset_px and local BA's estimate.
+                        {"disparity_offset_px", tracker && !rect.camera.monocular() ? nlohmann::json(tracker->map().disparityOffset()) : nlohmann::json()}}},
             {"ms_per_frame", {{"median", s.median_ms}, {"p95", s.p95_ms}, {"mean", s.mean_ms}}},
             {"ms_tracking_only", {{"median", percentile(tracking_ms, 0.5)}, {"p95", percentile(tracking_ms, 0.95)}}},
             {"ms_per_stage",

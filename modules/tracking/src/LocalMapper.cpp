@@ -6,6 +6,7 @@
 #include <optional>
 #include <set>
 
+#include "orbis/core/Log.h"
 #include "orbis/core/Sim3.h"
 #include "orbis/tracking/Matcher.h"
 
@@ -35,6 +36,15 @@ void LocalMappingParams::describe(core::ParamTable& t) {
         "its result is applied after them, or before the next keyframe (the same results run to run; 0: solved inside the "
         "keyframe's frame, which then waits for it)")
       .range(0, 10);
+  t.add("disparity_offset_sigma_px", disparity_offset_sigma_px,
+        "stereo: each local BA also estimates an offset added to every measured disparity (a rectification residual: "
+        "0.1 px is 0.5 % of depth at 20 px of disparity), with a prior of this standard deviation around the map's "
+        "current offset; the map's keyframes and the next frames take the running mean of the estimates (0: not estimated)")
+      .min(0);
+  t.add("disparity_offset_averaging", disparity_offset_averaging,
+        "... the running mean weighs the first this-many estimates alike, then follows about the last this-many (1: the last estimate)")
+      .range(1, 100000);
+  t.add("disparity_offset_max_px", disparity_offset_max_px, "... the estimated offset stays within +-this").min(0);
 }
 
 void addCompletion(LocalMappingStats& into, const LocalMappingStats& done) {
@@ -89,13 +99,19 @@ std::optional<LocalBAProblem> LocalMapper::stepsBeforeBA(Map& map, long kf, Loca
   if (params_.fuse) s.fused = fuseNeighbours(map, kf);
   s.ms_fuse = ms(t);
   if (params_.local_bundle_adjustment && map.keyframes().size() > 2)
-    return LocalBAProblem::build(kf, map, cam_, inv_sigma2_, far_disparity_weight_);
+    return LocalBAProblem::build(kf, map, cam_, inv_sigma2_, far_disparity_weight_,
+                                 {params_.disparity_offset_sigma_px, params_.disparity_offset_averaging, params_.disparity_offset_max_px});
   return std::nullopt;
 }
 
 void LocalMapper::stepsAfterBA(Map& map, long kf, std::optional<LocalBAProblem>& problem, LocalMappingStats& s) {
   using clock = std::chrono::steady_clock;
-  if (problem) s.ba = problem->apply(map, orb_);
+  if (problem) {
+    s.ba = problem->apply(map, orb_);
+    if (s.ba.disparity_offset_estimated)
+      core::logDebug("local BA at keyframe " + std::to_string(map::localIndex(kf)) + ": stereo disparity offset " +
+                     std::to_string(map.disparityOffset()) + " px (this BA's estimate " + std::to_string(s.ba.disparity_offset_window_px) + ")");
+  }
   const auto t = clock::now();
   if (params_.keyframe_culling && !map.keyframe(kf).bad) s.culled_keyframes = cullKeyFrames(map, kf);
   s.ms_keyframe_culling = std::chrono::duration<double, std::milli>(clock::now() - t).count();

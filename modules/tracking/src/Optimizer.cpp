@@ -2,7 +2,9 @@
 
 #include "orbis/core/Sim3.h"
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <functional>
 #include <memory>
 #include <set>
@@ -181,6 +183,41 @@ int optimizePose(Frame& f, const Map& map, const Camera& cam, const std::vector<
   return inliers;
 }
 
+namespace {
+/** A stereo observation whose measured disparity is corrected by a free offset (px): u_right
+ * measured - offset. */
+class StereoOffsetCost : public ceres::SizedCostFunction<3, 6, 3, 1> {
+ public:
+  StereoOffsetCost(const Eigen::Vector3d& obs, const Intrinsics& K, double w, double w_right) : obs_(obs), K_(K), w_(w), wr_(w_right) {}
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const double obs[3] = {obs_[0], obs_[1], obs_[2] - params[2][0]};
+    evaluateReprojection(params[0], params[1], K_, obs, w_, wr_, 3, residuals, jacobians ? jacobians[0] : nullptr,
+                         jacobians ? jacobians[1] : nullptr);
+    if (jacobians && jacobians[2]) jacobians[2][0] = 0, jacobians[2][1] = 0, jacobians[2][2] = wr_;
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d obs_;
+  Intrinsics K_;
+  double w_, wr_;
+};
+
+/** offset / sigma: the offset's step from the map's current value. */
+class OffsetPriorCost : public ceres::SizedCostFunction<1, 1> {
+ public:
+  explicit OffsetPriorCost(double sigma) : inv_(1.0 / sigma) {}
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    residuals[0] = inv_ * params[0][0];
+    if (jacobians && jacobians[0]) jacobians[0][0] = inv_;
+    return true;
+  }
+
+ private:
+  double inv_;
+};
+}  // namespace
+
 struct LocalBAProblem::Impl {
   long first = -1;
   bool global = false;
@@ -198,6 +235,10 @@ struct LocalBAProblem::Impl {
   };
   std::vector<Obs> observations;
   size_t priors = 0, gravity_priors = 0;
+  bool estimate_offset = false;
+  double offset[1] = {0};  ///< the step from the map's offset at build
+  double offset_at_build = 0, offset_max = 1.0;
+  int offset_averaging = 50;
   // One robust kernel per threshold for every residual (the problem does not own them; declared
   // before it, so they outlive it): no allocation per observation.
   ceres::HuberLoss huber_mono{std::sqrt(kChi2Mono)}, huber_stereo{std::sqrt(kChi2Stereo)};
@@ -214,10 +255,10 @@ LocalBAProblem::LocalBAProblem(LocalBAProblem&&) noexcept = default;
 LocalBAProblem& LocalBAProblem::operator=(LocalBAProblem&&) noexcept = default;
 
 LocalBAProblem LocalBAProblem::build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
-                                     double far_disparity_weight) {
+                                     double far_disparity_weight, const DisparityOffsetEstimate& offset) {
   std::set<long> local{keyframe};
   for (long k : map.bestCovisible(keyframe, 20)) local.insert(k);
-  return buildOver(local, map, cam, inv_sigma2, false, far_disparity_weight);
+  return buildOver(local, map, cam, inv_sigma2, false, far_disparity_weight, offset);
 }
 
 LocalBAProblem LocalBAProblem::buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
@@ -229,9 +270,18 @@ LocalBAProblem LocalBAProblem::buildGlobal(const Map& map, const Camera& cam, co
 }
 
 LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map& map, const Camera& cam,
-                                         const std::vector<double>& inv_sigma2, bool global, double far_disparity_weight) {
+                                         const std::vector<double>& inv_sigma2, bool global, double far_disparity_weight,
+                                         const DisparityOffsetEstimate& offset) {
   LocalBAProblem out;
   Impl& b = *out.impl_;
+  b.estimate_offset = offset.sigma_px > 0 && !cam.monocular() && !global;
+  b.offset_at_build = map.disparityOffset();
+  b.offset_max = offset.max_px;
+  b.offset_averaging = std::max(1, offset.averaging);
+  if (b.estimate_offset) {
+    b.problem.AddParameterBlock(b.offset, 1);
+    b.problem.AddResidualBlock(new OffsetPriorCost(offset.sigma_px), nullptr, b.offset);
+  }
   b.K = intrinsics(cam);
   b.generation = map.generation();
   b.global = global;
@@ -260,7 +310,10 @@ LocalBAProblem LocalBAProblem::buildOver(const std::set<long>& local, const Map&
           rightWeight(kf.u_right[static_cast<size_t>(idx)] >= 0, isClose(kf.close, idx), far_disparity_weight);
       const Eigen::Vector3d m(kp.pt.x, kp.pt.y, kf.u_right[static_cast<size_t>(idx)]);
       ceres::LossFunction* loss = right_w > 0 ? static_cast<ceres::LossFunction*>(&b.huber_stereo) : &b.huber_mono;
-      if (right_w > 0)
+      if (right_w > 0 && b.estimate_offset)
+        b.problem.AddResidualBlock(new StereoOffsetCost(m, b.K, w, w * std::sqrt(right_w)), loss, b.poses[k].data(), b.xyz[pid].data(),
+                                   b.offset);
+      else if (right_w > 0)
         b.problem.AddResidualBlock(StereoFactor::create(m, b.K, w, std::sqrt(right_w)), loss, b.poses[k].data(), b.xyz[pid].data());
       else
         b.problem.AddResidualBlock(MonoFactor::create(m.head<2>(), b.K, w), loss, b.poses[k].data(), b.xyz[pid].data());
@@ -350,11 +403,24 @@ LocalBAStats LocalBAProblem::apply(Map& map, const features::OrbExtractor& orb) 
   map.bumpGeneration();
   for (long pid : b.points)
     if (map.pointIsGood(pid)) map.point(pid).position = Eigen::Vector3d(b.xyz[pid][0], b.xyz[pid][1], b.xyz[pid][2]);
+  // The disparity offset's step, onto every keyframe of the map (also those added since build:
+  // they came in at the map's offset then), within the allowed total.
+  double step = 0;
+  if (b.estimate_offset && std::isfinite(b.offset[0]) && map.disparityOffset() == b.offset_at_build) {
+    const int n = std::min(map.disparityOffsetEstimates() + 1, b.offset_averaging);
+    step = std::clamp(b.offset_at_build + b.offset[0] / n, -b.offset_max, b.offset_max) - b.offset_at_build;
+    map.shiftDisparities(step);
+    map.countDisparityOffsetEstimate();
+    stats.disparity_offset_estimated = true;
+    stats.disparity_offset_step_px = step;
+    stats.disparity_offset_window_px = b.offset_at_build + b.offset[0];
+  }
   for (const auto& o : b.observations) {
     if (!map.pointIsGood(o.point) || map.keyframe(o.kf).bad) continue;
     const auto obs = map.point(o.point).observations.find(o.kf);
     if (obs == map.point(o.point).observations.end() || obs->second != o.index) continue;
-    const double c = chi2(map.keyframe(o.kf).T_cw, map.point(o.point).position, b.K, o.measurement, o.right_w, o.inv_sigma2);
+    const Eigen::Vector3d measured(o.measurement.x(), o.measurement.y(), o.measurement.z() - step);
+    const double c = chi2(map.keyframe(o.kf).T_cw, map.point(o.point).position, b.K, measured, o.right_w, o.inv_sigma2);
     if (c > (o.right_w > 0 ? kChi2Stereo : kChi2Mono)) {
       map.eraseObservation(o.point, o.kf);
       ++stats.outliers_removed;

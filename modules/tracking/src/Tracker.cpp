@@ -588,6 +588,17 @@ TrackResult Tracker::track(Frame f, const FramePrior& prior) {
 
 TrackResult Tracker::trackLocked(Frame f) {
   TrackResult r;
+  // Stereo: the frame's disparities to the map's offset (local BA's estimate); a new map starts
+  // from the last map's, so that the estimate carries over a loss.
+  if (!cam_.monocular()) {
+    if (!map_->keyframes().empty()) disparity_offset_px_ = map_->disparityOffset();
+    else if (!offset_seen_) disparity_offset_px_ = f.disparity_offset_px, offset_seen_ = true;
+    for (Frame* g : {&f, &last_})
+      if (g->disparity_offset_px != disparity_offset_px_) {
+        map::shiftDisparities(g->features.keypoints, g->u_right, g->depth_m, disparity_offset_px_ - g->disparity_offset_px);
+        g->disparity_offset_px = disparity_offset_px_;
+      }
+  }
   // A concurrent mapper may have culled the reference keyframe since the last frame.
   if (reference_kf_ >= 0 && map_->keyframe(reference_kf_).bad && last_kf_ >= 0 && !map_->keyframe(last_kf_).bad)
     reference_kf_ = last_kf_;

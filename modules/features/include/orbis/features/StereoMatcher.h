@@ -22,6 +22,10 @@ struct StereoParams : core::ParamsBase<StereoParams> {
   int sad_search_px = 5;              ///< SAD search range around the descriptor match
   double close_depth_baselines = 40;  ///< ORB-SLAM2 ThDepth (KITTI 35-40, EuRoC 35)
   double min_depth_m = 0.1;
+  /** Added to every measured disparity, in pixels: a rectification residual (the right image's
+   * principal point off its calibrated value), known beforehand; local BA can estimate the rest
+   * ([local_mapping] estimate_disparity_offset). */
+  double disparity_offset_px = 0;
   std::string section() const override { return "stereo"; }
   std::string description() const override { return "Stereo matching of ORB keypoints (rectified pairs)"; }
   void describe(core::ParamTable& t) override;
@@ -42,6 +46,7 @@ class StereoMatcher {
   std::vector<StereoMatch> match(const OrbFeatures& left, const OrbFeatures& right,
                                  const std::vector<cv::Mat>& left_pyramid, const std::vector<cv::Mat>& right_pyramid,
                                  double fx_px, double baseline_m) const;
+  const StereoParams& params() const { return params_; }
 
  private:
   StereoParams params_;

@@ -53,6 +53,7 @@ struct Event {
   long parent = -1;           ///< KeyFrameInserted: spanning-tree parent; KeyFrameCulled: the new one
   std::vector<long> covisible;  ///< KeyFrameInserted: covisible keyframes, strongest first
   int map_points = 0;         ///< KeyFrameInserted: good map points it observes
+  double disparity_offset_px = 0;  ///< KeyFrameInserted: the map's stereo disparity offset (Map::disparityOffset)
   std::string source;         ///< PosesCorrected: who asked ("gnss", "loop", ...)
 };
 

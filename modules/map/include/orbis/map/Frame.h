@@ -42,6 +42,10 @@ struct Frame {
   std::vector<double> u_right;   ///< right x of each keypoint, < 0 when unmatched
   std::vector<double> depth_m;   ///< stereo depth, < 0 when unmatched
   std::vector<bool> close;       ///< depth closer than the close threshold
+  /** The disparity offset already in u_right and depth_m (px, added to every measured
+   * disparity): [stereo] disparity_offset_px from the matcher, then the map's estimate
+   * (shiftDisparities). */
+  double disparity_offset_px = 0;
   std::vector<long> map_points;  ///< associated map point id per keypoint, -1 when none
   std::vector<bool> outlier;
   Eigen::Isometry3d T_cw = Eigen::Isometry3d::Identity();  ///< world to camera
@@ -73,6 +77,13 @@ struct Frame {
 std::vector<int> featuresInGrid(const std::vector<std::vector<int>>& grid, double cell_w, double cell_h,
                                 const std::vector<cv::KeyPoint>& keypoints, double u, double v, double radius,
                                 int min_level, int max_level);
+
+/** Adds `delta_px` to the disparity of every stereo match (u_right moves left by it) and
+ * recomputes its depth from the old one (depth x disparity is the same bf); a match whose
+ * disparity would not stay positive loses its right coordinate and depth. The close flags stay:
+ * they classify the match as measured. */
+void shiftDisparities(const std::vector<cv::KeyPoint>& keypoints, std::vector<double>& u_right, std::vector<double>& depth_m,
+                      double delta_px);
 
 /** Extracts left and right in parallel (deterministic: independent work) and matches them. */
 Frame makeStereoFrame(long id, double time_s, const cv::Mat& left, const cv::Mat& right, const Camera& cam,

@@ -134,6 +134,17 @@ class Map {
   /** The scale of a stereo map is metric: a whole-map similarity with a scale is refused. */
   void setScaleFixed(bool fixed) { scale_fixed_ = fixed; }
   bool scaleFixed() const { return scale_fixed_; }
+  /** The disparity offset (px) in every keyframe's u_right and depth_m: taken from the first
+   * keyframe's frame, then moved by shiftDisparities (local BA's estimate). addKeyFrame brings a
+   * frame with another offset to this one. */
+  double disparityOffset() const { return disparity_offset_px_; }
+  /** Adds `delta_px` to the disparity of every stereo observation of every keyframe. */
+  void shiftDisparities(double delta_px);
+  /** Loading a saved map: the offset its keyframes were saved with (nothing is shifted). */
+  void setDisparityOffset(double px) { disparity_offset_px_ = px; }
+  /** How many local BAs have estimated the offset (its running mean's count). */
+  int disparityOffsetEstimates() const { return disparity_offset_estimates_; }
+  void countDisparityOffsetEstimate() { ++disparity_offset_estimates_; }
   /** Pose of a keyframe, through its parents when it was culled. */
   Eigen::Isometry3d keyFramePose(long keyframe) const;
   /** Culls a keyframe: drops its observations and links, re-parents its children, keeps its
@@ -198,6 +209,8 @@ class Map {
   uint64_t generation_ = 0;
   std::vector<CorrectionRecord> corrections_;
   bool scale_fixed_ = false;
+  double disparity_offset_px_ = 0;
+  int disparity_offset_estimates_ = 0;
   std::function<void(Event&&)> sink_;
 };
 

@@ -54,6 +54,10 @@ struct PointCloud {
  * limits, every `pixel_step` pixels; coloured from `left` when asked. The right image may be grey
  * when the left is colour. Throws core::InputError on a pair of different sizes. */
 PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Camera& camera, const CloudParams& p);
+/** The same with `disparity_offset_px` (full-resolution pixels) added to every disparity: the
+ * stereo offset of the keyframe's map (map::Map::disparityOffset). */
+PointCloud stereoCloud(const cv::Mat& left, const cv::Mat& right, const map::Camera& camera, const CloudParams& p,
+                       double disparity_offset_px);
 
 /** The centroid (and mean colour) of the points in each cubic voxel of side `leaf_m`, in the order
  * of the voxels' first points. leaf_m <= 0 returns the cloud unchanged. */

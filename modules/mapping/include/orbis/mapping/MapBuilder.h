@@ -156,11 +156,12 @@ class MapBuilder {
   };
   std::vector<Placed> place(const map::Map& m, const MapFrame& frame) const;
   /** The cloud of one keyframe's images (any thread), stored under mutex_. */
-  void makeCloud(int map, long keyframe, const cv::Mat& left, const cv::Mat& right);
+  void makeCloud(int map, long keyframe, const cv::Mat& left, const cv::Mat& right, double disparity_offset_px);
   struct CloudJob {
     int map = 0;
     long keyframe = -1;
     cv::Mat left, right;
+    double disparity_offset_px = 0;
   };
   void workerLoop();
   // The worker (background): its own lock, never held while a cloud is made.

@@ -45,6 +45,12 @@ struct LocalMappingParams : core::ParamsBase<LocalMappingParams> {
   double redundant_ratio = 0.9;
   int redundant_observers = 3;
   int ba_deferred_frames = 1;          ///< sequential mode: frames tracked while local BA solves (0: inside the keyframe's frame)
+  /** Stereo disparity offset estimated in local BA (DisparityOffsetEstimate): each BA's prior
+   * around the map's current offset (0: not estimated), the running mean's length, the largest
+   * total. */
+  double disparity_offset_sigma_px = 0.5;
+  int disparity_offset_averaging = 50;
+  double disparity_offset_max_px = 1.0;
   std::string section() const override { return "local_mapping"; }
   std::string description() const override { return "Local mapping per keyframe: point culling, triangulation, fusion, local BA, keyframe culling (ORB-SLAM2 defaults)"; }
   void describe(core::ParamTable& t) override;

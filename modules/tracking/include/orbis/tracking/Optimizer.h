@@ -33,6 +33,20 @@ int optimizePose(Frame& frame, const Map& map, const Camera& cam, const std::vec
 struct LocalBAStats {
   size_t keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0, outliers_removed = 0, position_priors = 0, gravity_priors = 0;
   bool dropped_stale = false;  ///< not applied: a correction moved the map after build()
+  bool disparity_offset_estimated = false;
+  double disparity_offset_step_px = 0;  ///< the change of the map's disparity offset this BA made
+  double disparity_offset_window_px = 0;  ///< this BA's own estimate
+};
+
+/** Estimating the stereo disparity offset in local BA: one parameter, added to every stereo
+ * observation's measured disparity, with a Gaussian prior of `sigma_px` around the map's current
+ * offset. The map takes the running mean of the BAs' estimates (Map::disparityOffsetEstimates):
+ * over the first `averaging` BAs of the map all count alike, then the mean follows the last
+ * `averaging` or so (an exponential average); the total stays within +-max_px. */
+struct DisparityOffsetEstimate {
+  double sigma_px = 0;  ///< 0: not estimated
+  int averaging = 50;
+  double max_px = 1.0;
 };
 
 /** Bundle adjustment of a keyframe and its covisible keyframes and their points; keyframes that
@@ -43,7 +57,7 @@ struct LocalBAStats {
 class LocalBAProblem {
  public:
   static LocalBAProblem build(long keyframe, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
-                              double far_disparity_weight = 1.0);
+                              double far_disparity_weight = 1.0, const DisparityOffsetEstimate& offset = {});
   /** Global bundle adjustment (ORB-SLAM's after a loop): every good keyframe and point, the map's
    * first keyframe fixed; solved with a sparse Schur complement. */
   static LocalBAProblem buildGlobal(const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
@@ -59,7 +73,7 @@ class LocalBAProblem {
  private:
   LocalBAProblem();
   static LocalBAProblem buildOver(const std::set<long>& local, const Map& map, const Camera& cam, const std::vector<double>& inv_sigma2,
-                                  bool global, double far_disparity_weight);
+                                  bool global, double far_disparity_weight, const DisparityOffsetEstimate& offset = {});
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -174,6 +174,8 @@ class Tracker {
   std::atomic<bool> mapper_failed_{false};
   void launchMapper();
   Frame last_;
+  double disparity_offset_px_ = 0;  ///< the one frames are brought to (the map's; see trackLocked)
+  bool offset_seen_ = false;
   bool have_last_ = false, have_velocity_ = false;
   Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();
   double velocity_dt_s_ = 0;
