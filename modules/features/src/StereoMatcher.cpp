@@ -15,7 +15,7 @@ void StereoParams::describe(core::ParamTable& t) {
   t.add("sad_search_px", sad_search_px, "SAD search range around the descriptor match").range(1, 30);
   t.add("close_depth_baselines", close_depth_baselines, "close points are nearer than this many baselines").min(1);
   t.add("min_depth_m", min_depth_m, "nearest accepted depth").min(0.0);
-  t.add("disparity_offset_px", disparity_offset_px, "added to every measured disparity (a rectification residual)").range(-5, 5);
+  t.add("disparity_offset_px", disparity_offset_px, "added to every measured disparity, in pixels: a rectification residual known beforehand (the right principal point off its calibrated value); [local_mapping] disparity_offset_sigma_px estimates what remains").range(-5, 5);
 }
 
 namespace {

@@ -238,7 +238,7 @@ struct LocalBAProblem::Impl {
   bool estimate_offset = false;
   double offset[1] = {0};  ///< the step from the map's offset at build
   double offset_at_build = 0, offset_max = 1.0;
-  int offset_averaging = 50;
+  int offset_averaging = 200;
   // One robust kernel per threshold for every residual (the problem does not own them; declared
   // before it, so they outlive it): no allocation per observation.
   ceres::HuberLoss huber_mono{std::sqrt(kChi2Mono)}, huber_stereo{std::sqrt(kChi2Stereo)};

@@ -49,7 +49,7 @@ struct LocalMappingParams : core::ParamsBase<LocalMappingParams> {
    * around the map's current offset (0: not estimated), the running mean's length, the largest
    * total. */
   double disparity_offset_sigma_px = 0.5;
-  int disparity_offset_averaging = 50;
+  int disparity_offset_averaging = 200;
   double disparity_offset_max_px = 1.0;
   std::string section() const override { return "local_mapping"; }
   std::string description() const override { return "Local mapping per keyframe: point culling, triangulation, fusion, local BA, keyframe culling (ORB-SLAM2 defaults)"; }

@@ -45,7 +45,7 @@ struct LocalBAStats {
  * `averaging` or so (an exponential average); the total stays within +-max_px. */
 struct DisparityOffsetEstimate {
   double sigma_px = 0;  ///< 0: not estimated
-  int averaging = 50;
+  int averaging = 200;
   double max_px = 1.0;
 };
 
