@@ -32,6 +32,9 @@ void MappingParams::describe(core::ParamTable& t) {
         "dense stereo clouds of the keyframes (false: the maps are made of the LiDAR scans alone, no disparity is computed)");
   t.add("lidar_min_distance_m", lidar_min_distance_m, "LiDAR scans: keep one once the vehicle moved this far since the last kept scan...").min(0);
   t.add("lidar_min_rotation_deg", lidar_min_rotation_deg, "...or turned this much (0 and 0: every scan)").min(0);
+  t.add("cloud_min_distance_m", cloud_min_distance_m,
+        "stereo clouds: a keyframe gets one only once the camera moved this far since the last keyframe that got one...").min(0);
+  t.add("cloud_min_rotation_deg", cloud_min_rotation_deg, "...or turned this much (0 and 0: every keyframe gets a cloud)").min(0);
   t.add("background", background,
         "make keyframe clouds on a worker thread (the same maps: each depends on its keyframe's images only; no frame waits for them)");
 }
@@ -112,6 +115,20 @@ void MapBuilder::onEvent(const map::Event& e) {
     specific_force_[{e.map, e.keyframes.front().id}] = force / samples;
   }
   if (!mapping_.stereo_clouds) return;
+  if (mapping_.cloud_min_distance_m > 0 || mapping_.cloud_min_rotation_deg > 0) {
+    const Eigen::Isometry3d& T_cw = e.keyframes.front().T_cw;
+    auto last = last_cloud_T_cw_.find(e.map);
+    if (last != last_cloud_T_cw_.end()) {
+      const Eigen::Isometry3d d = last->second * T_cw.inverse();  // this camera in the last one's frame
+      if (d.translation().norm() < mapping_.cloud_min_distance_m &&
+          Eigen::AngleAxisd(d.linear()).angle() < mapping_.cloud_min_rotation_deg * M_PI / 180) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        ++clouds_too_close_;
+        return;
+      }
+    }
+    last_cloud_T_cw_[e.map] = T_cw;
+  }
   if (!worker_.joinable()) {
     makeCloud(e.map, e.keyframes.front().id, e.left, e.right, e.disparity_offset_px);
     return;
@@ -563,7 +580,7 @@ nlohmann::json MapBuilder::writeMerged(const std::vector<Part>& parts, const Map
   // Every cloud and scan of every part placed once, for the cloud, the grid and the OctoMap.
   // Each part is read under its own lock; only this thread reads them after the run.
   std::vector<Placed> placed;
-  size_t scans_received = 0, scans_kept = 0, scans_unposed = 0, scans_too_close = 0;
+  size_t scans_received = 0, scans_kept = 0, scans_unposed = 0, scans_too_close = 0, clouds_too_close = 0;
   size_t raw_points = 0, voxel_points = 0, filtered_points = 0;
   std::vector<double> ms_per_keyframe;
   nlohmann::json per_part = nlohmann::json::array();
@@ -581,6 +598,7 @@ nlohmann::json MapBuilder::writeMerged(const std::vector<Part>& parts, const Map
     scans_kept += b.scans_.size();
     scans_unposed += b.scans_unposed_;
     scans_too_close += b.scans_too_close_;
+    clouds_too_close += b.clouds_too_close_;
     raw_points += b.raw_points_;
     voxel_points += b.voxel_points_;
     filtered_points += b.filtered_points_;
@@ -662,6 +680,7 @@ nlohmann::json MapBuilder::writeMerged(const std::vector<Part>& parts, const Map
   }
   j["files"] = files;
   j["keyframes"] = a.keyframes;
+  j["keyframes_without_cloud_by_spacing"] = clouds_too_close;
   j["lidar_scans"] = {{"received", scans_received}, {"kept", scans_kept}, {"without_pose", scans_unposed},
                       {"too_close_to_the_last_kept", scans_too_close}, {"placed", a.scans}};
   if (parts.size() > 1) j["parts"] = per_part;

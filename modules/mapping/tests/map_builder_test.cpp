@@ -430,3 +430,54 @@ TEST(MapBuilder, ReadPlyRefusesWhatItDidNotWrite) {
   EXPECT_THROW(mapping::readPly(p.string()), core::InputError);
   fs::remove(p);
 }
+
+TEST(MapBuilder, KeyFramesCloserThanTheCloudSpacingGetNoCloud) {
+  // Keyframes 0.3 m apart along x, then one turned 20 degrees in place: with 1 m / 15 degrees
+  // the clouds are at 0, 1.2, 2.4 m (the first at or beyond 1 m from the last one with a cloud)
+  // and at the turn.
+  Scene s;
+  s.mp.cloud_min_distance_m = 1.0;
+  s.mp.cloud_min_rotation_deg = 15;
+  mapping::MapBuilder b(s.mp, s.cp, s.gp, s.op, camera());
+  std::vector<std::pair<long, Eigen::Isometry3d>> kfs{{s.kf, Eigen::Isometry3d::Identity()}};
+  for (long i = 1; i < 10; ++i) {
+    Eigen::Isometry3d T_wc = Eigen::Isometry3d::Identity();
+    T_wc.translation().x() = 0.3 * static_cast<double>(i);
+    kfs.push_back({s.atlas.write(s.m)->addKeyFrame(keyframe(i, T_wc)), T_wc});
+  }
+  Eigen::Isometry3d turned = kfs.back().second;
+  turned.linear() = Eigen::AngleAxisd(20 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  kfs.push_back({s.atlas.write(s.m)->addKeyFrame(keyframe(10, turned)), turned});
+  for (const auto& [k, T_wc] : kfs) {
+    map::Event e = s.inserted();
+    e.keyframes.front() = {k, 0, 0.0, T_wc.inverse()};
+    b.onEvent(e);
+  }
+  EXPECT_EQ(b.keyframeClouds(), 4u);  // 0, 1.2, 2.4 m and the turn
+  const fs::path dir = fs::path(::testing::TempDir()) / "orbis_cloud_spacing";
+  fs::create_directories(dir);
+  const auto m = s.atlas.read(s.m);
+  const auto j = b.write(*m, mapping::mapFrame(*m, vehicleCamera(), std::nullopt), dir.string());
+  EXPECT_EQ(j["keyframes_without_cloud_by_spacing"].get<size_t>(), kfs.size() - 4);
+}
+
+TEST(MapBuilder, TheMapsDisparityOffsetMovesTheDenseCloud) {
+  // The wall 5 m ahead is at 16 px; 0.4 px more of disparity puts it at 400 * 0.2 / 16.4 m.
+  Scene s;
+  s.cp.outlier_k = 0;
+  mapping::MapBuilder plain(s.mp, s.cp, s.gp, s.op, camera()), shifted(s.mp, s.cp, s.gp, s.op, camera());
+  plain.onEvent(s.inserted());
+  map::Event e = s.inserted();
+  e.disparity_offset_px = 0.4;
+  shifted.onEvent(e);
+  auto medianZ = [&](const mapping::MapBuilder& b) {
+    const auto a = b.assemble(*s.atlas.read(s.m), mapping::MapFrame{});
+    std::vector<float> z;
+    for (const auto& p : a.cloud.xyz) z.push_back(p.z());
+    EXPECT_GT(z.size(), 500u);
+    std::nth_element(z.begin(), z.begin() + static_cast<long>(z.size() / 2), z.end());
+    return static_cast<double>(z[z.size() / 2]);
+  };
+  EXPECT_NEAR(medianZ(plain), 5.0, 0.05);
+  EXPECT_NEAR(medianZ(shifted), 80.0 / 16.4, 0.05);
+}

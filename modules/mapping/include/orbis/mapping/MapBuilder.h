@@ -38,6 +38,11 @@ struct MappingParams : core::ParamsBase<MappingParams> {
   double lidar_min_distance_m = 0.5;   ///< keep a LiDAR scan only once the vehicle moved this far...
   double lidar_min_rotation_deg = 5.0; ///< ...or turned this much since the last kept one (memory grows with the path, not the scan rate)
   bool background = true;    ///< keyframe clouds on a worker thread: the same maps, no frame waits for them
+  /** A keyframe gets a dense cloud only once its camera moved this far or turned this much since
+   * the last keyframe of its map that got one (0 and 0: every keyframe; RTAB-Map adds a node at
+   * 1 Hz by default). The poses are those at insertion, so the choice is the same run to run. */
+  double cloud_min_distance_m = 0;
+  double cloud_min_rotation_deg = 0;
   std::string section() const override { return "mapping"; }
   std::string description() const override { return "maps from the keyframes: dense cloud, occupancy grid, OctoMap (sections [cloud], [grid], [octomap])"; }
   void describe(core::ParamTable& t) override;
@@ -181,6 +186,8 @@ class MapBuilder {
   std::vector<Scan> scans_;
   std::optional<Eigen::Isometry3d> last_kept_scan_vehicle_;
   size_t scans_received_ = 0, scans_unposed_ = 0, scans_too_close_ = 0;
+  size_t clouds_too_close_ = 0;                     ///< keyframes left without a cloud by the spacing rule
+  std::map<int, Eigen::Isometry3d> last_cloud_T_cw_;  ///< per map: the last keyframe that got a cloud (tracker's thread)
   VehiclePoseAt vehicle_at_;
   MappingParams mapping_;
   CloudParams cloud_;
