@@ -18,7 +18,6 @@
 #include <iomanip>
 #include <map>
 #include <optional>
-#include <sstream>
 
 #include "orbis/backend/PoseGraph.h"
 #include "orbis/core/Error.h"
@@ -1052,45 +1051,39 @@ std::vector<Metric> orbVersusOpenCvCase(const Options& o, const fs::path&) {
   return m;
 }
 
-/** The rotation from KITTI frame a to frame b of the images alone: OpenCV's ORB (4000),
- * ratio-test matches, a five-point essential matrix (RANSAC, 0.5 px) and its rotation,
- * independent of Orbis's tracker (x_b = R x_a). */
-Eigen::Matrix3d imageRotation(const fs::path& dir, int a, int b, const Eigen::Matrix3d& K) {
-  auto load = [&](int i) {
-    char name[32];
-    std::snprintf(name, sizeof(name), "%06d.png", i);
-    return cv::imread((dir / "image_l" / name).string(), cv::IMREAD_GRAYSCALE);
-  };
-  const cv::Mat ia = load(a), ib = load(b);
-  if (ia.empty() || ib.empty()) throw core::InputError(dir.string() + ": image " + std::to_string(ia.empty() ? a : b) + " missing");
+/** The rotation from each KITTI left image to the next of the images alone: OpenCV's ORB (4000,
+ * once per image), ratio-test matches, a five-point essential matrix (RANSAC, 0.5 px) and its
+ * rotation, independent of Orbis's tracker: element i maps frame i's camera to frame i + 1's. */
+std::vector<Eigen::Matrix3d> imageRotations(const fs::path& dir, size_t frames, const nlohmann::json& camera) {
   auto orb = cv::ORB::create(4000);
-  std::vector<cv::KeyPoint> ka, kb;
-  cv::Mat da, db;
-  orb->detectAndCompute(ia, cv::noArray(), ka, da);
-  orb->detectAndCompute(ib, cv::noArray(), kb, db);
-  std::vector<std::vector<cv::DMatch>> knn;
-  cv::BFMatcher(cv::NORM_HAMMING).knnMatch(da, db, knn, 2);
-  std::vector<cv::Point2f> pa, pb;
-  for (const auto& m : knn)
-    if (m.size() == 2 && m[0].distance < 0.75 * m[1].distance) pa.push_back(ka[m[0].queryIdx].pt), pb.push_back(kb[m[0].trainIdx].pt);
-  const cv::Mat Kc = (cv::Mat_<double>(3, 3) << K(0, 0), 0, K(0, 2), 0, K(1, 1), K(1, 2), 0, 0, 1);
-  cv::setRNGSeed(1);
-  cv::Mat mask, R, t;
-  const cv::Mat E = cv::findEssentialMat(pa, pb, Kc, cv::RANSAC, 0.9999, 0.5, mask);
-  cv::recoverPose(E, pa, pb, Kc, R, t, mask);
-  Eigen::Matrix3d R_images;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) R_images(r, c) = R.at<double>(r, c);
-  return R_images;
-}
-
-/** The ground truth's rotation over frames [a, b] against the images', chained frame to frame
- * (hundreds of matches each; a wide pair has too few): the angle of R_images^-1 R_truth, degrees. */
-double imageVersusTruthRotationDeg(const fs::path& dir, const std::vector<Eigen::Isometry3d>& T_w_c, int a, int b, const Eigen::Matrix3d& K) {
-  Eigen::Matrix3d R_images = Eigen::Matrix3d::Identity();
-  for (int i = a; i < b; ++i) R_images = imageRotation(dir, i, i + 1, K) * R_images;
-  const Eigen::Matrix3d R_truth = T_w_c[static_cast<size_t>(b)].linear().transpose() * T_w_c[static_cast<size_t>(a)].linear();
-  return Eigen::AngleAxisd(R_images.transpose() * R_truth).angle() * 180 / M_PI;
+  std::vector<std::vector<cv::KeyPoint>> kps(frames);
+  std::vector<cv::Mat> desc(frames);
+  for (size_t i = 0; i < frames; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06zu.png", i);
+    const cv::Mat img = cv::imread((dir / "image_l" / name).string(), cv::IMREAD_GRAYSCALE);
+    if (img.empty()) throw core::InputError((dir / "image_l" / name).string() + ": missing or unreadable");
+    orb->detectAndCompute(img, cv::noArray(), kps[i], desc[i]);
+  }
+  const cv::Mat K = (cv::Mat_<double>(3, 3) << camera["fx"].get<double>(), 0, camera["cx"].get<double>(), 0, camera["fy"].get<double>(),
+                     camera["cy"].get<double>(), 0, 0, 1);
+  std::vector<Eigen::Matrix3d> out;
+  for (size_t i = 0; i + 1 < frames; ++i) {
+    std::vector<std::vector<cv::DMatch>> knn;
+    cv::BFMatcher(cv::NORM_HAMMING).knnMatch(desc[i], desc[i + 1], knn, 2);
+    std::vector<cv::Point2f> pa, pb;
+    for (const auto& m : knn)
+      if (m.size() == 2 && m[0].distance < 0.75 * m[1].distance) pa.push_back(kps[i][m[0].queryIdx].pt), pb.push_back(kps[i + 1][m[0].trainIdx].pt);
+    cv::setRNGSeed(1);
+    cv::Mat mask, R, t;
+    const cv::Mat E = cv::findEssentialMat(pa, pb, K, cv::RANSAC, 0.9999, 0.5, mask);
+    cv::recoverPose(E, pa, pb, K, R, t, mask);
+    Eigen::Matrix3d R_e;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R_e(r, c) = R.at<double>(r, c);
+    out.push_back(R_e);
+  }
+  return out;
 }
 
 /** Issue 13's KITTI targets: accuracy (ATE, drift from the start pose) and speed in the sequential
@@ -1106,36 +1099,28 @@ std::vector<Metric> kittiSnippetCase(const Options& o, const fs::path& w) {
     if (x.name == "pipeline frames per second") x.name = "frames per second, --threads 0", x.target = 0, x.comparison = "";
   }
   // The drift from the start pose hangs on the ground truth's first pose. Over frames 0-10 the
-  // truth turns differently from the images (an essential matrix of the images alone, below):
-  // the same drift measured from frame 10's pose, and the rotation check per stretch.
+  // truth turns differently from the images (essential matrices of the images alone, below):
+  // the same drift measured from frame 10's pose, and the rotation check per ten frames.
   {
     const auto gt = io::readTrajectory((w / "gt.tum").string());
     const auto est = io::readTum((w / "run" / "trajectory_tum.txt").string());
-    if (gt.size() > 11 && est.size() == gt.size()) {
-      const Eigen::Isometry3d T = gt[10].pose * est[10].pose.inverse();
-      double length = 0;
-      for (size_t i = 11; i < gt.size(); ++i) length += (gt[i].pose.translation() - gt[i - 1].pose.translation()).norm();
-      const double err = (T * est.back().pose.translation() - gt.back().pose.translation()).norm();
-      m.push_back({"drift from frame 10's pose (no alignment)", "%", length > 0 ? 100 * err / length : 0, 0, ""});
+    if (gt.size() > 11 && est.size() > 11) {
+      eval::EvalParams ep;
+      const auto from10 = eval::evaluate(io::Trajectory(gt.begin() + 10, gt.end()), io::Trajectory(est.begin() + 10, est.end()), ep);
+      m.push_back({"drift from frame 10's pose (no alignment)", "%", from10.start_pose_drift_percent, 0, ""});
     }
-    const fs::path dir = fs::path(o.datasets_dir) / "kitti_odometry_snippet";
-    std::vector<Eigen::Isometry3d> T_w_c;
-    for (const auto& p : gt) T_w_c.push_back(p.pose);
-    Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-    {
-      std::ifstream calib(dir / "calib.txt");
-      std::string line;
-      std::getline(calib, line);
-      std::istringstream row(line.rfind("P0:", 0) == 0 ? line.substr(3) : line);
-      double P[12];
-      for (double& x : P) row >> x;
-      K << P[0], 0, P[2], 0, P[5], P[6], 0, 0, 1;
+    // Chained frame to frame (hundreds of matches each; a pair ten frames apart has too few),
+    // with the camera the run used.
+    const auto summary = nlohmann::json::parse(std::ifstream(w / "run" / "summary.json"));
+    const auto R_images = imageRotations(fs::path(o.datasets_dir) / "kitti_odometry_snippet", gt.size(), summary.at("camera"));
+    for (size_t a = 0; a + 10 < gt.size(); a += 10) {
+      Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+      for (size_t i = a; i < a + 10; ++i) R = R_images[i] * R;
+      const Eigen::Matrix3d R_truth = gt[a + 10].pose.linear().transpose() * gt[a].pose.linear();
+      m.push_back({"rotation over frames " + std::to_string(a) + "-" + std::to_string(a + 10) +
+                       ": ground truth against the images' essential matrix (OpenCV, not Orbis)",
+                   "deg", Eigen::AngleAxisd(R.transpose() * R_truth).angle() * 180 / M_PI, 0, ""});
     }
-    for (int a : {0, 10, 20, 30, 40})
-      if (a + 10 < static_cast<int>(T_w_c.size()))  // chained frame to frame
-        m.push_back({"rotation over frames " + std::to_string(a) + "-" + std::to_string(a + 10) +
-                         ": ground truth against the images' essential matrix (OpenCV, not Orbis)",
-                     "deg", imageVersusTruthRotationDeg(dir, T_w_c, a, a + 10, K), 0, ""});
   }
   auto fps = [&](int threads, const std::string& extra, const std::string& name) {
     const auto s = pipeline::run(runConfig(o, "kitti_stereo.ini", extra), rawlog, (w / name).string(), nullptr, {}, threads);

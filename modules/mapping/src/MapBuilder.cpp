@@ -100,7 +100,12 @@ MapBuilder::~MapBuilder() {
 
 namespace {
 constexpr size_t kQueuedClouds = 4;  ///< keyframes waiting for the worker before onEvent waits (memory: their images)
+/** The spacing rules (LiDAR scans, keyframe clouds): `d`, a pose relative to the last one kept,
+ * is nearer than `distance_m` and turned less than `rotation_deg`. */
+bool tooClose(const Eigen::Isometry3d& d, double distance_m, double rotation_deg) {
+  return d.translation().norm() < distance_m && Eigen::AngleAxisd(d.linear()).angle() < rotation_deg * M_PI / 180;
 }
+}  // namespace
 
 void MapBuilder::onEvent(const map::Event& e) {
   if (!mapping_.enabled || e.kind != map::EventKind::KeyFrameInserted || e.keyframes.empty()) return;
@@ -119,9 +124,8 @@ void MapBuilder::onEvent(const map::Event& e) {
     const Eigen::Isometry3d& T_cw = e.keyframes.front().T_cw;
     auto last = last_cloud_T_cw_.find(e.map);
     if (last != last_cloud_T_cw_.end()) {
-      const Eigen::Isometry3d d = last->second * T_cw.inverse();  // this camera in the last one's frame
-      if (d.translation().norm() < mapping_.cloud_min_distance_m &&
-          Eigen::AngleAxisd(d.linear()).angle() < mapping_.cloud_min_rotation_deg * M_PI / 180) {
+      // This camera in the last one's frame.
+      if (tooClose(last->second * T_cw.inverse(), mapping_.cloud_min_distance_m, mapping_.cloud_min_rotation_deg)) {
         std::lock_guard<std::mutex> lock(mutex_);
         ++clouds_too_close_;
         return;
@@ -301,9 +305,7 @@ void MapBuilder::addScan(double time_s, const Eigen::Isometry3d& T_vehicle_senso
         return;
       }
       if (last_kept_scan_vehicle_) {
-        const Eigen::Isometry3d d = last_kept_scan_vehicle_->inverse() * *T;
-        if (d.translation().norm() < mapping_.lidar_min_distance_m &&
-            Eigen::AngleAxisd(d.linear()).angle() < mapping_.lidar_min_rotation_deg * M_PI / 180) {
+        if (tooClose(last_kept_scan_vehicle_->inverse() * *T, mapping_.lidar_min_distance_m, mapping_.lidar_min_rotation_deg)) {
           ++scans_too_close_;
           return;
         }
